@@ -23,6 +23,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'link_check = cr_sim.link_check_node:main',
         ],
     },
 )

@@ -1,0 +1,35 @@
+"""Test-session set-up shared by every package's tests.
+
+Every test run holds its own ROS_DOMAIN_ID (a lock file per id) with localhost-only discovery,
+so two runs on one machine never see each other; node processes started by the tests inherit
+it. rclpy is always installed by scripts/setup.sh: a ROS test never skips for lack of it.
+"""
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent
+_DOMAIN_LOCK = None
+
+
+def pytest_configure(config):
+    global _DOMAIN_LOCK
+    # the ROS-free cores import each other; make them importable even without colcon
+    for pkg in ('cr_learner', 'cr_vision', 'cr_ir_link', 'cr_sim'):
+        path = str(ROOT / 'src' / pkg)
+        if path not in sys.path:
+            sys.path.append(path)
+    from cr_sim.processes import claim_domain_id
+    domain, _DOMAIN_LOCK = claim_domain_id()
+    os.environ.setdefault('MPLBACKEND', 'Agg')
+    config.stash[DOMAIN_KEY] = domain
+
+
+DOMAIN_KEY = pytest.StashKey[int]()
+
+
+def pytest_report_header(config):
+    return (f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')} "
+            f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}")
