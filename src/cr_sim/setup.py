@@ -24,6 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             'link_check = cr_sim.link_check_node:main',
+            'reproduce = cr_sim.reproduce:main',
         ],
     },
 )
