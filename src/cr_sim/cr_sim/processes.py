@@ -5,8 +5,9 @@ ROS-free (no rclpy): used by the experiment launcher, the tests and ``scripts/ro
 * :func:`find_executable` looks ``lib/<package>/<executable>`` up in every prefix of
   ``AMENT_PREFIX_PATH``, the way ``ros2 run`` does.
 * :func:`ros_args` builds the ``--ros-args`` part of a command line.
-* :class:`ProcessGroup` starts processes (each in its own session, output to a log file),
-  reports one that died, and stops them all: SIGINT, then SIGTERM, then SIGKILL.
+* :class:`ProcessGroup` starts processes (each in its own session, output to a log file, and
+  told to end with its parent), reports one that died, and stops them all: SIGINT, then
+  SIGTERM, then SIGKILL.
 * :func:`claim_domain_id` picks a ``ROS_DOMAIN_ID`` that no other run on this machine holds
   (a lock file per id), and sets localhost-only discovery, so two runs never see each other.
 
@@ -49,8 +50,8 @@ def _param_value(value) -> str:
         return 'true' if value else 'false'
     if isinstance(value, (list, tuple)):
         return '[' + ','.join(_param_value(v) for v in value) + ']'
-    if isinstance(value, str):
-        return value if value else "''"
+    if isinstance(value, str):   # always a YAML string, whatever it contains (JSON, paths)
+        return "'" + value.replace("'", "''") + "'"
     return repr(value)
 
 
@@ -96,6 +97,16 @@ def claim_domain_id(first: int = 1, last: int = 100, lock_dir: str = '/tmp') -> 
     raise RuntimeError(f'every ROS_DOMAIN_ID in [{first}, {last}] is held by another run')
 
 
+def _die_with_parent() -> None:
+    """In the child, before exec: get SIGTERM when the parent dies (Linux), so a launcher that
+    is killed outright leaves no orphan nodes."""
+    try:
+        import ctypes
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 class ProcessGroup:
     """A set of node processes started together and stopped together, never orphaned."""
 
@@ -116,7 +127,7 @@ class ProcessGroup:
         self._logs[name] = log
         self.processes[name] = subprocess.Popen(
             command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            env=self.env, start_new_session=True)
+            env=self.env, start_new_session=True, preexec_fn=_die_with_parent)
         return self.processes[name]
 
     def log_path(self, name: str) -> Path:
