@@ -23,6 +23,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'ir_link = cr_ir_link.ir_link_node:main',
         ],
     },
 )

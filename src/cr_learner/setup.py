@@ -23,6 +23,8 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'learner = cr_learner.learner_node:main',
+            'wheels = cr_learner.wheels_node:main',
         ],
     },
 )

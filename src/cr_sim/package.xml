@@ -8,20 +8,28 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>cr_interfaces</exec_depend>
+  <exec_depend>cr_learner</exec_depend>
+  <exec_depend>cr_vision</exec_depend>
+  <exec_depend>cr_ir_link</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
-  <exec_depend>cr_learner</exec_depend>
-  <exec_depend>cr_vision</exec_depend>
-  <exec_depend>cr_ir_link</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
 
+  <!-- mcap, mcap-ros2-support, zstandard and pettingzoo come from PyPI (requirements/python.txt);
+       rosdep has no keys for them -->
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -25,6 +25,8 @@ setup(
         'console_scripts': [
             'link_check = cr_sim.link_check_node:main',
             'reproduce = cr_sim.reproduce:main',
+            'simulator = cr_sim.sim_node:main',
+            'experiment = cr_sim.experiment:main',
             'recorder = cr_sim.recorder_node:main',
             'replay = cr_sim.replay_node:main',
             'cr_bag = cr_sim.bag_tools:main',

@@ -23,6 +23,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'vision = cr_vision.vision_node:main',
         ],
     },
 )

@@ -98,6 +98,8 @@ class TaskConfig:
     ``world``, ``camera`` and ``ir_profile`` default to the world engineer's defaults
     (``WorldConfig()``, ``CameraConfig()``, ``SIMULATION_PROFILE``). ``a0`` is the size mapping
     constant per robot (sender, receiver); ``None`` takes it from the camera calibration.
+    ``face_visits`` books the sender's face-visible states for Fig 4; a simulator node turns
+    it off (its vision nodes compute the states, and the bag analysis counts them).
     """
 
     vision: str = 'analytic'
@@ -106,6 +108,7 @@ class TaskConfig:
     camera: Any = None
     ir_profile: Any = None
     a0: Optional[tuple[float, float]] = None
+    face_visits: bool = True
 
     def __post_init__(self):
         if self.vision not in VISION_MODES:
@@ -232,7 +235,7 @@ class MatingTask:
         come from :meth:`observe`, or from the images of :meth:`render_images`.
         """
         states = self._states
-        if states is None:
+        if states is None and self.config.face_visits:
             states = self._states_of_images()
         self._states = None
         self._images = [None, None]
@@ -240,8 +243,8 @@ class MatingTask:
         self._steps += 1
         self._count(0, d_s)
         self._count(1, d_r)
-        st = states[SENDER]
-        if st.feature == _FACE:       # face_bin(), inlined: this runs every step
+        st = states[SENDER] if states is not None else None
+        if st is not None and st.feature == _FACE:   # face_bin(), inlined: runs every step
             a = int(st.angle * FACE_BINS)
             z = int(st.size * FACE_BINS)
             self._face[(a if a < FACE_BINS else FACE_BINS - 1) * FACE_BINS
@@ -316,7 +319,7 @@ class MatingTask:
     def count(self, i: int, decision) -> None:
         """Realtime mode: book one decision of robot ``i`` into the trial record."""
         self._count(i, decision)
-        if i == SENDER and self._images[SENDER] is not None:
+        if i == SENDER and self._images[SENDER] is not None and self.config.face_visits:
             from cr_vision.blobs import BlobConfig, extract_blobs
             from cr_vision.visual_state import state_from_blobs
             st = state_from_blobs(extract_blobs(self._images[SENDER], BlobConfig(

@@ -1,0 +1,211 @@
+"""learner: visual state and mating results -> one decision per 200 ms control step.
+
+Wraps :class:`cr_learner.agent.Agent` (all of the learning is there). Topics, relative to the
+robot's namespace:
+
+* ``vision/state`` (cr_interfaces/VisualState) in: each state is one control step; the
+  decision is published on ``learner/decision`` (cr_interfaces/Decision) with the state's
+  stamp. A state with the stamp of the last one is a retransmission: the same decision is
+  published again, nothing is learned twice; an older one is ignored.
+* ``mating_result`` (cr_interfaces/MatingResult) in, from this robot's IR link: a success is
+  the +1 of the mating (``Agent.mated()``).
+* ``/trial_event`` (cr_interfaces/TrialEvent) in, from the simulator: at the END of trial n
+  (after the mating result, when the trial ended in a mating) the agent begins the next
+  trial, and the node says so on ``learner/trial`` (TrialEvent START, trial n + 1; latched):
+  the lockstep simulator waits for both robots' word before it places them again.
+
+Bad input (a NaN or out-of-range value in a state, an unknown feature, a state from another
+robot's camera) is rejected before it reaches the agent and counted on ``/diagnostics``; the
+weights never see it. The learner state is checkpointed every ``checkpoint_every`` steps and
+at shutdown to ``checkpoint`` (when set), and ``resume:=true`` continues from that file.
+
+    ros2 run cr_learner learner --ros-args -r __ns:=/cr1 -p role:=sender -p seed:=1
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+from cr_interfaces.msg import Decision as DecisionMsg
+from cr_interfaces.msg import MatingResult, TrialEvent, VisualState as VisualStateMsg
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+
+from cr_learner import checkpoint
+from cr_learner.agent import Agent
+from cr_learner.config import ROLES, LearnerConfig
+from cr_vision.node_support import (LATCHED, STEP_QUEUE, ParameterError, diagnostics, float_param,
+                                   int_param, param, run)
+from cr_vision.visual_state import Feature, VisualState
+
+
+#: LearnerConfig fields exposed as parameters: (name, description).
+_CONFIG_PARAMS = (
+    ('alpha', 'learning rate of eq (3)'), ('gamma', 'discount factor of eqs (4), (5), (8)'),
+    ('lam', 'trace decay of eq (5)'), ('c_beta', 'speed of the increase of beta, eq (7)'),
+    ('beta_max', 'upper bound of beta, eq (7)'),
+    ('k_beta', 'intervals per state dimension for the visit counts of eq (7)'),
+    ('rbf_sigma', 'width of the RBFs of eq (2)'),
+    ('option_timeout', 'maximum primitive steps of an option'),
+    ('use_macros', 'the three options are selectable'),
+)
+
+
+def stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class LearnerNode(Node):
+
+    def __init__(self):
+        super().__init__('learner')
+        role = param(self, 'role', 'sender', 'the robot\'s role in the mating', ROLES)
+        seed = int_param(self, 'seed', 0, 0, 2**62, 'experiment seed; the stream is the role\'s')
+        defaults = LearnerConfig()
+        values = {}
+        for name, text in _CONFIG_PARAMS:
+            default = getattr(defaults, name)
+            self.declare_parameter(name, default, _descriptor(text))
+            values[name] = self.get_parameter(name).value
+        try:
+            config = LearnerConfig.from_dict({**defaults.to_dict(), **values, 'role': role})
+        except ValueError as err:
+            raise ParameterError(str(err)) from None
+        self.checkpoint_path = param(self, 'checkpoint', '', 'checkpoint file (\'\' = none)')
+        self.checkpoint_every = int_param(self, 'checkpoint_every', 500, 1, 10**9,
+                                          'control steps between checkpoints')
+        resume = param(self, 'resume', False, 'continue from the checkpoint file when it exists')
+        self.compute_delay = float_param(self, 'compute_delay', 0.0, 0.0, 10.0,
+                                         's between a state and its decision (Table II: 0.24)')
+        frame = param(self, 'camera_frame', '',
+                      "expected header.frame_id of the states ('' = <namespace>/camera)")
+        self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
+
+        if resume and self.checkpoint_path and os.path.exists(self.checkpoint_path):
+            self.agent = checkpoint.load(self.checkpoint_path)
+            if self.agent.config != config or self.agent.seed != seed:
+                raise ParameterError(f'checkpoint {self.checkpoint_path} was made with another '
+                                     'configuration or seed than the parameters give')
+            self.get_logger().info(f'resumed from {self.checkpoint_path} at step '
+                                   f'{self.agent.n_steps}')
+        else:
+            self.agent = Agent(config, seed)
+
+        self.counters = {'steps': 0, 'matings': 0, 'retransmitted': 0, 'stale': 0,
+                         'rejected_state': 0, 'rejected_frame': 0}
+        self.trial = 0            # the trial the simulator says is running
+        self.mated_trial = -1     # the trial of the last mating this agent learned from
+        self.ready_for = 0        # the trial this agent has begun
+        self.pending_end = None   # an END of a mated trial that waits for our mating result
+        self.last_stamp = -1
+        self.last_decision = None
+
+        self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
+        self.trial_pub = self.create_publisher(TrialEvent, 'learner/trial', LATCHED)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(VisualStateMsg, 'vision/state', self.on_state, STEP_QUEUE)
+        self.create_subscription(MatingResult, 'mating_result', self.on_mating_result, STEP_QUEUE)
+        self.create_subscription(TrialEvent, '/trial_event', self.on_trial_event, 100)
+        self.create_timer(1.0, self.publish_diagnostics)
+        self.announce_ready()
+
+    # -- control step ----------------------------------------------------------------------
+    def on_state(self, msg: VisualStateMsg) -> None:
+        t = stamp_ns(msg.header.stamp)
+        if t == self.last_stamp and self.last_decision is not None:
+            self.counters['retransmitted'] += 1
+            self.decision_pub.publish(self.last_decision)
+            return
+        if t < self.last_stamp:
+            self.counters['stale'] += 1
+            return
+        if msg.header.frame_id != self.camera_frame:
+            self.counters['rejected_frame'] += 1
+            self.get_logger().warn(f'state from frame {msg.header.frame_id!r} rejected',
+                                   throttle_duration_sec=5.0)
+            return
+        try:
+            decision = self.agent.step(VisualState(Feature(msg.feature), msg.angle, msg.size,
+                                                   msg.bearing, msg.area))
+        except ValueError as err:
+            self.counters['rejected_state'] += 1
+            self.get_logger().warn(f'state rejected: {err}', throttle_duration_sec=5.0)
+            return
+        self.counters['steps'] += 1
+        self.last_stamp = t
+        self.last_decision = DecisionMsg(
+            header=msg.header, trial=self.trial, step=self.agent.n_steps - 1,
+            action=decision.action, option=decision.option, searching=decision.searching,
+            learning=decision.learning, attempt=decision.attempt,
+            beta=float(decision.beta), q_values=list(decision.q_values),
+            td_error=decision.td_error, reward=decision.reward)
+        if self.compute_delay > 0.0:
+            self._delayed(self.last_decision)
+        else:
+            self.decision_pub.publish(self.last_decision)
+        if self.checkpoint_path and self.agent.n_steps % self.checkpoint_every == 0:
+            self.save_checkpoint()
+
+    def _delayed(self, msg: DecisionMsg) -> None:
+        """Publish ``msg`` after the computational delay (the paper's robot: 240 ms)."""
+        def fire():
+            timer.cancel()
+            self.destroy_timer(timer)
+            self.decision_pub.publish(msg)
+        timer = self.create_timer(self.compute_delay, fire)
+
+    # -- trials ----------------------------------------------------------------------------
+    def on_mating_result(self, msg: MatingResult) -> None:
+        if not msg.success or self.mated_trial == self.trial:
+            return
+        self.agent.mated()
+        self.mated_trial = self.trial
+        self.counters['matings'] += 1
+        if self.pending_end is not None:
+            self.finish_trial(self.pending_end)
+
+    def on_trial_event(self, msg: TrialEvent) -> None:
+        if msg.kind == TrialEvent.START:
+            self.trial = msg.trial
+        elif msg.kind == TrialEvent.END and msg.trial >= self.ready_for:
+            self.trial = msg.trial
+            if not msg.truncated and self.mated_trial != msg.trial:
+                self.pending_end = msg.trial      # our mating result is still on its way
+            else:
+                self.finish_trial(msg.trial)
+
+    def finish_trial(self, trial: int) -> None:
+        self.pending_end = None
+        self.agent.begin_trial()
+        self.ready_for = trial + 1
+        self.announce_ready()
+        if self.checkpoint_path:
+            self.save_checkpoint()
+
+    def announce_ready(self) -> None:
+        self.trial_pub.publish(TrialEvent(kind=TrialEvent.START, trial=self.ready_for))
+
+    # -- housekeeping ----------------------------------------------------------------------
+    def save_checkpoint(self) -> None:
+        checkpoint.save(self.agent, self.checkpoint_path)
+
+    def publish_diagnostics(self) -> None:
+        self.diag_pub.publish(diagnostics(self, self.counters))
+
+    def on_shutdown(self) -> None:
+        if self.checkpoint_path:
+            self.save_checkpoint()
+        self.publish_diagnostics()
+
+
+def _descriptor(text):
+    from rcl_interfaces.msg import ParameterDescriptor
+    return ParameterDescriptor(description=text + ' (validated by LearnerConfig)')
+
+
+def main(args=None):
+    return run(LearnerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""wheels: the learner's decision -> wheel velocities (m/s) per Table I, with limits and a watchdog.
+
+Subscribes ``learner/decision`` (cr_interfaces/Decision); publishes ``wheels/cmd``
+(cr_interfaces/WheelVelocities, stamped with the decision's stamp). The mapping is
+:func:`cr_learner.actions.wheel_velocities` (Table I, pairs read as (right, left)); each
+wheel is clipped to ``max_wheel_speed``. When no decision has arrived for ``watchdog_timeout``
+seconds of wall time, the robot is stopped: a zero command flagged ``watchdog`` (stamped with
+the node's clock), repeated every ``watchdog_timeout`` until decisions come back. A decision
+with an action outside 0..8 is rejected and counted on ``/diagnostics``.
+
+    ros2 run cr_learner wheels --ros-args -r __ns:=/cr1
+"""
+import sys
+
+from cr_interfaces.msg import Decision, WheelVelocities
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from std_msgs.msg import Header
+
+from cr_learner.actions import N_PRIMITIVES, wheel_velocities
+from cr_vision.node_support import STEP_QUEUE, diagnostics, float_param, run
+
+
+
+class WheelsNode(Node):
+
+    def __init__(self):
+        super().__init__('wheels')
+        self.max_speed = float_param(self, 'max_wheel_speed', 0.25, 0.0, 2.0,
+                                     'm/s, limit of each wheel\'s speed')
+        timeout = float_param(self, 'watchdog_timeout', 1.0, 0.01, 60.0,
+                              's of wall time without a decision before the robot is stopped')
+        self.counters = {'commands': 0, 'watchdog_stops': 0, 'clipped': 0, 'rejected_action': 0}
+        self.cmd_pub = self.create_publisher(WheelVelocities, 'wheels/cmd', STEP_QUEUE)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Decision, 'learner/decision', self.on_decision, STEP_QUEUE)
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.watchdog = self.create_timer(timeout, self.on_watchdog, clock=self.wall)
+        self.create_timer(1.0, self.publish_diagnostics, clock=self.wall)
+
+    def on_decision(self, msg: Decision) -> None:
+        if not 0 <= msg.action < N_PRIMITIVES:
+            self.counters['rejected_action'] += 1
+            self.get_logger().warn(f'decision with action {msg.action} rejected',
+                                   throttle_duration_sec=5.0)
+            return
+        self.watchdog.reset()
+        right, left = wheel_velocities(msg.action)
+        limited = (max(-self.max_speed, min(self.max_speed, v)) for v in (right, left))
+        right_l, left_l = limited
+        if (right_l, left_l) != (right, left):
+            self.counters['clipped'] += 1
+        self.counters['commands'] += 1
+        self.cmd_pub.publish(WheelVelocities(header=msg.header, right=right_l, left=left_l))
+
+    def on_watchdog(self) -> None:
+        self.counters['watchdog_stops'] += 1
+        self.cmd_pub.publish(WheelVelocities(
+            header=Header(stamp=self.get_clock().now().to_msg()), right=0.0, left=0.0, watchdog=True))
+
+    def publish_diagnostics(self) -> None:
+        self.diag_pub.publish(diagnostics(self, self.counters))
+
+    on_shutdown = publish_diagnostics
+
+
+def main(args=None):
+    return run(WheelsNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
