@@ -54,7 +54,8 @@ REJECT_REASONS = (
     'unexpected',       # ACKNOWLEDGE/CONFIRM for no pending exchange (late, stale, unsolicited)
     'bad_payload',      # REQUEST/ACKNOWLEDGE payload that is not UTF-8 JSON
 )
-EVENTS = ('handshakes_started', 'matings', 'timeouts', 'superseded', 'attempts_ignored')
+EVENTS = ('handshakes_started', 'matings', 'timeouts', 'superseded', 'attempts_ignored',
+          'attempts_repeated')
 
 
 def pack(from_id: int, to_id: int, sequence: int, kind: int, payload: bytes) -> bytes:
@@ -171,6 +172,7 @@ class Handshake:
         self.timeout_ns = int(round(timeout_s * 1e9))
         self.payload = bytes(payload)
         self.counters = Counters([f'frames_rejected_{r}' for r in REJECT_REASONS] + list(EVENTS))
+        self._last_attempt_stamp_ns = None
         self.pending: _Exchange | None = None
         self._next_sequence = 1
         self._last_accepted = dict.fromkeys(KIND_NAMES, 0)  # per kind, from the partner
@@ -181,10 +183,18 @@ class Handshake:
         return None if self.pending is None else self.pending.deadline_ns
 
     def on_attempt(self, now_ns: int, stamp_ns: int) -> tuple[list[Frame], list[Outcome]]:
-        """The learner attempts to mate: send a REQUEST; a pending exchange is superseded."""
+        """The learner attempts to mate: send a REQUEST; a pending exchange is superseded.
+
+        The same attempt again (a decision repeated with its stamp, as the learner does when
+        the lockstep simulator sends a step again) starts nothing: one attempt, one handshake.
+        """
         if self.role != SENDER:
             self.counters.add('attempts_ignored')
             return [], []
+        if stamp_ns == self._last_attempt_stamp_ns:
+            self.counters.add('attempts_repeated')
+            return [], []
+        self._last_attempt_stamp_ns = stamp_ns
         outcomes = self.on_time(now_ns)
         if self.pending is not None:
             self.counters.add('superseded')

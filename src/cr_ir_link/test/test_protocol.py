@@ -261,3 +261,14 @@ def test_invalid_configuration_names_the_parameter(kwargs, name):
         Handshake(**config)
     Handshake(1, 2, 'sender', 10.0)  # the bounds
     Handshake(255, 1, 'receiver', 0.0011)
+
+
+def test_a_repeated_attempt_starts_no_second_handshake():
+    sender = protocol.Handshake(1, 2, protocol.SENDER, 0.1, b'{}')
+    frames, _ = sender.on_attempt(0, 200_000_000)
+    assert len(frames) == 1
+    assert sender.on_attempt(1_000, 200_000_000) == ([], [])
+    assert sender.counters['attempts_repeated'] == 1
+    assert sender.counters['handshakes_started'] == 1
+    frames, outcomes = sender.on_attempt(2_000, 400_000_000)   # the next step's attempt
+    assert len(frames) == 1 and outcomes[0].reason == 'superseded'

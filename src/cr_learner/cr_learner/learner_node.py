@@ -93,8 +93,8 @@ class LearnerNode(Node):
 
         self.counters = {'steps': 0, 'matings': 0, 'retransmitted': 0, 'stale': 0,
                          'rejected_state': 0, 'rejected_frame': 0}
-        self.trial = 0            # the trial the simulator says is running
-        self.mated_trial = -1     # the trial of the last mating this agent learned from
+        self.trial = 0            # the trial the simulator says is running (for telemetry)
+        self.mated = False        # this agent learned from a mating since its trial began
         self.ready_for = 0        # the trial this agent has begun
         self.pending_end = None   # an END of a mated trial that waits for our mating result
         self.last_stamp = -1
@@ -156,10 +156,11 @@ class LearnerNode(Node):
 
     # -- trials ----------------------------------------------------------------------------
     def on_mating_result(self, msg: MatingResult) -> None:
-        if not msg.success or self.mated_trial == self.trial:
+        """A success is the +1 of the mating (once per trial, whenever it arrives)."""
+        if not msg.success or self.mated:
             return
         self.agent.mated()
-        self.mated_trial = self.trial
+        self.mated = True
         self.counters['matings'] += 1
         if self.pending_end is not None:
             self.finish_trial(self.pending_end)
@@ -169,13 +170,14 @@ class LearnerNode(Node):
             self.trial = msg.trial
         elif msg.kind == TrialEvent.END and msg.trial >= self.ready_for:
             self.trial = msg.trial
-            if not msg.truncated and self.mated_trial != msg.trial:
+            if not msg.truncated and not self.mated:
                 self.pending_end = msg.trial      # our mating result is still on its way
             else:
                 self.finish_trial(msg.trial)
 
     def finish_trial(self, trial: int) -> None:
         self.pending_end = None
+        self.mated = False
         self.agent.begin_trial()
         self.ready_for = trial + 1
         self.announce_ready()

@@ -7,7 +7,9 @@ all of it is there). For each robot namespace (``robots``, sender first) it publ
 (cr_interfaces/WheelVelocities) and ``<ns>/learner/decision``; is the IR channel between
 ``<ns>/ir/tx`` and the partner's ``ir/rx``, relaying a frame only when the IR geometry
 allows; and runs the trials, announced on ``/trial_event`` (TrialEvent START/END; the first
-trial starts once ``trial_event_subscribers`` nodes listen).
+trial starts once ``trial_event_subscribers`` nodes listen and, when a ``recorder`` node is
+named, once it has subscribed to every topic of ``recorded_topics``: the bag then holds every
+message from the first step on).
 ``~/reset_trial`` (cr_interfaces/ResetTrial) aborts the running trial.
 
 Two modes (parameter ``mode``):
@@ -33,14 +35,20 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import deque
+
+import numpy as np
 
 from builtin_interfaces.msg import Time
 from cr_interfaces.msg import Decision, IrFrame, TrialEvent, WheelVelocities
 from cr_interfaces.srv import ResetTrial
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterDescriptor
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Image
 
@@ -75,6 +83,7 @@ class StepExchange:
         self.commands = [None, None]
         self.ir = None          # None: no attempt; else [forward, backward] as drawn so far
         self.ir_phase = None    # 'request', 'acknowledge', 'confirm', 'done'
+        self.frames = []        # IR frames stamped with this step, not yet taken
         self.mated = False
         self.published_wall = 0.0
 
@@ -112,6 +121,14 @@ class SimulatorNode(Node):
             self, 'trial_event_subscribers', 2, 0, 100,
             'subscribers of /trial_event to wait for before the first trial (the learners, '
             'plus any observer that must see every trial, e.g. the experiment launcher)')
+        self.recorder = param(self, 'recorder', '',
+                              "fully qualified name of a recorder node ('' = none) that must "
+                              'subscribe to each of recorded_topics before the first trial')
+        self.declare_parameter('recorded_topics', Parameter.Type.STRING_ARRAY,
+                               ParameterDescriptor(description='topics the recorder records'))
+        recorded = self.get_parameter_or('recorded_topics', None)
+        self.recorded_topics = [t for t in (recorded.value if recorded is not None else None)
+                                or [] if t] if self.recorder else []
         self.camera_phase = float_param(self, 'camera_phase', 0.1, 0.0, 0.2,
                                         's, realtime: receiver camera lag behind the sender')
         self.task = MatingTask(seed, TaskConfig(
@@ -152,6 +169,7 @@ class SimulatorNode(Node):
         self.done = False
         self.exit_code = 0
         self.latest_commands = [(0.0, 0.0), (0.0, 0.0)]
+        self.timing = [CommandTiming(), CommandTiming()]
         self.create_timer(0.05, self.on_tick, clock=self.wall)
         self.create_timer(1.0, self.publish_diagnostics, clock=self.wall)
         if self.mode == 'realtime':
@@ -161,14 +179,26 @@ class SimulatorNode(Node):
 
     # -- start-up: wait until both robots' nodes are there -----------------------------------
     def graph_ready(self) -> bool:
+        if any(not self.recorder_subscribes(t) for t in self.recorded_topics):
+            return False
         for n in self.ns:
-            if (self.count_subscribers(f'{n}/camera/image_raw') < 1
+            if (self.count_subscribers(f'{n}/camera/image_raw')
+                    < 1 + self.recorded(f'{n}/camera/image_raw')
                     or self.count_publishers(f'{n}/wheels/cmd') < 1
                     or self.count_publishers(f'{n}/learner/decision') < 1):
                 return False
-        if self.count_subscribers('/trial_event') < self.event_subscribers:
+        if (self.count_subscribers('/trial_event')
+                < self.event_subscribers + self.recorded('/trial_event')):
             return False
         return all(r >= 0 for r in self.ready_for)
+
+    def recorded(self, topic: str) -> int:
+        """1 if the recorder subscribes to ``topic`` (it then counts among its subscribers)."""
+        return int(topic in self.recorded_topics)
+
+    def recorder_subscribes(self, topic: str) -> bool:
+        return any(f'{e.node_namespace.rstrip("/")}/{e.node_name}' == self.recorder
+                   for e in self.get_subscriptions_info_by_topic(topic))
 
     def on_tick(self) -> None:
         """Wall-clock housekeeping: start, retransmissions, silent robots, realtime cameras."""
@@ -215,7 +245,7 @@ class SimulatorNode(Node):
     def end_trial(self, record) -> None:
         self.counters['trials'] += 1
         self.event_pub.publish(TrialEvent(
-            header=self.header(), kind=TrialEvent.END, trial=record.trial,
+            header=self.header(), kind=TrialEvent.END, trial=record.trial, steps=record.steps,
             reward=[float(r) for r in record.reward], actions=[int(a) for a in record.actions],
             learning_time=[float(t) for t in record.learning_time], truncated=record.truncated))
         text = (f'trial {record.trial}: {"mated" if record.mated else "truncated"} after '
@@ -301,8 +331,10 @@ class SimulatorNode(Node):
             return
         if ex.decisions[i] is None:
             ex.decisions[i] = msg
-            if i == SENDER and msg.attempt:
-                ex.ir, ex.ir_phase = [None, None], 'request'
+            if i == SENDER:
+                if msg.attempt:
+                    ex.ir, ex.ir_phase = [None, None], 'request'
+                self.settle_ir()
             self.maybe_advance()
 
     def on_command(self, i: int, msg: WheelVelocities) -> None:
@@ -317,8 +349,11 @@ class SimulatorNode(Node):
                 self.latest_commands[i] = (0.0, 0.0)
             return
         self.latest_commands[i] = v
+        if self.mode == 'realtime':
+            self.timing[i].command(self.get_clock().now().nanoseconds, to_ns(msg.header.stamp))
+            return
         ex = self.exchange
-        if self.mode != 'lockstep' or ex is None or self.phase != 'running':
+        if ex is None or self.phase != 'running':
             return
         if to_ns(msg.header.stamp) != ex.stamp_ns:
             self.counters['stale'] += 1
@@ -346,24 +381,11 @@ class SimulatorNode(Node):
         """A frame emitted by robot i: relay it to the partner when the IR geometry allows."""
         partner = 1 - i
         ex = self.exchange
-        if self.mode == 'lockstep' and ex is not None and ex.ir_phase is not None \
-                and to_ns(msg.header.stamp) == ex.stamp_ns:
-            expected = {'request': (SENDER, IrFrame.REQUEST),
-                        'acknowledge': (RECEIVER, IrFrame.ACKNOWLEDGE),
-                        'confirm': (SENDER, IrFrame.CONFIRM)}.get(ex.ir_phase)
-            if expected == (i, msg.kind):
-                if ex.ir_phase == 'request':
-                    ex.ir[0] = passed = self.task.transmit(SENDER, RECEIVER)
-                    ex.ir_phase = 'acknowledge' if passed else 'done'
-                elif ex.ir_phase == 'acknowledge':
-                    ex.ir[1] = passed = self.task.transmit(RECEIVER, SENDER)
-                    ex.ir_phase = 'confirm' if passed else 'done'
-                else:
-                    passed = True   # the sender -> receiver direction passed at this step
-                    ex.ir_phase = 'done'
-                self.relay(i, partner, msg, passed)
-                self.maybe_advance()
-                return
+        if self.mode == 'lockstep' and ex is not None and to_ns(msg.header.stamp) == ex.stamp_ns:
+            # a frame of this step's exchange; it may come before the sender's decision does
+            ex.frames.append((i, msg))
+            self.settle_ir()
+            return
         if self.mode == 'realtime' and self.phase == 'running':
             # as it arrives: REQUEST and ACKNOWLEDGE are drawn against the channel model, a
             # CONFIRM that gets through ends the trial in a mating
@@ -377,6 +399,41 @@ class SimulatorNode(Node):
             return
         # a frame that is not part of the step's exchange (e.g. a forged one): geometry only
         self.relay(i, partner, msg, self.task.in_cone(i, partner))
+
+    def settle_ir(self) -> None:
+        """Lockstep: take the step's frames in the handshake's order, drawing each direction
+        against the IR channel in the batch engine's order (forward, then backward)."""
+        ex = self.exchange
+        if ex is None or ex.decisions[SENDER] is None:
+            return                      # the frames wait for the sender's decision
+        expected = {'request': (SENDER, IrFrame.REQUEST),
+                    'acknowledge': (RECEIVER, IrFrame.ACKNOWLEDGE),
+                    'confirm': (SENDER, IrFrame.CONFIRM)}
+        progressed = True
+        while progressed and ex.frames:
+            progressed = False
+            for k, (i, msg) in enumerate(ex.frames):
+                if expected.get(ex.ir_phase) != (i, msg.kind):
+                    continue
+                del ex.frames[k]
+                if ex.ir_phase == 'request':
+                    ex.ir[0] = passed = self.task.transmit(SENDER, RECEIVER)
+                    ex.ir_phase = 'acknowledge' if passed else 'done'
+                elif ex.ir_phase == 'acknowledge':
+                    ex.ir[1] = passed = self.task.transmit(RECEIVER, SENDER)
+                    ex.ir_phase = 'confirm' if passed else 'done'
+                else:
+                    passed = True   # the sender -> receiver direction passed at this step
+                    ex.ir_phase = 'done'
+                self.relay(i, 1 - i, msg, passed)
+                progressed = True
+                break
+        if ex.ir_phase in (None, 'done'):
+            # frames outside the handshake (no attempt, or after it settled): geometry only
+            for i, msg in ex.frames:
+                self.relay(i, 1 - i, msg, self.task.in_cone(i, 1 - i))
+            ex.frames.clear()
+        self.maybe_advance()
 
     def relay(self, i: int, partner: int, msg: IrFrame, passed: bool) -> None:
         if passed:
@@ -429,9 +486,45 @@ class SimulatorNode(Node):
                       else self.get_clock().now().to_msg())
 
     def publish_diagnostics(self) -> None:
-        self.diag_pub.publish(diagnostics(self, self.counters))
+        values = dict(self.counters)
+        if self.mode == 'realtime':
+            for i, timing in enumerate(self.timing):
+                values.update({f'{self.ns[i].strip("/")}_{k}': v for k, v in timing.summary().items()})
+        self.diag_pub.publish(diagnostics(self, values))
 
-    on_shutdown = publish_diagnostics
+    def on_shutdown(self) -> None:
+        """The last counters; then, before the process ends, wait (bounded) until every
+        subscriber acknowledged the last trial events and counters (the recorder too)."""
+        self.publish_diagnostics()
+        for pub in (self.event_pub, self.diag_pub):
+            pub.wait_for_all_acked(Duration(seconds=5.0))
+
+
+class CommandTiming:
+    """Realtime: how long a camera frame takes to become a wheel command, and how regular the
+    commands are (the 200 ms control period of a robot as the world sees it)."""
+
+    def __init__(self, keep: int = 20000):
+        self.latency_ns = deque(maxlen=keep)
+        self.period_ns = deque(maxlen=keep)
+        self.last_ns = None
+
+    def command(self, now_ns: int, stamp_ns: int) -> None:
+        self.latency_ns.append(now_ns - stamp_ns)
+        if self.last_ns is not None:
+            self.period_ns.append(now_ns - self.last_ns)
+        self.last_ns = now_ns
+
+    def summary(self) -> dict:
+        if len(self.period_ns) < 2:
+            return {}
+        lat = np.array(self.latency_ns) / 1e6
+        per = np.array(self.period_ns) / 1e6
+        return {'latency_p50_ms': round(float(np.percentile(lat, 50)), 3),
+                'latency_p99_ms': round(float(np.percentile(lat, 99)), 3),
+                'period_mean_ms': round(float(per.mean()), 3),
+                'period_jitter_p99_ms': round(float(np.percentile(np.abs(per - 200.0), 99)), 3),
+                'commands': len(self.latency_ns)}
 
 
 class _Stopped:

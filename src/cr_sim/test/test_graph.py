@@ -10,93 +10,62 @@ from __future__ import annotations
 import dataclasses
 import math
 import signal
-import time
 from pathlib import Path
 
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 
-from cr_interfaces.msg import IrFrame, TrialEvent, VisualState
+from cr_interfaces.msg import IrFrame, VisualState
 from cr_ir_link import protocol
 from cr_learner import checkpoint
 from cr_learner.agent import Agent
 from cr_learner.config import LearnerConfig
-from cr_sim.experiment import start_graph
+from cr_sim.graph_run import GraphRun, start_graph
 from cr_sim.graph import ROBOTS, graph_nodes
 from cr_sim.mating_task import MatingTask, TaskConfig, run_trials
-from cr_sim.processes import ProcessGroup
-from diagnostic_msgs.msg import DiagnosticArray
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 SEED = 1
+#: Every topic of a robot namespace, with its type.
+ROBOT_TOPICS = (('camera/image_raw', 'sensor_msgs/msg/Image'),
+                ('pose', 'geometry_msgs/msg/PoseStamped'),
+                ('vision/blobs', 'cr_interfaces/msg/Blobs'),
+                ('vision/state', 'cr_interfaces/msg/VisualState'),
+                ('learner/decision', 'cr_interfaces/msg/Decision'),
+                ('learner/trial', 'cr_interfaces/msg/TrialEvent'),
+                ('wheels/cmd', 'cr_interfaces/msg/WheelVelocities'),
+                ('ir/tx', 'cr_interfaces/msg/IrFrame'),
+                ('ir/rx', 'cr_interfaces/msg/IrFrame'),
+                ('mating_result', 'cr_interfaces/msg/MatingResult'))
 
 
-class GraphRun:
-    """The graph of one run plus this test's own node (in its own rclpy context)."""
-
-    def __init__(self, run_dir: Path, trials: int, seed: int = SEED, use_macros: bool = True):
-        self.run_dir = run_dir
-        self.specs = graph_nodes(seed=seed, trials=trials, use_macros=use_macros, run_dir=run_dir,
-                                 observers=1)
-        self.group = ProcessGroup(run_dir / 'logs')
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = Node('graph_test', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.ends: dict[int, TrialEvent] = {}
-        self.diagnostics: dict[str, dict] = {}
-        self.node.create_subscription(TrialEvent, '/trial_event', self._on_event, 100)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
-        start_graph(self.group, self.specs, run_dir)
-
-    def _on_event(self, msg):
-        if msg.kind == TrialEvent.END:
-            self.ends[msg.trial] = msg
-
-    def _on_diag(self, msg):
-        for status in msg.status:
-            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
-
-    def spin_until(self, predicate, timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            failed = {n: c for n, c in self.group.exited().items() if n != 'simulator' or c}
-            assert not failed, f'{failed} exited; log: {self.group.log_text(next(iter(failed)))}'
-            assert time.monotonic() < deadline, f'timed out waiting for {what}'
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def finish(self, timeout: float) -> None:
-        """Wait until the simulator has run its trials and exited 0; then stop the graph."""
-        self.spin_until(lambda: 'simulator' in self.group.exited(), timeout, 'the run to end')
-        assert self.group.exited()['simulator'] == 0, self.group.log_text('simulator')
-        for _ in range(10):   # the last diagnostics
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def counter(self, node: str, key: str) -> int:
-        return int(self.diagnostics.get(node, {}).get(key, 0))
-
-    def close(self) -> dict:
-        codes = self.group.stop()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-        return codes
+def graph_run(run_dir: Path, trials: int, seed: int = SEED) -> GraphRun:
+    """A lockstep run with macros, with this test as an observer of every trial."""
+    return GraphRun(graph_nodes(seed=seed, trials=trials, use_macros=True, run_dir=run_dir,
+                                observers=1), run_dir)
 
 
 @pytest.fixture(scope='module')
 def macros_run(tmp_path_factory):
     """100 lockstep trials with macros; what the graph looked like while it ran."""
-    run = GraphRun(tmp_path_factory.mktemp('macros'), trials=100)
+    run = graph_run(tmp_path_factory.mktemp('macros'), trials=100)
     try:
-        run.spin_until(lambda: len(run.ends) >= 1, 120, 'the first trial')
-        run.nodes = {(ns, name) for name, ns in run.node.get_node_names_and_namespaces()}
-        run.topics = dict(run.node.get_topic_names_and_types())
-        run.finish(timeout=900)
+        expected = {('/', 'simulator')} | {(ns, name) for ns, _, _ in ROBOTS
+                                            for name in ('vision', 'learner', 'wheels', 'ir_link')}
+
+        def graph_seen():
+            run.nodes = {(ns, name) for name, ns in run.node.get_node_names_and_namespaces()}
+            run.topics = dict(run.node.get_topic_names_and_types())
+            return expected <= run.nodes and all(
+                f'{ns}/{topic}' in run.topics for ns, _, _ in ROBOTS for topic, _ in ROBOT_TOPICS)
+        run.spin_until(graph_seen, 120, 'every node and topic of the graph')
+        run.wait_finished(timeout=900)
+        mated = sum(1 for e in run.ends.values() if not e.truncated)
+        run.spin_until(lambda: all(run.counter(f'{ns}/{node}', 'matings') >= mated
+                                   for ns, _, _ in ROBOTS for node in ('learner', 'ir_link')),
+                       10, 'the last diagnostics')
     finally:
-        run.codes = run.close()
+        run.codes = run.close(check=False)
     return run
 
 
@@ -104,15 +73,7 @@ def test_graph_has_every_node_and_topic_in_both_namespaces(macros_run):
     for ns, _, _ in ROBOTS:
         for name in ('vision', 'learner', 'wheels', 'ir_link'):
             assert (ns, name) in macros_run.nodes
-        for topic, type_name in (('camera/image_raw', 'sensor_msgs/msg/Image'),
-                                 ('pose', 'geometry_msgs/msg/PoseStamped'),
-                                 ('vision/blobs', 'cr_interfaces/msg/Blobs'),
-                                 ('vision/state', 'cr_interfaces/msg/VisualState'),
-                                 ('learner/decision', 'cr_interfaces/msg/Decision'),
-                                 ('wheels/cmd', 'cr_interfaces/msg/WheelVelocities'),
-                                 ('ir/tx', 'cr_interfaces/msg/IrFrame'),
-                                 ('ir/rx', 'cr_interfaces/msg/IrFrame'),
-                                 ('mating_result', 'cr_interfaces/msg/MatingResult')):
+        for topic, type_name in ROBOT_TOPICS:
             assert macros_run.topics.get(f'{ns}/{topic}') == [type_name], f'{ns}/{topic}'
     assert ('/', 'simulator') in macros_run.nodes
     assert macros_run.topics['/clock'] == ['rosgraph_msgs/msg/Clock']
@@ -155,7 +116,7 @@ def test_first_20_trials_equal_the_batch_engine(macros_run):
 
 
 def test_learner_killed_and_restarted_resumes_from_its_checkpoint(tmp_path):
-    run = GraphRun(tmp_path, trials=8)
+    run = graph_run(tmp_path, trials=8)
     try:
         run.spin_until(lambda: len(run.ends) >= 3, 300, 'three trials')
         ckpt = tmp_path / 'cr1_learner.npz'
@@ -167,7 +128,7 @@ def test_learner_killed_and_restarted_resumes_from_its_checkpoint(tmp_path):
         resumed = type(spec)(spec.name, spec.package, spec.executable, spec.namespace,
                              {**spec.params, 'resume': True}, spec.remaps)
         start_graph(run.group, [resumed], tmp_path / 'restart')
-        run.finish(timeout=600)
+        run.wait_finished(timeout=600)
         assert sorted(run.ends) == list(range(8))
         log = run.group.log_text('cr1/learner')
         assert f'resumed from {ckpt} at step {saved.n_steps}' in log
@@ -175,12 +136,12 @@ def test_learner_killed_and_restarted_resumes_from_its_checkpoint(tmp_path):
         assert final.n_steps > saved.n_steps
         assert all(math.isfinite(v) for v in final.theta.flat)
     finally:
-        codes = run.close()
+        codes = run.close(check=False)
     assert all(code == 0 for code in codes.values()), codes
 
 
 def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
-    run = GraphRun(tmp_path, trials=4)
+    run = graph_run(tmp_path, trials=4)
     try:
         run.spin_until(lambda: run.counter('/cr1/learner', 'steps') > 0
                        or len(run.ends) >= 1, 120, 'the first steps')
@@ -210,8 +171,10 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
             forged['/cr1' if frame.to_id == 1 else '/cr2'].publish(frame_to_msg(frame))
         run.spin_until(lambda: run.counter('/cr1/learner', 'rejected_state') >= 3, 60,
                        'the NaN states to be counted')
-        run.finish(timeout=600)
+        run.wait_finished(timeout=600)
         mated = sum(1 for e in run.ends.values() if not e.truncated)
+        run.spin_until(lambda: all(run.counter(f'{ns}/learner', 'matings') >= mated
+                                   for ns, _, _ in ROBOTS), 10, 'the last diagnostics')
         for ns, _, _ in ROBOTS:
             assert run.counter(f'{ns}/learner', 'matings') == mated
         rejected = sum(int(v) for ns in ('/cr1', '/cr2')
@@ -221,5 +184,5 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
         final = checkpoint.load(tmp_path / 'cr1_learner.npz')
         assert all(math.isfinite(v) for v in final.theta.flat)
     finally:
-        codes = run.close()
+        codes = run.close(check=False)
     assert all(code == 0 for code in codes.values()), codes
