@@ -186,3 +186,23 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
     finally:
         codes = run.close(check=False)
     assert all(code == 0 for code in codes.values()), codes
+
+
+def test_realtime_graph_runs_asynchronously_and_mates(tmp_path):
+    """Wall clock, each robot's camera on its own 200 ms timer, the hardware-like IR profile."""
+    run = GraphRun(graph_nodes(seed=SEED, trials=2, mode='realtime', use_macros=True,
+                               run_dir=tmp_path, observers=1), tmp_path)
+    try:
+        run.wait_finished(timeout=900)
+        assert sorted(run.ends) == [0, 1]
+        run.spin_until(lambda: run.counter('/simulator', 'cr1_commands') > 0, 10,
+                       'the realtime timing diagnostics')
+        sim = run.diagnostics['/simulator']
+        for robot in ('cr1', 'cr2'):
+            assert 150.0 < float(sim[f'{robot}_period_mean_ms']) < 260.0, sim
+            assert float(sim[f'{robot}_latency_p50_ms']) >= 0.0
+        mated = sum(1 for e in run.ends.values() if not e.truncated)
+        assert mated >= 1
+    finally:
+        codes = run.close(check=False)
+    assert all(code == 0 for code in codes.values()), codes
