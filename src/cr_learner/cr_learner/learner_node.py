@@ -28,14 +28,12 @@ import sys
 
 from cr_interfaces.msg import Decision as DecisionMsg
 from cr_interfaces.msg import MatingResult, TrialEvent, VisualState as VisualStateMsg
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
 
 from cr_learner import checkpoint
 from cr_learner.agent import Agent
 from cr_learner.config import ROLES, LearnerConfig
-from cr_vision.node_support import (LATCHED, STEP_QUEUE, ParameterError, diagnostics, float_param,
-                                   int_param, param, run)
+from cr_vision.node_support import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
+                                   int_param, param, run, stamp_ns)
 from cr_vision.visual_state import Feature, VisualState
 
 
@@ -51,11 +49,7 @@ _CONFIG_PARAMS = (
 )
 
 
-def stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-class LearnerNode(Node):
+class LearnerNode(GraphNode):
 
     def __init__(self):
         super().__init__('learner')
@@ -70,7 +64,8 @@ class LearnerNode(Node):
         try:
             config = LearnerConfig.from_dict({**defaults.to_dict(), **values, 'role': role})
         except ValueError as err:
-            raise ParameterError(str(err)) from None
+            name = str(err).split()[0]        # LearnerConfig names the field first
+            raise ParameterError(f"parameter '{name}': {err}") from None
         self.checkpoint_path = param(self, 'checkpoint', '', 'checkpoint file (\'\' = none)')
         self.checkpoint_every = int_param(self, 'checkpoint_every', 500, 1, 10**9,
                                           'control steps between checkpoints')
@@ -102,11 +97,9 @@ class LearnerNode(Node):
 
         self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
         self.trial_pub = self.create_publisher(TrialEvent, 'learner/trial', LATCHED)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(VisualStateMsg, 'vision/state', self.on_state, STEP_QUEUE)
         self.create_subscription(MatingResult, 'mating_result', self.on_mating_result, STEP_QUEUE)
         self.create_subscription(TrialEvent, '/trial_event', self.on_trial_event, 100)
-        self.create_timer(1.0, self.publish_diagnostics)
         self.announce_ready()
 
     # -- control step ----------------------------------------------------------------------
@@ -191,13 +184,10 @@ class LearnerNode(Node):
     def save_checkpoint(self) -> None:
         checkpoint.save(self.agent, self.checkpoint_path)
 
-    def publish_diagnostics(self) -> None:
-        self.diag_pub.publish(diagnostics(self, self.counters))
-
     def on_shutdown(self) -> None:
         if self.checkpoint_path:
             self.save_checkpoint()
-        self.publish_diagnostics()
+        super().on_shutdown()
 
 
 def _descriptor(text):

@@ -13,17 +13,15 @@ with an action outside 0..8 is rejected and counted on ``/diagnostics``.
 import sys
 
 from cr_interfaces.msg import Decision, WheelVelocities
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from std_msgs.msg import Header
 
 from cr_learner.actions import N_PRIMITIVES, wheel_velocities
-from cr_vision.node_support import STEP_QUEUE, diagnostics, float_param, run
+from cr_vision.node_support import STEP_QUEUE, GraphNode, float_param, run
 
 
 
-class WheelsNode(Node):
+class WheelsNode(GraphNode):
 
     def __init__(self):
         super().__init__('wheels')
@@ -33,11 +31,9 @@ class WheelsNode(Node):
                               's of wall time without a decision before the robot is stopped')
         self.counters = {'commands': 0, 'watchdog_stops': 0, 'clipped': 0, 'rejected_action': 0}
         self.cmd_pub = self.create_publisher(WheelVelocities, 'wheels/cmd', STEP_QUEUE)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Decision, 'learner/decision', self.on_decision, STEP_QUEUE)
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.watchdog = self.create_timer(timeout, self.on_watchdog, clock=self.wall)
-        self.create_timer(1.0, self.publish_diagnostics, clock=self.wall)
 
     def on_decision(self, msg: Decision) -> None:
         if not 0 <= msg.action < N_PRIMITIVES:
@@ -58,11 +54,6 @@ class WheelsNode(Node):
         self.counters['watchdog_stops'] += 1
         self.cmd_pub.publish(WheelVelocities(
             header=Header(stamp=self.get_clock().now().to_msg()), right=0.0, left=0.0, watchdog=True))
-
-    def publish_diagnostics(self) -> None:
-        self.diag_pub.publish(diagnostics(self, self.counters))
-
-    on_shutdown = publish_diagnostics
 
 
 def main(args=None):

@@ -811,6 +811,13 @@ def format_info(info: BagInfo) -> str:
     return '\n'.join(lines)
 
 
+def format_summary(info: BagInfo) -> str:
+    """One line: the bag's path, topics, messages, size and duration (and if not closed)."""
+    return (f'{info.path}: {len(info.topics)} topics, {info.message_count} messages, '
+            f'{_human_size(info.size)}, {info.duration / 1e9:.1f} s'
+            + ('' if info.closed else ' (not closed: cr_bag reindex rebuilds it)'))
+
+
 def default_bag_name(now: Optional[float] = None) -> str:
     """``rosbag2_YYYY_MM_DD-HH_MM_SS``, the name ``ros2 bag record`` picks."""
     return time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S', time.localtime(now))

@@ -16,8 +16,12 @@ Per trial, from the bag:
 
 * ``/trial_event`` (END): trial, reward, actions, learning time per robot, truncated
   (a trial that ends untruncated ended with a mating); trials without an END are dropped;
+  a START's stamp is the stamp of its trial's first step;
 * ``<robot>/learner/decision`` of both robots: control steps of the trial (sender), losses of
-  vision (reward < 0), search steps, the sender's attempts;
+  vision (reward < 0), search steps, the sender's attempts; a decision belongs to the trial
+  whose START stamp is the last one at or before its own (its ``trial`` field can still name
+  the previous trial at the first step), and one sent again for a retransmitted image (the
+  same stamp) counts once;
 * ``<sender>/vision/state``: the sender's face-visible states, binned 5 x 5 (angle, size)
   like the batch engine (:func:`cr_sim.mating_task.face_bin`), counted at the sender's
   learning steps; a decision is matched to its state by the header stamp.
@@ -28,6 +32,7 @@ to be sourced. Errors are one line on stderr and exit status 1.
 from __future__ import annotations
 
 import argparse
+import bisect
 import sys
 from collections import defaultdict
 from typing import Optional, Sequence
@@ -37,6 +42,7 @@ import numpy as np
 from .bag import BagError, BagReader, format_info, reindex
 
 TRIAL_EVENT_TOPIC = '/trial_event'
+TRIAL_START = 1        #: cr_interfaces/TrialEvent.START
 TRIAL_END = 2          #: cr_interfaces/TrialEvent.END
 FACE = 2               #: cr_interfaces/VisualState.FACE
 
@@ -55,22 +61,32 @@ def trial_records(reader: BagReader, sender: str = '/cr1', receiver: str = '/cr2
     state_topic = f'{sender}/vision/state'
     decision_topics = {f'{sender}/learner/decision': 0, f'{receiver}/learner/decision': 1}
     ends = {}
+    starts = {}                   # trial -> stamp of its first step
     states = {}                   # sender's states by stamp: (feature, angle, size)
-    decisions = []                # (robot, decision)
+    decisions = {}                # (robot, stamp) -> decision: a retransmission counts once
     for msg, obj in reader.decoded([TRIAL_EVENT_TOPIC, state_topic, *decision_topics]):
         if msg.topic == TRIAL_EVENT_TOPIC:
             if obj.kind == TRIAL_END:
                 ends[int(obj.trial)] = obj
+            elif obj.kind == TRIAL_START:
+                starts[int(obj.trial)] = _stamp(obj.header)
         elif msg.topic == state_topic:
             states[_stamp(obj.header)] = (int(obj.feature), float(obj.angle), float(obj.size))
         else:
-            decisions.append((decision_topics[msg.topic], obj))
+            decisions[decision_topics[msg.topic], _stamp(obj.header)] = obj
 
     per_trial = defaultdict(lambda: {'steps': 0, 'losses': [0, 0], 'search': [0, 0],
                                      'attempts': 0,
                                      'face': np.zeros((FACE_BINS, FACE_BINS), dtype=np.int64)})
-    for robot, d in decisions:
-        t = per_trial[int(d.trial)]
+    first_steps = sorted((stamp, trial) for trial, stamp in starts.items())
+    first_stamps = [stamp for stamp, _ in first_steps]
+
+    def trial_of(stamp: int, decision) -> int:
+        i = bisect.bisect_right(first_stamps, stamp) - 1
+        return first_steps[i][1] if i >= 0 else int(decision.trial)
+
+    for (robot, stamp), d in decisions.items():
+        t = per_trial[trial_of(stamp, d)]
         if d.reward < 0:
             t['losses'][robot] += 1
         if d.searching:

@@ -4,14 +4,18 @@
     python -m cr_sim.experiment --trials 100 --conditions macros --seed 3
 
 For each condition it starts the simulator and, per robot namespace, vision, learner, wheels
-and ir_link (the processes of :func:`cr_sim.graph.graph_nodes`; with ``--record`` also the
-recorder), in an isolated ROS domain (localhost-only discovery, a domain id no other run on
-this machine holds). It follows ``/trial_event`` with a progress bar, and when the simulator
-has run the trials it stops every process (SIGINT, then SIGTERM, then SIGKILL: no orphans).
-Ctrl-C stops them the same way. It then prints a summary (reward per trial, actions per
-mating, learning time), writes ``trials.csv`` and ``summary.json`` under ``--out`` and, with
-both conditions, the plots. The exit code is 0 when every node ran and stopped cleanly, 1 when
-a node failed (its log is printed), 130 on Ctrl-C.
+and ir_link (the processes of :func:`cr_sim.graph.graph_nodes`), and the recorder (unless
+``--no-record``), in an isolated ROS domain (localhost-only discovery, a domain id no other
+run on this machine holds). The recorder writes every topic (or those of
+``--record-topics``) to the MCAP bag ``<out>/<condition>/bag``; the first trial starts only
+once it has subscribed, so the bag holds every step. An existing bag is never overwritten:
+the launcher refuses before it starts anything. It follows ``/trial_event`` with a progress
+bar, and when the simulator has run the trials it stops every process (SIGINT, then SIGTERM,
+then SIGKILL: no orphans). Ctrl-C stops them the same way. It then prints a summary (reward
+per trial, actions per mating, learning time) and each bag's path and size, writes
+``trials.csv`` and ``summary.json`` under ``--out`` and, with both conditions, the plots.
+The exit code is 0 when every node ran and stopped cleanly, 1 when a node failed (its log is
+printed) or a bag exists, 130 on Ctrl-C.
 """
 from __future__ import annotations
 
@@ -24,10 +28,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Optional
 
-import yaml
-
-from cr_sim.graph import MODES, default_params_file, graph_nodes
-from cr_sim.processes import ProcessGroup, claim_domain_id, ros_args
+from cr_sim.bag import BagReader, bag_files_in, format_summary
+from cr_sim.graph import MODES, graph_nodes
+from cr_sim.graph_run import GraphRun, NodeFailed
+from cr_sim.processes import claim_domain_id
 
 CONDITIONS = {'macros': True, 'no-macros': False}
 
@@ -47,84 +51,60 @@ class TrialResult:
     truncated: bool
 
 
-class NodeFailed(RuntimeError):
-    pass
+class BagExists(RuntimeError):
+    """A condition's bag directory already holds a bag."""
+
+
+def bag_dir(out: Path, condition: str) -> Path:
+    """Where the recorder writes the bag of one condition."""
+    return Path(out) / condition / 'bag'
+
+
+def check_no_bag(out: Path, conditions) -> None:
+    """Raise BagExists when the bag directory of one of ``conditions`` holds a bag."""
+    for condition in conditions:
+        path = bag_dir(out, condition)
+        if bag_files_in(path):
+            raise BagExists(f'{path} already holds a bag; refusing to overwrite it '
+                            f'(choose another --out, or --no-record)')
 
 
 def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
-                  record: bool = False, progress: bool = True, timeout: float = 0.0,
-                  params_file: Optional[Path] = None, compute_delay: float = 0.0,
-                  on_trial=None) -> list[TrialResult]:
+                  record: bool = False, record_topics=(), progress: bool = True,
+                  timeout: float = 0.0, params_file: Optional[Path] = None,
+                  compute_delay: float = 0.0, on_trial=None) -> list[TrialResult]:
     """Run one condition's graph until ``trials`` trials have ended; raise NodeFailed if a node
-    fails. ``timeout`` (s, 0 = none) bounds the whole run."""
-    import rclpy
-    from rclpy.node import Node
-    from cr_interfaces.msg import TrialEvent
-
+    fails. ``record``: to :func:`bag_dir` (``record_topics``: exact names, empty = all); an
+    existing bag raises BagExists before anything starts. ``timeout`` (s, 0 = none) bounds
+    the whole run."""
+    if record:
+        check_no_bag(out, [condition])
     run_dir = out / condition
-    run_dir.mkdir(parents=True, exist_ok=True)
     run_info = {'condition': condition, 'seed': seed, 'trials': trials, 'mode': mode}
     specs = graph_nodes(seed=seed, trials=trials, mode=mode, use_macros=CONDITIONS[condition],
-                        run_dir=run_dir, record=record, run_info=run_info,
-                        compute_delay=compute_delay, observers=1)
+                        run_dir=run_dir, record=record, record_topics=record_topics,
+                        run_info=run_info, compute_delay=compute_delay, observers=1)
     results: list[TrialResult] = []
     bar = _progress_bar(trials, condition, progress)
-    rclpy.init()
-    node = Node(f'experiment_{condition.replace("-", "_")}')
 
-    def on_event(msg):
-        if msg.kind != TrialEvent.END or any(r.trial == msg.trial for r in results):
-            return
-        results.append(TrialResult(condition, msg.trial, *msg.reward, *(int(a) for a in msg.actions),
-                                   *msg.learning_time, msg.truncated))
+    def on_end(msg):
+        results.append(TrialResult(condition, msg.trial, *msg.reward,
+                                   *(int(a) for a in msg.actions), *msg.learning_time,
+                                   msg.truncated))
         bar.update(1)
         bar.set_postfix(reward=f'{msg.reward[0]:+.0f}', actions=int(msg.actions[0]))
         if on_trial is not None:
             on_trial(results[-1])
 
-    node.create_subscription(TrialEvent, '/trial_event', on_event, 100)
-    group = ProcessGroup(run_dir / 'logs')
-    stopping = False
+    run = GraphRun(specs, run_dir, params_file, on_end=on_end)
+    finished = False
     try:
-        start_graph(group, specs, run_dir, params_file)
-        deadline = time.monotonic() + timeout if timeout else None
-        while True:
-            rclpy.spin_once(node, timeout_sec=0.05)
-            exited = group.exited()
-            if 'simulator' in exited and exited['simulator'] == 0:
-                rclpy.spin_once(node, timeout_sec=0.2)   # the last trial event
-                break
-            failed = {n: c for n, c in exited.items() if c != 0 or n != 'simulator'}
-            if failed:
-                name, code = next(iter(failed.items()))
-                raise NodeFailed(f'{name} exited with code {code} during the run; its log:\n'
-                                 + group.log_text(name)[-3000:])
-            if deadline and time.monotonic() > deadline:
-                raise NodeFailed(f'the run did not finish within {timeout:.0f} s')
-        stopping = True
+        run.wait_finished(timeout)
+        finished = True
     finally:
         bar.close()
-        codes = group.stop()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    bad = {n: c for n, c in codes.items() if c != 0}
-    if stopping and bad:
-        name = next(iter(bad))
-        raise NodeFailed(f'{name} did not stop cleanly (exit {bad[name]}); its log:\n'
-                         + group.log_text(name)[-3000:])
+        run.close(check=finished)
     return sorted(results, key=lambda r: r.trial)
-
-
-def start_graph(group: ProcessGroup, specs, run_dir: Path, params_file: Optional[Path] = None):
-    """Start every process of ``specs``: the shared parameter file, then the run's own."""
-    params_file = params_file or default_params_file()
-    for spec in specs:
-        overrides = Path(run_dir) / 'params' / f'{spec.name.replace("/", "_")}.yaml'
-        overrides.parent.mkdir(parents=True, exist_ok=True)
-        overrides.write_text(yaml.safe_dump(spec.params_yaml()))
-        group.start(spec.name, spec.package, spec.executable, ros_args(
-            namespace=spec.namespace or None, params_files=[params_file, overrides],
-            remaps=spec.remaps))
 
 
 def _progress_bar(total: int, condition: str, enabled: bool):
@@ -194,7 +174,10 @@ def parse_args(argv=None):
     p.add_argument('--compute-delay', type=float, default=0.0,
                    help='s between a state and its decision in each learner (paper: 0.24)')
     p.add_argument('--out', type=Path, default=None, help='output folder (runs/<time>)')
-    p.add_argument('--record', action='store_true', help='record each condition to MCAP')
+    p.add_argument('--no-record', action='store_true',
+                   help='do not record (default: each condition to <out>/<condition>/bag)')
+    p.add_argument('--record-topics', nargs='+', default=[], metavar='TOPIC',
+                   help='topics to record (exact names; default: every topic)')
     p.add_argument('--timeout', type=float, default=0.0, help='s per condition (0 = none)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -223,6 +206,13 @@ def main(argv=None) -> int:
     domain, _lock = claim_domain_id()
     print(f'experiment: {args.trials} {args.mode} trials per condition ({", ".join(args.conditions)}), '
           f'seed {args.seed}, ROS_DOMAIN_ID={domain}, output {args.out}', flush=True)
+    record = not args.no_record
+    if record:
+        try:
+            check_no_bag(args.out, args.conditions)
+        except BagExists as err:
+            print(f'experiment: {err}', file=sys.stderr)
+            return 1
     results: dict[str, list[TrialResult]] = {}
     code = 0
     t0 = time.monotonic()
@@ -230,12 +220,16 @@ def main(argv=None) -> int:
         for condition in args.conditions:
             tc = time.monotonic()
             results[condition] = run_condition(
-                condition, args.trials, args.seed, args.mode, args.out, record=args.record,
-                progress=not args.no_progress, timeout=args.timeout,
-                params_file=args.params_file, compute_delay=args.compute_delay)
+                condition, args.trials, args.seed, args.mode, args.out, record=record,
+                record_topics=args.record_topics, progress=not args.no_progress,
+                timeout=args.timeout, params_file=args.params_file,
+                compute_delay=args.compute_delay)
             steps = sum(r.learning_time_sender for r in results[condition]) / 0.2
             print(f'{condition}: {len(results[condition])} trials in {time.monotonic() - tc:.1f} s '
                   f'wall ({steps:.0f} learning steps of the sender)', flush=True)
+            if record:
+                info = BagReader(bag_dir(args.out, condition)).info()
+                print(f'{condition}: bag {format_summary(info)}', flush=True)
     except NodeFailed as err:
         print(f'experiment: FAILED: {err}', file=sys.stderr)
         code = 1

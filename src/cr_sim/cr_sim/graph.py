@@ -9,6 +9,10 @@ The graph: one ``simulator`` (root namespace) and, per robot, ``vision``, ``lear
 optionally the ``recorder``. Every node reads the shared parameter file
 (``config/mating.yaml``, ``/**`` wildcards plus per-robot sections); what varies per run
 (seed, trials, mode, macros, checkpoints) is given on top of it.
+
+When recording, the simulator also waits, before the first trial, until the recorder has
+subscribed to every topic of :func:`step_topics` that it records: the bag then holds every
+message of every step and trial, from the first one on.
 """
 from __future__ import annotations
 
@@ -16,7 +20,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Optional, Sequence
 
 from cr_learner.config import LearnerConfig
 
@@ -26,6 +30,9 @@ MODES = ('lockstep', 'realtime')
 #: The per-robot nodes: (name, package, executable).
 ROBOT_NODES = (('vision', 'cr_vision', 'vision'), ('learner', 'cr_learner', 'learner'),
                ('wheels', 'cr_learner', 'wheels'), ('ir_link', 'cr_ir_link', 'ir_link'))
+#: Per robot (relative to its namespace), the topics of a control step and of the IR handshake.
+ROBOT_STEP_TOPICS = ('camera/image_raw', 'pose', 'vision/blobs', 'vision/state',
+                     'learner/decision', 'wheels/cmd', 'ir/tx', 'ir/rx', 'mating_result')
 
 
 @dataclass(frozen=True)
@@ -69,22 +76,43 @@ def default_params_file() -> Path:
     return Path(__file__).resolve().parent.parent / 'config' / 'mating.yaml'
 
 
+def step_topics(mode: str = 'lockstep') -> list[str]:
+    """Every topic whose messages make up the steps and trials of a run (``/clock`` only in
+    lockstep mode): a recording must hold each of their messages."""
+    return (['/clock'] if mode == 'lockstep' else []) + ['/trial_event'] + [
+        f'{ns}/{topic}' for ns, _, _ in ROBOTS for topic in ROBOT_STEP_TOPICS]
+
+
 def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macros: bool = True,
                 run_dir: Optional[os.PathLike] = None, resume: bool = False,
-                record: bool = False, run_info: Optional[dict] = None,
-                compute_delay: float = 0.0, observers: int = 0) -> list[NodeSpec]:
+                record: bool = False, record_topics: Sequence[str] = (),
+                run_info: Optional[dict] = None, compute_delay: float = 0.0,
+                observers: int = 0) -> list[NodeSpec]:
     """Every process of one run. ``run_dir`` holds checkpoints (and the bag when recording).
 
+    ``record_topics``: the topics to record (exact names; empty = every topic).
     ``observers``: nodes outside the graph (the launcher, a test) that must see every
-    ``/trial_event``; the simulator waits for them, the learners and the recorder.
+    ``/trial_event``; the simulator waits for them and the learners, and when recording for
+    the recorder's subscriptions to the recorded :func:`step_topics`.
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
     lockstep = mode == 'lockstep'
-    nodes = [NodeSpec('simulator', 'cr_sim', 'simulator', '', {
-        'seed': seed, 'trials': trials, 'mode': mode,
-        'trial_event_subscribers': len(ROBOTS) + observers + (1 if record else 0),
-        **({} if lockstep else {'ir_profile': 'hardware'})})]
+    recorder = None
+    if record:
+        if run_dir is None:
+            raise ValueError('recording needs a run_dir (the bag is written there)')
+        recorder = NodeSpec('recorder', 'cr_sim', 'recorder', '', {
+            'output': str(Path(run_dir) / 'bag'),
+            'run_info': json.dumps(run_info or {}, sort_keys=True), 'use_sim_time': False,
+            **({'topics': list(record_topics)} if record_topics else {})})
+    simulator = {'seed': seed, 'trials': trials, 'mode': mode,
+                 'trial_event_subscribers': len(ROBOTS) + observers,
+                 **({} if lockstep else {'ir_profile': 'hardware'})}
+    recorded = [t for t in step_topics(mode) if not record_topics or t in record_topics]
+    if recorder is not None and recorded:
+        simulator.update(recorder=recorder.fully_qualified_name, recorded_topics=recorded)
+    nodes = [NodeSpec('simulator', 'cr_sim', 'simulator', '', simulator)]
     for ns, robot_id, role in ROBOTS:
         learner = {'seed': seed, 'role': role, 'use_macros': use_macros, 'resume': resume,
                    'compute_delay': compute_delay}
@@ -99,11 +127,6 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
         for name, package, executable in ROBOT_NODES:
             nodes.append(NodeSpec(f'{ns.strip("/")}/{name}', package, executable, ns,
                                   per_node[name]))
-    if record:
-        if run_dir is None:
-            raise ValueError('recording needs a run_dir (the bag is written there)')
-        nodes.append(NodeSpec('recorder', 'cr_sim', 'recorder', '', {
-            'output': str(Path(run_dir) / 'bag'),
-            'run_info': json.dumps(run_info or {}, sort_keys=True),
-            'use_sim_time': False}))
+    if recorder is not None:
+        nodes.append(recorder)
     return nodes

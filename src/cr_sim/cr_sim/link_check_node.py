@@ -11,24 +11,18 @@ every type, had its service call answered and seen the partner report the same
 """
 import sys
 
-import rclpy
-import rclpy.duration
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from std_msgs.msg import Bool, Header
 
 from cr_interfaces import msg as crm
 from cr_interfaces.srv import ResetTrial
+from cr_vision.node_support import LATCHED, float_param, int_param, param, run
 
 #: Every message type of cr_interfaces.
 MESSAGE_TYPES = (crm.Blob, crm.Blobs, crm.VisualState, crm.WheelVelocities, crm.Decision,
                  crm.IrFrame, crm.MatingResult, crm.TrialEvent)
 
-#: Latched, so a late subscriber still gets the sample.
-LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
-                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def sample_messages(robot_id: int) -> dict:
@@ -73,21 +67,17 @@ class LinkCheck(Node):
 
     def __init__(self):
         super().__init__('link_check')
-        self.declare_parameter('robot_id', 1, ParameterDescriptor(
-            description='id of this robot (1 = sender, 2 = receiver)'))
-        self.declare_parameter('partner', '/cr2', ParameterDescriptor(
-            description='namespace of the partner robot'))
-        self.declare_parameter('timeout', 30.0, ParameterDescriptor(
-            description='s of wall time before giving up',
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)]))
-        self.robot_id = self.get_parameter('robot_id').value
-        partner = self.get_parameter('partner').value.rstrip('/')
-        partner_id = 3 - self.robot_id
-        self.expected = sample_messages(partner_id)
+        self.robot_id = int_param(self, 'robot_id', 1, 1, 2,
+                                  'id of this robot (1 = sender, 2 = receiver)')
+        partner = param(self, 'partner', '/cr2', 'namespace of the partner robot').rstrip('/')
+        timeout = float_param(self, 'timeout', 30.0, 0.1, 3600.0,
+                              's of wall time before giving up')
+        self.expected = sample_messages(3 - self.robot_id)
         self.verified = set()
         self.failures = []
         self.reset_answered = False
         self.done = False
+        self.exit_code = 0
 
         self._sample_publishers = []
         for msg_type, sample in sample_messages(self.robot_id).items():
@@ -105,8 +95,7 @@ class LinkCheck(Node):
         self._client = self.create_client(ResetTrial, f'{partner}/link_check/reset_trial')
         self._call = None
         self.create_timer(0.05, self._poll)
-        self._deadline = self.get_clock().now().nanoseconds + int(
-            self.get_parameter('timeout').value * 1e9)
+        self._deadline = self.get_clock().now().nanoseconds + int(timeout * 1e9)
 
     def _check(self, msg_type, msg):
         if msg == self.expected[msg_type]:
@@ -134,38 +123,33 @@ class LinkCheck(Node):
         if complete and not self._announced:
             self._verified_pub.publish(Bool(data=True))
             self._announced = True
-        if self.failures or (complete and self.partner_verified):
-            self.done = True
+        if self.failures:
+            self.finish()
+        elif complete and self.partner_verified:
+            self.finish()
         elif self.get_clock().now().nanoseconds > self._deadline:
             missing = sorted(t.__name__ for t in MESSAGE_TYPES if t not in self.verified)
             self.failures.append(f'timeout: missing {missing}, reset answered: '
-                                 f'{self.reset_answered}, partner verified: {self.partner_verified}')
-            self.done = True
+                                 f'{self.reset_answered}, partner verified: '
+                                 f'{self.partner_verified}')
+            self.finish()
+
+    def finish(self) -> None:
+        """Report; before going, let every reader acknowledge our samples and announcement."""
+        self.done = True
+        if self.failures:
+            for failure in self.failures:
+                self.get_logger().error(failure)
+            self.exit_code = 1
+            return
+        for pub in (*self._sample_publishers, self._verified_pub):
+            pub.wait_for_all_acked(Duration(seconds=5.0))
+        self.get_logger().info(
+            f'verified {len(self.verified)} message types and the reset_trial service of the partner')
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = LinkCheck()
-        while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        if node.failures:
-            for failure in node.failures:
-                node.get_logger().error(failure)
-            return 1
-        # the partner may still be waiting for our announcement: let it arrive before we go
-        node._verified_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
-        node.get_logger().info(
-            f'verified {len(node.verified)} message types and the reset_trial service of the partner')
-        return 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 130
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
+    return run(LinkCheck, args)
 
 
 if __name__ == '__main__':

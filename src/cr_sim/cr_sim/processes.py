@@ -134,7 +134,10 @@ class ProcessGroup:
         return self.log_dir / f'{name.replace("/", "_")}.log'
 
     def log_text(self, name: str) -> str:
-        self._logs[name].flush()
+        """Everything the process wrote so far (also after :meth:`stop`)."""
+        log = self._logs.get(name)
+        if log is not None and not log.closed:
+            log.flush()
         return self.log_path(name).read_text(errors='replace')
 
     def exited(self) -> dict[str, int]:

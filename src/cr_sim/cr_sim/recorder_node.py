@@ -23,7 +23,9 @@ Parameters:
                    states, decisions, /clock...), else the node's sim time at receipt. The
                    publish time is always the publisher's source timestamp.
 
-SIGINT or SIGTERM close the bag (summary, metadata.yaml) and exit 0.
+SIGINT or SIGTERM close the bag (summary, metadata.yaml) and exit 0, after writing what the
+subscriptions still hold (the messages already received, until none came for
+``DRAIN_QUIET`` s).
 
     ros2 run cr_sim recorder --ros-args -p output:=bags/run1 -p 'exclude:=[/rosout]'
 """
@@ -37,15 +39,20 @@ import time
 import rclpy
 import rclpy.logging
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from cr_sim import bag
+from cr_vision.node_support import run
 
 #: Depth of the recorder's subscriptions (history does not affect QoS compatibility).
 RECORD_DEPTH = 1000
+#: At shutdown: s without a new message after which the subscriptions count as drained...
+DRAIN_QUIET = 0.2
+#: ...and s of draining at most (publishers that keep publishing).
+DRAIN_LIMIT = 5.0
 
 
 def import_message_type(type_name: str):
@@ -184,9 +191,25 @@ class Recorder(Node):
             log_time = self.get_clock().now().nanoseconds
         self.writer.write(topic, data, log_time, publish_time)
 
-    def close(self) -> dict:
+    def drain(self) -> None:
+        """Write the messages the subscriptions hold but have not handed over yet."""
+        if not self.context.ok():
+            return
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        start = quiet_since = time.monotonic()
+        count = self.writer.message_count
+        while time.monotonic() - quiet_since < DRAIN_QUIET and \
+                time.monotonic() - start < DRAIN_LIMIT:
+            executor.spin_once(timeout_sec=DRAIN_QUIET / 4)
+            if self.writer.message_count != count:
+                count, quiet_since = self.writer.message_count, time.monotonic()
+        executor.remove_node(self)
+
+    def on_shutdown(self) -> dict:
+        """Called by :func:`cr_vision.node_support.run` after SIGINT/SIGTERM: drain, close."""
+        self.drain()
         meta = self.writer.close()
-        # after SIGINT/SIGTERM the context is gone: log to the console only, not to /rosout
         rclpy.logging.get_logger('recorder').info(
             f'closed {self.writer.path}: {meta["message_count"]} messages on '
             f'{len(meta["topics_with_message_count"])} topics')
@@ -194,23 +217,11 @@ class Recorder(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
     try:
-        node = Recorder()
-        rclpy.spin(node)
-        return 0
+        return run(Recorder, args)
     except bag.BagError as err:
         print(f'recorder: error: {err}', file=sys.stderr)
         return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

@@ -39,39 +39,29 @@ from collections import deque
 
 import numpy as np
 
-from builtin_interfaces.msg import Time
 from cr_interfaces.msg import Decision, IrFrame, TrialEvent, WheelVelocities
 from cr_interfaces.srv import ResetTrial
-from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Image
+from std_msgs.msg import Header
 
 from cr_ir_link.geometry import HARDWARE_PROFILE, SIMULATION_PROFILE
 from cr_sim.camera import CameraConfig
 from cr_sim.mating_task import RECEIVER, SENDER, STEP_SECONDS, MatingTask, TaskConfig
 from cr_sim.world import WorldConfig
-from cr_vision.node_support import (LATCHED, STEP_QUEUE, ParameterError, diagnostics, float_param,
-                                   int_param, param, run)
+from cr_vision.node_support import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
+                                   int_param, ns_stamp, param, run, stamp_ns)
 
 #: /trial_event: reliable, volatile, deep enough that no observer misses an event.
 EVENT_QUEUE = 1000
 STEP_NS = int(round(STEP_SECONDS * 1e9))
 MODES = ('lockstep', 'realtime')
 IR_PROFILES = {'simulation': SIMULATION_PROFILE, 'hardware': HARDWARE_PROFILE}
-
-
-def to_time(ns: int) -> Time:
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def to_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class StepExchange:
@@ -93,7 +83,7 @@ class StepExchange:
         return not self.decisions[SENDER].attempt or self.ir_phase == 'done'
 
 
-class SimulatorNode(Node):
+class SimulatorNode(GraphNode):
 
     def __init__(self):
         super().__init__('simulator')
@@ -148,7 +138,6 @@ class SimulatorNode(Node):
                           for n in self.ns]
         self.rx_pubs = [self.create_publisher(IrFrame, f'{n}/ir/rx', STEP_QUEUE) for n in self.ns]
         self.event_pub = self.create_publisher(TrialEvent, '/trial_event', EVENT_QUEUE)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.clock_pub = (self.create_publisher(ClockMsg, '/clock', STEP_QUEUE)
                           if self.mode == 'lockstep' else None)
         self.ready_for = [-1, -1]
@@ -171,7 +160,6 @@ class SimulatorNode(Node):
         self.latest_commands = [(0.0, 0.0), (0.0, 0.0)]
         self.timing = [CommandTiming(), CommandTiming()]
         self.create_timer(0.05, self.on_tick, clock=self.wall)
-        self.create_timer(1.0, self.publish_diagnostics, clock=self.wall)
         if self.mode == 'realtime':
             self.create_timer(STEP_SECONDS, self.on_realtime_world, clock=self.wall)
             self.camera_timers = [None, None]
@@ -296,12 +284,12 @@ class SimulatorNode(Node):
     def start_step(self) -> None:
         self.exchange = StepExchange(self.step_ns)
         self.exchange_retransmits = 0
-        self.clock_pub.publish(ClockMsg(clock=to_time(self.step_ns)))
+        self.clock_pub.publish(ClockMsg(clock=ns_stamp(self.step_ns)))
         self.images = self.task.render_images()
         self.publish_views()
 
     def publish_views(self, missing_only: bool = False, robots=(SENDER, RECEIVER)) -> None:
-        stamp = to_time(self.step_ns)
+        stamp = ns_stamp(self.step_ns)
         poses = self.task.poses
         for i in robots:
             if missing_only and self.exchange.decisions[i] is not None \
@@ -326,7 +314,7 @@ class SimulatorNode(Node):
         ex = self.exchange
         if ex is None or self.phase != 'running':
             return
-        if to_ns(msg.header.stamp) != ex.stamp_ns:
+        if stamp_ns(msg.header.stamp) != ex.stamp_ns:
             self.counters['stale'] += 1
             return
         if ex.decisions[i] is None:
@@ -350,12 +338,12 @@ class SimulatorNode(Node):
             return
         self.latest_commands[i] = v
         if self.mode == 'realtime':
-            self.timing[i].command(self.get_clock().now().nanoseconds, to_ns(msg.header.stamp))
+            self.timing[i].command(self.get_clock().now().nanoseconds, stamp_ns(msg.header.stamp))
             return
         ex = self.exchange
         if ex is None or self.phase != 'running':
             return
-        if to_ns(msg.header.stamp) != ex.stamp_ns:
+        if stamp_ns(msg.header.stamp) != ex.stamp_ns:
             self.counters['stale'] += 1
             return
         if ex.commands[i] is None:
@@ -381,7 +369,7 @@ class SimulatorNode(Node):
         """A frame emitted by robot i: relay it to the partner when the IR geometry allows."""
         partner = 1 - i
         ex = self.exchange
-        if self.mode == 'lockstep' and ex is not None and to_ns(msg.header.stamp) == ex.stamp_ns:
+        if self.mode == 'lockstep' and ex is not None and stamp_ns(msg.header.stamp) == ex.stamp_ns:
             # a frame of this step's exchange; it may come before the sender's decision does
             ex.frames.append((i, msg))
             self.settle_ir()
@@ -481,23 +469,22 @@ class SimulatorNode(Node):
 
     # -- housekeeping -----------------------------------------------------------------------
     def header(self):
-        from std_msgs.msg import Header
-        return Header(stamp=to_time(self.step_ns) if self.mode == 'lockstep'
+        return Header(stamp=ns_stamp(self.step_ns) if self.mode == 'lockstep'
                       else self.get_clock().now().to_msg())
 
-    def publish_diagnostics(self) -> None:
+    def diagnostic_values(self) -> dict:
         values = dict(self.counters)
         if self.mode == 'realtime':
             for i, timing in enumerate(self.timing):
-                values.update({f'{self.ns[i].strip("/")}_{k}': v for k, v in timing.summary().items()})
-        self.diag_pub.publish(diagnostics(self, values))
+                values.update({f'{self.ns[i].strip("/")}_{k}': v
+                               for k, v in timing.summary().items()})
+        return values
 
     def on_shutdown(self) -> None:
-        """The last counters; then, before the process ends, wait (bounded) until every
-        subscriber acknowledged the last trial events and counters (the recorder too)."""
-        self.publish_diagnostics()
-        for pub in (self.event_pub, self.diag_pub):
-            pub.wait_for_all_acked(Duration(seconds=5.0))
+        """Before the process ends, wait (bounded) until every subscriber acknowledged the
+        last trial events (the recorder too); then the final counters."""
+        self.event_pub.wait_for_all_acked(Duration(seconds=5.0))
+        super().on_shutdown()
 
 
 class CommandTiming:

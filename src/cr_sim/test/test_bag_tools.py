@@ -42,7 +42,8 @@ def synthetic_run(path, trials=TRIALS, run_info=None):
     t = T0
     step = 0
     for k in range(trials):
-        put('/trial_event', stamp(TrialEvent(kind=TrialEvent.START, trial=k), t), t)
+        # as the simulator stamps it: with the stamp of the trial's first step
+        put('/trial_event', stamp(TrialEvent(kind=TrialEvent.START, trial=k), t + STEP_NS), t)
         n = k + 3
         face = np.zeros((5, 5), dtype=int)
         learning = [0, 0]
@@ -78,7 +79,7 @@ def synthetic_run(path, trials=TRIALS, run_info=None):
                              losses=tuple(losses), search=(1, 1), truncated=truncated,
                              lt=tuple(lt), face=face))
     # a trial that never ended is left out
-    put('/trial_event', stamp(TrialEvent(kind=TrialEvent.START, trial=trials), t), t + 3)
+    put('/trial_event', stamp(TrialEvent(kind=TrialEvent.START, trial=trials), t + STEP_NS), t + 3)
     w.close()
     return expected
 

@@ -1,15 +1,12 @@
 """Issue 2's first integration test: /cr1 and /cr2 exchange every cr_interfaces type over DDS.
 
-Both link_check nodes run as the installed executables in their own processes; this test's
-own node also reads both robots' samples and checks them field by field.
+Both link_check nodes run as the installed executables in their own processes; each checks
+the samples of the other field by field against :func:`sample_messages` and calls the other's
+``reset_trial`` service, and exits 0 only when all of it arrived intact.
 """
-import time
-
 import pytest
-import rclpy
-from rclpy.node import Node
 
-from cr_sim.link_check_node import LATCHED, MESSAGE_TYPES, sample_messages
+from cr_sim.link_check_node import MESSAGE_TYPES
 from cr_sim.processes import ProcessGroup, ros_args
 
 pytestmark = pytest.mark.ros
@@ -20,29 +17,17 @@ def test_two_namespaces_exchange_every_message(tmp_path):
         for robot_id, ns, partner in ((1, '/cr1', '/cr2'), (2, '/cr2', '/cr1')):
             group.start(ns, 'cr_sim', 'link_check', ros_args(
                 namespace=ns, params={'robot_id': robot_id, 'partner': partner, 'timeout': 60.0}))
-
-        rclpy.init()
-        try:
-            node = Node('link_check_observer')
-            received = {}
-            for ns in ('/cr1', '/cr2'):
-                for msg_type in MESSAGE_TYPES:
-                    node.create_subscription(
-                        msg_type, f'{ns}/link_check/{msg_type.__name__}',
-                        lambda m, key=(ns, msg_type): received.__setitem__(key, m), LATCHED)
-            deadline = time.monotonic() + 60.0
-            while len(received) < 2 * len(MESSAGE_TYPES) and time.monotonic() < deadline:
-                rclpy.spin_once(node, timeout_sec=0.1)
-            node.destroy_node()
-        finally:
-            rclpy.shutdown()
-
-        for robot_id, ns in ((1, '/cr1'), (2, '/cr2')):
-            expected = sample_messages(robot_id)
-            for msg_type in MESSAGE_TYPES:
-                assert received.get((ns, msg_type)) == expected[msg_type], (ns, msg_type.__name__)
-
         for ns in ('/cr1', '/cr2'):
-            code = group.wait(ns, timeout=60.0)
+            code = group.wait(ns, timeout=90.0)
             assert code == 0, group.log_text(ns)
-            assert 'verified 8 message types' in group.log_text(ns)
+            assert f'verified {len(MESSAGE_TYPES)} message types' in group.log_text(ns)
+
+
+def test_a_mismatched_sample_fails_the_check(tmp_path):
+    """The partner of /cr1 claims to be robot 1 too: its samples differ from robot 2's."""
+    with ProcessGroup(tmp_path) as group:
+        for ns, partner in (('/cr1', '/cr2'), ('/cr2', '/cr1')):
+            group.start(ns, 'cr_sim', 'link_check', ros_args(
+                namespace=ns, params={'robot_id': 1, 'partner': partner, 'timeout': 30.0}))
+        assert group.wait('/cr1', timeout=60.0) == 1
+        assert 'expected' in group.log_text('/cr1')

@@ -1,15 +1,18 @@
-"""What every node of the graph shares: parameter descriptors, diagnostics, a main loop.
+"""What every node of the graph shares: QoS, parameters, diagnostics, stamps, a main loop.
 
 It sits in cr_vision only because that is the lowest package every node package depends on;
 it holds no vision logic.
 
 * ``STEP_QUEUE`` and ``LATCHED``: the two kinds of QoS the graph uses;
-* :func:`float_param`, :func:`int_param` declare a parameter with a descriptor and a range;
-* :func:`diagnostics` turns a dict of counters into a ``/diagnostics`` message;
+* :func:`float_param`, :func:`int_param`, :func:`param` declare a parameter with a
+  descriptor (and a range); a refused value raises :class:`ParameterError` naming it;
+* :class:`GraphNode`: a node with counters, reported on ``/diagnostics`` every second of wall
+  time and once more, marked final, at shutdown;
+* :func:`stamp_ns`, :func:`ns_stamp`: header stamps to and from integer nanoseconds;
 * :func:`run` is the whole ``main()`` of a node: init, construct, spin until SIGINT, SIGTERM
   or the node sets ``done``; call the node's ``on_shutdown()`` (flush what it holds) and exit
-  with the node's ``exit_code`` (default 0). An invalid parameter stops the node at start
-  with one line naming it, and exit code 2.
+  with the node's ``exit_code`` (default 0). A node that cannot start (an invalid parameter,
+  an unparsable command line) stops with one line saying why, and exit code 2.
 """
 from __future__ import annotations
 
@@ -18,8 +21,11 @@ import sys
 from typing import Callable
 
 import rclpy
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -30,8 +36,9 @@ from std_msgs.msg import Header
 
 
 #: Depth of the per-step topics of the graph (reliable, volatile): images, states, decisions,
-#: wheel commands, IR frames.
-STEP_QUEUE = 10
+#: wheel commands, IR frames. A reliable writer can repair a sample a reader missed (a recorder
+#: starved of CPU for a moment) only while the sample is in its history: 100 steps of it.
+STEP_QUEUE = 100
 #: A topic whose last message a late joiner must still get.
 LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
@@ -41,41 +48,88 @@ class ParameterError(ValueError):
     """A parameter value a node refuses (the message names the parameter)."""
 
 
+def _declare(node: Node, name: str, default, descriptor: ParameterDescriptor):
+    try:
+        return node.declare_parameter(name, default, descriptor).value
+    except (ParameterException, InvalidParameterValueException,
+            InvalidParameterTypeException) as err:
+        raise ParameterError(f"parameter '{name}': {err}") from None
+
+
 def float_param(node: Node, name: str, default: float, lo: float, hi: float,
                 description: str) -> float:
     """Declare a float parameter in [lo, hi] and return its value."""
-    node.declare_parameter(name, float(default), ParameterDescriptor(
+    return float(_declare(node, name, float(default), ParameterDescriptor(
         description=description,
-        floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi))]))
-    return float(node.get_parameter(name).value)
+        floating_point_range=[FloatingPointRange(from_value=float(lo), to_value=float(hi))])))
 
 
 def int_param(node: Node, name: str, default: int, lo: int, hi: int, description: str) -> int:
     """Declare an integer parameter in [lo, hi] and return its value."""
-    node.declare_parameter(name, int(default), ParameterDescriptor(
-        description=description, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)]))
-    return int(node.get_parameter(name).value)
+    return int(_declare(node, name, int(default), ParameterDescriptor(
+        description=description,
+        integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])))
 
 
 def param(node: Node, name: str, default, description: str, choices=None):
     """Declare a parameter of ``default``'s type; a str may be limited to ``choices``."""
-    node.declare_parameter(name, default, ParameterDescriptor(
+    value = _declare(node, name, default, ParameterDescriptor(
         description=description + (f' (one of {", ".join(choices)})' if choices else '')))
-    value = node.get_parameter(name).value
     if choices is not None and value not in choices:
-        raise ParameterError(f'parameter {name!r} must be one of {list(choices)}, got {value!r}')
+        raise ParameterError(f"parameter '{name}' must be one of {list(choices)}, got {value!r}")
     return value
 
 
-def diagnostics(node: Node, counters: dict, rejected_prefix: str = 'rejected') -> DiagnosticArray:
+def stamp_ns(stamp: Time) -> int:
+    """A header stamp as integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_stamp(ns: int) -> Time:
+    """Integer nanoseconds as a header stamp."""
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def diagnostics(node: Node, counters: dict, rejected_prefix: str = 'rejected',
+                final: bool = False) -> DiagnosticArray:
     """A DiagnosticArray with one status named after the node, one value per counter."""
     rejected = sum(v for k, v in counters.items() if k.startswith(rejected_prefix))
     return DiagnosticArray(
         header=Header(stamp=node.get_clock().now().to_msg()),
         status=[DiagnosticStatus(
             level=DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK,
-            name=node.get_fully_qualified_name(), message=f'{rejected} inputs rejected',
+            name=node.get_fully_qualified_name(),
+            message=f'{rejected} inputs rejected' + (' (final)' if final else ''),
             values=[KeyValue(key=k, value=str(v)) for k, v in counters.items()])])
+
+
+class GraphNode(Node):
+    """A node of the graph: ``counters`` on ``/diagnostics`` (1 s of wall time, and at exit).
+
+    Subclasses fill ``self.counters`` (or override :meth:`diagnostic_values`); counters whose
+    name starts with ``rejected_prefix`` count refused input and raise the level to WARN.
+    """
+
+    rejected_prefix = 'rejected'
+
+    def __init__(self, name: str, **kwargs):
+        super().__init__(name, **kwargs)
+        self.counters: dict = {}
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(1.0, self.publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def diagnostic_values(self) -> dict:
+        return self.counters
+
+    def publish_diagnostics(self, final: bool = False) -> None:
+        self._diagnostics_pub.publish(diagnostics(
+            self, self.diagnostic_values(), self.rejected_prefix, final))
+
+    def on_shutdown(self) -> None:
+        """The final diagnostics, acknowledged by their readers (1 s at most)."""
+        self.publish_diagnostics(final=True)
+        self._diagnostics_pub.wait_for_all_acked(Duration(seconds=1.0))
 
 
 def run(make_node: Callable[[], Node], args=None) -> int:
@@ -92,7 +146,12 @@ def run(make_node: Callable[[], Node], args=None) -> int:
         stop.append(signum)
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:  # noqa: BLE001 -- e.g. an unparsable -p rule: one line, no traceback
+        print(f'[FATAL] cannot start: {err}; a string parameter holding YAML or JSON must be '
+              "quoted: -p name:=\"'...'\"", file=sys.stderr)
+        return 2
     node = None
     code = 0
     try:
@@ -104,14 +163,13 @@ def run(make_node: Callable[[], Node], args=None) -> int:
         code = getattr(node, 'exit_code', 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ParameterError, ParameterException, InvalidParameterValueException,
-            InvalidParameterTypeException) as err:
-        print(f'[FATAL] invalid parameter: {err}', file=sys.stderr)
+    except ParameterError as err:
+        print(f'[FATAL] invalid {err}', file=sys.stderr)
         code = 2
     finally:
         if node is not None:
             on_shutdown = getattr(node, 'on_shutdown', None)
-            if on_shutdown is not None:
+            if on_shutdown is not None and rclpy.ok():
                 on_shutdown()
             node.destroy_node()
         rclpy.try_shutdown()

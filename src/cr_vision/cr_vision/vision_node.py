@@ -16,17 +16,15 @@ import sys
 import numpy as np
 from cr_interfaces.msg import Blob as BlobMsg
 from cr_interfaces.msg import Blobs, VisualState
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from cr_vision.blobs import BlobConfig, extract_blobs
-from cr_vision.node_support import STEP_QUEUE, diagnostics, float_param, param, run
+from cr_vision.node_support import STEP_QUEUE, GraphNode, float_param, param, run
 from cr_vision.visual_state import state_from_blobs
 
 
 
-class VisionNode(Node):
+class VisionNode(GraphNode):
 
     def __init__(self):
         super().__init__('vision')
@@ -42,9 +40,7 @@ class VisionNode(Node):
                          'rejected_frame': 0}
         self.blobs_pub = self.create_publisher(Blobs, 'vision/blobs', STEP_QUEUE)
         self.state_pub = self.create_publisher(VisualState, 'vision/state', STEP_QUEUE)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Image, 'camera/image_raw', self.on_image, STEP_QUEUE)
-        self.create_timer(1.0, self.on_shutdown)
 
     def reject(self, reason: str, detail: str) -> None:
         self.counters[f'rejected_{reason}'] += 1
@@ -70,10 +66,6 @@ class VisionNode(Node):
         self.state_pub.publish(VisualState(
             header=msg.header, feature=int(state.feature), angle=float(state.angle),
             size=float(state.size), bearing=float(state.bearing), area=float(state.area)))
-
-    def on_shutdown(self) -> None:
-        """Publish the counters (every second, and at shutdown)."""
-        self.diag_pub.publish(diagnostics(self, self.counters))
 
 
 def main(args=None):
