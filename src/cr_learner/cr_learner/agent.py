@@ -68,6 +68,8 @@ from .rbf import RBFLayout
 from .seeding import RECEIVER_STREAM, SENDER_STREAM, make_rng
 
 _NAN = math.nan
+# The ufuncs of the per-step updates, called with a positional ``out`` (cheaper than ``out=``).
+_multiply, _add = np.multiply, np.add
 _NONE, _LED, _FACE = int(Feature.NONE), int(Feature.LED), int(Feature.FACE)
 
 
@@ -138,10 +140,14 @@ class Agent:
         self._trace_columns = tuple(tuple(self._traces[b * n:(b + 1) * n, a]
                                           for a in range(N_PRIMITIVES)) for b in range(n_blocks))
         self._scratch = np.empty_like(self._traces)
+        self._option_scratch = np.empty(n)
+        # Scalars of the in-place updates as 0-d arrays: a ufunc is cheaper with an array
+        # operand than with a Python float, and the products are the same IEEE products.
+        self._step_size = np.zeros(())                         # alpha * delta of eq (3)
+        self._decay = np.full((), float(config.gamma) * float(config.lam))   # gamma lambda, eq (5)
 
         self._alpha = float(config.alpha)
         self._gamma = float(config.gamma)
-        self._gamma_lambda = float(config.gamma) * float(config.lam)
         self._c_beta = float(config.c_beta)
         self._beta_max = float(config.beta_max)
         self._sender = config.role == 'sender'
@@ -267,12 +273,13 @@ class Agent:
         traces = self._traces
         if a_prev >= 0:
             td = 0.0 + gamma * q[action] - float(q_prev)            # eq. (4), r_(t+1) = 0
-            scratch = self._scratch
-            np.multiply(traces, self._alpha * td, out=scratch)
-            np.add(self._theta, scratch, out=self._theta)           # eq. (3)
-        traces *= self._gamma_lambda                                # eq. (5): gamma lambda e
+            step_size, scratch = self._step_size, self._scratch
+            step_size[()] = self._alpha * td
+            _multiply(traces, step_size, scratch)
+            _add(self._theta, scratch, self._theta)                 # eq. (3): theta += alpha delta e
+        _multiply(traces, self._decay, traces)                      # eq. (5): gamma lambda e
         column = self._trace_columns[block][action]
-        column += phi                                               # eq. (5): + grad Q(s', a')
+        _add(column, phi, column)                                   # eq. (5): + grad Q(s', a')
 
         self._prev_block = block
         self._prev_phi = phi
@@ -300,19 +307,23 @@ class Agent:
     def _end_option(self, bootstrap: float) -> float:
         """SMDP update of the running option; ``bootstrap`` is gamma^T max Q, or 0 if terminal."""
         column = self._theta_columns[self._option_block][self._option.index]
-        q_start = float(self._option_phi @ column)                  # Q_t(s_t, o)
+        phi, step_size, scratch = self._option_phi, self._step_size, self._option_scratch
+        q_start = float(phi.dot(column))                            # Q_t(s_t, o)
         td = self._option_return + bootstrap - q_start              # eq. (8)
-        column += (self._alpha * td) * self._option_phi             # eq. (3), e = grad Q(s_t, o)
+        step_size[()] = self._alpha * td
+        _multiply(phi, step_size, scratch)
+        _add(column, scratch, column)                               # eq. (3), e = grad Q(s_t, o)
         self._option = None
         return td
 
     # ----------------------------------------------------------------- terminal transitions
     def _terminal_update(self, reward: float) -> tuple[float, float]:
         """Reward ``reward`` for the last decision, ending the episode: Q(terminal) = 0."""
-        q_prev = float(self._prev_phi @ self._theta_columns[self._prev_block][self._prev_action])
+        q_prev = float(self._prev_phi.dot(self._theta_columns[self._prev_block][self._prev_action]))
         td = reward - q_prev                                        # eq. (4) at a terminal
-        np.multiply(self._traces, self._alpha * td, out=self._scratch)
-        self._theta += self._scratch                     # eq. (3)
+        self._step_size[()] = self._alpha * td
+        _multiply(self._traces, self._step_size, self._scratch)
+        _add(self._theta, self._scratch, self._theta)               # eq. (3)
         option_td = _NAN
         if self._option is not None:
             self._option_return += self._option_discount * reward

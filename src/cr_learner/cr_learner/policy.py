@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_left, bisect_right
-from itertools import accumulate
 from typing import Sequence
 
 import numpy as np
@@ -28,7 +27,15 @@ def boltzmann_probabilities(q: Sequence[float], beta: float) -> list[float]:
 
 def boltzmann_select(q: Sequence[float], beta: float, u: float) -> int:
     """Sample an action index from eq (6) by inverting its cumulative distribution at u."""
-    cumulative = list(accumulate(boltzmann_weights(q, beta)))
+    # The running sums of boltzmann_weights(q, beta), in one loop (the same additions as
+    # itertools.accumulate, without a list of weights in between: this runs every step).
+    top = max(q)
+    cumulative = []
+    append, exp = cumulative.append, math.exp
+    total = 0.0
+    for x in q:
+        total += exp(beta * (x - top))   # eq. (6): numerator exp(beta Q(s, a)) / exp(beta max Q)
+        append(total)
     index = bisect_right(cumulative, u * cumulative[-1])
     if index == len(cumulative):   # u * total rounded up to the total: last non-zero weight
         index = bisect_left(cumulative, cumulative[-1])
@@ -67,7 +74,14 @@ class VisitCounts:
     def visit(self, block: int, angle: float, size: float) -> int:
         """Count one visit to the state's cell; return the number of visits before this one."""
         counts = self._counts
-        index = self.cell(block, angle, size)
+        k = self.k                # the cell as in cell(), inlined: this runs every step
+        i = int(angle * k)
+        j = int(size * k)
+        if i == k:
+            i -= 1
+        if j == k:
+            j -= 1
+        index = (block * k + i) * k + j
         n = counts[index]
         counts[index] = n + 1
         return n
