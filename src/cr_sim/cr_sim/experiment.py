@@ -33,7 +33,7 @@ from cr_sim.graph import MODES, graph_nodes
 from cr_sim.graph_run import GraphRun, NodeFailed
 from cr_sim.processes import claim_domain_id
 
-CONDITIONS = {'macros': True, 'no-macros': False}
+CONDITIONS = {'macros': True, 'no_macros': False}   # the batch engine's names
 
 
 @dataclass
