@@ -48,9 +48,11 @@ Size constant
 """
 from __future__ import annotations
 
+import functools
 import math
+from bisect import bisect_left
 from dataclasses import dataclass
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import numpy as np
 
@@ -443,44 +445,95 @@ def _row_elevations(cfg: CameraConfig) -> np.ndarray:
     return (0.5 - (np.arange(cfg.height, dtype=float) + 0.5) / cfg.height) * cfg.vertical_fov
 
 
+class _RenderTables(NamedTuple):
+    """Per-config constants of :func:`render` (see :func:`_render_tables`)."""
+
+    bearings: np.ndarray       #: (W,) pixel-centre bearing of each column, increasing
+    bearing_list: list         #: the same as Python floats (for bisect)
+    neg_elevation_list: list   #: minus the (decreasing) row elevations, increasing
+    elevations_up: np.ndarray  #: (H,) row elevations bottom row first, increasing
+    wall_floor: np.ndarray     #: (H + 1, H, 3): image column k = wall above row k, floor below
+    ceiling_step: np.ndarray   #: (H + 1, H, 3): ceiling - wall (mod 256) above row k, else 0
+    wall_edge_heights: np.ndarray  #: (2, 1): heights of the wall's top and bottom, camera = 0
+    partner_rgb: tuple         #: body, face and LED colours as uint8 arrays
+
+
+@functools.lru_cache(maxsize=16)
+def _render_tables(cfg: CameraConfig) -> _RenderTables:
+    """Everything of :func:`render` that depends on the config only, computed once.
+
+    Image columns are built as rows of a (W, H, 3) array (then transposed): the column of a
+    floor/wall boundary at row k is ``wall_floor[k]``; adding ``ceiling_step[j]`` (uint8
+    arithmetic wraps: wall + (ceiling - wall) = ceiling) turns its rows above j into ceiling.
+    """
+    cb = _column_bearings(cfg)
+    er = _row_elevations(cfg)
+    H = cfg.height
+    above = (np.arange(H)[None, :] < np.arange(H + 1)[:, None])[:, :, None]
+    floor, wall, ceiling = (np.array(c, dtype=np.uint8) for c in
+                            (cfg.floor_rgb, cfg.wall_rgb, cfg.ceiling_rgb))
+    wall_floor = np.where(above, wall, floor)
+    ceiling_step = np.where(above, ceiling - wall, np.uint8(0))  # uint8: mod 256
+    edges = np.array(((cfg.wall_height - cfg.camera_height,), (-cfg.camera_height,)))
+    partner = tuple(np.array(c, dtype=np.uint8) for c in (cfg.body_rgb, cfg.face_rgb, cfg.led_rgb))
+    for a in (cb, wall_floor, ceiling_step, edges) + partner:
+        a.flags.writeable = False
+    return _RenderTables(cb, cb.tolist(), (-er).tolist(), er[::-1].copy(), wall_floor,
+                         ceiling_step, edges, partner)
+
+
 def render(world_or_poses, observer: int, config: CameraConfig = DEFAULT_CAMERA,
            rng: Optional[np.random.Generator] = None) -> np.ndarray:
     """The RGB uint8 image (height, width, 3) robot ``observer`` sees (see module doc)."""
+    import cv2  # here, not at the top: the analytic path stays OpenCV-free
+
     cfg = config
     o = _observer_index(observer)
     if (cfg.loss_probability > 0.0 or cfg.noise_std > 0.0) and rng is None:
         raise ValueError('noise_std > 0 or loss_probability > 0 needs an rng')
     if cfg.loss_probability > 0.0 and rng.random() < cfg.loss_probability:
         return np.zeros((cfg.height, cfg.width, 3), dtype=np.uint8)
-    s = _flat(world_or_poses)
+    s = _fast_flat(world_or_poses)
     ox, oy, oyaw = s[3 * o: 3 * o + 3]
-    cb = _column_bearings(cfg)
-    er = _row_elevations(cfg)
-    # walls: distance along each column's ray to the square's boundary
-    th = oyaw - cb
+    tab = _render_tables(cfg)
+    H, W = cfg.height, cfg.width
+    # walls: distance t along each column's ray to the square's boundary, the nearer of its
+    # x and y crossings (inf when the ray is parallel to that pair of walls)
+    th = oyaw - tab.bearings
     c, sn = np.cos(th), np.sin(th)
     L = cfg.arena_size
-    with np.errstate(divide='ignore', invalid='ignore'):
-        tx = np.where(c > 1e-12, (L - ox) / c, np.where(c < -1e-12, -ox / c, np.inf))
-        ty = np.where(sn > 1e-12, (L - oy) / sn, np.where(sn < -1e-12, -oy / sn, np.inf))
+    tx = np.full(W, np.inf)
+    np.divide(L - ox, c, out=tx, where=c > 1e-12)
+    np.divide(-ox, c, out=tx, where=c < -1e-12)
+    ty = np.full(W, np.inf)
+    np.divide(L - oy, sn, out=ty, where=sn > 1e-12)
+    np.divide(-oy, sn, out=ty, where=sn < -1e-12)
     t = np.maximum(np.minimum(tx, ty), 1e-6)
-    top = np.arctan2(cfg.wall_height - cfg.camera_height, t)
-    bot = np.arctan2(-cfg.camera_height, t)
-    label = (er[:, None] > bot[None, :]).astype(np.uint8) + (er[:, None] > top[None, :])
-    palette = np.array((cfg.floor_rgb, cfg.wall_rgb, cfg.ceiling_rgb), dtype=np.uint8)
-    img = palette[label]
-    # the partner: body, face, LED, each filled where pixel centres fall inside its box
+    # elevations of the wall's top and bottom edges in each column; the rows above an edge
+    # (elevation > edge) are the column's first n, as elevation decreases down the image
+    edges = np.arctan2(tab.wall_edge_heights, t)
+    n_top, n_bot = H - np.searchsorted(tab.elevations_up, edges, side='right')
+    # ceiling above both edges, wall between, floor below (label = (r < n_bot) + (r < n_top))
+    cols = tab.wall_floor.take(np.maximum(n_bot, n_top), axis=0)           # (W, H, 3)
+    cols += tab.ceiling_step.take(np.minimum(n_bot, n_top), axis=0)
+    img = cv2.transpose(cols)                                                # (H, W, 3)
+    # the partner: body, face, LED, each filled where pixel centres fall inside its box:
+    # columns with b_lo <= bearing < b_hi, rows with e_lo < elevation <= e_hi
     body, face, led = _boxes(s, o, cfg, True)
-    for box, rgb in ((body, cfg.body_rgb), (face, cfg.face_rgb), (led, cfg.led_rgb)):
-        if box is None:
+    for box, rgb in zip((body, face, led), tab.partner_rgb):
+        if box is None or not (box[0] < box[1] and box[2] < box[3]):
             continue
-        cols = np.flatnonzero((cb >= box[0]) & (cb < box[1]))
-        rows = np.flatnonzero((er > box[2]) & (er <= box[3]))
-        if cols.size and rows.size:
-            img[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1] = rgb
+        c0 = bisect_left(tab.bearing_list, box[0])
+        c1 = bisect_left(tab.bearing_list, box[1])
+        r0 = bisect_left(tab.neg_elevation_list, -box[3])
+        r1 = bisect_left(tab.neg_elevation_list, -box[2])
+        if c0 < c1 and r0 < r1:
+            img[r0:r1, c0:c1] = rgb
     if cfg.noise_std > 0.0:
-        noisy = img.astype(np.float64) + rng.normal(0.0, cfg.noise_std, size=img.shape)
-        img = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+        noisy = rng.normal(0.0, cfg.noise_std, size=img.shape)
+        noisy += img
+        np.rint(noisy, out=noisy)
+        img = np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)
     return img
 
 

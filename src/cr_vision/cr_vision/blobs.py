@@ -75,8 +75,10 @@ def feature_masks(image: np.ndarray, config: BlobConfig = DEFAULT_BLOB_CONFIG
                   ) -> dict[Feature, np.ndarray]:
     """The binary (uint8 0/255) masks of the face and LED colours of an RGB uint8 image."""
     image = _check_image(image)
-    hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
-    c = config
+    return _hsv_masks(cv2.cvtColor(image, cv2.COLOR_RGB2HSV), config)
+
+
+def _hsv_masks(hsv: np.ndarray, c: BlobConfig) -> dict[Feature, np.ndarray]:
     face = cv2.bitwise_or(
         cv2.inRange(hsv, (0, c.min_saturation, c.min_value), (c.red_hue_high, 255, 255)),
         cv2.inRange(hsv, (c.red_hue_low_wrap, c.min_saturation, c.min_value), (179, 255, 255)))
@@ -88,12 +90,20 @@ def feature_masks(image: np.ndarray, config: BlobConfig = DEFAULT_BLOB_CONFIG
 def blobs_of_mask(mask: np.ndarray, feature: Feature,
                   config: BlobConfig = DEFAULT_BLOB_CONFIG) -> list[Blob]:
     """Connected components (8-connectivity) of one binary mask as blobs, largest first."""
-    width = mask.shape[1]
+    return _blobs_in_window(mask, 0, 0, mask.shape[1], feature, config)
+
+
+def _blobs_in_window(mask: np.ndarray, x0: int, y0: int, width: int, feature: Feature,
+                     config: BlobConfig) -> list[Blob]:
+    """:func:`blobs_of_mask` of an image of ``width`` columns that is zero outside the window
+    ``mask`` whose top-left pixel is (x0, y0)."""
     x, y, w, h = cv2.boundingRect(mask)  # of the non-zero pixels: label only that window
     if w == 0 or h == 0:
         return []
     n, _, stats, centroids = cv2.connectedComponentsWithStats(
         np.ascontiguousarray(mask[y:y + h, x:x + w]), connectivity=8)
+    x += x0
+    y += y0
     out = []
     for i in range(1, n):  # 0 is the background
         area = int(stats[i, cv2.CC_STAT_AREA])
@@ -110,9 +120,18 @@ def extract_blobs(image: np.ndarray, config: BlobConfig = DEFAULT_BLOB_CONFIG) -
 
     Raises ValueError for anything but a (H, W, 3) uint8 array.
     """
-    masks = feature_masks(image, config)
-    return (blobs_of_mask(masks[Feature.FACE], Feature.FACE, config)
-            + blobs_of_mask(masks[Feature.LED], Feature.LED, config))
+    # Both masks need S >= min_saturation and V >= min_value: find the bounding box of those
+    # pixels (a few, in a simulated image) and compute feature_masks only there.
+    image = _check_image(image)
+    hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+    x, y, w, h = cv2.boundingRect(
+        cv2.inRange(hsv, (0, config.min_saturation, config.min_value), (255, 255, 255)))
+    if w == 0 or h == 0:
+        return []
+    masks = _hsv_masks(hsv[y:y + h, x:x + w], config)
+    width = image.shape[1]
+    return (_blobs_in_window(masks[Feature.FACE], x, y, width, Feature.FACE, config)
+            + _blobs_in_window(masks[Feature.LED], x, y, width, Feature.LED, config))
 
 
 def visual_state_of_image(image: np.ndarray, a0: float,
