@@ -182,6 +182,15 @@ class Handshake:
         """When the pending exchange times out, or None."""
         return None if self.pending is None else self.pending.deadline_ns
 
+    def _deadline(self, now_ns: int, stamp_ns: int) -> int:
+        """When an exchange begun now for the attempt stamped ``stamp_ns`` times out.
+
+        Counted from the later of the two: in lockstep the node's sim clock may still show the
+        previous step when the step's decision or frame arrives (``/clock`` is another topic),
+        and an exchange must not expire before its own step has even begun.
+        """
+        return max(now_ns, stamp_ns) + self.timeout_ns
+
     def on_attempt(self, now_ns: int, stamp_ns: int) -> tuple[list[Frame], list[Outcome]]:
         """The learner attempts to mate: send a REQUEST; a pending exchange is superseded.
 
@@ -202,7 +211,7 @@ class Handshake:
                                     reason='superseded', stamp_ns=self.pending.stamp_ns))
         sequence = self._next_sequence
         self._next_sequence += 1
-        self.pending = _Exchange(sequence, stamp_ns, now_ns + self.timeout_ns)
+        self.pending = _Exchange(sequence, stamp_ns, self._deadline(now_ns, stamp_ns))
         self.counters.add('handshakes_started')
         return [self._frame(sequence, REQUEST, self.payload, stamp_ns)], outcomes
 
@@ -215,7 +224,8 @@ class Handshake:
             return [], outcomes
         self._last_accepted[frame.kind] = frame.sequence
         if frame.kind == REQUEST:  # receiver: a new exchange replaces a half-open one
-            self.pending = _Exchange(frame.sequence, frame.stamp_ns, now_ns + self.timeout_ns,
+            self.pending = _Exchange(frame.sequence, frame.stamp_ns,
+                                     self._deadline(now_ns, frame.stamp_ns),
                                      frame.payload)
             self.counters.add('handshakes_started')
             ack = self._frame(frame.sequence, ACKNOWLEDGE, self.payload, frame.stamp_ns)

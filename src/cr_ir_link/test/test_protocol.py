@@ -11,7 +11,7 @@ from cr_ir_link.protocol import (ACKNOWLEDGE, CONFIRM, REQUEST, Counters, Frame,
                                  Outcome, checksum, make_frame)
 
 MS = 1_000_000
-STAMP = 42 * 10**9 + 200 * MS  # the attempt stamp
+STAMP = 0  # the attempt stamp: the first step (no later than the node clocks of these tests)
 SENDER_PAYLOAD = b'{"alpha":0.125}'
 RECEIVER_PAYLOAD = b'{"alpha":0.25}'
 
@@ -272,3 +272,17 @@ def test_a_repeated_attempt_starts_no_second_handshake():
     assert sender.counters['handshakes_started'] == 1
     frames, outcomes = sender.on_attempt(2_000, 400_000_000)   # the next step's attempt
     assert len(frames) == 1 and outcomes[0].reason == 'superseded'
+
+
+def test_the_timeout_counts_from_the_attempt_stamp_when_the_clock_lags():
+    """Lockstep: the sim clock may still show the previous step when the decision arrives."""
+    step = 200_000_000
+    sender = protocol.Handshake(1, 2, protocol.SENDER, 0.1, b'{}')
+    receiver = protocol.Handshake(2, 1, protocol.RECEIVER, 0.1, b'{}')
+    (request,), _ = sender.on_attempt(now_ns=4 * step, stamp_ns=5 * step)
+    (ack,), _ = receiver.on_frame(request, now_ns=4 * step)
+    # the clock reaches the step itself before the answer: still within the timeout
+    (confirm,), outcomes = sender.on_frame(ack, now_ns=5 * step)
+    assert outcomes[0].success
+    _, outcomes = receiver.on_frame(confirm, now_ns=5 * step)
+    assert outcomes[0].success

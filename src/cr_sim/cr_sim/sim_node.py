@@ -306,18 +306,23 @@ class SimulatorNode(GraphNode):
         if self.exchange is not None:
             self.exchange.published_wall = self.exchange.published_wall or time.monotonic()
 
+    def exchange_of(self, msg):
+        """Lockstep: the step being collected, if ``msg`` belongs to it (else counted stale)."""
+        ex = self.exchange
+        if ex is None or self.phase != 'running':
+            return None
+        if stamp_ns(msg.header.stamp) != ex.stamp_ns:
+            self.counters['stale'] += 1
+            return None
+        return ex
+
     def on_decision(self, i: int, msg: Decision) -> None:
         if self.mode == 'realtime':
             if self.phase == 'running':
                 self.task.count(i, msg)     # the trial's bookkeeping, as the decisions come
             return
-        ex = self.exchange
-        if ex is None or self.phase != 'running':
-            return
-        if stamp_ns(msg.header.stamp) != ex.stamp_ns:
-            self.counters['stale'] += 1
-            return
-        if ex.decisions[i] is None:
+        ex = self.exchange_of(msg)
+        if ex is not None and ex.decisions[i] is None:
             ex.decisions[i] = msg
             if i == SENDER:
                 if msg.attempt:
@@ -340,13 +345,8 @@ class SimulatorNode(GraphNode):
         if self.mode == 'realtime':
             self.timing[i].command(self.get_clock().now().nanoseconds, stamp_ns(msg.header.stamp))
             return
-        ex = self.exchange
-        if ex is None or self.phase != 'running':
-            return
-        if stamp_ns(msg.header.stamp) != ex.stamp_ns:
-            self.counters['stale'] += 1
-            return
-        if ex.commands[i] is None:
+        ex = self.exchange_of(msg)
+        if ex is not None and ex.commands[i] is None:
             ex.commands[i] = v
             self.maybe_advance()
 
