@@ -72,11 +72,13 @@ def check_no_bag(out: Path, conditions) -> None:
 def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   record: bool = False, record_topics=(), progress: bool = True,
                   timeout: float = 0.0, params_file: Optional[Path] = None,
-                  compute_delay: float = 0.0, on_trial=None) -> list[TrialResult]:
+                  compute_delay: float = 0.0, on_trial=None,
+                  problems: Optional[list] = None) -> list[TrialResult]:
     """Run one condition's graph until ``trials`` trials have ended; raise NodeFailed if a node
     fails. ``record``: to :func:`bag_dir` (``record_topics``: exact names, empty = all); an
     existing bag raises BagExists before anything starts. ``timeout`` (s, 0 = none) bounds
-    the whole run."""
+    the whole run. A node that did not stop cleanly *after* the run completed is appended to
+    ``problems`` when it is given (the results stand), else raises NodeFailed."""
     if record:
         check_no_bag(out, [condition])
     run_dir = out / condition
@@ -103,7 +105,14 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
         finished = True
     finally:
         bar.close()
-        run.close(check=finished)
+        try:
+            run.close(check=finished)
+        except NodeFailed as err:
+            if problems is None:
+                raise
+            problems.append(f'{condition}: {err}')
+            print(f'experiment: WARNING: {condition}: the run completed, but {err}',
+                  file=sys.stderr)
     return sorted(results, key=lambda r: r.trial)
 
 
@@ -214,6 +223,7 @@ def main(argv=None) -> int:
             print(f'experiment: {err}', file=sys.stderr)
             return 1
     results: dict[str, list[TrialResult]] = {}
+    problems: list[str] = []
     code = 0
     t0 = time.monotonic()
     try:
@@ -223,7 +233,7 @@ def main(argv=None) -> int:
                 condition, args.trials, args.seed, args.mode, args.out, record=record,
                 record_topics=args.record_topics, progress=not args.no_progress,
                 timeout=args.timeout, params_file=args.params_file,
-                compute_delay=args.compute_delay)
+                compute_delay=args.compute_delay, problems=problems)
             steps = sum(r.learning_time_sender for r in results[condition]) / 0.2
             print(f'{condition}: {len(results[condition])} trials in {time.monotonic() - tc:.1f} s '
                   f'wall ({steps:.0f} learning steps of the sender)', flush=True)
@@ -242,6 +252,10 @@ def main(argv=None) -> int:
         plot_paths = plot_results(args.out, results)
         print(f'\nwritten: {args.out / "trials.csv"}, {args.out / "summary.json"}'
               + ''.join(f', {p}' for p in plot_paths))
+    if problems and code == 0:
+        print(f'experiment: {len(problems)} node(s) did not stop cleanly (see above): exit 1',
+              file=sys.stderr)
+        code = 1
     print(f'total {time.monotonic() - t0:.1f} s')
     return code
 
