@@ -16,8 +16,10 @@ it holds no vision logic.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
+import threading
 from typing import Callable
 
 import rclpy
@@ -43,6 +45,10 @@ STEP_QUEUE = 100
 #: A topic whose last message a late joiner must still get.
 LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+
+
+#: s the middleware may take to tear a node down before the process ends regardless.
+TEARDOWN_TIMEOUT = 5.0
 
 
 class ParameterError(ValueError):
@@ -184,8 +190,15 @@ def run(make_node: Callable[[], Node], args=None) -> int:
             on_shutdown = getattr(node, 'on_shutdown', None)
             if on_shutdown is not None and rclpy.ok():
                 on_shutdown()
+        # what the node holds is flushed: should the middleware's teardown hang (seen, rarely,
+        # when a whole graph stops at once), end the process with its code anyway
+        guard = threading.Timer(TEARDOWN_TIMEOUT, lambda: (sys.stderr.flush(), os._exit(code)))
+        guard.daemon = True
+        guard.start()
+        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        guard.cancel()
         for s, handler in previous.items():
             signal.signal(s, handler)
     return code
