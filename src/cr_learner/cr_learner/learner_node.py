@@ -133,19 +133,13 @@ class LearnerNode(GraphNode):
             beta=float(decision.beta), q_values=list(decision.q_values),
             td_error=decision.td_error, reward=decision.reward)
         if self.compute_delay > 0.0:
-            self._delayed(self.last_decision)
+            # the paper's robot took 240 ms from a state to its action
+            self.create_oneshot(self.compute_delay,
+                                lambda msg=self.last_decision: self.decision_pub.publish(msg))
         else:
             self.decision_pub.publish(self.last_decision)
         if self.checkpoint_path and self.agent.n_steps % self.checkpoint_every == 0:
             self.save_checkpoint()
-
-    def _delayed(self, msg: DecisionMsg) -> None:
-        """Publish ``msg`` after the computational delay (the paper's robot: 240 ms)."""
-        def fire():
-            timer.cancel()
-            self.destroy_timer(timer)
-            self.decision_pub.publish(msg)
-        timer = self.create_timer(self.compute_delay, fire)
 
     # -- trials ----------------------------------------------------------------------------
     def on_mating_result(self, msg: MatingResult) -> None:

@@ -437,14 +437,7 @@ class SimulatorNode(GraphNode):
             STEP_SECONDS, lambda: self.realtime_view(SENDER), clock=self.wall)
         self.camera_timers[RECEIVER] = self.create_timer(
             STEP_SECONDS, lambda: self.realtime_view(RECEIVER), clock=self.wall, autostart=False)
-        self.create_oneshot(self.camera_phase, self.camera_timers[RECEIVER].reset)
-
-    def create_oneshot(self, delay: float, callback) -> None:
-        def fire():
-            timer.cancel()
-            self.destroy_timer(timer)
-            callback()
-        timer = self.create_timer(max(delay, 1e-3), fire, clock=self.wall)
+        self.create_oneshot(self.camera_phase, self.camera_timers[RECEIVER].reset, self.wall)
 
     def stop_cameras(self) -> None:
         for k, timer in enumerate(self.camera_timers):

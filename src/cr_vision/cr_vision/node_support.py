@@ -138,6 +138,14 @@ class GraphNode(Node):
                           SubscriptionEventCallbacks(use_default_callbacks=False))
         return super().create_subscription(*args, **kwargs)
 
+    def create_oneshot(self, delay: float, callback, clock=None) -> None:
+        """Call ``callback`` once, ``delay`` s from now (on ``clock``, default the node's)."""
+        def fire():
+            timer.cancel()
+            self.destroy_timer(timer)
+            callback()
+        timer = self.create_timer(max(delay, 1e-3), fire, clock=clock)
+
     def diagnostic_values(self) -> dict:
         return self.counters
 
