@@ -130,6 +130,7 @@ class SimulatorNode(GraphNode):
         self.ns = [r.rstrip('/') for r in robots]
         self.frames = [f'{n.strip("/")}/camera' for n in self.ns]
         self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'robot_timeouts': 0,
+                         'ir_timeouts': 0,
                          'ir_relayed': 0, 'ir_dropped': 0, 'stale': 0, 'rejected_command': 0}
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.image_pubs = [self.create_publisher(Image, f'{n}/camera/image_raw', STEP_QUEUE)
@@ -170,10 +171,18 @@ class SimulatorNode(GraphNode):
         if any(not self.recorder_subscribes(t) for t in self.recorded_topics):
             return False
         for n in self.ns:
+            # vision, wheels, ir_link and learner of each robot: every link of a control step
+            # (a frame lost to a link not yet up would make an IR exchange fail in the graph
+            # that succeeds in the batch engine)
             if (self.count_subscribers(f'{n}/camera/image_raw')
                     < 1 + self.recorded(f'{n}/camera/image_raw')
                     or self.count_publishers(f'{n}/wheels/cmd') < 1
-                    or self.count_publishers(f'{n}/learner/decision') < 1):
+                    or self.count_publishers(f'{n}/learner/decision') < 1
+                    or self.count_subscribers(f'{n}/learner/decision')
+                    < 3 + self.recorded(f'{n}/learner/decision')    # wheels, ir_link, us
+                    or self.count_publishers(f'{n}/ir/tx') < 1
+                    or self.count_subscribers(f'{n}/ir/rx') < 1 + self.recorded(f'{n}/ir/rx')
+                    or self.count_subscribers(f'{n}/mating_result') < 1):
                 return False
         if (self.count_subscribers('/trial_event')
                 < self.event_subscribers + self.recorded('/trial_event')):
@@ -211,6 +220,9 @@ class SimulatorNode(GraphNode):
                     self.exchange.decisions[i] = self.exchange.decisions[i] or _STOPPED
                     self.exchange.commands[i] = self.exchange.commands[i] or (0.0, 0.0)
             if self.exchange.decisions[SENDER].attempt and self.exchange.ir_phase != 'done':
+                self.counters['ir_timeouts'] += 1
+                self.get_logger().warn(f'IR exchange stuck at {self.exchange.ir_phase} for '
+                                       f'{waited:.1f} s: no mating at this step')
                 self.exchange.ir_phase = 'done'
             self.maybe_advance()
         elif waited > self.retransmit_after * (1 + self.exchange_retransmits):
