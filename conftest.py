@@ -17,11 +17,12 @@ _DOMAIN_LOCK = None
 def pytest_configure(config):
     global _DOMAIN_LOCK
     # the ROS-free cores import each other; make them importable even without colcon
-    for pkg in ('cr_learner', 'cr_vision', 'cr_ir_link', 'cr_sim'):
+    for pkg in ('cr_common', 'cr_learner', 'cr_vision', 'cr_ir_link', 'cr_sim', 'cr_bag',
+                'cr_study', 'cr_bringup'):
         path = str(ROOT / 'src' / pkg)
         if path not in sys.path:
             sys.path.append(path)
-    from cr_sim.processes import claim_domain_id
+    from cr_common.processes import claim_domain_id
     domain, _DOMAIN_LOCK = claim_domain_id()
     os.environ.setdefault('MPLBACKEND', 'Agg')
     config.stash[DOMAIN_KEY] = domain

@@ -24,7 +24,7 @@ import statistics
 import sys
 import time
 
-from cr_sim.batch import BatchSettings, run_experiment, run_experiments
+from cr_study.batch import BatchSettings, run_experiment, run_experiments
 from cr_sim.mating_task import STEP_SECONDS
 
 

@@ -18,9 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from cr_sim.graph import graph_nodes
-from cr_sim.graph_run import GraphRun
-from cr_sim.processes import claim_domain_id
+from cr_bringup.graph import graph_nodes
+from cr_bringup.graph_run import GraphRun
+from cr_common.processes import claim_domain_id
 
 STEP_S = 0.2
 

@@ -19,9 +19,9 @@ from pathlib import Path
 def one_run(run_dir: Path, trials: int, seed: int, record: bool) -> dict:
     from cr_interfaces.msg import TrialEvent
 
-    from cr_sim import bag
-    from cr_sim.graph import graph_nodes
-    from cr_sim.graph_run import GraphRun
+    from cr_bag import bag
+    from cr_bringup.graph import graph_nodes
+    from cr_bringup.graph_run import GraphRun
 
     # two observers: GraphRun's own /trial_event subscription and the one timing the trials
     run = GraphRun(graph_nodes(seed=seed, trials=trials, run_dir=run_dir, record=record,
@@ -49,7 +49,7 @@ def main() -> int:
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--seed', type=int, default=1)
     args = parser.parse_args()
-    from cr_sim.processes import claim_domain_id
+    from cr_common.processes import claim_domain_id
     claim_domain_id()
     runs = {False: [], True: []}
     with tempfile.TemporaryDirectory() as d:

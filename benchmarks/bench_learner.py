@@ -27,12 +27,12 @@ for _pkg in ('cr_learner', 'cr_vision'):
     if _path not in sys.path:
         sys.path.insert(0, _path)
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from cr_learner import actions as A  # noqa: E402
-from cr_learner.agent import Agent  # noqa: E402
-from cr_learner.config import LearnerConfig  # noqa: E402
-from cr_vision.visual_state import NOTHING_SEEN, Feature, VisualState  # noqa: E402
+from cr_learner import actions as A
+from cr_learner.agent import Agent
+from cr_learner.config import LearnerConfig
+from cr_common.observation import NOTHING_SEEN, Feature, VisualState
 
 CONTROL_PERIOD_S = 0.2
 # How each primitive moves the target in the normalized state (angle, size) for one step.

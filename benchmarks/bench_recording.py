@@ -4,7 +4,7 @@ A representative step of the lockstep graph (200 ms): /clock; per robot a 160x12
 camera image (rendered by cr_sim.camera at moving poses), its Blobs, VisualState, Decision
 (12 Q-values), WheelVelocities and ground-truth PoseStamped; a TrialEvent every 50 steps.
 
-1. size: the stream written with cr_sim.bag.BagWriter (zstd chunks), per 1000 steps;
+1. size: the stream written with cr_bag.bag.BagWriter (zstd chunks), per 1000 steps;
 2. throughput: the same stream published as fast as this process can, over DDS, to a
    ``recorder`` process; received messages and MB per second of the recorder (from the log
    times it stamped), and how many were lost.
@@ -23,7 +23,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / 'src' / 'cr_sim'))
 
 
 def step_messages(steps: int):
@@ -85,7 +84,7 @@ def type_of(msg) -> str:
 def bench_size(steps: int, tmp: Path) -> dict:
     from rclpy.serialization import serialize_message
 
-    from cr_sim import bag
+    from cr_bag import bag
     stream = [[(topic, type_of(m), serialize_message(m)) for topic, m in msgs]
               for msgs in step_messages(steps)]
     raw = sum(len(d) for msgs in stream for _, _, d in msgs)
@@ -108,14 +107,14 @@ def bench_recorder(steps: int, tmp: Path) -> dict:
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
 
-    from cr_sim import bag
-    from cr_sim.processes import ProcessGroup, claim_domain_id, ros_args
+    from cr_bag import bag
+    from cr_common.processes import ProcessGroup, claim_domain_id, ros_args
 
     claim_domain_id()
     stream = list(step_messages(steps))
     out = tmp / 'recorded'
     with ProcessGroup(tmp / 'logs') as group:
-        group.start('recorder', 'cr_sim', 'recorder', ros_args(params={
+        group.start('recorder', 'cr_bag', 'recorder', ros_args(params={
             'output': str(out), 'discovery_period': 0.1,
             'exclude': ['/rosout', '/parameter_events']}))
         rclpy.init()

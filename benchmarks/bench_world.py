@@ -9,18 +9,15 @@ import statistics
 import sys
 import timeit
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-for pkg in ('cr_sim', 'cr_vision', 'cr_ir_link', 'cr_learner'):
-    sys.path.insert(0, os.path.join(ROOT, 'src', pkg))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from cr_ir_link.geometry import SIMULATION_PROFILE, transmit  # noqa: E402
-from cr_sim.camera import (DEFAULT_CAMERA, analytic_blobs, analytic_visual_state,  # noqa: E402
+from cr_ir_link.geometry import SIMULATION_PROFILE, transmit
+from cr_sim.camera import (DEFAULT_CAMERA, analytic_blobs, analytic_visual_state,
                            render)
-from cr_sim.world import World  # noqa: E402
-from cr_vision.blobs import extract_blobs  # noqa: E402
-from cr_vision.visual_state import state_from_blobs  # noqa: E402
+from cr_sim.world import World
+from cr_vision.blobs import extract_blobs
+from cr_vision.visual_state import state_from_blobs
 
 TABLE_I = [(0.0, 0.0), (0.075, -0.075), (0.100, 0.200), (0.150, 0.150), (0.200, 0.100),
            (-0.075, 0.075), (-0.100, -0.200), (-0.150, -0.150), (-0.200, -0.100)]

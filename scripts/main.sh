@@ -30,14 +30,14 @@ set +u; source install/setup.bash; set -u
 t0=$(date +%s)
 
 echo; echo "== 1/3 batch engine: $RUNS runs x $TRIALS trials per condition -> $OUT/batch"
-python -m cr_sim.reproduce --runs "$RUNS" --trials "$TRIALS" --out "$OUT/batch"
+python -m cr_study.reproduce --runs "$RUNS" --trials "$TRIALS" --out "$OUT/batch"
 
 echo; echo "== 2/3 node graph: $GRAPH_TRIALS lockstep trials per condition -> $OUT/graph"
 status=0
-python -m cr_sim.experiment --trials "$GRAPH_TRIALS" --out "$OUT/graph" || status=$?
+python -m cr_bringup.experiment --trials "$GRAPH_TRIALS" --out "$OUT/graph" || status=$?
 
 echo; echo "== 3/3 the recorded bags, analysed without the graph -> $OUT/graph/from_bags"
-python -m cr_sim.bag_tools analyze "$OUT/graph/macros/bag" "$OUT/graph/no_macros/bag" \
+python -m cr_bag.cli analyze "$OUT/graph/macros/bag" "$OUT/graph/no_macros/bag" \
   --out "$OUT/graph/from_bags" || status=$?
 
 echo; echo "main job done in $(( $(date +%s) - t0 )) s; results under $OUT:"

@@ -2,20 +2,20 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>cr_learner</name>
-  <version>0.1.0</version>
-  <description>Gradient-descent Sarsa(lambda) over a normalized RBF network with Boltzmann selection and three options (Elfwing et al. 2004).</description>
+  <version>0.2.0</version>
+  <description>Gradient-descent Sarsa(lambda) over a normalized RBF network with Boltzmann selection and three options (the learner core), and the learner and wheels nodes.</description>
   <maintainer email="cyber-rodent@users.noreply.github.com">Cyber Rodent ROS 2 developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>cr_common</exec_depend>
   <exec_depend>cr_interfaces</exec_depend>
-  <exec_depend>cr_vision</exec_depend>
   <exec_depend>std_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -1,18 +1,14 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'cr_sim'
 
 setup(
     name=package_name,
-    version='0.1.0',
+    version='0.2.0',
     packages=find_packages(exclude=['test']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/launch', glob('launch/*.py')),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -23,13 +19,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'link_check = cr_sim.link_check_node:main',
-            'reproduce = cr_sim.reproduce:main',
             'simulator = cr_sim.sim_node:main',
-            'experiment = cr_sim.experiment:main',
-            'recorder = cr_sim.recorder_node:main',
-            'replay = cr_sim.replay_node:main',
-            'cr_bag = cr_sim.bag_tools:main',
         ],
     },
 )

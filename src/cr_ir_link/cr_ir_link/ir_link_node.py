@@ -20,7 +20,7 @@ import sys
 from cr_interfaces.msg import Decision, IrFrame, MatingResult
 
 from cr_ir_link import protocol
-from cr_vision.node_support import (STEP_QUEUE, GraphNode, ParameterError, float_param,
+from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param,
                                     int_param, ns_stamp, param, run, stamp_ns)
 
 

@@ -19,7 +19,7 @@ from std_msgs.msg import Header
 
 from cr_interfaces.msg import Decision, IrFrame, MatingResult
 from cr_ir_link import protocol
-from cr_sim.processes import ProcessGroup
+from cr_common.processes import ProcessGroup
 
 pytestmark = pytest.mark.ros
 

@@ -58,14 +58,14 @@ from typing import Any, Optional
 
 import numpy as np
 
-from cr_vision.visual_state import Feature, VisualState, normalized_angle
+from cr_common.observation import Feature, VisualState, normalized_angle
 
 from .actions import N_PRIMITIVES, ROTATE_LEFT, ROTATE_RIGHT, STOP_OR_SEND
 from .config import STATE_TYPES, LearnerConfig
 from .options import Option, make_options
 from .policy import VisitCounts, beta_schedule, boltzmann_select
 from .rbf import RBFLayout
-from .seeding import RECEIVER_STREAM, SENDER_STREAM, make_rng
+from cr_common.seeding import RECEIVER_STREAM, SENDER_STREAM, make_rng
 
 _NAN = math.nan
 # The ufuncs of the per-step updates, called with a positional ``out`` (cheaper than ``out=``).

@@ -20,7 +20,7 @@ GRID_3X3: tuple[tuple[float, float], ...] = tuple(
     (a, s) for a in (0.0, 0.5, 1.0) for s in (0.0, 0.5, 1.0))
 
 #: The state types with their own block of RBFs, in feature-vector order (NOTES.md: "2 state
-#: types, face and LED"). Values are ``cr_vision.visual_state.Feature`` names.
+#: types, face and LED"). Values are ``cr_common.observation.Feature`` names.
 STATE_TYPES: tuple[str, ...] = ('FACE', 'LED')
 
 ROLES = ('sender', 'receiver')

@@ -32,9 +32,9 @@ from cr_interfaces.msg import MatingResult, TrialEvent, VisualState as VisualSta
 from cr_learner import checkpoint
 from cr_learner.agent import Agent
 from cr_learner.config import ROLES, LearnerConfig
-from cr_vision.node_support import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
+from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                                    int_param, param, run, stamp_ns)
-from cr_vision.visual_state import Feature, VisualState
+from cr_common.observation import Feature, VisualState
 
 
 #: LearnerConfig fields exposed as parameters: (name, description).

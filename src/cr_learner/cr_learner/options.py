@@ -16,7 +16,7 @@ together with ``cr_learner.agent.Agent``.
 """
 from __future__ import annotations
 
-from cr_vision.visual_state import normalized_angle
+from cr_common.observation import normalized_angle
 
 from .actions import (MOVE_BACK, MOVE_FORWARD, ROTATE_LEFT, ROTATE_RIGHT, ROTATE_TO_TARGET,
                       STRAIGHT_AHEAD, STRAIGHT_BACK)

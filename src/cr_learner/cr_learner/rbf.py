@@ -17,7 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
-from cr_vision.visual_state import Feature
+from cr_common.observation import Feature
 
 from .config import STATE_TYPES
 

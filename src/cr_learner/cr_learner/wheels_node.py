@@ -17,7 +17,7 @@ from rclpy.clock import Clock, ClockType
 from std_msgs.msg import Header
 
 from cr_learner.actions import N_PRIMITIVES, wheel_velocities
-from cr_vision.node_support import STEP_QUEUE, GraphNode, float_param, run
+from cr_common.node import STEP_QUEUE, GraphNode, float_param, run
 
 
 

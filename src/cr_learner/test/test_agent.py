@@ -7,7 +7,7 @@ import pytest
 from cr_learner import actions as A
 from cr_learner.agent import Agent, Decision
 from cr_learner.config import LearnerConfig
-from cr_vision.visual_state import NOTHING_SEEN, Feature, VisualState
+from cr_common.observation import NOTHING_SEEN, Feature, VisualState
 
 FACE, LED = Feature.FACE, Feature.LED
 ALPHA, GAMMA, LAM = 0.125, 0.95, 0.4

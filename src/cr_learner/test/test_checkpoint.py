@@ -10,7 +10,7 @@ from cr_learner import checkpoint
 from cr_learner.agent import Agent
 from cr_learner.checkpoint import CheckpointError, load, save
 from cr_learner.config import LearnerConfig
-from cr_vision.visual_state import NOTHING_SEEN, Feature, VisualState
+from cr_common.observation import NOTHING_SEEN, Feature, VisualState
 
 
 def _stream(seed, n):

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from cr_learner.agent import Agent
 from cr_learner.config import LearnerConfig
-from cr_vision.visual_state import NOTHING_SEEN, Feature, VisualState
+from cr_common.observation import NOTHING_SEEN, Feature, VisualState
 
 unit = st.floats(min_value=0.0, max_value=1.0, allow_nan=False, allow_infinity=False)
 visible = st.builds(VisualState, st.sampled_from([Feature.FACE, Feature.LED]), unit, unit)

@@ -10,7 +10,7 @@ from cr_learner.options import make_options
 from cr_learner.policy import (VisitCounts, beta_schedule, boltzmann_probabilities,
                                boltzmann_select)
 from cr_learner.rbf import RBFLayout, feature_vector, q_values, state_block
-from cr_vision.visual_state import Feature
+from cr_common.observation import Feature
 
 LAYOUT = RBFLayout(LearnerConfig().rbf_centres, LearnerConfig().rbf_sigmas)
 

@@ -4,7 +4,7 @@ Camera model
     The real CR has an omnidirectional camera; we model the paper's visual angle range
     [-pi/2, pi/2] (section III) as a panoramic (cylindrical, equirectangular) image taken at the
     body centre, ``camera_height`` above the floor: column is linear in bearing
-    (:func:`cr_vision.visual_state.column_to_bearing`; bearing positive to the right, the
+    (:func:`cr_common.observation.column_to_bearing`; bearing positive to the right, the
     image's left half shows the robot's left) and row is linear in elevation over
     ``vertical_fov`` (row 0 at the top). Image: RGB uint8, (height, width, 3) = (120, 160, 3).
 
@@ -57,8 +57,8 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from cr_sim.world import World
-from cr_vision.visual_state import (NOTHING_SEEN, Blob, Feature, VisualState, column_to_bearing,
-                                    make_state)
+from cr_common.observation import NOTHING_SEEN, Blob, Feature, VisualState, column_to_bearing
+from cr_vision.visual_state import make_state
 
 #: A0 (pixels) of the default CameraConfig: ``calibrate_a0(CameraConfig(a0=None))``, i.e. the
 #: power-law fit of the rendered face area head-on at 0.5..1.3 m (17 distances x 5 sub-pixel

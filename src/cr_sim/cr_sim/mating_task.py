@@ -20,7 +20,7 @@ One control step (docs/architecture.md), split so that a simulator node receivin
 decisions from elsewhere can reuse it unchanged:
 
 * :meth:`MatingTask.observe` -- render / compute each robot's view at the current poses and
-  turn it into a :class:`~cr_vision.visual_state.VisualState` (sender first, then receiver);
+  turn it into a :class:`~cr_common.observation.VisualState` (sender first, then receiver);
 * the two learners decide (in-process ``Agent.step`` in the batch engine, learner nodes in the
   node graph);
 * :meth:`MatingTask.apply` -- given both decisions: check the attempt and the IR link at the
@@ -46,8 +46,8 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from cr_learner.seeding import WORLD_STREAM, make_rng
-from cr_vision.visual_state import Feature, VisualState, bearing_of_normalized_angle
+from cr_common.seeding import WORLD_STREAM, make_rng
+from cr_common.observation import Feature, VisualState, bearing_of_normalized_angle
 
 #: Duration of one control step, s (Table II).
 STEP_SECONDS = 0.2

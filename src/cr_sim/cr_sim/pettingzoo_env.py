@@ -35,7 +35,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from cr_vision.visual_state import Feature, VisualState
+from cr_common.observation import Feature, VisualState
 
 from .mating_task import MatingTask, TaskConfig, is_sending_attempt
 

@@ -54,7 +54,7 @@ from cr_ir_link.geometry import HARDWARE_PROFILE, SIMULATION_PROFILE
 from cr_sim.camera import CameraConfig
 from cr_sim.mating_task import RECEIVER, SENDER, STEP_SECONDS, MatingTask, TaskConfig
 from cr_sim.world import WorldConfig
-from cr_vision.node_support import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
+from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                                    int_param, ns_stamp, param, run, stamp_ns)
 
 #: /trial_event: reliable, volatile, deep enough that no observer misses an event.

@@ -8,7 +8,7 @@ import pytest
 from cr_sim.camera import DEFAULT_CAMERA, CameraConfig, analytic_blobs, render
 from cr_sim.world import World
 from cr_vision.blobs import extract_blobs
-from cr_vision.visual_state import Feature, column_to_bearing
+from cr_common.observation import Feature, column_to_bearing
 
 C = DEFAULT_CAMERA
 

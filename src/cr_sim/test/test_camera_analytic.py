@@ -12,7 +12,8 @@ import pytest
 from cr_sim.camera import (DEFAULT_CAMERA, analytic_blobs, analytic_visual_state, render)
 from cr_sim.world import World, WorldConfig
 from cr_vision.blobs import extract_blobs
-from cr_vision.visual_state import Feature, state_from_blobs
+from cr_common.observation import Feature
+from cr_vision.visual_state import state_from_blobs
 
 A0 = DEFAULT_CAMERA.a0
 N = 3000

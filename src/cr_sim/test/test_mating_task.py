@@ -7,10 +7,10 @@ import pytest
 
 from cr_learner.agent import Agent
 from cr_learner.config import LearnerConfig
-from cr_learner.seeding import RECEIVER_STREAM, SENDER_STREAM, WORLD_STREAM, make_rng
+from cr_common.seeding import RECEIVER_STREAM, SENDER_STREAM, WORLD_STREAM, make_rng
 from cr_sim.mating_task import (MatingTask, TaskConfig, face_bin, is_sending_attempt,
                                 run_trials)
-from cr_vision.visual_state import Feature, VisualState
+from cr_common.observation import Feature, VisualState
 
 FACING = ((1.0, 1.25, 0.0), (1.5, 1.25, math.pi))          # 0.5 m apart, face to face
 SIDEWAYS = ((1.0, 1.25, 0.0), (1.5, 1.25, math.pi / 2))    # receiver turned 90 deg

@@ -7,7 +7,7 @@ from pettingzoo.test import parallel_api_test
 
 from cr_sim.mating_task import TaskConfig
 from cr_sim.pettingzoo_env import MatingEnv, encode, parallel_env
-from cr_vision.visual_state import NOTHING_SEEN, Feature, VisualState
+from cr_common.observation import NOTHING_SEEN, Feature, VisualState
 
 FACING = ((1.0, 1.25, 0.0), (1.5, 1.25, math.pi))
 

@@ -4,7 +4,7 @@ The pipeline is the classic one of the Cyber Rodent vision: convert to HSV, thre
 colour features (red face, green LED), label the connected components of each mask
 (``cv2.connectedComponentsWithStats``, 8-connectivity) and report each component of at least
 ``min_area`` pixels with its area, centroid and bearing. The bearing of a blob is that of its
-centroid column under the panoramic camera model (:func:`~cr_vision.visual_state.column_to_bearing`):
+centroid column under the panoramic camera model (:func:`~cr_common.observation.column_to_bearing`):
 bearing is linear in column over the horizontal field of view ``fov``.
 
 Thresholds use OpenCV's HSV ranges: H in [0, 180), S and V in [0, 255]. Red wraps around
@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from cr_vision.visual_state import (  # noqa: F401  (re-exported)
-    Blob, Feature, VisualState, bearing_to_column, column_to_bearing, state_from_blobs)
+from cr_common.observation import Blob, Feature, VisualState, column_to_bearing
+from cr_vision.visual_state import state_from_blobs
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from typing import Iterable, NamedTuple, Sequence
 import numpy as np
 
 from cr_vision.blobs import DEFAULT_BLOB_CONFIG, BlobConfig, extract_blobs
-from cr_vision.visual_state import Blob, Feature
+from cr_common.observation import Blob, Feature
 
 #: The partner distance (m) that maps to REFERENCE_SIZE: the IR range (NOTES.md).
 REFERENCE_DISTANCE = 0.9

@@ -19,7 +19,7 @@ from cr_interfaces.msg import Blobs, VisualState
 from sensor_msgs.msg import Image
 
 from cr_vision.blobs import BlobConfig, extract_blobs
-from cr_vision.node_support import STEP_QUEUE, GraphNode, float_param, param, run
+from cr_common.node import STEP_QUEUE, GraphNode, float_param, param, run
 from cr_vision.visual_state import state_from_blobs
 
 

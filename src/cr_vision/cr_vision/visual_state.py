@@ -1,4 +1,4 @@
-"""The paper's visual state (section III), free of ROS and of OpenCV.
+"""The paper's visual state (section III) from colour blobs, free of ROS and of OpenCV.
 
 "If the face of the other agent is visible the state is the angle and blob size of the
 colour feature for the face. Otherwise if the LED of the other agent is visible the state is
@@ -6,62 +6,22 @@ the angle and blob size of the colour feature for the LED."
 
 The state is two-dimensional and normalized to [0, 1]:
 
-* angle: the bearing of the blob, the linear map of [-pi/2, pi/2] to [0, 1]. A negative
-  bearing (target on the left, NOTES.md item 3) maps below 0.5.
-* size: a distance-like value s = exp(-A / A0) of the blob area A in pixels (NOTES.md,
-  "distance state"); it rises as the robots move apart. A0 is calibrated per robot.
+* angle: the bearing of the blob, the linear map of [-pi/2, pi/2] to [0, 1]
+  (:func:`cr_common.observation.normalized_angle`); a target on the left maps below 0.5;
+* size: a distance-like value s = exp(-A / A0) of the blob area A in pixels
+  (:func:`normalized_size`); it rises as the robots move apart. A0 is calibrated per robot.
 
-The numeric values of ``Feature`` are those of ``cr_interfaces/msg/VisualState``.
-
-This module also holds what the camera simulator and the OpenCV extraction share without
-OpenCV: the :class:`Blob` record, the panoramic camera model (column <-> bearing) and
-:func:`state_from_blobs`, the paper's priority face > LED > nothing.
+:func:`state_from_blobs` is the paper's priority face > LED > nothing; the types it works on
+(:class:`~cr_common.observation.Blob`, :class:`~cr_common.observation.VisualState`) live in
+``cr_common.observation``.
 """
 from __future__ import annotations
 
 import math
-from enum import IntEnum
-from typing import Iterable, NamedTuple
+from typing import Iterable
 
-#: Half of the camera's horizontal visual angle range, [-pi/2, pi/2] (section III).
-HALF_FIELD_OF_VIEW = math.pi / 2
-
-
-class Feature(IntEnum):
-    """Which colour feature the state describes (the "state type")."""
-
-    NONE = 0  #: all visual information lost: no learning, hand-coded search
-    LED = 1   #: the partner's green LED (detection)
-    FACE = 2  #: the partner's red face (positioning for mating)
-
-
-class VisualState(NamedTuple):
-    """One observation of the learner: the feature seen and its normalized state."""
-
-    feature: Feature
-    angle: float  #: normalized angle in [0, 1]; 0.5 is straight ahead (NaN when NONE)
-    size: float   #: normalized distance-like size in [0, 1] (NaN when NONE)
-    bearing: float = math.nan  #: raw bearing of the blob, rad, positive to the right
-    area: float = math.nan     #: raw blob area, pixels
-
-    @property
-    def visible(self) -> bool:
-        return self.feature != Feature.NONE
-
-
-#: The observation when nothing is seen.
-NOTHING_SEEN = VisualState(Feature.NONE, math.nan, math.nan)
-
-
-def normalized_angle(bearing: float) -> float:
-    """Linear map of the bearing [-pi/2, pi/2] (rad) to [0, 1], clipped (section III)."""
-    value = (bearing + HALF_FIELD_OF_VIEW) / (2.0 * HALF_FIELD_OF_VIEW)
-    return min(1.0, max(0.0, value))
-
-
-def bearing_of_normalized_angle(angle: float) -> float:
-    """Inverse of :func:`normalized_angle`: the bearing in rad of a normalized angle."""
-    return angle * 2.0 * HALF_FIELD_OF_VIEW - HALF_FIELD_OF_VIEW
+from cr_common.observation import (HALF_FIELD_OF_VIEW, NOTHING_SEEN, Blob, Feature,
+                                   VisualState)
 
 
 def normalized_size(area: float, a0: float) -> float:
@@ -74,37 +34,6 @@ def normalized_size(area: float, a0: float) -> float:
     if not a0 > 0.0:
         raise ValueError(f'size mapping constant a0 must be > 0, got {a0!r}')
     return math.exp(-max(area, 0.0) / a0)
-
-
-class Blob(NamedTuple):
-    """One connected colour region of a camera image (or its analytic equivalent).
-
-    ``cx``, ``cy`` are the centroid in pixel-index coordinates (OpenCV convention: pixel
-    ``(c, r)`` has its centre at ``(c, r)``); ``bearing`` is the bearing of the column ``cx``
-    under the camera model (:func:`column_to_bearing`), rad, positive to the right.
-    """
-
-    feature: Feature
-    bearing: float  #: rad, positive to the right
-    area: float     #: pixels
-    cx: float       #: centroid column, pixel-index units
-    cy: float       #: centroid row, pixel-index units
-
-
-def column_to_bearing(column: float, width: int, fov: float = 2.0 * HALF_FIELD_OF_VIEW) -> float:
-    """Bearing (rad, positive right) of a column of a panoramic (cylindrical) image.
-
-    The image of ``width`` columns spans the horizontal field of view ``fov`` linearly in
-    bearing: column index ``c`` (pixel centre at ``c``, left edge of the image at -0.5) sees
-    ``((c + 0.5) / width - 0.5) * fov``. So the centre of the image (``(width - 1) / 2``) is
-    straight ahead and columns to the left give negative bearings.
-    """
-    return ((column + 0.5) / width - 0.5) * fov
-
-
-def bearing_to_column(bearing: float, width: int, fov: float = 2.0 * HALF_FIELD_OF_VIEW) -> float:
-    """Inverse of :func:`column_to_bearing`: the (fractional) column index of a bearing."""
-    return (bearing / fov + 0.5) * width - 0.5
 
 
 def state_from_blobs(blobs: Iterable[Blob], a0: float, led_a0: float | None = None

@@ -6,7 +6,8 @@ import pytest
 
 from cr_vision.calibration import (a0_from_reference_area, calibrate_a0, calibrate_a0_from_areas,
                                    fit_power_law)
-from cr_vision.visual_state import Feature, normalized_size
+from cr_common.observation import Feature
+from cr_vision.visual_state import normalized_size
 
 
 def test_power_law_fit_exact():

@@ -3,9 +3,8 @@ import math
 
 import pytest
 
-from cr_vision.visual_state import (NOTHING_SEEN, Blob, Feature, bearing_to_column,
-                                    column_to_bearing, make_state, normalized_angle,
-                                    normalized_size, state_from_blobs)
+from cr_common.observation import (NOTHING_SEEN, Blob, Feature, bearing_to_column, column_to_bearing, normalized_angle)
+from cr_vision.visual_state import make_state, normalized_size, state_from_blobs
 
 
 def blob(feature, bearing, area):

@@ -1,0 +1,193 @@
+"""replay: publishes a recorded bag back into the graph (our ``ros2 bag play``).
+
+Each message is published as the CDR bytes recorded, by a publisher of its recorded type,
+at its original log-time offset from the first message divided by ``rate``. The publishers
+offer the recorded reliability and durability; their history is keep-last with the recorded
+depth, at least 100 on volatile topics so that bursts at a high rate are not dropped.
+
+Parameters:
+  bag                  bag directory (or .mcap file); required
+  rate                 time scale (2.0 = twice as fast); 0 = as fast as possible
+  topics, exclude      topics to play (exact names; empty = all) minus regexes (full match)
+  remap                list of 'from:=to' topic renames applied when publishing
+  loop                 play again from the start when the bag ends
+  clock                publish rosgraph_msgs/Clock on /clock with each message's log time
+                       (just before the message); the bag's own /clock is then not played
+  wait_for_subscribers before playing, wait until every publisher has at least this many
+                       matched subscriptions (0 = do not wait)...
+  wait_timeout         ...for at most this many seconds
+
+Exits 0 at the end of the bag (after the reliable subscribers acknowledged everything), 0 on
+SIGINT/SIGTERM, 1 with one line on stderr for an unknown, unreadable or corrupt bag.
+
+    ros2 run cr_bag replay --ros-args -p bag:=bags/run1 -p rate:=5.0 -p clock:=true
+"""
+import re
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from cr_bag import bag
+from cr_bag.recorder_node import import_message_type, string_list
+
+MIN_VOLATILE_DEPTH = 100
+
+
+def publisher_qos(offered: list) -> QoSProfile:
+    """The QoS to replay a topic with, from its recorded offered profiles."""
+    first = offered[0] if offered else {}
+    reliable = first.get('reliability', 'reliable') != 'best_effort'
+    latched = first.get('durability') == 'transient_local'
+    depth = int(first.get('depth') or 0) if first.get('history') == 'keep_last' else 0
+    if not latched:
+        depth = max(depth, MIN_VOLATILE_DEPTH)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(depth, 1),
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+def parse_remaps(items) -> dict:
+    remaps = {}
+    for item in items:
+        src, sep, dst = item.partition(':=')
+        if not sep or not src or not dst:
+            raise bag.BagError(f"remap entries must read 'from:=to', got {item!r}")
+        remaps[src] = dst
+    return remaps
+
+
+class Replay(Node):
+    """Opens the bag, creates one publisher per played topic, then :meth:`play` publishes."""
+
+    def __init__(self):
+        super().__init__('replay')
+        self.declare_parameter('bag', '', ParameterDescriptor(description='bag to play'))
+        self.declare_parameter('rate', 1.0, ParameterDescriptor(
+            description='time scale; 0 = as fast as possible',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)]))
+        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description='topics to play (exact names); empty = all'))
+        self.declare_parameter('exclude', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description='regexes (full match) of topics not to play'))
+        self.declare_parameter('remap', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description="'from:=to' topic renames"))
+        self.declare_parameter('loop', False)
+        self.declare_parameter('clock', False, ParameterDescriptor(
+            description='publish /clock from the log times of the bag'))
+        self.declare_parameter('wait_for_subscribers', 0, ParameterDescriptor(
+            description='subscriptions every publisher waits for before playing'))
+        self.declare_parameter('wait_timeout', 30.0, ParameterDescriptor(
+            description='s to wait for those subscriptions at most'))
+
+        path = self.get_parameter('bag').value
+        if not path:
+            raise bag.BagError('no bag given: -p bag:=<directory>')
+        self.reader = bag.BagReader(path)
+        self.rate = float(self.get_parameter('rate').value)
+        self.loop = bool(self.get_parameter('loop').value)
+        self.clock = bool(self.get_parameter('clock').value)
+        wanted = set(string_list(self, 'topics'))
+        try:
+            exclude = [re.compile(x) for x in string_list(self, 'exclude')]
+        except re.error as err:
+            raise bag.BagError(f'bad exclude regex: {err}') from None
+        remaps = parse_remaps(string_list(self, 'remap'))
+
+        self.publishers_by_topic = {}
+        for info in self.reader.topics().values():
+            if wanted and info.name not in wanted:
+                continue
+            if any(x.fullmatch(info.name) for x in exclude):
+                continue
+            if self.clock and info.name == '/clock':
+                continue
+            msg_type = import_message_type(info.type)
+            self.publishers_by_topic[info.name] = self.create_publisher(
+                msg_type, remaps.get(info.name, info.name),
+                publisher_qos(info.offered_qos_profiles))
+        absent = wanted - set(self.reader.topics())
+        if absent:
+            self.get_logger().warning(f'not in the bag: {sorted(absent)}')
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10) if self.clock else None
+        self.published = 0
+
+    def wait_for_subscribers(self) -> bool:
+        needed = int(self.get_parameter('wait_for_subscribers').value)
+        if needed <= 0:
+            return True
+        deadline = time.monotonic() + float(self.get_parameter('wait_timeout').value)
+        pubs = list(self.publishers_by_topic.values())
+        while rclpy.ok() and time.monotonic() < deadline:
+            if all(p.get_subscription_count() >= needed for p in pubs):
+                return True
+            time.sleep(0.02)
+        missing = [p.topic_name for p in pubs if p.get_subscription_count() < needed]
+        self.get_logger().warning(f'playing without {needed} subscribers on {missing}')
+        return False
+
+    def play_once(self) -> None:
+        """Publish the bag once, keeping the recorded time offsets scaled by 1/rate."""
+        first = None
+        start = time.monotonic()
+        last_clock = None
+        for msg in self.reader.messages(self.publishers_by_topic):
+            if not rclpy.ok():
+                return
+            if first is None:
+                first = msg.log_time
+            if self.rate > 0:
+                due = start + (msg.log_time - first) / 1e9 / self.rate
+                while rclpy.ok() and time.monotonic() < due:
+                    time.sleep(min(0.1, due - time.monotonic()))
+            if self.clock_pub is not None and msg.log_time != last_clock:
+                stamp = Clock()
+                stamp.clock.sec, stamp.clock.nanosec = divmod(msg.log_time, 1_000_000_000)
+                self.clock_pub.publish(stamp)
+                last_clock = msg.log_time
+            self.publishers_by_topic[msg.topic].publish(msg.data)
+            self.published += 1
+        if self.reader.problem:
+            self.get_logger().warning(self.reader.problem)
+
+    def play(self) -> None:
+        self.wait_for_subscribers()
+        while rclpy.ok():
+            self.play_once()
+            if not self.loop:
+                break
+        for pub in self.publishers_by_topic.values():
+            pub.wait_for_all_acked(Duration(seconds=5.0))
+        self.get_logger().info(f'replayed {self.published} messages from {self.reader.path}')
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = Replay()
+        node.play()
+        return 0
+    except bag.BagError as err:
+        print(f'replay: error: {err}', file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

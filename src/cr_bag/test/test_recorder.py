@@ -1,0 +1,173 @@
+"""The recorder node in its own process, over real DDS, into a bag read back with cr_bag.bag."""
+import json
+import signal
+import time
+
+import pytest
+import rclpy
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from cr_interfaces.msg import VisualState
+from cr_bag import bag
+from cr_common.link_check_node import MESSAGE_TYPES, sample_messages
+from cr_common.processes import ProcessGroup, ros_args
+
+pytestmark = pytest.mark.ros
+
+RUN_INFO = {'seed': 42, 'condition': 'macros', 'trials': 3}
+
+
+def wait_for(predicate, timeout, what):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f'timed out waiting for {what}')
+
+
+def start_recorder(group, name, output, **params):
+    params = {'output': str(output), 'discovery_period': 0.1, **params}
+    group.start(name, 'cr_bag', 'recorder', ros_args(params=params))
+    wait_for(lambda: 'recording to' in group.log_text(name) or group.exited(), 30.0,
+             'the recorder to start')
+
+
+def readable_count(path) -> int:
+    """Messages readable so far from a bag being recorded (complete chunks only)."""
+    try:
+        return sum(1 for _ in bag.BagReader(path).messages())
+    except bag.BagError:
+        return 0
+
+
+def test_records_both_link_check_namespaces(tmp_path):
+    out = tmp_path / 'bags' / 'run1'
+    with ProcessGroup(tmp_path / 'logs') as group:
+        # /cr2 waits for an absent partner, so both keep their latched samples up until
+        # stopped; the recorder joins late and must still get every sample (transient local)
+        for robot_id, ns, partner in ((1, '/cr1', '/cr2'), (2, '/cr2', '/nobody')):
+            group.start(ns, 'cr_common', 'link_check', ros_args(
+                namespace=ns, params={'robot_id': robot_id, 'partner': partner,
+                                      'timeout': 300.0}))
+        start_recorder(group, 'recorder', out, topics=[
+            f'{ns}/link_check/{t.__name__}' for ns in ('/cr1', '/cr2') for t in MESSAGE_TYPES],
+            run_info=json.dumps(RUN_INFO), flush_period=0.1)
+        wait_for(lambda: readable_count(out) >= 16, 60.0, 'all 16 samples in the bag')
+        group.kill('recorder', signal.SIGINT)
+        assert group.processes['recorder'].returncode == 0, group.log_text('recorder')
+        assert not {'/cr1', '/cr2'} & set(group.exited()), 'a link_check ended early'
+
+    reader = bag.BagReader(out)
+    info = reader.info()
+    assert info.closed and info.message_count == 16
+    assert info.run_info == RUN_INFO and reader.run_info() == RUN_INFO
+    topics = reader.topics()
+    for robot_id, ns in ((1, '/cr1'), (2, '/cr2')):
+        expected = sample_messages(robot_id)
+        for msg_type in MESSAGE_TYPES:
+            topic = topics[f'{ns}/link_check/{msg_type.__name__}']
+            assert topic.type == f'cr_interfaces/msg/{msg_type.__name__}'
+            assert topic.message_count == 1
+            assert topic.offered_qos_profiles[0]['durability'] == 'transient_local'
+            assert topic.type_description_hash.startswith('RIHS01_')
+    for msg in reader.messages():
+        robot_id = int(msg.topic[3])
+        msg_type = next(t for t in MESSAGE_TYPES if msg.topic.endswith('/' + t.__name__))
+        assert deserialize_message(msg.data, msg_type) == sample_messages(robot_id)[msg_type]
+        assert abs(msg.log_time - time.time_ns()) < 600e9  # receive time, wall clock
+    decoded = {m.topic: obj for m, obj in reader.decoded(['/cr2/link_check/IrFrame'])}
+    assert decoded['/cr2/link_check/IrFrame'].checksum == 0xDEADBEEF
+
+
+class Streamer:
+    """A test-process publisher of VisualState messages numbered by header.stamp.sec."""
+
+    def __init__(self, topic='/stream/state'):
+        rclpy.init()
+        self.node = Node('streamer')
+        self.pub = self.node.create_publisher(VisualState, topic, 100)
+        self.sent = 0
+
+    def wait_for_subscriber(self, timeout=30.0):
+        deadline = time.monotonic() + timeout
+        while self.pub.get_subscription_count() < 1:
+            assert time.monotonic() < deadline, 'the recorder never subscribed'
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def send(self, n, period=0.002):
+        for _ in range(n):
+            msg = VisualState(feature=VisualState.FACE, angle=0.5, size=0.25)
+            msg.header.stamp.sec = self.sent
+            self.pub.publish(msg)
+            self.sent += 1
+            time.sleep(period)
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.shutdown()
+
+
+def test_sigkill_leaves_a_readable_bag_that_reindex_rebuilds(tmp_path):
+    out = tmp_path / 'killed'
+    streamer = Streamer()
+    try:
+        with ProcessGroup(tmp_path / 'logs') as group:
+            start_recorder(group, 'recorder', out, chunk_size=4096, flush_period=0.1)
+            streamer.wait_for_subscriber()
+            streamer.send(600)
+            time.sleep(1.0)  # more than flush_period: everything sent is in complete chunks
+            streamer.send(50, period=0.0)
+            group.kill('recorder', signal.SIGKILL)
+    finally:
+        streamer.close()
+
+    assert not (out / 'metadata.yaml').exists()
+    reader = bag.BagReader(out)
+    assert not reader.closed
+    numbers = [deserialize_message(m.data, VisualState).header.stamp.sec
+               for m in reader.messages(['/stream/state'])]
+    assert numbers == list(range(len(numbers)))      # a prefix, in order, nothing skipped
+    assert 600 <= len(numbers) <= 650, len(numbers)
+    info = reader.info()
+    assert not info.closed and 'not closed' in info.problem
+    assert {t.name: t.message_count for t in info.topics}['/stream/state'] == len(numbers)
+
+    rebuilt = bag.reindex(out)
+    assert rebuilt.closed and (out / 'metadata.yaml').is_file()
+    again = bag.BagReader(out)
+    assert [deserialize_message(m.data, VisualState).header.stamp.sec
+            for m in again.messages(['/stream/state'])] == numbers
+    assert again.topics()['/stream/state'].type == 'cr_interfaces/msg/VisualState'
+
+
+def test_sigterm_closes_the_bag(tmp_path):
+    out = tmp_path / 'term'
+    streamer = Streamer()
+    try:
+        with ProcessGroup(tmp_path / 'logs') as group:
+            start_recorder(group, 'recorder', out, exclude=['/rosout', '/parameter_events'])
+            streamer.wait_for_subscriber()
+            streamer.send(100)
+            time.sleep(0.5)
+            group.kill('recorder', signal.SIGTERM)
+            assert group.processes['recorder'].returncode == 0, group.log_text('recorder')
+    finally:
+        streamer.close()
+    info = bag.BagReader(out).info()
+    assert info.closed
+    assert [t.name for t in info.topics] == ['/stream/state']
+    assert info.message_count == 100
+
+
+def test_refuses_to_overwrite_an_existing_bag(tmp_path):
+    out = tmp_path / 'existing'
+    bag.BagWriter(out).close()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    with ProcessGroup(tmp_path / 'logs') as group:
+        group.start('recorder', 'cr_bag', 'recorder', ros_args(params={'output': str(out)}))
+        assert group.wait('recorder', timeout=30.0) == 1
+        log = group.log_text('recorder')
+    assert 'refusing to overwrite' in log and 'Traceback' not in log
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -1,0 +1,139 @@
+"""The replay node in its own process: a bag's messages back into the graph, byte for byte."""
+import time
+
+import pytest
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from cr_interfaces.msg import VisualState
+from cr_bag import bag
+from cr_common.processes import ProcessGroup, ros_args
+
+pytestmark = pytest.mark.ros
+
+N = 40
+SPACING_NS = 25_000_000      # 40 messages per topic over 1 s of bag time
+T0 = 5_000_000_000
+
+
+def write_bag(path):
+    """/a (String) and /b (VisualState), interleaved; returns the messages as (topic, data).
+
+    Both reliable: counts are exact only when delivery is (best effort may drop the first
+    messages while the subscriber side is still matching).
+    """
+    w = bag.BagWriter(path)
+    w.add_topic('/a', 'std_msgs/msg/String', [bag.qos_profile()])
+    w.add_topic('/b', 'cr_interfaces/msg/VisualState', [bag.qos_profile()])
+    written = []
+    for i in range(N):
+        t = T0 + i * SPACING_NS
+        a = serialize_message(String(data=f'message {i}'))
+        b = serialize_message(VisualState(feature=2, angle=i / N, size=0.5))
+        w.write('/a', a, t)
+        w.write('/b', b, t + 1000)
+        written += [('/a', a), ('/b', b)]
+    w.close()
+    return written
+
+
+def unpadded(data: bytes, reference: bytes) -> bytes:
+    """``data`` without the zero padding Fast DDS adds to reach a multiple of 4 bytes."""
+    extra = data[len(reference):]
+    return data[:len(reference)] if len(extra) < 4 and not extra.strip(b'\0') else data
+
+
+class Listener:
+    """Raw subscriptions in the test process; records (topic, bytes, arrival time)."""
+
+    def __init__(self, topics):
+        rclpy.init()
+        self.node = Node('replay_listener')
+        self.got = []
+        self.clock = []
+        for topic, msg_type in topics:
+            self.node.create_subscription(
+                msg_type, topic,
+                lambda data, topic=topic: self.got.append((topic, data, time.monotonic())),
+                QoSProfile(depth=1000), raw=True)
+        self.node.create_subscription(Clock, '/clock', lambda m: self.clock.append(
+            m.clock.sec * 1_000_000_000 + m.clock.nanosec), 100)
+
+    def spin_until(self, done, timeout):
+        deadline = time.monotonic() + timeout
+        while not done() and time.monotonic() < deadline:
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.shutdown()
+
+
+def test_replays_every_message_at_rate_with_remap_and_clock(tmp_path):
+    written = write_bag(tmp_path / 'bag')
+    listener = Listener([('/replayed/a', String), ('/b', VisualState)])
+    try:
+        with ProcessGroup(tmp_path / 'logs') as group:
+            group.start('replay', 'cr_bag', 'replay', ros_args(params={
+                'bag': str(tmp_path / 'bag'), 'rate': 2.0, 'remap': ['/a:=/replayed/a'],
+                'clock': True, 'wait_for_subscribers': 1}))
+            listener.spin_until(lambda: len(listener.got) >= 2 * N
+                                or 'replay' in group.exited(), 60.0)
+            listener.spin_until(lambda: 'replay' in group.exited(), 30.0)
+            assert group.wait('replay', 30.0) == 0, group.log_text('replay')
+            assert f'replayed {2 * N} messages' in group.log_text('replay')
+    finally:
+        listener.close()
+    by_topic = {t: [d for topic, d, _ in listener.got if topic == t]
+                for t in ('/replayed/a', '/b')}
+    for played, recorded in (('/replayed/a', '/a'), ('/b', '/b')):
+        expected = [d for t, d in written if t == recorded]
+        assert len(by_topic[played]) == len(expected)
+        # the same bytes in the same order (up to the transport's alignment padding)
+        assert [unpadded(d, e) for d, e in zip(by_topic[played], expected)] == expected
+    times = [at for topic, _, at in listener.got if topic == '/replayed/a']
+    span = times[-1] - times[0]
+    assert 0.35 < span < 1.0, span        # 0.975 s of bag time at rate 2 is 0.49 s
+    assert listener.clock and set(listener.clock) <= {T0 + i * SPACING_NS + k
+                                                      for i in range(N) for k in (0, 1000)}
+
+
+def test_topic_selection_and_loop(tmp_path):
+    write_bag(tmp_path / 'bag')
+    listener = Listener([('/a', String), ('/b', VisualState)])
+    try:
+        with ProcessGroup(tmp_path / 'logs') as group:
+            group.start('replay', 'cr_bag', 'replay', ros_args(params={
+                'bag': str(tmp_path / 'bag'), 'rate': 0.0, 'topics': ['/a'], 'loop': True,
+                'wait_for_subscribers': 1}))
+            listener.spin_until(lambda: len(listener.got) >= 3 * N, 60.0)
+            group.stop()
+    finally:
+        listener.close()
+    assert len(listener.got) >= 3 * N   # looped at least three times
+    assert {t for t, _, _ in listener.got} == {'/a'}
+
+
+@pytest.mark.parametrize('case', ['missing', 'garbage', 'truncated', 'empty'])
+def test_bad_bag_is_one_line_error(tmp_path, case):
+    path = tmp_path / 'bag'
+    if case == 'garbage':
+        path.mkdir()
+        (path / 'bag_0.mcap').write_bytes(b'\0' * 1000)
+    elif case == 'truncated':
+        write_bag(path)
+        f = path / 'bag_0.mcap'
+        f.write_bytes(f.read_bytes()[:-100])
+    elif case == 'empty':
+        path.mkdir()
+    with ProcessGroup(tmp_path / 'logs') as group:
+        group.start('replay', 'cr_bag', 'replay', ros_args(params={'bag': str(path)}))
+        assert group.wait('replay', 30.0) == 1
+        log = group.log_text('replay')
+    assert 'Traceback' not in log
+    errors = [line for line in log.splitlines() if line.startswith('replay: error: ')]
+    assert len(errors) == 1 and str(path) in errors[0], log

@@ -1,0 +1,113 @@
+"""One running node graph, watched from outside: the experiment launcher's, tests' and
+benchmarks' single way to start a graph, follow its trials and stop it.
+
+:class:`GraphRun` starts every process of a list of :class:`cr_bringup.graph.NodeSpec` (the
+shared parameter file, then the run's own parameters keyed by each node's name), and owns an
+rclpy node in a context of its own that follows ``/trial_event`` and ``/diagnostics``.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import rclpy
+import yaml
+from cr_interfaces.msg import TrialEvent
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from cr_bringup.graph import NodeSpec, default_params_file
+from cr_common.processes import ProcessGroup, ros_args
+
+
+class NodeFailed(RuntimeError):
+    """A node of the graph exited while the run needed it, or did not stop cleanly."""
+
+
+def start_graph(group: ProcessGroup, specs: Sequence[NodeSpec], run_dir: Path,
+                params_file: Optional[Path] = None) -> None:
+    """Start every process of ``specs``: the shared parameter file, then the run's own."""
+    params_file = params_file or default_params_file()
+    for spec in specs:
+        overrides = Path(run_dir) / 'params' / f'{spec.name.replace("/", "_")}.yaml'
+        overrides.parent.mkdir(parents=True, exist_ok=True)
+        overrides.write_text(yaml.safe_dump(spec.params_yaml()))
+        group.start(spec.name, spec.package, spec.executable, ros_args(
+            namespace=spec.namespace or None, params_files=[params_file, overrides],
+            remaps=spec.remaps))
+
+
+class GraphRun:
+    """The processes of one run plus an observer node in its own rclpy context."""
+
+    def __init__(self, specs: Sequence[NodeSpec], run_dir: Path,
+                 params_file: Optional[Path] = None,
+                 on_end: Optional[Callable[[TrialEvent], None]] = None):
+        self.specs = list(specs)
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.on_end = on_end
+        self.ends: dict[int, TrialEvent] = {}
+        self.diagnostics: dict[str, dict[str, str]] = {}
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node('graph_observer', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.node.create_subscription(TrialEvent, '/trial_event', self._on_event, 1000)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
+        self.group = ProcessGroup(self.run_dir / 'logs')
+        self.started = time.monotonic()
+        start_graph(self.group, self.specs, self.run_dir, params_file)
+
+    def _on_event(self, msg: TrialEvent) -> None:
+        if msg.kind == TrialEvent.END and msg.trial not in self.ends:
+            self.ends[msg.trial] = msg
+            if self.on_end is not None:
+                self.on_end(msg)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def failed(self) -> dict[str, int]:
+        """Processes that ended although the run needs them (all but a simulator that is done)."""
+        return {n: c for n, c in self.group.exited().items() if n != 'simulator' or c != 0}
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
+        """Spin the observer until ``predicate()``; NodeFailed when a node dies or on timeout."""
+        deadline = time.monotonic() + timeout if timeout else None
+        while not predicate():
+            failed = self.failed()
+            if failed:
+                name, code = next(iter(failed.items()))
+                raise NodeFailed(f'{name} exited with code {code} during the run; its log:\n'
+                                 + self.group.log_text(name)[-3000:])
+            if deadline is not None and time.monotonic() > deadline:
+                raise NodeFailed(f'timed out after {timeout:.0f} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def wait_finished(self, timeout: float = 0.0) -> None:
+        """Until the simulator has run its trials and exited 0 (``timeout`` 0: no limit)."""
+        self.spin_until(lambda: 'simulator' in self.group.exited(), timeout, 'the run to end')
+        end = time.monotonic() + 0.5       # the last trial event and diagnostics
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def counter(self, node: str, key: str) -> float:
+        """A value the node ``node`` (fully qualified name) reported on /diagnostics."""
+        return float(self.diagnostics.get(node, {}).get(key, 0))
+
+    def close(self, check: bool = True) -> dict[str, int]:
+        """Stop every process (SIGINT, SIGTERM, SIGKILL); NodeFailed if one did not exit 0."""
+        codes = self.group.stop()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+        bad = {n: c for n, c in codes.items() if c != 0}
+        if check and bad:
+            name = next(iter(bad))
+            raise NodeFailed(f'{name} did not stop cleanly (exit {bad[name]}); its log:\n'
+                             + self.group.log_text(name)[-3000:])
+        return codes

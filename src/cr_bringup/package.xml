@@ -1,0 +1,32 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>cr_bringup</name>
+  <version>0.2.0</version>
+  <description>Bringup of the mating-task graph: launch files, the parameter file, the description of the graph, the experiment launcher and the link check.</description>
+  <maintainer email="cyber-rodent@users.noreply.github.com">Cyber Rodent ROS 2 developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>cr_common</exec_depend>
+  <exec_depend>cr_interfaces</exec_depend>
+  <exec_depend>cr_learner</exec_depend>
+  <exec_depend>cr_vision</exec_depend>
+  <exec_depend>cr_ir_link</exec_depend>
+  <exec_depend>cr_sim</exec_depend>
+  <exec_depend>cr_bag</exec_depend>
+  <exec_depend>cr_study</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,208 @@
+"""Launch tests of the whole node graph: real processes, real DDS, an isolated domain.
+
+The simulator and, in /cr1 and /cr2, vision, learner, wheels and ir_link run as the installed
+executables, started exactly as the experiment launcher starts them. One 100-trial lockstep
+run with macros serves the checks that only watch; the tests that break things (SIGKILL, a
+NaN, forged IR frames) have short runs of their own.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import signal
+from pathlib import Path
+
+import pytest
+
+from cr_interfaces.msg import IrFrame, VisualState
+from cr_ir_link import protocol
+from cr_learner import checkpoint
+from cr_learner.agent import Agent
+from cr_learner.config import LearnerConfig
+from cr_bringup.graph_run import GraphRun, start_graph
+from cr_bringup.graph import ROBOTS, graph_nodes
+from cr_sim.mating_task import MatingTask, TaskConfig, run_trials
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SEED = 1
+#: Every topic of a robot namespace, with its type.
+ROBOT_TOPICS = (('camera/image_raw', 'sensor_msgs/msg/Image'),
+                ('pose', 'geometry_msgs/msg/PoseStamped'),
+                ('vision/blobs', 'cr_interfaces/msg/Blobs'),
+                ('vision/state', 'cr_interfaces/msg/VisualState'),
+                ('learner/decision', 'cr_interfaces/msg/Decision'),
+                ('learner/trial', 'cr_interfaces/msg/TrialEvent'),
+                ('wheels/cmd', 'cr_interfaces/msg/WheelVelocities'),
+                ('ir/tx', 'cr_interfaces/msg/IrFrame'),
+                ('ir/rx', 'cr_interfaces/msg/IrFrame'),
+                ('mating_result', 'cr_interfaces/msg/MatingResult'))
+
+
+def graph_run(run_dir: Path, trials: int, seed: int = SEED) -> GraphRun:
+    """A lockstep run with macros, with this test as an observer of every trial."""
+    return GraphRun(graph_nodes(seed=seed, trials=trials, use_macros=True, run_dir=run_dir,
+                                observers=1), run_dir)
+
+
+@pytest.fixture(scope='module')
+def macros_run(tmp_path_factory):
+    """100 lockstep trials with macros; what the graph looked like while it ran."""
+    run = graph_run(tmp_path_factory.mktemp('macros'), trials=100)
+    try:
+        expected = {('/', 'simulator')} | {(ns, name) for ns, _, _ in ROBOTS
+                                            for name in ('vision', 'learner', 'wheels', 'ir_link')}
+
+        def graph_seen():
+            run.nodes = {(ns, name) for name, ns in run.node.get_node_names_and_namespaces()}
+            run.topics = dict(run.node.get_topic_names_and_types())
+            return expected <= run.nodes and all(
+                f'{ns}/{topic}' in run.topics for ns, _, _ in ROBOTS for topic, _ in ROBOT_TOPICS)
+        run.spin_until(graph_seen, 120, 'every node and topic of the graph')
+        run.wait_finished(timeout=900)
+        mated = sum(1 for e in run.ends.values() if not e.truncated)
+        run.spin_until(lambda: all(run.counter(f'{ns}/{node}', 'matings') >= mated
+                                   for ns, _, _ in ROBOTS for node in ('learner', 'ir_link')),
+                       10, 'the last diagnostics')
+    finally:
+        run.codes = run.close(check=False)
+    return run
+
+
+def test_graph_has_every_node_and_topic_in_both_namespaces(macros_run):
+    for ns, _, _ in ROBOTS:
+        for name in ('vision', 'learner', 'wheels', 'ir_link'):
+            assert (ns, name) in macros_run.nodes
+        for topic, type_name in ROBOT_TOPICS:
+            assert macros_run.topics.get(f'{ns}/{topic}') == [type_name], f'{ns}/{topic}'
+    assert ('/', 'simulator') in macros_run.nodes
+    assert macros_run.topics['/clock'] == ['rosgraph_msgs/msg/Clock']
+    assert macros_run.topics['/trial_event'] == ['cr_interfaces/msg/TrialEvent']
+
+
+def test_run_completes_and_every_node_stops_cleanly(macros_run):
+    assert sorted(macros_run.ends) == list(range(100))
+    assert all(code == 0 for code in macros_run.codes.values()), macros_run.codes
+
+
+def test_a_mating_gives_both_learners_plus_one(macros_run):
+    mated = [e for e in macros_run.ends.values() if not e.truncated]
+    assert mated
+    for ns, _, _ in ROBOTS:
+        assert macros_run.counter(f'{ns}/learner', 'matings') == len(mated)
+        assert macros_run.counter(f'{ns}/ir_link', 'matings') == len(mated)
+    # the +1 is in each robot's trial reward: +1 minus one per loss of vision
+    assert all(e.reward[0] <= 1.0 and e.reward[1] <= 1.0 for e in mated)
+    assert any(e.reward[0] == 1.0 and e.reward[1] == 1.0 for e in mated)
+
+
+def test_learning_improves_over_100_trials(macros_run):
+    rewards = [macros_run.ends[t].reward[0] for t in range(100)]
+    first, last = sum(rewards[:20]) / 20, sum(rewards[-20:]) / 20
+    assert last > first, (first, last)
+
+
+def test_first_20_trials_equal_the_batch_engine(macros_run):
+    task = MatingTask(SEED, TaskConfig(vision='rendered'))
+    agents = [Agent(LearnerConfig(role=role, use_macros=True), SEED) for role in
+              ('sender', 'receiver')]
+    records = run_trials(task, agents, 20)
+    for record in records:
+        event = macros_run.ends[record.trial]
+        assert tuple(event.reward) == record.reward, record.trial
+        assert tuple(event.actions) == record.actions, record.trial
+        assert tuple(event.learning_time) == pytest.approx(record.learning_time), record.trial
+        assert event.truncated == record.truncated, record.trial
+
+
+def test_learner_killed_and_restarted_resumes_from_its_checkpoint(tmp_path):
+    run = graph_run(tmp_path, trials=8)
+    try:
+        run.spin_until(lambda: len(run.ends) >= 3, 300, 'three trials')
+        ckpt = tmp_path / 'cr1_learner.npz'
+        run.spin_until(ckpt.exists, 60, 'a checkpoint')
+        run.group.kill('cr1/learner', signal.SIGKILL)
+        saved = checkpoint.load(ckpt)
+        run.group.forget('cr1/learner')
+        spec = next(s for s in run.specs if s.name == 'cr1/learner')
+        resumed = type(spec)(spec.name, spec.package, spec.executable, spec.namespace,
+                             {**spec.params, 'resume': True}, spec.remaps)
+        start_graph(run.group, [resumed], tmp_path / 'restart')
+        run.wait_finished(timeout=600)
+        assert sorted(run.ends) == list(range(8))
+        log = run.group.log_text('cr1/learner')
+        assert f'resumed from {ckpt} at step {saved.n_steps}' in log
+        final = checkpoint.load(ckpt)
+        assert final.n_steps > saved.n_steps
+        assert all(math.isfinite(v) for v in final.theta.flat)
+    finally:
+        codes = run.close(check=False)
+    assert all(code == 0 for code in codes.values()), codes
+
+
+def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
+    run = graph_run(tmp_path, trials=4)
+    try:
+        run.spin_until(lambda: run.counter('/cr1/learner', 'steps') > 0
+                       or len(run.ends) >= 1, 120, 'the first steps')
+        far = 10**6   # a stamp newer than any real one, so the state is not merely stale
+        bad_state = run.node.create_publisher(VisualState, '/cr1/vision/state', 10)
+        forged = {ns: run.node.create_publisher(IrFrame, f'{ns}/ir/rx', 10)
+                  for ns in ('/cr1', '/cr2')}
+        run.spin_until(lambda: bad_state.get_subscription_count() > 0
+                       and all(p.get_subscription_count() > 0 for p in forged.values()),
+                       30, 'the injection subscribers')
+        for k in range(3):
+            msg = VisualState(feature=VisualState.FACE, angle=math.nan, size=0.5)
+            msg.header.stamp.sec = far + k
+            msg.header.frame_id = 'cr1/camera'
+            bad_state.publish(msg)
+        frames = [
+            # a third robot asks the receiver and confirms: foreign
+            protocol.make_frame(3, 2, 1, protocol.REQUEST, b'{}', 0),
+            protocol.make_frame(3, 2, 1, protocol.CONFIRM, b'', 0),
+            # the sender's id with a broken checksum
+            dataclasses.replace(protocol.make_frame(1, 2, 99, protocol.CONFIRM, b'', 0), checksum=1),
+            # an acknowledgement nobody asked for
+            protocol.make_frame(2, 1, 77, protocol.ACKNOWLEDGE, b'{}', 0),
+        ]
+        from cr_ir_link.ir_link_node import frame_to_msg
+        for frame in frames:
+            forged['/cr1' if frame.to_id == 1 else '/cr2'].publish(frame_to_msg(frame))
+        run.spin_until(lambda: run.counter('/cr1/learner', 'rejected_state') >= 3, 60,
+                       'the NaN states to be counted')
+        run.wait_finished(timeout=600)
+        mated = sum(1 for e in run.ends.values() if not e.truncated)
+        run.spin_until(lambda: all(run.counter(f'{ns}/learner', 'matings') >= mated
+                                   for ns, _, _ in ROBOTS), 10, 'the last diagnostics')
+        for ns, _, _ in ROBOTS:
+            assert run.counter(f'{ns}/learner', 'matings') == mated
+        rejected = sum(int(v) for ns in ('/cr1', '/cr2')
+                       for k, v in run.diagnostics[f'{ns}/ir_link'].items()
+                       if k.startswith('frames_rejected'))
+        assert rejected >= len(frames)
+        final = checkpoint.load(tmp_path / 'cr1_learner.npz')
+        assert all(math.isfinite(v) for v in final.theta.flat)
+    finally:
+        codes = run.close(check=False)
+    assert all(code == 0 for code in codes.values()), codes
+
+
+def test_realtime_graph_runs_asynchronously_and_mates(tmp_path):
+    """Wall clock, each robot's camera on its own 200 ms timer, the hardware-like IR profile."""
+    run = GraphRun(graph_nodes(seed=SEED, trials=2, mode='realtime', use_macros=True,
+                               run_dir=tmp_path, observers=1), tmp_path)
+    try:
+        run.wait_finished(timeout=900)
+        assert sorted(run.ends) == [0, 1]
+        run.spin_until(lambda: run.counter('/simulator', 'cr1_commands') > 0, 10,
+                       'the realtime timing diagnostics')
+        sim = run.diagnostics['/simulator']
+        for robot in ('cr1', 'cr2'):
+            assert 150.0 < float(sim[f'{robot}_period_mean_ms']) < 260.0, sim
+            assert float(sim[f'{robot}_latency_p50_ms']) >= 0.0
+        mated = sum(1 for e in run.ends.values() if not e.truncated)
+        assert mated >= 1
+    finally:
+        codes = run.close(check=False)
+    assert all(code == 0 for code in codes.values()), codes

@@ -1,0 +1,208 @@
+"""Recording the real node graph: one recorded 10-trial lockstep run, read back, replayed and
+analysed; and a recorder killed with SIGKILL in the middle of a run.
+
+The run is the experiment launcher's own (:func:`cr_bringup.experiment.run_condition` with
+``record=True``): every process installed, real DDS, an isolated domain.
+"""
+from __future__ import annotations
+
+import signal
+import time
+from collections import defaultdict
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from cr_interfaces.msg import TrialEvent, VisualState
+from cr_bag import bag
+from cr_bag import cli as bag_tools
+from cr_study.batch import read_csv
+from cr_bringup.experiment import bag_dir, run_condition
+from cr_bringup.graph import graph_nodes
+from cr_bringup.graph_run import GraphRun, start_graph
+from cr_common.processes import ProcessGroup, ros_args
+from cr_sim.sim_node import STEP_NS
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SEED = 1
+TRIALS = 10
+#: Topics with exactly one message per control step and robot (up to retransmissions).
+PER_STEP = {f'{ns}/{topic}': type_name for ns in ('/cr1', '/cr2') for topic, type_name in (
+    ('camera/image_raw', 'sensor_msgs/msg/Image'),
+    ('pose', 'geometry_msgs/msg/PoseStamped'),
+    ('vision/blobs', 'cr_interfaces/msg/Blobs'),
+    ('vision/state', 'cr_interfaces/msg/VisualState'),
+    ('learner/decision', 'cr_interfaces/msg/Decision'),
+    ('wheels/cmd', 'cr_interfaces/msg/WheelVelocities'))}
+TYPES = {**PER_STEP, '/clock': 'rosgraph_msgs/msg/Clock',
+         '/trial_event': 'cr_interfaces/msg/TrialEvent',
+         '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
+
+
+def stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    """The launcher's recorded run: its TrialResults, the bag, and what the bag holds."""
+    out = tmp_path_factory.mktemp('recorded')
+    results = run_condition('macros', TRIALS, SEED, 'lockstep', out, record=True,
+                            progress=False, timeout=900)
+    path = bag_dir(out, 'macros')
+    reader = bag.BagReader(path)
+    topics = reader.topics()
+    events, diagnostics = [], {}
+    copies = defaultdict(lambda: defaultdict(list))   # topic -> stamp -> [CDR bytes]
+    for msg, obj in reader.decoded():
+        assert msg.schema.name == topics[msg.topic].type
+        if msg.topic == '/trial_event':
+            events.append(obj)
+        elif msg.topic == '/diagnostics':
+            diagnostics.update({s.name: {kv.key: kv.value for kv in s.values}
+                                for s in obj.status})
+        elif msg.topic == '/clock':
+            copies[msg.topic][stamp_ns(obj.clock)].append(msg.data)
+        elif msg.topic in PER_STEP and not getattr(obj, 'watchdog', False):
+            copies[msg.topic][stamp_ns(obj.header.stamp)].append(msg.data)
+    return {'out': out, 'path': path, 'results': results, 'reader': reader, 'events': events,
+            'simulator': diagnostics['/simulator'], 'copies': copies}
+
+
+def test_the_bag_is_closed_with_the_run_info_and_the_right_types(recorded):
+    info = recorded['reader'].info()
+    assert info.closed and info.storage_identifier == 'mcap'
+    assert info.run_info == {'condition': 'macros', 'seed': SEED, 'trials': TRIALS,
+                             'mode': 'lockstep'}
+    topics = recorded['reader'].topics()
+    for topic, type_name in TYPES.items():
+        assert topics[topic].type == type_name, topic
+
+
+def test_every_trial_has_its_start_and_end(recorded):
+    kinds = sorted((e.trial, e.kind) for e in recorded['events'])
+    assert kinds == [(t, k) for t in range(TRIALS) for k in (TrialEvent.START, TrialEvent.END)]
+
+
+def test_every_step_of_both_robots_is_in_the_bag(recorded):
+    ends = [e for e in recorded['events'] if e.kind == TrialEvent.END]
+    steps = sum(e.steps for e in ends)
+    assert steps == int(recorded['simulator']['steps'])
+    every_step = {k * STEP_NS for k in range(steps)}
+    copies = recorded['copies']
+    assert {t: len(c) for t, c in copies['/clock'].items() if len(c) != 1} == {}
+    assert set(copies['/clock']) == every_step
+    retransmits = int(recorded['simulator']['retransmits'])
+    for topic in PER_STEP:
+        assert set(copies[topic]) == every_step, topic
+        # a step sent again (retransmission) is the same message again, bytes and all
+        extra = 0
+        for stamp, data in copies[topic].items():
+            assert all(d == data[0] for d in data), (topic, stamp)
+            extra += len(data) - 1
+        assert extra <= retransmits, (topic, extra, retransmits)
+
+
+def test_cr_bag_analyze_gives_the_launchers_trial_results(recorded, tmp_path):
+    assert bag_tools.main(['analyze', str(recorded['path']), '--out', str(tmp_path),
+                           '--no-plots']) == 0
+    rows = read_csv(tmp_path / 'trials.csv')
+    ends = {e.trial: e for e in recorded['events'] if e.kind == TrialEvent.END}
+    assert [int(r['trial']) for r in rows] == [r.trial for r in recorded['results']]
+    for row, result in zip(rows, recorded['results']):
+        assert row['condition'] == 'macros'
+        for who in ('sender', 'receiver'):
+            for key in ('reward', 'actions', 'learning_time'):
+                assert float(row[f'{key}_{who}']) == pytest.approx(
+                    getattr(result, f'{key}_{who}')), (result.trial, key, who)
+        assert bool(int(row['truncated'])) == result.truncated
+        assert int(row['steps']) == ends[result.trial].steps
+
+
+def test_replayed_images_give_a_fresh_vision_node_the_recorded_states(recorded, tmp_path):
+    """Only /cr1/camera/image_raw, at the recorded pace, into a vision node started alone."""
+    images = set(recorded['copies']['/cr1/camera/image_raw'])
+    recorded_states = {t: s for t, s in _states(recorded['reader']).items() if t in images}
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node('replay_listener', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    replayed = defaultdict(set)
+    sub = node.create_subscription(VisualState, '/cr1/vision/state', lambda m: replayed[
+        stamp_ns(m.header.stamp)].add(_fields(m)), 1000)
+
+    def spin_until(predicate, timeout, what):
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            assert time.monotonic() < deadline, f'timed out waiting for {what}'
+            executor.spin_once(timeout_sec=0.05)
+
+    group = ProcessGroup(tmp_path / 'logs')
+    try:
+        vision = next(s for s in graph_nodes(seed=SEED) if s.name == 'cr1/vision')
+        start_graph(group, [vision], tmp_path)
+        spin_until(lambda: sub.get_publisher_count() >= 1, 60, 'the vision node')
+        group.start('replay', 'cr_bag', 'replay', ros_args(params={
+            'bag': str(recorded['path']), 'topics': ['/cr1/camera/image_raw'], 'rate': 1.0,
+            'wait_for_subscribers': 1}))
+        spin_until(lambda: 'replay' in group.exited(), 600, 'the replay to end')
+        assert group.exited()['replay'] == 0, group.log_text('replay')
+        spin_until(lambda: len(replayed) >= len(recorded_states), 60, 'the last states')
+        assert 'cr1/vision' not in group.exited(), group.log_text('cr1/vision')
+    finally:
+        codes = group.stop()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    assert codes == {'cr1/vision': 0, 'replay': 0}
+    assert set(replayed) == set(recorded_states)
+    for stamp, states in replayed.items():
+        assert states == {recorded_states[stamp]}, stamp
+
+
+def _fields(state) -> tuple:
+    """What a state says, exactly (repr: a float's shortest exact text, and NaN == NaN)."""
+    return (state.header.frame_id, int(state.feature),
+            *(repr(float(v)) for v in (state.angle, state.size, state.bearing, state.area)))
+
+
+def _states(reader) -> dict:
+    states = {}
+    for _, obj in reader.decoded(['/cr1/vision/state']):
+        fields = _fields(obj)
+        assert states.setdefault(stamp_ns(obj.header.stamp), fields) == fields
+    return states
+
+
+def test_a_recorder_killed_during_a_run_leaves_a_bag_the_tools_read(tmp_path):
+    run = GraphRun(graph_nodes(seed=SEED, trials=3, run_dir=tmp_path, record=True,
+                               observers=1), tmp_path)
+    path = tmp_path / 'bag'
+    try:
+        run.spin_until(lambda: 0 in _trials_on_disk(path), 300, 'trial 0 in the bag on disk')
+        run.group.kill('recorder', signal.SIGKILL)
+        run.group.forget('recorder')
+        run.wait_finished(timeout=300)
+    finally:
+        run.close()
+    assert not (path / 'metadata.yaml').exists()
+    killed = bag.BagReader(path)
+    assert not killed.info().closed
+    # read to its last complete chunk: at least the trial seen on disk before the kill
+    trials = [r.trial for r in bag_tools.trial_records(killed)]
+    assert trials[:1] == [0] and trials == list(range(len(trials))), trials
+    assert bag_tools.main(['reindex', str(path)]) == 0
+    rebuilt = bag.BagReader(path)
+    assert rebuilt.closed
+    assert [r.trial for r in bag_tools.trial_records(rebuilt)] == trials
+
+
+def _trials_on_disk(path) -> list:
+    """The ended trials readable from a bag being written (its complete chunks)."""
+    try:
+        return [r.trial for r in bag_tools.trial_records(bag.BagReader(path))]
+    except bag.BagError:
+        return []

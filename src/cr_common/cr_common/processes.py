@@ -1,0 +1,204 @@
+"""Start installed ROS 2 executables as ``ros2 run`` does, and keep a group of them tidy.
+
+ROS-free (no rclpy): used by the experiment launcher, the tests and ``scripts/ros2run``.
+
+* :func:`find_executable` looks ``lib/<package>/<executable>`` up in every prefix of
+  ``AMENT_PREFIX_PATH``, the way ``ros2 run`` does.
+* :func:`ros_args` builds the ``--ros-args`` part of a command line.
+* :class:`ProcessGroup` starts processes (each in its own session, output to a log file, and
+  told to end with its parent), reports one that died, and stops them all: SIGINT, then
+  SIGTERM, then SIGKILL.
+* :func:`claim_domain_id` picks a ``ROS_DOMAIN_ID`` that no other run on this machine holds
+  (a lock file per id), and sets localhost-only discovery, so two runs never see each other.
+
+Command line, where ``ros2`` is not installed::
+
+    python -m cr_common.processes cr_common link_check --ros-args -r __ns:=/cr1
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import IO, Iterable, Mapping, Sequence
+
+
+class ExecutableNotFound(LookupError):
+    """No ``lib/<package>/<executable>`` under any prefix of AMENT_PREFIX_PATH."""
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """The path ``ros2 run package executable`` would start."""
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    if not prefixes:
+        raise ExecutableNotFound('AMENT_PREFIX_PATH is empty: source install/setup.bash first')
+    for prefix in prefixes:
+        candidate = Path(prefix) / 'lib' / package / executable
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    raise ExecutableNotFound(
+        f'no executable {executable!r} in package {package!r} under AMENT_PREFIX_PATH '
+        f'({len(prefixes)} prefixes); is the workspace built and sourced?')
+
+
+def _param_value(value) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ','.join(_param_value(v) for v in value) + ']'
+    if isinstance(value, str):   # always a YAML string, whatever it contains (JSON, paths)
+        return "'" + value.replace("'", "''") + "'"
+    return repr(value)
+
+
+def ros_args(namespace: str | None = None, name: str | None = None,
+             params: Mapping[str, object] | None = None,
+             params_files: Iterable[str | os.PathLike] = (),
+             remaps: Mapping[str, str] | None = None) -> list[str]:
+    """The ``--ros-args`` arguments for a namespace, node name, parameters and remappings."""
+    args = ['--ros-args']
+    if namespace:
+        args += ['-r', f'__ns:={namespace}']
+    if name:
+        args += ['-r', f'__node:={name}']
+    for path in params_files:
+        args += ['--params-file', str(path)]
+    for key, value in (params or {}).items():
+        args += ['-p', f'{key}:={_param_value(value)}']
+    for src, dst in (remaps or {}).items():
+        args += ['-r', f'{src}:={dst}']
+    return args
+
+
+def claim_domain_id(first: int = 1, last: int = 100, lock_dir: str = '/tmp') -> tuple[int, IO]:
+    """Hold a ROS_DOMAIN_ID no other process on this machine holds; set it in os.environ.
+
+    Also sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``. Returns the id and the open lock
+    file: the claim lasts as long as that file stays open (children inherit the environment,
+    not the lock). An id given in ``CR_ROS_DOMAIN_ID`` is used as it is.
+    """
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.pop('ROS_STATIC_PEERS', None)
+    forced = os.environ.get('CR_ROS_DOMAIN_ID')
+    candidates = [int(forced)] if forced else range(first, last + 1)
+    for domain in candidates:
+        handle = open(os.path.join(lock_dir, f'cr_ros_domain_{domain}.lock'), 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        os.environ['ROS_DOMAIN_ID'] = str(domain)
+        return domain, handle
+    raise RuntimeError(f'every ROS_DOMAIN_ID in [{first}, {last}] is held by another run')
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: get SIGTERM when the parent dies (Linux), so a launcher that
+    is killed outright leaves no orphan nodes."""
+    try:
+        import ctypes
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+class ProcessGroup:
+    """A set of node processes started together and stopped together, never orphaned."""
+
+    def __init__(self, log_dir: str | os.PathLike, env: Mapping[str, str] | None = None):
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = dict(os.environ if env is None else env)
+        self.processes: dict[str, subprocess.Popen] = {}
+        self._logs: dict[str, IO] = {}
+
+    def start(self, name: str, package: str, executable: str,
+              args: Sequence[str] = ()) -> subprocess.Popen:
+        """Start ``package``'s ``executable`` with ``args``; its output goes to ``<name>.log``."""
+        if name in self.processes:
+            raise ValueError(f'a process named {name!r} is already in the group')
+        command = [str(find_executable(package, executable)), *args]
+        log = open(self.log_dir / f'{name.replace("/", "_")}.log', 'ab')
+        self._logs[name] = log
+        self.processes[name] = subprocess.Popen(
+            command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            env=self.env, start_new_session=True, preexec_fn=_die_with_parent)
+        return self.processes[name]
+
+    def log_path(self, name: str) -> Path:
+        return self.log_dir / f'{name.replace("/", "_")}.log'
+
+    def log_text(self, name: str) -> str:
+        """Everything the process wrote so far (also after :meth:`stop`)."""
+        log = self._logs.get(name)
+        if log is not None and not log.closed:
+            log.flush()
+        return self.log_path(name).read_text(errors='replace')
+
+    def exited(self) -> dict[str, int]:
+        """Exit codes of the processes that have ended, by name."""
+        return {n: p.returncode for n, p in self.processes.items() if p.poll() is not None}
+
+    def wait(self, name: str, timeout: float) -> int:
+        return self.processes[name].wait(timeout)
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        """Send ``sig`` to one process (for tests of crash recovery) and reap it."""
+        proc = self.processes[name]
+        if proc.poll() is None:
+            proc.send_signal(sig)
+            proc.wait(10.0)
+
+    def forget(self, name: str) -> None:
+        """Drop an ended process from the group, so its name can be started again."""
+        self.processes.pop(name)
+        self._logs.pop(name).close()
+
+    def stop(self, timeout: float = 10.0) -> dict[str, int]:
+        """SIGINT every live process; SIGTERM, then SIGKILL, whatever is left after ``timeout``."""
+        for sig, grace in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            live = [p for p in self.processes.values() if p.poll() is None]
+            if not live:
+                break
+            for proc in live:
+                try:
+                    os.killpg(proc.pid, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + grace
+            while time.monotonic() < deadline and any(p.poll() is None for p in live):
+                time.sleep(0.02)
+        codes = {n: p.wait() for n, p in self.processes.items()}
+        for log in self._logs.values():
+            log.close()
+        return codes
+
+    def __enter__(self) -> 'ProcessGroup':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m cr_common.processes PACKAGE EXECUTABLE [ARGS...]``: what ``ros2 run`` does."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if len(argv) < 2 or argv[0] in ('-h', '--help'):
+        print('usage: ros2run PACKAGE EXECUTABLE [ARGS ...] [--ros-args ...]', file=sys.stderr)
+        return 2
+    try:
+        path = find_executable(argv[0], argv[1])
+    except ExecutableNotFound as err:
+        print(f'ros2run: {err}', file=sys.stderr)
+        return 1
+    os.execv(str(path), [str(path), *argv[2:]])
+    return 0  # not reached
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,112 @@
+"""Claims table: verdict rules and operational tests on synthetic data."""
+import math
+
+import numpy as np
+import pytest
+
+from cr_study.claims import (DOES_NOT, INCONCLUSIVE, REPRODUCES, ConditionData, Measurement,
+                           evaluate, first_crossing, format_table, moving_mean, t975,
+                           t_interval, verdict)
+
+
+def synth(name, E=20, T=300, learns=True, seed=0, peak=True):
+    """A condition that behaves like the paper's claim (learns=True: macros) or fails."""
+    rng = np.random.default_rng(seed)
+    k = np.arange(T)
+    if learns:
+        lam = 3.0 * np.exp(-k / 20.0) + 0.05          # losses per trial
+        actions_mean = 20.0 + 60.0 * np.exp(-k / 30.0)
+    else:
+        lam = 3.5 - 2.0 * k / T                        # slowly improving, still losing
+        actions_mean = np.full(T, 50.0)
+    losses = rng.poisson(lam, size=(E, T))
+    mated = np.ones((E, T), bool)
+    reward = 1.0 - losses
+    actions = np.maximum(1, rng.poisson(actions_mean, size=(E, T)))
+    lt = actions * 0.2 * (700.0 / (0.2 * actions[:, :70].sum(axis=1).mean()))
+    face = np.zeros((E, T, 5, 5), np.int64)
+    face[:] = rng.poisson(3.0, size=(E, T, 5, 5))
+    if peak:
+        face[:, T // 2:, 2, 2] += 200
+    return ConditionData(name, np.arange(E), reward.astype(float),
+                         reward.astype(float) + rng.normal(0, 0.05, (E, T)), actions.astype(float),
+                         actions.astype(float), lt, np.cumsum(lt, axis=1), mated,
+                         np.zeros((E, T), bool), face)
+
+
+def by_key(rows):
+    return {(r['key'], r['condition']): r for r in rows}
+
+
+def test_verdict_rules():
+    m = lambda v, lo, hi: Measurement(v, lo, hi)  # noqa: E731
+    assert verdict('band', (15, 25), m(20, 18, 22)) == REPRODUCES
+    assert verdict('band', (15, 25), m(24, 23, 30)) == REPRODUCES
+    assert verdict('band', (15, 25), m(27, 24, 30)) == INCONCLUSIVE    # borderline
+    assert verdict('band', (15, 25), m(40, 35, 45)) == DOES_NOT
+    assert verdict('band', (15, 25), m(20, 0, 60)) == INCONCLUSIVE      # too wide to tell
+    assert verdict('band', (15, 25), m(20, math.nan, math.nan)) == INCONCLUSIVE
+    assert verdict('band', (56, 94), m(math.inf, 200, math.inf)) == DOES_NOT
+    assert verdict('band', (56, 94), m(80, 60, math.inf)) == INCONCLUSIVE
+    assert verdict('below', (-1,), m(-2, -2.5, -1.5)) == REPRODUCES
+    assert verdict('below', (-1,), m(0, -0.5, 0.5)) == DOES_NOT
+    assert verdict('below', (-1,), m(-1, -1.5, -0.5)) == INCONCLUSIVE
+    assert verdict('above', (0,), m(1, 0.5, 1.5)) == REPRODUCES
+    assert verdict('above', (0,), m(-1, -1.5, -0.5)) == DOES_NOT
+    assert verdict('above', (0,), m(0, -1, 1)) == INCONCLUSIVE
+    assert verdict('peak', (0.2,), m(0.5, 0.4, 0.6), (2, 1)) == REPRODUCES
+    assert verdict('peak', (0.2,), m(0.5, 0.4, 0.6), (3, 1)) == DOES_NOT
+    assert verdict('peak', (0.2,), m(0.1, 0.05, 0.15), (2, 1)) == DOES_NOT
+    assert verdict('peak', (0.2,), m(0.25, 0.15, 0.3), (2, 1)) == INCONCLUSIVE
+
+
+def test_statistics_helpers():
+    assert t975(1) == pytest.approx(12.706)
+    assert t975(49) == pytest.approx(2.0096, abs=2e-3)
+    assert t975(1000) == pytest.approx(1.9623, abs=1e-3)
+    m, lo, hi = t_interval([1.0, 2.0, 3.0])
+    assert m == 2.0 and lo == pytest.approx(2 - 4.303 / math.sqrt(3)) and hi > 3
+    assert math.isnan(t_interval([1.0])[1])
+    np.testing.assert_allclose(moving_mean(np.array([1, 2, 3, 4.0]), 2), [1, 1.5, 2.5, 3.5])
+    assert first_crossing(np.array([0, 0.5, 0.9, 0.7]), 0.8) == 3
+    assert first_crossing(np.array([0, 0.5]), 0.8) == math.inf
+
+
+def test_paper_like_data_reproduces_every_claim():
+    data = {'macros': synth('macros', learns=True), 'no_macros': synth('no_macros', learns=False,
+                                                                     seed=1, peak=False)}
+    rows = by_key(evaluate(data, n_boot=300))
+    for key in ('M1', 'M2', 'M3', 'M4', 'M5'):
+        assert rows[(key, 'macros')]['verdict'] == REPRODUCES, rows[(key, 'macros')]
+    for key in ('N1', 'N2', 'N3', 'N4'):
+        assert rows[(key, 'no_macros')]['verdict'] == REPRODUCES, rows[(key, 'no_macros')]
+    assert rows[('C1', 'both')]['verdict'] == REPRODUCES
+    assert rows[('S1', 'macros')]['verdict'] == REPRODUCES
+    text = format_table(list(rows.values()))
+    assert 'M1' in text and 'reproduces' in text
+
+
+def test_swapped_data_does_not_reproduce():
+    # the failing learner labelled "macros", the learning one "no_macros"
+    data = {'macros': synth('macros', learns=False, peak=False),
+            'no_macros': synth('no_macros', learns=True, seed=1)}
+    rows = by_key(evaluate(data, n_boot=300))
+    for key in ('M1', 'M3', 'M4', 'M5'):
+        assert rows[(key, 'macros')]['verdict'] == DOES_NOT, rows[(key, 'macros')]
+    assert rows[('M1', 'macros')]['value'] == 'inf'       # never reached
+    for key in ('N1', 'N3', 'N4'):
+        assert rows[(key, 'no_macros')]['verdict'] == DOES_NOT, rows[(key, 'no_macros')]
+    assert rows[('C1', 'both')]['verdict'] == DOES_NOT
+
+
+def test_one_experiment_is_inconclusive_and_missing_conditions_are_listed():
+    rows = by_key(evaluate({'macros': synth('macros', E=1)}, n_boot=50))
+    assert rows[('M3', 'macros')]['verdict'] == INCONCLUSIVE
+    assert rows[('M1', 'macros')]['verdict'] == INCONCLUSIVE
+    assert rows[('N1', 'no_macros')]['verdict'] == 'not run'
+    assert rows[('C1', 'both')]['verdict'] == 'not run'
+
+
+def test_evaluate_is_reproducible():
+    data = {'macros': synth('macros', E=5)}
+    assert evaluate(data, n_boot=100) == evaluate(data, n_boot=100)
