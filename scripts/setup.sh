@@ -125,5 +125,9 @@ else
   grep -E '^Summary' log/cr-colcon-build.txt | sed 's/^/[setup] /' || true
   echo "$build_want" > "$build_stamp"
 fi
+# ---- the compiled kernels (numba's disk cache), so that no process compiles them again ------
+set +u; source install/setup.bash; set -u
+python -m cr_study.warm | sed 's/^/[setup] /'
+
 ms=$(( ($(date +%s%N) - t0) / 1000000 ))
 log "done in $((ms / 1000)).$(printf '%03d' $((ms % 1000))) s; for a shell: source install/setup.bash"

@@ -14,6 +14,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/IrFrame.msg"
   "msg/MatingResult.msg"
   "msg/TrialEvent.msg"
+  "msg/TrialBooks.msg"
+  "msg/IrStatus.msg"
   "srv/ResetTrial.srv"
   DEPENDENCIES std_msgs
 )

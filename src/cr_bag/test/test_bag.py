@@ -27,8 +27,7 @@ def sample(cls, i: int):
         m = Decision(trial=i // 10, step=i, action=i % 9, learning=True,
                      q_values=[0.5 * i, -1.0], td_error=float('nan'))
     else:
-        m = TrialEvent(kind=TrialEvent.END, trial=i, reward=[1.0, -1.0], actions=[i, i + 1],
-                       learning_time=[0.2 * i, 0.4 * i], truncated=i % 2 == 1)
+        m = TrialEvent(kind=TrialEvent.END, trial=i, steps=3 * i + 1, truncated=i % 2 == 1)
     m.header.stamp.sec, m.header.stamp.nanosec = i, 500
     m.header.frame_id = f'frame{i}'
     return m
@@ -67,7 +66,7 @@ def test_round_trip_with_both_decoders(tmp_path):
         if cls is Blobs:
             assert obj.blobs[0].bearing == ros.blobs[0].bearing
         elif cls is TrialEvent:
-            assert list(obj.actions) == list(ros.actions) and obj.truncated == ros.truncated
+            assert obj.steps == ros.steps and obj.truncated == ros.truncated
         else:
             assert list(obj.q_values) == list(ros.q_values)
     assert reader.run_info() == {'seed': 7, 'condition': 'macros'}

@@ -54,14 +54,15 @@ def test_records_both_link_check_namespaces(tmp_path):
         start_recorder(group, 'recorder', out, topics=[
             f'{ns}/link_check/{t.__name__}' for ns in ('/cr1', '/cr2') for t in MESSAGE_TYPES],
             run_info=json.dumps(RUN_INFO), flush_period=0.1)
-        wait_for(lambda: readable_count(out) >= 16, 60.0, 'all 16 samples in the bag')
+        wait_for(lambda: readable_count(out) >= 2 * len(MESSAGE_TYPES), 60.0,
+                 'every sample of both namespaces in the bag')
         group.kill('recorder', signal.SIGINT)
         assert group.processes['recorder'].returncode == 0, group.log_text('recorder')
         assert not {'/cr1', '/cr2'} & set(group.exited()), 'a link_check ended early'
 
     reader = bag.BagReader(out)
     info = reader.info()
-    assert info.closed and info.message_count == 16
+    assert info.closed and info.message_count == 2 * len(MESSAGE_TYPES)
     assert info.run_info == RUN_INFO and reader.run_info() == RUN_INFO
     topics = reader.topics()
     for robot_id, ns in ((1, '/cr1'), (2, '/cr2')):

@@ -22,17 +22,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Sequence
 
+from cr_common.robots import IR_IDS, NAMESPACES, ROLES
 from cr_learner.config import LearnerConfig
 
-#: Namespaces and ids of the two robots, sender first (docs/architecture.md).
-ROBOTS = (('/cr1', 1, 'sender'), ('/cr2', 2, 'receiver'))
+#: Namespace, IR id and role of the two robots, sender first (cr_common.robots).
+ROBOTS = tuple(zip(NAMESPACES, IR_IDS, ROLES))
 MODES = ('lockstep', 'realtime')
 #: The per-robot nodes: (name, package, executable).
 ROBOT_NODES = (('vision', 'cr_vision', 'vision'), ('learner', 'cr_learner', 'learner'),
                ('wheels', 'cr_learner', 'wheels'), ('ir_link', 'cr_ir_link', 'ir_link'))
 #: Per robot (relative to its namespace), the topics of a control step and of the IR handshake.
 ROBOT_STEP_TOPICS = ('camera/image_raw', 'pose', 'vision/blobs', 'vision/state',
-                     'learner/decision', 'wheels/cmd', 'ir/tx', 'ir/rx', 'mating_result')
+                     'learner/decision', 'learner/trial', 'wheels/cmd', 'ir/tx', 'ir/rx',
+                     'ir/status', 'mating_result')
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,7 @@ def step_topics(mode: str = 'lockstep') -> list[str]:
 
 
 def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macros: bool = True,
+                experiment: int = 0,
                 run_dir: Optional[os.PathLike] = None, resume: bool = False,
                 record: bool = False, record_topics: Sequence[str] = (),
                 run_info: Optional[dict] = None, compute_delay: float = 0.0,
@@ -106,7 +109,7 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
             'output': str(Path(run_dir) / 'bag'),
             'run_info': json.dumps(run_info or {}, sort_keys=True), 'use_sim_time': False,
             **({'topics': list(record_topics)} if record_topics else {})})
-    simulator = {'seed': seed, 'trials': trials, 'mode': mode,
+    simulator = {'seed': seed, 'experiment': experiment, 'trials': trials, 'mode': mode,
                  'trial_event_subscribers': len(ROBOTS) + observers,
                  **({} if lockstep else {'ir_profile': 'hardware'})}
     recorded = [t for t in step_topics(mode) if not record_topics or t in record_topics]
@@ -114,8 +117,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
         simulator.update(recorder=recorder.fully_qualified_name, recorded_topics=recorded)
     nodes = [NodeSpec('simulator', 'cr_sim', 'simulator', '', simulator)]
     for ns, robot_id, role in ROBOTS:
-        learner = {'seed': seed, 'role': role, 'use_macros': use_macros, 'resume': resume,
-                   'compute_delay': compute_delay}
+        learner = {'seed': seed, 'experiment': experiment, 'role': role,
+                   'use_macros': use_macros, 'resume': resume, 'compute_delay': compute_delay}
         if run_dir is not None:
             learner['checkpoint'] = str(Path(run_dir) / f'{ns.strip("/")}_learner.npz')
         # the IR payload: this robot's learning meta-parameters (toward embodied evolution)

@@ -11,15 +11,19 @@ import time
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
+import numpy as np
 import rclpy
 import yaml
-from cr_interfaces.msg import TrialEvent
+from cr_interfaces.msg import TrialBooks, TrialEvent
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from cr_bringup.graph import NodeSpec, default_params_file
+from cr_bringup.graph import ROBOTS, NodeSpec, default_params_file
+from cr_common.node import LATCHED
 from cr_common.processes import ProcessGroup, ros_args
+from cr_sim.trial import TRIAL_DTYPE
+from cr_study.results import trial_record
 
 
 class NodeFailed(RuntimeError):
@@ -44,12 +48,15 @@ class GraphRun:
 
     def __init__(self, specs: Sequence[NodeSpec], run_dir: Path,
                  params_file: Optional[Path] = None,
-                 on_end: Optional[Callable[[TrialEvent], None]] = None):
+                 on_record: Optional[Callable[[np.void], None]] = None):
         self.specs = list(specs)
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.on_end = on_end
+        self.on_record = on_record
         self.ends: dict[int, TrialEvent] = {}
+        self.books: list[dict[int, TrialBooks]] = [{}, {}]
+        self.records: dict[int, np.void] = {}
+        self._cumulative = [0.0, 0.0]
         self.diagnostics: dict[str, dict[str, str]] = {}
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
@@ -57,6 +64,9 @@ class GraphRun:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.node.create_subscription(TrialEvent, '/trial_event', self._on_event, 1000)
+        for i, (ns, _, _) in enumerate(ROBOTS):
+            self.node.create_subscription(TrialBooks, f'{ns}/learner/trial',
+                                          lambda m, i=i: self._on_books(i, m), LATCHED)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         self.group = ProcessGroup(self.run_dir / 'logs')
         self.started = time.monotonic()
@@ -65,8 +75,30 @@ class GraphRun:
     def _on_event(self, msg: TrialEvent) -> None:
         if msg.kind == TrialEvent.END and msg.trial not in self.ends:
             self.ends[msg.trial] = msg
-            if self.on_end is not None:
-                self.on_end(msg)
+            self._complete()
+
+    def _on_books(self, i: int, msg: TrialBooks) -> None:
+        if msg.trial >= 0:
+            self.books[i].setdefault(msg.trial, msg)
+            self._complete()
+
+    def _complete(self) -> None:
+        """The records of every trial whose END and books are in, in trial order."""
+        trial = len(self.records)
+        while trial in self.ends and all(trial in b for b in self.books):
+            record = trial_record(self.ends[trial], [b[trial] for b in self.books],
+                                  self._cumulative)
+            self.records[trial] = record
+            if self.on_record is not None:
+                self.on_record(record)
+            trial += 1
+
+    def record_array(self) -> np.ndarray:
+        """The complete trials' records as one experiment's (1, T) array."""
+        out = np.zeros((1, len(self.records)), dtype=TRIAL_DTYPE)
+        for t, r in self.records.items():
+            out[0, t] = r
+        return out
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -92,7 +124,10 @@ class GraphRun:
     def wait_finished(self, timeout: float = 0.0) -> None:
         """Until the simulator has run its trials and exited 0 (``timeout`` 0: no limit)."""
         self.spin_until(lambda: 'simulator' in self.group.exited(), timeout, 'the run to end')
-        end = time.monotonic() + 0.5       # the last trial event and diagnostics
+        end = time.monotonic() + 5.0       # the last trial's records and diagnostics
+        while time.monotonic() < end and len(self.records) < len(self.ends):
+            self.executor.spin_once(timeout_sec=0.05)
+        end = time.monotonic() + 0.5
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.05)
 

@@ -17,11 +17,10 @@ import pytest
 from cr_interfaces.msg import IrFrame, VisualState
 from cr_ir_link import protocol
 from cr_learner import checkpoint
-from cr_learner.agent import Agent
 from cr_learner.config import LearnerConfig
 from cr_bringup.graph_run import GraphRun, start_graph
 from cr_bringup.graph import ROBOTS, graph_nodes
-from cr_sim.mating_task import MatingTask, TaskConfig, run_trials
+from cr_sim.trial import TaskConfig, run_trials
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -32,10 +31,11 @@ ROBOT_TOPICS = (('camera/image_raw', 'sensor_msgs/msg/Image'),
                 ('vision/blobs', 'cr_interfaces/msg/Blobs'),
                 ('vision/state', 'cr_interfaces/msg/VisualState'),
                 ('learner/decision', 'cr_interfaces/msg/Decision'),
-                ('learner/trial', 'cr_interfaces/msg/TrialEvent'),
+                ('learner/trial', 'cr_interfaces/msg/TrialBooks'),
                 ('wheels/cmd', 'cr_interfaces/msg/WheelVelocities'),
                 ('ir/tx', 'cr_interfaces/msg/IrFrame'),
                 ('ir/rx', 'cr_interfaces/msg/IrFrame'),
+                ('ir/status', 'cr_interfaces/msg/IrStatus'),
                 ('mating_result', 'cr_interfaces/msg/MatingResult'))
 
 
@@ -82,37 +82,32 @@ def test_graph_has_every_node_and_topic_in_both_namespaces(macros_run):
 
 def test_run_completes_and_every_node_stops_cleanly(macros_run):
     assert sorted(macros_run.ends) == list(range(100))
+    assert sorted(macros_run.records) == list(range(100))     # both learners' books too
     assert all(code == 0 for code in macros_run.codes.values()), macros_run.codes
 
 
 def test_a_mating_gives_both_learners_plus_one(macros_run):
-    mated = [e for e in macros_run.ends.values() if not e.truncated]
+    mated = [r for r in macros_run.records.values() if r['mated']]
     assert mated
     for ns, _, _ in ROBOTS:
         assert macros_run.counter(f'{ns}/learner', 'matings') == len(mated)
         assert macros_run.counter(f'{ns}/ir_link', 'matings') == len(mated)
-    # the +1 is in each robot's trial reward: +1 minus one per loss of vision
-    assert all(e.reward[0] <= 1.0 and e.reward[1] <= 1.0 for e in mated)
-    assert any(e.reward[0] == 1.0 and e.reward[1] == 1.0 for e in mated)
+    # the +1 is in each robot's books: +1 minus one per loss of vision
+    assert all(r['reward'][0] <= 1.0 and r['reward'][1] <= 1.0 for r in mated)
+    assert any(r['reward'][0] == 1.0 and r['reward'][1] == 1.0 for r in mated)
 
 
 def test_learning_improves_over_100_trials(macros_run):
-    rewards = [macros_run.ends[t].reward[0] for t in range(100)]
+    rewards = [float(macros_run.records[t]['reward'][0]) for t in range(100)]
     first, last = sum(rewards[:20]) / 20, sum(rewards[-20:]) / 20
     assert last > first, (first, last)
 
 
-def test_first_20_trials_equal_the_batch_engine(macros_run):
-    task = MatingTask(SEED, TaskConfig(vision='rendered'))
-    agents = [Agent(LearnerConfig(role=role, use_macros=True), SEED) for role in
-              ('sender', 'receiver')]
-    records = run_trials(task, agents, 20)
-    for record in records:
-        event = macros_run.ends[record.trial]
-        assert tuple(event.reward) == record.reward, record.trial
-        assert tuple(event.actions) == record.actions, record.trial
-        assert tuple(event.learning_time) == pytest.approx(record.learning_time), record.trial
-        assert event.truncated == record.truncated, record.trial
+def test_first_100_trials_equal_the_batch_engine(macros_run):
+    learners = tuple(LearnerConfig(role=role, use_macros=True) for role in ('sender', 'receiver'))
+    batch = run_trials(TaskConfig(vision='rendered'), learners, SEED, [0], 100)[0]
+    graph = macros_run.record_array()[0]
+    assert graph.tobytes() == batch.tobytes()
 
 
 def test_learner_killed_and_restarted_resumes_from_its_checkpoint(tmp_path):

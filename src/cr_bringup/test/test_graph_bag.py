@@ -10,6 +10,7 @@ import signal
 import time
 from collections import defaultdict
 
+import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -18,12 +19,12 @@ from rclpy.node import Node
 from cr_interfaces.msg import TrialEvent, VisualState
 from cr_bag import bag
 from cr_bag import cli as bag_tools
-from cr_study.batch import read_csv
+from cr_study.results import read_trials
 from cr_bringup.experiment import bag_dir, run_condition
 from cr_bringup.graph import graph_nodes
 from cr_bringup.graph_run import GraphRun, start_graph
 from cr_common.processes import ProcessGroup, ros_args
-from cr_sim.sim_node import STEP_NS
+from cr_common.robots import STEP_NS
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -48,7 +49,7 @@ def stamp_ns(stamp) -> int:
 
 @pytest.fixture(scope='module')
 def recorded(tmp_path_factory):
-    """The launcher's recorded run: its TrialResults, the bag, and what the bag holds."""
+    """The launcher's recorded run: its trial records, the bag, and what the bag holds."""
     out = tmp_path_factory.mktemp('recorded')
     results = run_condition('macros', TRIALS, SEED, 'lockstep', out, record=True,
                             progress=False, timeout=900)
@@ -75,8 +76,8 @@ def recorded(tmp_path_factory):
 def test_the_bag_is_closed_with_the_run_info_and_the_right_types(recorded):
     info = recorded['reader'].info()
     assert info.closed and info.storage_identifier == 'mcap'
-    assert info.run_info == {'condition': 'macros', 'seed': SEED, 'trials': TRIALS,
-                             'mode': 'lockstep'}
+    assert info.run_info == {'condition': 'macros', 'seed': SEED, 'experiment': 0,
+                             'trials': TRIALS, 'mode': 'lockstep'}
     topics = recorded['reader'].topics()
     for topic, type_name in TYPES.items():
         assert topics[topic].type == type_name, topic
@@ -106,20 +107,19 @@ def test_every_step_of_both_robots_is_in_the_bag(recorded):
         assert extra <= retransmits, (topic, extra, retransmits)
 
 
-def test_cr_bag_analyze_gives_the_launchers_trial_results(recorded, tmp_path):
+def test_cr_bag_analyze_gives_the_launchers_trial_records(recorded, tmp_path):
     assert bag_tools.main(['analyze', str(recorded['path']), '--out', str(tmp_path),
                            '--no-plots']) == 0
-    rows = read_csv(tmp_path / 'trials.csv')
+    seed, experiments, records = read_trials(str(tmp_path / 'trials.csv'))['macros']
+    assert (seed, experiments) == (SEED, [0])
+    assert records.shape == recorded['results'].shape == (1, TRIALS)
+    for field in records.dtype.names:
+        if records.dtype[field].base.kind == 'f':
+            np.testing.assert_allclose(records[field], recorded['results'][field], atol=1e-6)
+        else:
+            np.testing.assert_array_equal(records[field], recorded['results'][field], field)
     ends = {e.trial: e for e in recorded['events'] if e.kind == TrialEvent.END}
-    assert [int(r['trial']) for r in rows] == [r.trial for r in recorded['results']]
-    for row, result in zip(rows, recorded['results']):
-        assert row['condition'] == 'macros'
-        for who in ('sender', 'receiver'):
-            for key in ('reward', 'actions', 'learning_time'):
-                assert float(row[f'{key}_{who}']) == pytest.approx(
-                    getattr(result, f'{key}_{who}')), (result.trial, key, who)
-        assert bool(int(row['truncated'])) == result.truncated
-        assert int(row['steps']) == ends[result.trial].steps
+    assert [int(r['steps']) for r in records[0]] == [ends[t].steps for t in range(TRIALS)]
 
 
 def test_replayed_images_give_a_fresh_vision_node_the_recorded_states(recorded, tmp_path):
@@ -192,17 +192,17 @@ def test_a_recorder_killed_during_a_run_leaves_a_bag_the_tools_read(tmp_path):
     killed = bag.BagReader(path)
     assert not killed.info().closed
     # read to its last complete chunk: at least the trial seen on disk before the kill
-    trials = [r.trial for r in bag_tools.trial_records(killed)]
+    trials = [int(r['trial']) for r in bag_tools.trial_records(killed)]
     assert trials[:1] == [0] and trials == list(range(len(trials))), trials
     assert bag_tools.main(['reindex', str(path)]) == 0
     rebuilt = bag.BagReader(path)
     assert rebuilt.closed
-    assert [r.trial for r in bag_tools.trial_records(rebuilt)] == trials
+    assert [int(r['trial']) for r in bag_tools.trial_records(rebuilt)] == trials
 
 
 def _trials_on_disk(path) -> list:
     """The ended trials readable from a bag being written (its complete chunks)."""
     try:
-        return [r.trial for r in bag_tools.trial_records(bag.BagReader(path))]
+        return [int(r['trial']) for r in bag_tools.trial_records(bag.BagReader(path))]
     except bag.BagError:
         return []

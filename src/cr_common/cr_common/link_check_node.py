@@ -21,8 +21,7 @@ from cr_common.node import LATCHED, float_param, int_param, param, run
 
 #: Every message type of cr_interfaces.
 MESSAGE_TYPES = (crm.Blob, crm.Blobs, crm.VisualState, crm.WheelVelocities, crm.Decision,
-                 crm.IrFrame, crm.MatingResult, crm.TrialEvent)
-
+                 crm.IrFrame, crm.IrStatus, crm.MatingResult, crm.TrialEvent, crm.TrialBooks)
 
 
 def sample_messages(robot_id: int) -> dict:
@@ -54,9 +53,14 @@ def sample_messages(robot_id: int) -> dict:
         crm.MatingResult: crm.MatingResult(header=header(), sequence=7, success=True,
                                            partner_id=3 - robot_id, partner_payload=list(b'{}'),
                                            reason=''),
+        crm.IrStatus: crm.IrStatus(header=header(), epoch=1234 + robot_id, frames_sent=3 * robot_id,
+                                   frames_received=2 * robot_id, matings=robot_id, pending=True),
         crm.TrialEvent: crm.TrialEvent(header=header(), kind=crm.TrialEvent.END, trial=3,
-                                       reward=[1.0, -1.0 + k], actions=[20, 21],
-                                       learning_time=[4.0, 4.2], truncated=False),
+                                       steps=40 + robot_id, truncated=False),
+        crm.TrialBooks: crm.TrialBooks(header=header(), trial=3, next_trial=4, mated=True,
+                                       reward=1.0 - k, losses=robot_id, learning_steps=20 + robot_id,
+                                       search_steps=robot_id, attempts=2,
+                                       face=[robot_id * i % 7 for i in range(25)]),
     }
     assert set(samples) == set(MESSAGE_TYPES)
     return samples

@@ -5,7 +5,8 @@
 * :class:`VisualState` -- the paper's two-dimensional state (section III), normalized angle
   and size, with the raw bearing and blob area it came from;
 * :class:`Blob` -- one colour region of a camera image (or its analytic twin);
-* the panoramic camera model: column <-> bearing, and bearing <-> normalized angle.
+* the panoramic camera model: column <-> bearing, and bearing <-> normalized angle;
+* :func:`wrap_angle`, the one way a heading or bearing is wrapped to [-pi, pi].
 
 A bearing is positive to the right of the robot's heading and negative to its left (the
 paper's "negative angle = target on the left"); the camera sees [-pi/2, pi/2].
@@ -15,6 +16,12 @@ from __future__ import annotations
 import math
 from enum import IntEnum
 from typing import NamedTuple
+
+import numpy as np
+
+from cr_common.jit import jit
+
+_TWO_PI = 2.0 * math.pi
 
 #: Half of the camera's horizontal visual angle range, [-pi/2, pi/2] (section III).
 HALF_FIELD_OF_VIEW = math.pi / 2
@@ -46,15 +53,18 @@ class VisualState(NamedTuple):
 NOTHING_SEEN = VisualState(Feature.NONE, math.nan, math.nan)
 
 
+@jit
 def normalized_angle(bearing: float) -> float:
     """Linear map of the bearing [-pi/2, pi/2] (rad) to [0, 1], clipped (section III)."""
     value = (bearing + HALF_FIELD_OF_VIEW) / (2.0 * HALF_FIELD_OF_VIEW)
     return min(1.0, max(0.0, value))
 
 
+@jit
 def bearing_of_normalized_angle(angle: float) -> float:
     """Inverse of :func:`normalized_angle`: the bearing in rad of a normalized angle."""
     return angle * 2.0 * HALF_FIELD_OF_VIEW - HALF_FIELD_OF_VIEW
+
 
 class Blob(NamedTuple):
     """One connected colour region of a camera image (or its analytic equivalent).
@@ -71,6 +81,7 @@ class Blob(NamedTuple):
     cy: float       #: centroid row, pixel-index units
 
 
+@jit
 def column_to_bearing(column: float, width: int, fov: float = 2.0 * HALF_FIELD_OF_VIEW) -> float:
     """Bearing (rad, positive right) of a column of a panoramic (cylindrical) image.
 
@@ -82,6 +93,22 @@ def column_to_bearing(column: float, width: int, fov: float = 2.0 * HALF_FIELD_O
     return ((column + 0.5) / width - 0.5) * fov
 
 
+@jit
 def bearing_to_column(bearing: float, width: int, fov: float = 2.0 * HALF_FIELD_OF_VIEW) -> float:
     """Inverse of :func:`column_to_bearing`: the (fractional) column index of a bearing."""
     return (bearing / fov + 0.5) * width - 0.5
+
+
+@jit
+def wrap_angle(angle):
+    """``angle`` (rad) wrapped to [-pi, pi]: the IEEE remainder of angle by 2 pi, exactly.
+
+    Equal, bit for bit, to ``math.remainder(angle, 2 * math.pi)`` (which numba lacks): fmod is
+    exact, and the one correction by 2 pi is exact by Sterbenz's lemma.
+    """
+    r = np.fmod(angle, _TWO_PI)
+    if r > math.pi:
+        r -= _TWO_PI
+    elif r < -math.pi:
+        r += _TWO_PI
+    return r

@@ -1,15 +1,20 @@
-"""IR port geometry and the cone test of one frame (paper sections III and V-B).
+"""IR port geometry and the channel model of one frame (paper sections III and V-B).
 
 "The IR-port is located in front of the CR, approximately 25 mm to right of the center of the
 robot ... As the IR-port is directed forward, the two CRs have to face each other in a
 relatively small angle range for successful mating." The port sits ``forward_offset`` ahead of
 the body centre and ``right_offset`` to its right, pointing along the heading.
 
-A frame from port A to port B passes (:func:`in_cone`) when
+A frame from port A to port B passes the geometry (:func:`cone`) when
 
 * B's port lies within ``emit_half_angle`` of A's port axis,
 * A's port lies within ``accept_half_angle`` of B's port axis, and
-* the ports are at most ``max_range`` apart.
+* the ports are at most ``max_range`` apart;
+
+and then gets through with ``success_probability`` (:func:`frame_passes`): the channel of one
+direction is drawn once per control step -- the world's IR_CHANNEL stream at (step, sending
+robot), ``cr_common.seeding`` -- so every frame sent the same way in the same step shares the
+outcome, whatever order frames arrive in.
 
 Profiles: :data:`SIMULATION_PROFILE` (paper Fig. 2: +-pi/9, 0.9 m, deterministic) and
 :data:`HARDWARE_PROFILE` (ours: a wider cone +-pi/6, 1.0 m, and each attempt succeeds with
@@ -24,7 +29,14 @@ from typing import Optional
 
 import numpy as np
 
-_TWO_PI = 2.0 * math.pi
+from cr_common.jit import jit
+from cr_common.observation import wrap_angle
+from cr_common.seeding import IR_CHANNEL, WORLD, uniform
+
+PARAMS_DTYPE = np.dtype([
+    ('emit_half_angle', 'f8'), ('accept_half_angle', 'f8'), ('max_range', 'f8'),
+    ('success_probability', 'f8'), ('forward_offset', 'f8'), ('right_offset', 'f8'),
+], align=True)
 
 
 @dataclass(frozen=True)
@@ -34,7 +46,7 @@ class IrProfile:
     emit_half_angle: float = math.pi / 9    #: receiver must lie within this of the tx axis
     accept_half_angle: float = math.pi / 9  #: transmitter must lie within this of the rx axis
     max_range: float = 0.9                  #: port-to-port distance, m
-    success_probability: float = 1.0        #: per attempt, given the geometry passes
+    success_probability: float = 1.0        #: per step and direction, given the geometry
     forward_offset: float = 0.10            #: port ahead of the body centre, m
     right_offset: float = 0.025             #: port to the right of the centre line, m
 
@@ -52,16 +64,72 @@ class IrProfile:
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f'{name} must be finite, got {getattr(self, name)!r}')
 
+    def record(self) -> np.void:
+        """The compiled functions' parameters: a record of :data:`PARAMS_DTYPE`."""
+        r = np.zeros(1, dtype=PARAMS_DTYPE)
+        for name in PARAMS_DTYPE.names:
+            r[0][name] = getattr(self, name)
+        return r[0]
+
 
 SIMULATION_PROFILE = IrProfile()
 HARDWARE_PROFILE = IrProfile(emit_half_angle=math.pi / 6, accept_half_angle=math.pi / 6,
                              max_range=1.0, success_probability=0.7)
 
 
+@jit
+def port(x, y, yaw, p):
+    """(x, y, yaw) of the IR port of a robot at (x, y, yaw); the port points along the heading."""
+    c = math.cos(yaw)
+    s = math.sin(yaw)
+    # right of the heading (c, s) is (s, -c)
+    return (x + p.forward_offset * c + p.right_offset * s,
+            y + p.forward_offset * s - p.right_offset * c, yaw)
+
+
+@jit
+def cone(tx_x, tx_y, tx_yaw, rx_x, rx_y, rx_yaw, p):
+    """The geometry of one frame from the robot at tx to the robot at rx (module doc)."""
+    ax, ay, ayaw = port(tx_x, tx_y, tx_yaw, p)
+    bx, by, byaw = port(rx_x, rx_y, rx_yaw, p)
+    dx = bx - ax
+    dy = by - ay
+    if dx * dx + dy * dy > p.max_range * p.max_range:
+        return False
+    if dx == 0.0 and dy == 0.0:
+        return True  # coincident ports (not physical for discs): treat as in contact
+    th = math.atan2(dy, dx)
+    if abs(wrap_angle(th - ayaw)) > p.emit_half_angle:
+        return False
+    return abs(wrap_angle(th + math.pi - byaw)) <= p.accept_half_angle
+
+
+@jit
+def passes(geometric, draw, p):
+    """The channel: the geometry, and a draw below ``success_probability`` when it is < 1."""
+    return geometric and (p.success_probability >= 1.0 or draw < p.success_probability)
+
+
+@jit
+def frame_passes(poses, tx, p, seed, experiment, step):
+    """Does a frame from robot ``tx`` to the other get through at control step ``step``?
+
+    ``poses`` is the (2, 3) array of both robots; the draw is (IR_CHANNEL, step, tx).
+    """
+    rx = 1 - tx
+    geometric = cone(poses[tx, 0], poses[tx, 1], poses[tx, 2],
+                     poses[rx, 0], poses[rx, 1], poses[rx, 2], p)
+    draw = uniform(seed, experiment, WORLD, IR_CHANNEL, step, tx)
+    return passes(geometric, draw, p)
+
+
+# -- from Python ----------------------------------------------------------------------------------
 def _pose(pose) -> tuple[float, float, float]:
     try:
         x, y, yaw = pose
-        x = float(x); y = float(y); yaw = float(yaw)
+        x = float(x)
+        y = float(y)
+        yaw = float(yaw)
     except (TypeError, ValueError):
         raise ValueError(f'pose must be (x, y, yaw), got {pose!r}') from None
     if not math.isfinite(x + y + yaw):
@@ -70,42 +138,23 @@ def _pose(pose) -> tuple[float, float, float]:
 
 
 def port_pose(pose, profile: IrProfile = SIMULATION_PROFILE) -> tuple[float, float, float]:
-    """(x, y, yaw) of the IR port of a robot at ``pose``; the port points along the heading."""
-    x, y, yaw = _pose(pose)
-    c, s = math.cos(yaw), math.sin(yaw)
-    f, r = profile.forward_offset, profile.right_offset
-    # right of the heading (c, s) is (s, -c)
-    return (x + f * c + r * s, y + f * s - r * c, yaw)
+    """(x, y, yaw) of the IR port of a robot at ``pose``."""
+    return port(*_pose(pose), profile.record())
 
 
 def in_cone(tx_pose, rx_pose, profile: IrProfile = SIMULATION_PROFILE) -> bool:
-    """Geometry of one frame from the robot at ``tx_pose`` to the robot at ``rx_pose``."""
-    tx, ty, tyaw = port_pose(tx_pose, profile)
-    rx, ry, ryaw = port_pose(rx_pose, profile)
-    dx, dy = rx - tx, ry - ty
-    if dx * dx + dy * dy > profile.max_range * profile.max_range:
-        return False
-    if dx == 0.0 and dy == 0.0:
-        return True  # coincident ports (not physical for discs): treat as in contact
-    th = math.atan2(dy, dx)
-    if abs(math.remainder(th - tyaw, _TWO_PI)) > profile.emit_half_angle:
-        return False
-    return abs(math.remainder(th + math.pi - ryaw, _TWO_PI)) <= profile.accept_half_angle
+    """The geometry of one frame from the robot at ``tx_pose`` to the robot at ``rx_pose``."""
+    return bool(cone(*_pose(tx_pose), *_pose(rx_pose), profile.record()))
 
 
 def transmit(tx_pose, rx_pose, profile: IrProfile = SIMULATION_PROFILE,
-             rng: Optional[np.random.Generator] = None) -> bool:
-    """One frame attempt: :func:`in_cone` and, when ``success_probability`` < 1, a draw.
+             draw: Optional[float] = None) -> bool:
+    """One frame: :func:`in_cone` and, when ``success_probability`` < 1, ``draw`` < it.
 
-    Random numbers: exactly one ``rng.random()`` per call when ``success_probability`` < 1
-    (whether or not the geometry passes, so the stream does not depend on the poses), none
-    otherwise (the deterministic simulation profile needs no rng).
+    ``draw`` is the step's uniform draw of the direction (``cr_common.seeding``); the
+    deterministic profile needs none.
     """
-    geometric = in_cone(tx_pose, rx_pose, profile)
-    p = profile.success_probability
-    if p >= 1.0:
-        return geometric
-    if rng is None:
-        raise ValueError('success_probability < 1 needs an rng')
-    u = rng.random()
-    return geometric and u < p
+    if profile.success_probability < 1.0 and draw is None:
+        raise ValueError('success_probability < 1 needs the draw of the step')
+    return bool(passes(in_cone(tx_pose, rx_pose, profile), 0.0 if draw is None else float(draw),
+                       profile.record()))

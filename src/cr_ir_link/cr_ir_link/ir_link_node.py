@@ -7,17 +7,24 @@ Topics, relative to the robot's namespace (``/cr1`` the sender, ``/cr2`` the rec
 * subscribes ``ir/rx`` (cr_interfaces/IrFrame): frames the channel delivered to this robot;
 * publishes ``ir/tx`` (cr_interfaces/IrFrame): frames this robot emits into the channel;
 * publishes ``mating_result`` (cr_interfaces/MatingResult): every ended handshake;
+* publishes ``ir/status`` (cr_interfaces/IrStatus) after every input it handles: what the
+  input was (a decision, a frame -- which one --, a timeout), the frames sent for it, the
+  counts and matings so far (the lockstep simulator's barrier);
 * publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): the counters, every 1 s of
   wall time and at shutdown.
 
-Timeouts run on the node's clock (sim time with ``use_sim_time``).
+A decision repeated with its stamp (the lockstep simulator sent a step again) starts nothing
+new: the frames this link sent for it are sent again, and its status. Timeouts run on the
+node's clock (sim time with ``use_sim_time``).
 
     ros2 run cr_ir_link ir_link --ros-args -r __ns:=/cr1 -p robot_id:=1 -p partner_id:=2 \\
         -p role:=sender -p payload:="'{\\"alpha\\": 0.125}'"
 """
 import sys
 
-from cr_interfaces.msg import Decision, IrFrame, MatingResult
+import time
+
+from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
 
 from cr_ir_link import protocol
 from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param,
@@ -69,6 +76,12 @@ class IrLinkNode(GraphNode):
 
         self._tx = self.create_publisher(IrFrame, 'ir/tx', STEP_QUEUE)
         self._result = self.create_publisher(MatingResult, 'mating_result', STEP_QUEUE)
+        self._status = self.create_publisher(IrStatus, 'ir/status', STEP_QUEUE)
+        # this process's session: a restarted link starts its counts afresh
+        self.epoch = time.time_ns() & 0xFFFFFFFF
+        self.frames_sent = 0
+        self.frames_received = 0
+        self.sent_for = (-1, [])      # (attempt stamp, the frames sent for that attempt)
         self.create_subscription(Decision, 'learner/decision', self._on_decision, STEP_QUEUE)
         self.create_subscription(IrFrame, 'ir/rx', self._on_frame, STEP_QUEUE)
         # checks the deadline of a pending exchange on the node clock; runs only while one is
@@ -83,24 +96,49 @@ class IrLinkNode(GraphNode):
         return self.get_clock().now().nanoseconds
 
     def _on_decision(self, msg: Decision):
-        if msg.attempt:
-            self._handle(self.link.on_attempt(self._now(), stamp_ns(msg.header.stamp)))
+        stamp = stamp_ns(msg.header.stamp)
+        if msg.attempt and stamp == self.sent_for[0]:
+            # the step sent again: the same frames again, nothing new started
+            for frame in self.sent_for[1]:
+                self._tx.publish(frame_to_msg(frame))
+            self.publish_status(IrStatus.DECISION, stamp, self.sent_for[1])
+        elif msg.attempt:
+            self.sent_for = (stamp, [])
+            self._handle(self.link.on_attempt(self._now(), stamp), IrStatus.DECISION, stamp)
+        else:
+            self.publish_status(IrStatus.DECISION, stamp, [])
 
     def _on_frame(self, msg: IrFrame):
+        self.frames_received += 1
+        rx = (msg.from_id, msg.sequence, msg.kind)
         try:
             frame = frame_from_msg(msg)
         except Exception:  # noqa: BLE001 -- bad contents must never stop the node
             self.link.counters.reject('malformed')
+            self.publish_status(IrStatus.FRAME, stamp_ns(msg.header.stamp), [], rx)
             return
-        self._handle(self.link.on_frame(frame, self._now()))
+        self._handle(self.link.on_frame(frame, self._now()), IrStatus.FRAME, frame.stamp_ns, rx)
 
     def _on_timer(self):
-        self._handle(([], self.link.on_time(self._now())))
+        self._handle(([], self.link.on_time(self._now())), IrStatus.TIMER, self._now())
 
-    def _handle(self, result):
+    def publish_status(self, kind: int, stamp: int, sent, rx=(0, 0, 0)) -> None:
+        msg = IrStatus(epoch=self.epoch, input=kind, rx_from=rx[0], rx_sequence=rx[1],
+                       rx_kind=rx[2], tx_sequences=[f.sequence for f in sent],
+                       tx_kinds=[f.kind for f in sent], frames_sent=self.frames_sent,
+                       frames_received=self.frames_received,
+                       matings=self.link.counters['matings'],
+                       pending=self.link.pending is not None)
+        msg.header.stamp = ns_stamp(stamp)
+        self._status.publish(msg)
+
+    def _handle(self, result, kind: int, stamp: int, rx=(0, 0, 0)):
         frames, outcomes = result
         for frame in frames:
             self._tx.publish(frame_to_msg(frame))
+            self.frames_sent += 1
+            if frame.stamp_ns == self.sent_for[0]:
+                self.sent_for[1].append(frame)
         for outcome in outcomes:
             self._result.publish(outcome_to_msg(outcome))
             if outcome.success:   # rclpy: one severity per logging call site
@@ -112,6 +150,7 @@ class IrLinkNode(GraphNode):
             self._timeout_timer.cancel()
         elif self._timeout_timer.is_canceled():
             self._timeout_timer.reset()
+        self.publish_status(kind, stamp, frames, rx)
 
 
 def main(args=None):

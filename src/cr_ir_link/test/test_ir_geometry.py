@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from cr_ir_link.geometry import (HARDWARE_PROFILE, SIMULATION_PROFILE, IrProfile, in_cone,
-                                 port_pose, transmit)
+from cr_common import seeding
+from cr_ir_link.geometry import (HARDWARE_PROFILE, SIMULATION_PROFILE, IrProfile, frame_passes,
+                                 in_cone, port_pose, transmit)
 
 P = SIMULATION_PROFILE
 NO_OFFSET = dataclasses.replace(P, right_offset=0.0)
@@ -96,20 +97,27 @@ def test_asymmetric_profile_is_directional():
 
 def test_stochastic_transmit_and_draws():
     a, b = facing(0.8, -0.05)
-    rng = np.random.default_rng(1)
-    ok = sum(transmit(a, b, HARDWARE_PROFILE, rng) for _ in range(2000))
+    draws = [seeding.uniform(1, 0, seeding.WORLD, seeding.IR_CHANNEL, step, 0)
+             for step in range(2000)]
+    ok = sum(transmit(a, b, HARDWARE_PROFILE, u) for u in draws)
     assert 0.65 < ok / 2000 < 0.75
-    # one draw per call even when the geometry fails
-    r1, r2 = np.random.default_rng(3), np.random.default_rng(3)
-    assert not transmit((0.0, 0.0, math.pi), (0.5, 0.0, 0.0), HARDWARE_PROFILE, r1)
-    r2.random()
-    assert r1.random() == r2.random()
-    # the deterministic profile draws nothing and needs no rng
-    r3 = np.random.default_rng(4)
-    assert transmit(a, b, P, r3) and transmit(a, b, P)
-    assert r3.random() == np.random.default_rng(4).random()
+    assert not transmit((0.0, 0.0, math.pi), (0.5, 0.0, 0.0), HARDWARE_PROFILE, 0.0)
+    # the deterministic profile needs no draw
+    assert transmit(a, b, P) and transmit(a, b, P, 0.99)
     with pytest.raises(ValueError):
         transmit(a, b, HARDWARE_PROFILE)
+
+
+def test_frame_passes_draws_once_per_step_and_direction():
+    a, b = facing(0.8, -0.05)
+    poses = np.array((a, b))
+    record = HARDWARE_PROFILE.record()
+    for step in range(200):
+        for tx in (0, 1):
+            u = seeding.uniform(5, 2, seeding.WORLD, seeding.IR_CHANNEL, step, tx)
+            expected = transmit(poses[tx], poses[1 - tx], HARDWARE_PROFILE, u)
+            assert frame_passes(poses, tx, record, 5, 2, step) == expected
+            assert frame_passes(poses, tx, record, 5, 2, step) == expected   # same step: same
 
 
 def test_bad_inputs():

@@ -1,14 +1,15 @@
 """Save and load the whole learner state in a portable file, without pickle.
 
-Format (version 1): an ``.npz`` archive (``np.savez``, loaded with ``allow_pickle=False``) with
+Format (version 2): an ``.npz`` archive (``np.savez``, loaded with ``allow_pickle=False``) with
 exactly these members:
 
 * ``theta``  float64 (n_features, n_actions): the weights of eq (1)
 * ``traces`` float64 (n_features, 9): the eligibility traces of eq (5)
-* ``visits`` int64 (2, k_beta, k_beta): n(s) of eq (7)
+* ``visits`` int64 (grids, k_beta, k_beta): n(s) of eq (7)
 * ``meta``   a 0-d unicode string holding JSON: format name and version, the LearnerConfig,
-  seed and stream, the Generator's ``bit_generator.state``, the option in progress, the
-  previous state and action, the search, the counters, and a SHA-256 digest of the arrays.
+  seed and experiment (the address of the learner's random draws), the learner's record
+  (``cr_learner.sarsa.STATE_DTYPE``: the transition and option in progress, the search, the
+  counters of its draws, the trial's books), and a SHA-256 digest of the arrays.
 
 The file is written to a temporary file in the same directory and moved into place with
 ``os.replace``, so a crash never leaves a half-written checkpoint under the final name. Any
@@ -31,7 +32,7 @@ from .agent import Agent
 from .config import LearnerConfig
 
 FORMAT = 'cr_learner.checkpoint'
-VERSION = 1
+VERSION = 2
 _ARRAYS = ('theta', 'traces', 'visits')
 _DTYPES = {'theta': np.float64, 'traces': np.float64, 'visits': np.int64}
 
@@ -56,7 +57,8 @@ def save(agent: Agent, path: PathLike) -> None:
     state = agent.get_state()
     arrays = {name: np.ascontiguousarray(state.pop(name), dtype=_DTYPES[name]) for name in _ARRAYS}
     meta = {'format': FORMAT, 'version': VERSION, 'config': agent.config.to_dict(),
-            'seed': agent.seed, 'stream': agent.stream, 'digest': _digest(arrays), 'state': state}
+            'seed': agent.seed, 'experiment': agent.experiment, 'digest': _digest(arrays),
+            'state': state}
     text = json.dumps(meta, allow_nan=False, sort_keys=True)
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
@@ -121,7 +123,7 @@ def load(path: PathLike, config: Optional[LearnerConfig] = None) -> Agent:
         raise CheckpointError(f'{path}: saved config {saved_config} differs from the '
                               f'expected {config}')
     try:
-        agent = Agent(saved_config, meta['seed'], meta['stream'])
+        agent = Agent(saved_config, meta['seed'], meta['experiment'])
         state = dict(meta['state'])
         state.update(arrays)
         agent.set_state(state)

@@ -1,9 +1,10 @@
-"""Every learning parameter in one validated, frozen dataclass (Table II and NOTES.md).
+"""Every learning parameter in one validated, frozen dataclass (Table II and our readings).
 
-Defaults are the paper's Table II values, and where the paper is silent our reading in
-NOTES.md (RBF layout, option targets from section IV-B, sending range from section III).
-An out-of-range value is refused at construction with a ValueError naming the parameter and
-its allowed range; construction happens once, never per control step.
+Defaults are the paper's Table II values and, where the paper is silent, our reading of it
+(docs/paper.md): the RBF layout, the option targets of section IV-B, the sending range of
+section III, and how a loss of vision is learned from. An out-of-range value is refused at
+construction with a ValueError naming the parameter and its allowed range; construction
+happens once, never per control step.
 """
 from __future__ import annotations
 
@@ -12,18 +13,31 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Union
 
-from .actions import N_OPTIONS, N_PRIMITIVES
+from cr_common.robots import N_OPTIONS, N_PRIMITIVES, ROLES
 
 #: The default RBF centres of one state type: a 3 x 3 grid over (angle, size) in {0, 0.5, 1}^2,
-#: angle-major (NOTES.md, "RBF layout").
+#: angle-major.
 GRID_3X3: tuple[tuple[float, float], ...] = tuple(
     (a, s) for a in (0.0, 0.5, 1.0) for s in (0.0, 0.5, 1.0))
 
-#: The state types with their own block of RBFs, in feature-vector order (NOTES.md: "2 state
-#: types, face and LED"). Values are ``cr_common.observation.Feature`` names.
+#: The state types with their own block of RBFs, in feature-vector order (the face and the
+#: LED give different states; only the face permits sending). Values are
+#: ``cr_common.observation.Feature`` names.
 STATE_TYPES: tuple[str, ...] = ('FACE', 'LED')
 
-ROLES = ('sender', 'receiver')
+#: How the reward of a loss of vision is given: once, for the transition into the loss, or
+#: also for every further step of the search that follows it.
+LOSS_REWARD_MODES = ('once', 'per_search_step')
+#: The visit counts of eq (7): one k_beta x k_beta grid per state type, or one shared grid.
+BETA_GRIDS = ('per_type', 'shared')
+#: The hand-coded search: rotate in a random direction (section V-A), or toward the side on
+#: which the partner was last seen.
+SEARCHES = ('random', 'toward_last_seen')
+#: How the robot acts: learning (the paper), frozen (learns for ``freeze_after`` trials, then
+#: acts with its weights and visit counts fixed), or uniformly random over the 9 primitives
+#: (no learning). Freezing or randomizing the partner isolates the paper's argument that
+#: macros make a learner more predictable to the other.
+POLICIES = ('learning', 'frozen', 'random')
 
 
 def _real(name: str, value: Any, lo: float, hi: float, lo_open: bool = False,
@@ -42,6 +56,16 @@ def _integer(name: str, value: Any, lo: int, hi: int) -> None:
         raise ValueError(f'{name} must be an integer in [{lo}, {hi}], got {value!r}')
 
 
+def _choice(name: str, value: Any, choices: tuple) -> None:
+    if value not in choices:
+        raise ValueError(f'{name} must be one of {choices}, got {value!r}')
+
+
+def _boolean(name: str, value: Any) -> None:
+    if not isinstance(value, bool):
+        raise ValueError(f'{name} must be a bool (True or False), got {value!r}')
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
     """Parameters of one learner. Angles are raw bearings in rad (REP-103 units)."""
@@ -52,6 +76,7 @@ class LearnerConfig:
     c_beta: float = 0.05          #: speed of the increase of beta, eq (7)          (Table II)
     beta_max: float = 100.0       #: upper bound of beta, eq (7)                    (Table II)
     k_beta: int = 5               #: intervals per state dimension for n(s), eq (7) (Table II)
+    beta_grid: str = 'per_type'   #: n(s) per state type or shared, eq (7)          (ours)
     #: RBF centres (angle, size) of ONE state type; each state type gets this layout, so the
     #: number of RBFs is len(STATE_TYPES) * len(rbf_centres) = 18 by default  (Table II, ours)
     rbf_centres: tuple[tuple[float, float], ...] = GRID_3X3
@@ -64,6 +89,16 @@ class LearnerConfig:
     rotate_target_half_angle: float = math.pi / 10  #: rotate-to-target ends within (IV-B)
     move_back_target: float = 0.35     #: move-back ends when size > this           (IV-B)
     move_forward_target: float = 0.6   #: move-forward ends when size < this        (IV-B)
+    loss_reward: float = -1.0          #: reward of a loss of vision                (V-A)
+    loss_reward_mode: str = 'once'     #: see LOSS_REWARD_MODES                    (ours)
+    #: a loss of vision ends the episode (delta = r - Q(s, a)); else the search is part of
+    #: one long transition, bootstrapped when vision returns                     (ours)
+    loss_terminal: bool = True
+    #: eligibility traces are reset by a loss of vision (else they decay through it) (ours)
+    trace_reset_on_loss: bool = True
+    search: str = 'random'             #: see SEARCHES                             (V-A, ours)
+    policy: str = 'learning'           #: see POLICIES                             (ours)
+    freeze_after: int = 0              #: trials learned before a 'frozen' policy freezes
 
     def __post_init__(self) -> None:
         _real('alpha', self.alpha, 0.0, 1.0, lo_open=True)
@@ -72,6 +107,7 @@ class LearnerConfig:
         _real('c_beta', self.c_beta, 0.0, 1e6)
         _real('beta_max', self.beta_max, 1.0, 1e6)
         _integer('k_beta', self.k_beta, 1, 1000)
+        _choice('beta_grid', self.beta_grid, BETA_GRIDS)
         centres = self.rbf_centres
         if not (isinstance(centres, tuple) and 1 <= len(centres) <= 1000 and all(
                 isinstance(c, tuple) and len(c) == 2 for c in centres)):
@@ -89,15 +125,20 @@ class LearnerConfig:
         else:
             _real('rbf_sigma', self.rbf_sigma, 0.0, 10.0, lo_open=True)
         _integer('option_timeout', self.option_timeout, 1, 1000)
-        if not isinstance(self.use_macros, bool):
-            raise ValueError(f'use_macros must be a bool (True or False), got {self.use_macros!r}')
-        if self.role not in ROLES:
-            raise ValueError(f'role must be one of {ROLES}, got {self.role!r}')
+        _boolean('use_macros', self.use_macros)
+        _choice('role', self.role, ROLES)
         _real('send_angle_limit', self.send_angle_limit, 0.0, math.pi / 2, lo_open=True)
         _real('rotate_target_half_angle', self.rotate_target_half_angle, 0.0, math.pi / 2,
               lo_open=True)
         _real('move_back_target', self.move_back_target, 0.0, 1.0)
         _real('move_forward_target', self.move_forward_target, 0.0, 1.0)
+        _real('loss_reward', self.loss_reward, -10.0, 0.0)
+        _choice('loss_reward_mode', self.loss_reward_mode, LOSS_REWARD_MODES)
+        _boolean('loss_terminal', self.loss_terminal)
+        _boolean('trace_reset_on_loss', self.trace_reset_on_loss)
+        _choice('search', self.search, SEARCHES)
+        _choice('policy', self.policy, POLICIES)
+        _integer('freeze_after', self.freeze_after, 0, 10 ** 9)
 
     @property
     def n_actions(self) -> int:
@@ -110,11 +151,20 @@ class LearnerConfig:
         return len(STATE_TYPES) * len(self.rbf_centres)
 
     @property
+    def n_visit_types(self) -> int:
+        """Grids of visit counts of eq (7): one per state type, or one shared."""
+        return len(STATE_TYPES) if self.beta_grid == 'per_type' else 1
+
+    @property
     def rbf_sigmas(self) -> tuple[float, ...]:
         """sigma_i of eq (2), one per centre of a block."""
         if isinstance(self.rbf_sigma, tuple):
             return tuple(float(s) for s in self.rbf_sigma)
         return (float(self.rbf_sigma),) * len(self.rbf_centres)
+
+    def shape(self) -> tuple:
+        """What the arrays of a learner depend on: learners of one bank must agree on it."""
+        return (self.n_features, self.n_actions, self.n_visit_types, self.k_beta)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able data (tuples become lists)."""

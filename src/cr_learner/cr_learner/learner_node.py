@@ -1,23 +1,30 @@
 """learner: visual state and mating results -> one decision per 200 ms control step.
 
-Wraps :class:`cr_learner.agent.Agent` (all of the learning is there). Topics, relative to the
-robot's namespace:
+Wraps :class:`cr_learner.agent.Agent` (a bank of one learner of ``cr_learner.sarsa``: all of
+the learning, and the books of each trial, are there). Topics, relative to the robot's
+namespace:
 
 * ``vision/state`` (cr_interfaces/VisualState) in: each state is one control step; the
   decision is published on ``learner/decision`` (cr_interfaces/Decision) with the state's
   stamp. A state with the stamp of the last one is a retransmission: the same decision is
   published again, nothing is learned twice; an older one is ignored.
 * ``mating_result`` (cr_interfaces/MatingResult) in, from this robot's IR link: a success is
-  the +1 of the mating (``Agent.mated()``).
-* ``/trial_event`` (cr_interfaces/TrialEvent) in, from the simulator: at the END of trial n
-  (after the mating result, when the trial ended in a mating) the agent begins the next
-  trial, and the node says so on ``learner/trial`` (TrialEvent START, trial n + 1; latched):
-  the lockstep simulator waits for both robots' word before it places them again.
+  the +1 of the mating (``Agent.mated()``), learned after the decision of the step of the
+  attempt, whichever arrives first, and once per trial.
+* ``/trial_event`` (cr_interfaces/TrialEvent) in, from the simulator: the END of trial n is
+  the experimenter saying the trial is over. An END of a mated trial whose mating this learner
+  has not learned yet (its IR link's result is still on its way, or was lost) is the mating:
+  the +1 is learned then, at the same point of the learner's steps (the simulator ends a trial
+  only after both robots' commands of its last step). The node then publishes the trial's
+  books on ``learner/trial`` (cr_interfaces/TrialBooks, latched) and begins trial n + 1; the
+  simulator waits for both robots' books before it places them again, and sends the END
+  again while one is missing.
 
 Bad input (a NaN or out-of-range value in a state, an unknown feature, a state from another
 robot's camera) is rejected before it reaches the agent and counted on ``/diagnostics``; the
 weights never see it. The learner state is checkpointed every ``checkpoint_every`` steps and
-at shutdown to ``checkpoint`` (when set), and ``resume:=true`` continues from that file.
+at the end of every trial to ``checkpoint`` (when set), and ``resume:=true`` continues from
+that file.
 
     ros2 run cr_learner learner --ros-args -r __ns:=/cr1 -p role:=sender -p seed:=1
 """
@@ -27,15 +34,16 @@ import os
 import sys
 
 from cr_interfaces.msg import Decision as DecisionMsg
-from cr_interfaces.msg import MatingResult, TrialEvent, VisualState as VisualStateMsg
+from cr_interfaces.msg import MatingResult, TrialBooks, TrialEvent
+from cr_interfaces.msg import VisualState as VisualStateMsg
 
+from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
+                            int_param, param, run, stamp_ns)
+from cr_common.observation import Feature, VisualState
+from cr_common.robots import ROLES
 from cr_learner import checkpoint
 from cr_learner.agent import Agent
-from cr_learner.config import ROLES, LearnerConfig
-from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
-                                   int_param, param, run, stamp_ns)
-from cr_common.observation import Feature, VisualState
-
+from cr_learner.config import LOSS_REWARD_MODES, POLICIES, SEARCHES, LearnerConfig
 
 #: LearnerConfig fields exposed as parameters: (name, description).
 _CONFIG_PARAMS = (
@@ -43,9 +51,17 @@ _CONFIG_PARAMS = (
     ('lam', 'trace decay of eq (5)'), ('c_beta', 'speed of the increase of beta, eq (7)'),
     ('beta_max', 'upper bound of beta, eq (7)'),
     ('k_beta', 'intervals per state dimension for the visit counts of eq (7)'),
+    ('beta_grid', 'visit counts of eq (7) per state type or shared'),
     ('rbf_sigma', 'width of the RBFs of eq (2)'),
     ('option_timeout', 'maximum primitive steps of an option'),
     ('use_macros', 'the three options are selectable'),
+    ('loss_reward', 'reward of a loss of vision'),
+    ('loss_reward_mode', f'the loss reward once, or per search step ({LOSS_REWARD_MODES})'),
+    ('loss_terminal', 'a loss of vision ends the episode'),
+    ('trace_reset_on_loss', 'a loss of vision resets the eligibility traces'),
+    ('search', f'the hand-coded search ({SEARCHES})'),
+    ('policy', f'how the robot acts ({POLICIES})'),
+    ('freeze_after', "trials learned before a 'frozen' policy freezes"),
 )
 
 
@@ -54,7 +70,9 @@ class LearnerNode(GraphNode):
     def __init__(self):
         super().__init__('learner')
         role = param(self, 'role', 'sender', 'the robot\'s role in the mating', ROLES)
-        seed = int_param(self, 'seed', 0, 0, 2**62, 'experiment seed; the stream is the role\'s')
+        seed = int_param(self, 'seed', 0, 0, 2**62, 'the study\'s seed (draw addresses)')
+        experiment = int_param(self, 'experiment', 0, 0, 2**32 - 1,
+                               'the experiment of the study (draw addresses)')
         defaults = LearnerConfig()
         values = {}
         for name, text in _CONFIG_PARAMS:
@@ -78,29 +96,31 @@ class LearnerNode(GraphNode):
 
         if resume and self.checkpoint_path and os.path.exists(self.checkpoint_path):
             self.agent = checkpoint.load(self.checkpoint_path)
-            if self.agent.config != config or self.agent.seed != seed:
+            if self.agent.config != config or (self.agent.seed, self.agent.experiment) != (
+                    seed, experiment):
                 raise ParameterError(f'checkpoint {self.checkpoint_path} was made with another '
-                                     'configuration or seed than the parameters give')
+                                     'configuration, seed or experiment than the parameters give')
             self.get_logger().info(f'resumed from {self.checkpoint_path} at step '
                                    f'{self.agent.n_steps}')
         else:
-            self.agent = Agent(config, seed)
+            self.agent = Agent(config, seed, experiment)
+            self.agent.begin_trial()          # trial 0
 
         self.counters = {'steps': 0, 'matings': 0, 'retransmitted': 0, 'stale': 0,
                          'rejected_state': 0, 'rejected_frame': 0}
-        self.trial = 0            # the trial the simulator says is running (for telemetry)
-        self.mated = False        # this agent learned from a mating since its trial began
-        self.ready_for = 0        # the trial this agent has begun
-        self.pending_end = None   # an END of a mated trial that waits for our mating result
+        self.trial = self.agent.n_trials - 1   # the trial this agent is in
+        self.mated = False          # learned from a mating since its trial began
+        self.pending_mating = None  # the attempt stamp of a success not yet learned from
         self.last_stamp = -1
+        self.trial_began_after = -1   # the last stamp of the previous trial
         self.last_decision = None
 
         self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
-        self.trial_pub = self.create_publisher(TrialEvent, 'learner/trial', LATCHED)
+        self.trial_pub = self.create_publisher(TrialBooks, 'learner/trial', LATCHED)
         self.create_subscription(VisualStateMsg, 'vision/state', self.on_state, STEP_QUEUE)
         self.create_subscription(MatingResult, 'mating_result', self.on_mating_result, STEP_QUEUE)
         self.create_subscription(TrialEvent, '/trial_event', self.on_trial_event, 100)
-        self.announce_ready()
+        self.trial_pub.publish(TrialBooks(trial=self.trial - 1, next_trial=self.trial))
 
     # -- control step ----------------------------------------------------------------------
     def on_state(self, msg: VisualStateMsg) -> None:
@@ -127,7 +147,7 @@ class LearnerNode(GraphNode):
         self.counters['steps'] += 1
         self.last_stamp = t
         self.last_decision = DecisionMsg(
-            header=msg.header, trial=self.trial, step=self.agent.n_steps - 1,
+            header=msg.header, trial=max(0, self.trial), step=self.agent.n_steps - 1,
             action=decision.action, option=decision.option, searching=decision.searching,
             learning=decision.learning, attempt=decision.attempt,
             beta=float(decision.beta), q_values=list(decision.q_values),
@@ -138,41 +158,62 @@ class LearnerNode(GraphNode):
                                 lambda msg=self.last_decision: self.decision_pub.publish(msg))
         else:
             self.decision_pub.publish(self.last_decision)
+        if self.pending_mating is not None and self.pending_mating <= t:
+            self.learn_mating()
         if self.checkpoint_path and self.agent.n_steps % self.checkpoint_every == 0:
             self.save_checkpoint()
 
     # -- trials ----------------------------------------------------------------------------
     def on_mating_result(self, msg: MatingResult) -> None:
-        """A success is the +1 of the mating (once per trial, whenever it arrives)."""
-        if not msg.success or self.mated:
-            return
+        """A success is the +1 of the mating: learned once per trial, after the decision of
+        the step of the attempt (the receiver's IR link may answer before that decision)."""
+        stamp = stamp_ns(msg.header.stamp)
+        if not msg.success or self.mated or self.pending_mating is not None \
+                or stamp <= self.trial_began_after:
+            return            # a failure, a repeat, or the mating of a finished trial
+        self.pending_mating = stamp
+        if self.pending_mating <= self.last_stamp:
+            self.learn_mating()
+
+    def learn_mating(self) -> None:
+        self.pending_mating = None
         self.agent.mated()
         self.mated = True
         self.counters['matings'] += 1
-        if self.pending_end is not None:
-            self.finish_trial(self.pending_end)
 
     def on_trial_event(self, msg: TrialEvent) -> None:
+        """The simulator's trial numbering is the one that counts: a learner that missed
+        trials (it was restarted from an older checkpoint) catches up."""
+        if msg.trial < self.trial:
+            return            # an END sent again for a trial already finished
         if msg.kind == TrialEvent.START:
-            self.trial = msg.trial
-        elif msg.kind == TrialEvent.END and msg.trial >= self.ready_for:
-            self.trial = msg.trial
-            if not msg.truncated and not self.mated:
-                self.pending_end = msg.trial      # our mating result is still on its way
-            else:
-                self.finish_trial(msg.trial)
+            if msg.trial > self.trial:
+                self.agent.begin_trial()
+                self.trial = msg.trial
+                self.trial_began_after = self.last_stamp
+            return
+        self.trial = msg.trial
+        if not msg.truncated and not self.mated:
+            self.learn_mating()
+        self.finish_trial(msg.trial)
 
     def finish_trial(self, trial: int) -> None:
-        self.pending_end = None
+        """Publish the books of ``trial`` and begin the next one."""
+        books = self.agent.books()
+        self.pending_mating = None
+        msg = TrialBooks(trial=trial, next_trial=trial + 1, mated=self.mated,
+                         reward=books['reward'], losses=books['losses'],
+                         learning_steps=books['learning_steps'],
+                         search_steps=books['search_steps'], attempts=books['attempts'],
+                         face=[int(v) for v in books['face'].ravel()])
+        msg.header.stamp = self.get_clock().now().to_msg()
         self.mated = False
         self.agent.begin_trial()
-        self.ready_for = trial + 1
-        self.announce_ready()
+        self.trial = trial + 1
+        self.trial_began_after = self.last_stamp
+        self.trial_pub.publish(msg)
         if self.checkpoint_path:
             self.save_checkpoint()
-
-    def announce_ready(self) -> None:
-        self.trial_pub.publish(TrialEvent(kind=TrialEvent.START, trial=self.ready_for))
 
     # -- housekeeping ----------------------------------------------------------------------
     def save_checkpoint(self) -> None:

@@ -1,22 +1,26 @@
 """Normalized Gaussian RBF features (eq 2) and the linear action values (eq 1), section IV-A.
 
-Layout (NOTES.md, "RBF layout"): the feature vector has one block of RBFs per state type
-(``config.STATE_TYPES``: face, then LED), each block with the same centres
-``config.rbf_centres`` over the 2-D state (normalized angle, normalized size). Only the block
-of the state type seen is non-zero: its entries are the normalized Gaussians of eq (2) over
-that block's centres, so they sum to 1. With the default 3 x 3 grid that is 18 features.
+Layout: the feature vector has one block of RBFs per state type (``config.STATE_TYPES``:
+face, then LED), each block with the same centres ``config.rbf_centres`` over the 2-D state
+(normalized angle, normalized size). Only the block of the state type seen is non-zero: its
+entries are the normalized Gaussians of eq (2) over that block's centres, so they sum to 1.
+With the default 3 x 3 grid that is 18 features.
 
 Because the other block is zero, eq (1) over all features equals the dot product of the seen
-block's features with that block's rows of the weight matrix; the learner uses the block
-(``RBFLayout.features``) and :func:`feature_vector` gives the full vector.
+block's features with that block's rows of the weight matrix: :func:`q_values` takes the
+block's first row. :func:`feature_vector` gives the full vector (for tests and telemetry).
+
+A block's layout is an array ``rbf`` of shape (C, 3): per centre ``(c_angle, c_size,
+-1 / (2 sigma_i^2))`` (:func:`rbf_table`).
 """
 from __future__ import annotations
 
-from math import exp
+import math
 from typing import Sequence
 
 import numpy as np
 
+from cr_common.jit import jit
 from cr_common.observation import Feature
 
 from .config import STATE_TYPES
@@ -36,36 +40,80 @@ def state_block(feature: Feature) -> int:
                          f'{STATE_TYPES}') from None
 
 
+def rbf_table(centres: Sequence[tuple[float, float]], sigmas: Sequence[float]) -> np.ndarray:
+    """The (C, 3) layout of one block: ``(c_angle, c_size, -1 / (2 sigma_i^2))`` per centre."""
+    if len(centres) != len(sigmas) or not centres:
+        raise ValueError('need one sigma per RBF centre and at least one centre')
+    return np.array([(float(ca), float(cs), -1.0 / (2.0 * float(sigma) ** 2))
+                     for (ca, cs), sigma in zip(centres, sigmas)])
+
+
+@jit
+def rbf_features(angle, size, rbf, out):
+    """eq. (2): phi(i, s) = exp(-|s - c_i|^2 / (2 sigma_i^2)) / sum_j exp(-|s - c_j|^2 / (2 sigma_j^2)).
+
+    Fills ``out`` (C,) with the block at state s = (angle, size); the entries sum to 1.
+    """
+    n = rbf.shape[0]
+    total = 0.0
+    for i in range(n):
+        da = angle - rbf[i, 0]
+        ds = size - rbf[i, 1]
+        out[i] = math.exp((da * da + ds * ds) * rbf[i, 2])
+        total += out[i]
+    if total < _TINY:
+        # Narrow RBFs far from s: shift every exponent by the largest before exp (the ratio
+        # is unchanged), so that the Gaussians cannot all underflow to 0 / 0.
+        top = -math.inf
+        for i in range(n):
+            da = angle - rbf[i, 0]
+            ds = size - rbf[i, 1]
+            out[i] = (da * da + ds * ds) * rbf[i, 2]
+            top = max(top, out[i])
+        total = 0.0
+        for i in range(n):
+            out[i] = math.exp(out[i] - top)
+            total += out[i]
+    for i in range(n):
+        out[i] = out[i] / total
+    return out
+
+
+@jit
+def q_values(phi, theta, first_row, out):
+    """eq. (1): Q(s, a) = sum_i phi(i, s) theta(i, a), for every action a (columns of theta).
+
+    ``phi`` is one block (C,), ``theta`` the whole weight matrix; the block's rows start at
+    ``first_row``. Fills ``out`` (one entry per column of theta).
+    """
+    for a in range(out.shape[0]):
+        total = 0.0
+        for i in range(phi.shape[0]):
+            total += phi[i] * theta[first_row + i, a]
+        out[a] = total
+    return out
+
+
+@jit
+def q_value(phi, theta, first_row, action):
+    """eq. (1) for one action: Q(s, a) = sum_i phi(i, s) theta(i, a)."""
+    total = 0.0
+    for i in range(phi.shape[0]):
+        total += phi[i] * theta[first_row + i, action]
+    return total
+
+
 class RBFLayout:
-    """The centres and widths of one block, precomputed for eq (2)."""
+    """The centres and widths of one block, for eq (2) outside the learner (tests, plots)."""
 
     def __init__(self, centres: Sequence[tuple[float, float]], sigmas: Sequence[float]) -> None:
-        if len(centres) != len(sigmas) or not centres:
-            raise ValueError('need one sigma per RBF centre and at least one centre')
+        self.table = rbf_table(centres, sigmas)
         self.n_centres = len(centres)
         self.n_features = len(STATE_TYPES) * self.n_centres
-        # (c_angle, c_size, -1 / (2 sigma_i^2)) per centre, as Python floats: with 9 centres,
-        # scalar math is faster than numpy's per-call overhead (measured).
-        self._terms = tuple((float(ca), float(cs), -1.0 / (2.0 * float(sigma) ** 2))
-                            for (ca, cs), sigma in zip(centres, sigmas))
 
     def features(self, angle: float, size: float) -> np.ndarray:
         """The block of eq (2) at state s = (angle, size): normalized Gaussians summing to 1."""
-        # eq. (2): phi(i, s) = exp(-|s - c_i|^2 / (2 sigma_i^2)) / sum_j exp(-|s - c_j|^2 / (2 sigma_j^2))
-        gauss = []
-        for ca, cs, neg_k in self._terms:
-            da, ds = angle - ca, size - cs
-            gauss.append(exp((da * da + ds * ds) * neg_k))
-        total = sum(gauss)
-        if total < _TINY:
-            # Narrow RBFs far from s: shift every exponent by the largest before exp (the
-            # ratio is unchanged) so that the Gaussians cannot all underflow to 0 / 0.
-            exponents = [((angle - ca) ** 2 + (size - cs) ** 2) * neg_k
-                         for ca, cs, neg_k in self._terms]
-            top = max(exponents)
-            gauss = [exp(x - top) for x in exponents]
-            total = sum(gauss)
-        return np.array([g / total for g in gauss])
+        return rbf_features(float(angle), float(size), self.table, np.empty(self.n_centres))
 
 
 def feature_vector(layout: RBFLayout, feature: Feature, angle: float, size: float) -> np.ndarray:
@@ -74,11 +122,3 @@ def feature_vector(layout: RBFLayout, feature: Feature, angle: float, size: floa
     phi = np.zeros(layout.n_features)
     phi[block * layout.n_centres:(block + 1) * layout.n_centres] = layout.features(angle, size)
     return phi
-
-
-def q_values(phi: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """eq. (1): Q(s, a) = sum_i phi(i, s) theta(i, a), for every action a (columns of theta).
-
-    ``phi`` and ``theta`` are either the full vector and matrix or one block and its rows.
-    """
-    return phi @ theta

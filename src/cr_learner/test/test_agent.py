@@ -287,11 +287,11 @@ def _run(agent, stream):
 @pytest.mark.parametrize('use_macros', [True, False])
 def test_same_seed_same_observations_bit_identical(use_macros):
     stream = _stream(0, 2000)
-    a = Agent(LearnerConfig(use_macros=use_macros), seed=42, stream=1)
-    b = Agent(LearnerConfig(use_macros=use_macros), seed=42, stream=1)
+    a = Agent(LearnerConfig(use_macros=use_macros), seed=42, experiment=1)
+    b = Agent(LearnerConfig(use_macros=use_macros), seed=42, experiment=1)
     assert _run(a, stream) == _run(b, stream)
     assert a.theta.tobytes() == b.theta.tobytes() and a.traces.tobytes() == b.traces.tobytes()
-    c = Agent(LearnerConfig(use_macros=use_macros), seed=43, stream=1)
+    c = Agent(LearnerConfig(use_macros=use_macros), seed=43, experiment=1)
     assert _run(c, stream) != _run(Agent(LearnerConfig(use_macros=use_macros), 42, 1), stream)
 
 

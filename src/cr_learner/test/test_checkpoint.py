@@ -80,7 +80,8 @@ def test_interrupted_run_equals_uninterrupted_run(tmp_path):
     assert log == log_whole
     assert second.theta.tobytes() == whole.theta.tobytes()
     assert second.visit_counts.tobytes() == whole.visit_counts.tobytes()
-    assert second.rng.bit_generator.state == whole.rng.bit_generator.state
+    # the counters of its draws too: the continuation draws what the whole run drew
+    assert second.get_state()['record'] == whole.get_state()['record']
 
 
 def test_save_is_atomic_and_leaves_no_temporary_files(tmp_path):
@@ -146,7 +147,7 @@ def _rewrite(path, out, meta_edit=None, **arrays):
 def test_other_version_format_config_or_shape_are_refused(saved, tmp_path):
     agent, path = saved
     bad = tmp_path / 'bad.ckpt'
-    _rewrite(path, bad, lambda m: m.update(version=2))
+    _rewrite(path, bad, lambda m: m.update(version=1))
     with pytest.raises(CheckpointError, match='version'):
         load(bad)
     _rewrite(path, bad, lambda m: m.update(format='something.else'))
@@ -170,10 +171,10 @@ def test_other_version_format_config_or_shape_are_refused(saved, tmp_path):
              visits=np.zeros((2, 5, 5), dtype=np.int64))
     with pytest.raises(CheckpointError, match='theta'):
         load(bad)
-    _rewrite(path, bad, lambda m: m['state'].pop('rng'))
+    _rewrite(path, bad, lambda m: m['state']['record'].pop('n_choices'))
     with pytest.raises(CheckpointError):
         load(bad)
-    _rewrite(path, bad, lambda m: m['state']['option'].update(index=4))
+    _rewrite(path, bad, lambda m: m['state']['record'].update(option=4))
     with pytest.raises(CheckpointError, match='option'):
         load(bad)
     _rewrite(path, bad, theta=np.full((18, 12), math.nan))

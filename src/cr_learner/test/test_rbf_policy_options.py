@@ -6,10 +6,11 @@ import pytest
 
 from cr_learner import actions as A
 from cr_learner.config import LearnerConfig
-from cr_learner.options import make_options
+from cr_learner.options import can_start, option_ends, option_policy, option_terminates
 from cr_learner.policy import (VisitCounts, beta_schedule, boltzmann_probabilities,
                                boltzmann_select)
 from cr_learner.rbf import RBFLayout, feature_vector, q_values, state_block
+from cr_learner.sarsa import params_record
 from cr_common.observation import Feature
 
 LAYOUT = RBFLayout(LearnerConfig().rbf_centres, LearnerConfig().rbf_sigmas)
@@ -55,8 +56,9 @@ def test_narrow_rbfs_do_not_underflow_to_nan():
 
 def test_eq1_linear_in_features():
     phi = np.array([0.25, 0.75, 0.0])
-    theta = np.array([[1.0, 2.0], [3.0, -4.0], [100.0, 100.0]])
-    np.testing.assert_allclose(q_values(phi, theta), [0.25 + 2.25, 0.5 - 3.0])
+    theta = np.array([[9.0, 9.0], [1.0, 2.0], [3.0, -4.0], [100.0, 100.0]])
+    out = q_values(phi, theta, 1, np.empty(2))    # the block's rows start at row 1
+    np.testing.assert_allclose(out, [0.25 + 2.25, 0.5 - 3.0])
 
 
 def test_eq6_probabilities_and_selection_by_hand():
@@ -65,12 +67,18 @@ def test_eq6_probabilities_and_selection_by_hand():
     np.testing.assert_allclose(boltzmann_probabilities(q, 1.0), [1 / 6, 2 / 6, 3 / 6])
     # beta = 2: proportional to 1, 4, 9
     np.testing.assert_allclose(boltzmann_probabilities(q, 2.0), [1 / 14, 4 / 14, 9 / 14])
-    assert [boltzmann_select(q, 1.0, u) for u in (0.0, 0.16, 0.17, 0.49, 0.51, 0.999)] == \
+    assert [select(q, 1.0, u) for u in (0.0, 0.16, 0.17, 0.49, 0.51, 0.999)] == \
         [0, 0, 1, 1, 2, 2]
     # large beta: greedy; no overflow for large Q
-    assert boltzmann_select([1e6, 1e6 + 1, 0.0], 100.0, 0.5) == 1
+    assert select([1e6, 1e6 + 1, 0.0], 100.0, 0.5) == 1
     # a zero-weight action is never chosen, even at u close to 1
-    assert boltzmann_select([0.0, -1e9], 100.0, 1.0 - 2 ** -53) == 0
+    assert select([0.0, -1e9], 100.0, 1.0 - 2 ** -53) == 0
+    # only the first n_actions entries are selectable
+    assert boltzmann_select(np.array([0.0, 0.0, 1e9]), 2, 1.0, 0.99) == 1
+
+
+def select(q, beta, u):
+    return boltzmann_select(np.array(q, dtype=float), len(q), beta, u)
 
 
 def test_eq7_beta_schedule_and_cap():
@@ -91,16 +99,18 @@ def test_visit_cells_per_state_type():
 
 
 def test_options_policies_and_termination():
-    rotate, back, forward = make_options(LearnerConfig())
-    assert (rotate.index, back.index, forward.index) == (9, 10, 11)
-    assert all(o.can_start(a, s) for o in (rotate, back, forward) for a in (0, 0.5, 1) for s in (0, 1))
-    assert rotate.policy(0.2, 0.5) == A.ROTATE_LEFT and rotate.policy(0.8, 0.5) == A.ROTATE_RIGHT
-    assert [rotate.terminates(a, 0.5) for a in (0.39, 0.4, 0.5, 0.6, 0.61)] == \
+    p = params_record(LearnerConfig(), 0, 0, 0)
+    rotate, back, forward = A.ROTATE_TO_TARGET, A.MOVE_BACK, A.MOVE_FORWARD
+    assert (rotate, back, forward) == (9, 10, 11)
+    assert all(can_start(o, a, s) for o in (rotate, back, forward) for a in (0, 0.5, 1) for s in (0, 1))
+    assert option_policy(rotate, 0.2, 0.5) == A.ROTATE_LEFT
+    assert option_policy(rotate, 0.8, 0.5) == A.ROTATE_RIGHT
+    assert [option_terminates(rotate, a, 0.5, p) for a in (0.39, 0.4, 0.5, 0.6, 0.61)] == \
         [False, True, True, True, False]
-    assert back.policy(0.5, 0.1) == A.STRAIGHT_BACK
-    assert [back.terminates(0.5, s) for s in (0.3, 0.35, 0.36)] == [False, False, True]
-    assert forward.policy(0.5, 0.9) == A.STRAIGHT_AHEAD
-    assert [forward.terminates(0.5, s) for s in (0.59, 0.6, 0.7)] == [True, False, False]
+    assert option_policy(back, 0.5, 0.1) == A.STRAIGHT_BACK
+    assert [option_terminates(back, 0.5, s, p) for s in (0.3, 0.35, 0.36)] == [False, False, True]
+    assert option_policy(forward, 0.5, 0.9) == A.STRAIGHT_AHEAD
+    assert [option_terminates(forward, 0.5, s, p) for s in (0.59, 0.6, 0.7)] == [True, False, False]
     # timeout: 5 steps end the option whatever the state
-    assert [back.ends(k, 0.5, 0.1) for k in (1, 4, 5, 6)] == [False, False, True, True]
-    assert make_options(LearnerConfig(option_timeout=2))[0].ends(2, 0.0, 0.0)
+    assert [option_ends(back, k, 0.5, 0.1, p) for k in (1, 4, 5, 6)] == [False, False, True, True]
+    assert option_ends(rotate, 2, 0.0, 0.0, params_record(LearnerConfig(option_timeout=2), 0, 0, 0))

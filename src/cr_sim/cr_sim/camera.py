@@ -8,66 +8,72 @@ Camera model
     image's left half shows the robot's left) and row is linear in elevation over
     ``vertical_fov`` (row 0 at the top). Image: RGB uint8, (height, width, 3) = (120, 160, 3).
 
-What is drawn (painter's order)
-    * floor, walls (``wall_height``, square arena ``arena_size``, ray-cast per column) and
-      ceiling, all neutral (low saturation: segmentation ignores them);
-    * the partner's body, a neutral cylinder (``body_radius``, ``body_height``), hiding the
-      walls behind it;
+What the robot sees of its partner (:func:`partner_boxes`, the one geometry of both paths)
+    * the partner's body, a neutral cylinder (``body_radius``, ``body_height``);
     * its face, a red area on the front of the shell: the arc of azimuths within
       ``face_half_angle`` of its heading, heights [``face_bottom``, ``face_top``]. Only the
       part of the arc on the observer's side of the cylinder is seen, and only while the
-      observer is within ``face_visible_half_angle`` (60 deg) of the partner's heading
-      (NOTES.md): a partner facing away hides its face behind its own body;
+      observer is within ``face_visible_half_angle`` (60 deg) of the partner's heading: a
+      partner facing away hides its face behind its own body;
     * its LED, a green cylinder on top at the centre (``led_radius``, heights
       [``led_bottom``, ``led_top``]), visible from any bearing.
-    Each feature is drawn as its *angular bounding rectangle*: the bearings of its silhouette
-    (for the face: of the ends of its visible arc) by the elevations of its top and bottom
-    (LED: the cylinder's silhouette; face: at its visible point nearest to the observer).
-    Apparent width and height both fall like 1/distance, so blob areas fall like 1/d^2.
-    A pixel belongs to a feature when its centre's (bearing, elevation) lies inside.
+    Each is an *angular box*: the bearings of its silhouette (for the face: of the ends of its
+    visible arc) by the elevations of its top and bottom (LED: the cylinder's silhouette;
+    face: at its visible point nearest to the observer). Apparent width and height both fall
+    like 1/distance, so blob areas fall like 1/d^2. A pixel belongs to a box when its centre's
+    (bearing, elevation) lies inside (:func:`pixel_box`).
 
-Analytic path
-    :func:`analytic_blobs` computes the blobs :func:`cr_vision.blobs.extract_blobs` finds in
-    :func:`render`'s image -- kind, pixel area, centroid and bearing -- from the same
-    geometry, by counting the pixel centres inside each rectangle instead of drawing it, in
-    plain Python (a few microseconds). Without noise the two paths agree to rounding at pixel
-    boundaries; the test ``test_camera_analytic.py`` checks |d angle| <= 0.01 and
-    |d size| <= 0.02 with the same feature, for >= 99.5 % of 3000 random poses (measured:
-    100 %). Image noise is not modelled analytically (vision loss is).
+Two paths over that geometry
+    * :func:`render` draws floor, walls (ray-cast per column) and ceiling, all neutral (low
+      saturation: segmentation ignores them), then the pixel boxes of body, face and LED; the
+      vision node and ``--vision rendered`` extract blobs from it with OpenCV.
+    * :func:`observe` (compiled; the batch engine's) computes the same pixel boxes' blobs
+      (kind, area, centroid, bearing) and the paper's state from them without an image. With
+      no image noise the two paths give identical blobs (test_camera_analytic.py).
 
-Nuisances (zero in the default simulation profile)
-    ``noise_std``: Gaussian noise (std, in 0..255 intensity units) added to every channel;
-    ``loss_probability``: probability that a frame is blank (all black: vision lost).
-    Draws from the ``rng`` passed in, only when the parameter is > 0: first one
-    ``rng.random()`` for the loss (if ``loss_probability`` > 0), then, unless lost, one
-    ``rng.normal(size=(H, W, 3))`` for the noise (if ``noise_std`` > 0).
+Nuisances (zero in the default simulation profile), drawn from the robot's CAMERA stream at
+``(frame, j)`` (``cr_common.seeding``), so both paths draw the same:
+    ``loss_probability``: the frame is blank (vision lost), draw j = 0;
+    ``bearing_noise_std`` (rad) and ``scale_noise_std`` (log scale): the partner is seen as if
+    it stood in direction ``b + delta`` at distance ``d / k`` (every box's angles about the
+    partner's centre bearing and the horizon scaled by k), ``delta = bearing_noise_std * n1``,
+    ``k = exp(scale_noise_std * n2)``, n1, n2 standard normal draws j = 1, 2;
+    ``noise_std`` (rendered path only): Gaussian noise on every channel of the image, drawn
+    from the IMAGE_NOISE stream at ``(frame, pixel)``.
 
 Size constant
-    ``CameraConfig.a0`` defaults to :data:`SIMULATION_A0`, the result of
+    ``CameraConfig.a0`` defaults to :data:`cr_common.robots.SIMULATION_A0`, the result of
     :func:`calibrate_a0` for the default camera (a partner face at 0.9 m gives s = 0.6).
 """
 from __future__ import annotations
 
 import functools
 import math
-from bisect import bisect_left
 from dataclasses import dataclass
 from typing import NamedTuple, Optional
 
 import numpy as np
 
-from cr_sim.world import World
-from cr_common.observation import NOTHING_SEEN, Blob, Feature, VisualState, column_to_bearing
-from cr_vision.visual_state import make_state
-
-#: A0 (pixels) of the default CameraConfig: ``calibrate_a0(CameraConfig(a0=None))``, i.e. the
-#: power-law fit of the rendered face area head-on at 0.5..1.3 m (17 distances x 5 sub-pixel
-#: yaw phases) and A0 = -A(0.9 m) / ln 0.6. Regenerate after changing any camera default with
-#: ``PYTHONPATH=src/cr_sim:src/cr_vision .venv/bin/python -m cr_sim.camera``;
-#: test_camera_calibration.py checks that recalibration reproduces it within 1 %.
-SIMULATION_A0 = 261.0
+from cr_common.jit import jit
+from cr_common.observation import Blob, Feature, VisualState, column_to_bearing, wrap_angle
+from cr_common.robots import SIMULATION_A0
+from cr_common.seeding import CAMERA, IMAGE_NOISE, normal, normals, uniform
+from cr_vision.visual_state import paper_state, visual_state
 
 _RGB = tuple[int, int, int]
+NONE, LED, FACE = int(Feature.NONE), int(Feature.LED), int(Feature.FACE)
+#: Rows of the boxes of :func:`partner_boxes`, and their bits in its result.
+BODY, FACE_BOX, LED_BOX = 0, 1, 2
+
+PARAMS_DTYPE = np.dtype([
+    ('width', 'i8'), ('height', 'i8'), ('horizontal_fov', 'f8'), ('vertical_fov', 'f8'),
+    ('camera_height', 'f8'), ('body_radius', 'f8'), ('body_height', 'f8'),
+    ('face_half_angle', 'f8'), ('face_bottom', 'f8'), ('face_top', 'f8'),
+    ('face_visible_half_angle', 'f8'), ('led_radius', 'f8'), ('led_bottom', 'f8'),
+    ('led_top', 'f8'), ('loss_probability', 'f8'), ('bearing_noise_std', 'f8'),
+    ('scale_noise_std', 'f8'), ('a0', 'f8'),
+    ('ku', 'f8'), ('kv', 'f8'), ('cu', 'f8'), ('cv', 'f8'),   # pixels per rad, centre offsets
+], align=True)
 
 
 @dataclass(frozen=True)
@@ -84,14 +90,16 @@ class CameraConfig:
     face_half_angle: float = math.pi / 3  #: the face arc spans heading +- this on the shell
     face_bottom: float = 0.01             #: m
     face_top: float = 0.09                #: m
-    face_visible_half_angle: float = math.pi / 3  #: face seen only within +-60 deg (NOTES.md)
+    face_visible_half_angle: float = math.pi / 3  #: face seen only within +-60 deg (ours)
     led_radius: float = 0.02              #: m
     led_bottom: float = 0.10              #: m (on top of the body)
     led_top: float = 0.14                 #: m
     arena_size: float = 2.5               #: m; must match WorldConfig.arena_size (walls)
     wall_height: float = 0.30             #: m
-    noise_std: float = 0.0                #: Gaussian image noise, intensity units
+    noise_std: float = 0.0                #: Gaussian image noise, intensity units (rendered)
     loss_probability: float = 0.0         #: probability of a blank frame
+    bearing_noise_std: float = 0.0        #: rad, noise on the partner's apparent direction
+    scale_noise_std: float = 0.0          #: log-scale noise on the partner's apparent size
     a0: Optional[float] = SIMULATION_A0   #: size mapping constant; None = calibrate on demand
     floor_rgb: _RGB = (96, 96, 96)
     wall_rgb: _RGB = (176, 176, 170)
@@ -114,7 +122,8 @@ class CameraConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f'{name} must be finite and > 0, got {v!r}')
-        for name in ('face_bottom', 'led_bottom', 'noise_std'):
+        for name in ('face_bottom', 'led_bottom', 'noise_std', 'bearing_noise_std',
+                     'scale_noise_std'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f'{name} must be finite and >= 0, got {v!r}')
@@ -140,300 +149,209 @@ class CameraConfig:
             v = getattr(self, name)
             if not (len(v) == 3 and all(isinstance(c, int) and 0 <= c <= 255 for c in v)):
                 raise ValueError(f'{name} must be three ints in [0, 255], got {v!r}')
-        # derived constants for the fast path (not dataclass fields)
-        ku, kv = self.width / self.horizontal_fov, self.height / self.vertical_fov
-        object.__setattr__(self, '_ku', ku)
-        object.__setattr__(self, '_kv', kv)
-        h = self.camera_height
-        object.__setattr__(self, '_k', (
-            self.body_radius, self.face_visible_half_angle, self.face_half_angle,
-            self.face_bottom - h, self.face_top - h, self.led_radius, self.led_bottom - h,
-            self.led_top - h, self.width, self.height, ku, kv, 0.5 * self.width - 0.5,
-            0.5 * self.height - 0.5))
+
+    def record(self, a0: Optional[float] = None) -> np.void:
+        """The compiled functions' parameters (a record of :data:`PARAMS_DTYPE`); ``a0``
+        defaults to ``self.a0``, or the calibration when that is None."""
+        r = np.zeros(1, dtype=PARAMS_DTYPE)[0]
+        for name in PARAMS_DTYPE.names[:-5]:
+            r[name] = getattr(self, name)
+        r['a0'] = a0 if a0 is not None else (self.a0 if self.a0 is not None
+                                             else calibrated_a0(self))
+        r['ku'] = self.width / self.horizontal_fov
+        r['kv'] = self.height / self.vertical_fov
+        r['cu'] = 0.5 * self.width - 0.5
+        r['cv'] = 0.5 * self.height - 0.5
+        return r
 
 
 DEFAULT_CAMERA = CameraConfig()
 
 
-# -- poses ------------------------------------------------------------------------------------
-def _flat(world_or_poses) -> list:
-    """[x0, y0, yaw0, x1, y1, yaw1] of a World, a (2, 3) array or two (x, y, yaw) triples."""
-    fp = getattr(world_or_poses, 'flat_poses', None)
-    if fp is not None:
-        return fp()
-    if isinstance(world_or_poses, np.ndarray):
-        if world_or_poses.shape != (2, 3):
-            raise ValueError(f'poses must have shape (2, 3), got {world_or_poses.shape}')
-        s = world_or_poses.ravel().tolist()
-    else:
-        try:
-            (a, b, c), (d, e, f) = world_or_poses
-            s = [float(a), float(b), float(c), float(d), float(e), float(f)]
-        except (TypeError, ValueError):
-            raise ValueError('poses must be a World, a (2, 3) array or two (x, y, yaw)') from None
-    if not math.isfinite(s[0] + s[1] + s[2] + s[3] + s[4] + s[5]):
-        raise ValueError(f'poses must be finite, got {s}')
-    return s
+# -- the geometry of both paths ---------------------------------------------------------------
+@jit
+def partner_boxes(poses, o, c, boxes):
+    """Angular boxes (bearing_lo, bearing_hi, elev_lo, elev_hi) of the partner of robot ``o``.
+
+    Fills rows BODY, FACE_BOX, LED_BOX of ``boxes`` (3, 4); returns the bits (1 << row) of the
+    boxes that exist (the face only while the observer is within its visibility cone). Bearings
+    are continuous around the partner's centre bearing (beyond pi in magnitude: out of view).
+    """
+    ox, oy, oyaw = poses[o, 0], poses[o, 1], poses[o, 2]
+    px, py, pyaw = poses[1 - o, 0], poses[1 - o, 1], poses[1 - o, 2]
+    dx = px - ox
+    dy = py - oy
+    d = math.hypot(dx, dy)
+    R = c.body_radius
+    if d <= R:
+        return 0  # inside the partner: not physical, see nothing
+    th = math.atan2(dy, dx)                       # world direction observer -> partner
+    bc = wrap_angle(oyaw - th)                    # bearing of the partner's centre
+    h = c.camera_height
+    a = math.asin(R / d)
+    boxes[BODY, 0] = bc - a
+    boxes[BODY, 1] = bc + a
+    boxes[BODY, 2] = math.atan2(-h, d - R)
+    boxes[BODY, 3] = max(math.atan2(c.body_height - h, d - R),
+                         math.atan2(c.body_height - h, d + R))
+    found = 1 << BODY
+    # LED: a cylinder of radius rl at the centre
+    rl = c.led_radius
+    a = math.asin(rl / d)
+    zt = c.led_top - h
+    zb = c.led_bottom - h
+    boxes[LED_BOX, 0] = bc - a
+    boxes[LED_BOX, 1] = bc + a
+    boxes[LED_BOX, 2] = min(math.atan2(zb, d - rl), math.atan2(zb, d + rl))
+    boxes[LED_BOX, 3] = max(math.atan2(zt, d - rl), math.atan2(zt, d + rl))
+    found |= 1 << LED_BOX
+    # face: the visible arc of the shell within face_half_angle of the partner's heading
+    psi = wrap_angle(th + math.pi - pyaw)          # the observer seen from the partner
+    if -c.face_visible_half_angle <= psi <= c.face_visible_half_angle:
+        g = math.acos(R / d)
+        fa = c.face_half_angle
+        lo = max(psi - g, -fa)
+        hi = min(psi + g, fa)
+        if lo < hi:
+            a1 = pyaw + lo
+            a2 = pyaw + hi
+            b1 = bc + wrap_angle(th - math.atan2(py + R * math.sin(a1) - oy,
+                                                 px + R * math.cos(a1) - ox))
+            b2 = bc + wrap_angle(th - math.atan2(py + R * math.sin(a2) - oy,
+                                                 px + R * math.cos(a2) - ox))
+            # nearest visible point: the azimuth closest to psi within [lo, hi]
+            an = pyaw + min(max(psi, lo), hi)
+            dn = math.hypot(px + R * math.cos(an) - ox, py + R * math.sin(an) - oy)
+            boxes[FACE_BOX, 0] = min(b1, b2)
+            boxes[FACE_BOX, 1] = max(b1, b2)
+            boxes[FACE_BOX, 2] = math.atan2(c.face_bottom - h, dn)
+            boxes[FACE_BOX, 3] = math.atan2(c.face_top - h, dn)
+            found |= 1 << FACE_BOX
+    return found
 
 
-def _observer_index(observer) -> int:
+@jit
+def perturb_boxes(boxes, found, shift, scale):
+    """The nuisances: every box seen in direction +``shift`` and at 1/``scale`` the distance
+    (angles scaled by ``scale`` about the body's centre bearing and the horizon)."""
+    if found == 0 or (shift == 0.0 and scale == 1.0):
+        return
+    centre = 0.5 * (boxes[BODY, 0] + boxes[BODY, 1])
+    for row in range(3):
+        if found & (1 << row):
+            boxes[row, 0] = centre + shift + scale * (boxes[row, 0] - centre)
+            boxes[row, 1] = centre + shift + scale * (boxes[row, 1] - centre)
+            boxes[row, 2] = scale * boxes[row, 2]
+            boxes[row, 3] = scale * boxes[row, 3]
+
+
+@jit
+def pixel_box(boxes, row, c):
+    """Pixel ranges [c0, c1) x [r0, r1) whose centres lie in a box: columns with
+    b_lo <= bearing < b_hi, rows with e_lo < elevation <= e_hi. Empty when c1 <= c0 or
+    r1 <= r0."""
+    c0 = max(0, int(math.ceil(boxes[row, 0] * c.ku + c.cu)))
+    c1 = min(c.width, int(math.ceil(boxes[row, 1] * c.ku + c.cu)))
+    r0 = max(0, int(math.ceil(c.cv - boxes[row, 3] * c.kv)))
+    r1 = min(c.height, int(math.ceil(c.cv - boxes[row, 2] * c.kv)))
+    return c0, c1, r0, r1
+
+
+@jit
+def view_nuisances(c, seed, experiment, robot, frame):
+    """(lost, shift, scale) of robot ``robot``'s ``frame`` (the module doc's draws)."""
+    lost = c.loss_probability > 0.0 and \
+        uniform(seed, experiment, robot, CAMERA, frame, 0) < c.loss_probability
+    shift = 0.0
+    scale = 1.0
+    if c.bearing_noise_std > 0.0:
+        shift = c.bearing_noise_std * normal(seed, experiment, robot, CAMERA, frame, 1)
+    if c.scale_noise_std > 0.0:
+        scale = math.exp(c.scale_noise_std * normal(seed, experiment, robot, CAMERA, frame, 2))
+    return lost, shift, scale
+
+
+@jit
+def view_blobs(poses, o, c, shift, scale, boxes, blobs):
+    """The blobs robot ``o`` sees (face, then LED) as rows (feature, bearing, area, cx, cy) of
+    ``blobs`` (2, 5), as OpenCV finds them in :func:`render`'s image; returns their number."""
+    found = partner_boxes(poses, o, c, boxes)
+    perturb_boxes(boxes, found, shift, scale)
+    n = 0
+    for row, feature in ((FACE_BOX, FACE), (LED_BOX, LED)):
+        if found & (1 << row):
+            c0, c1, r0, r1 = pixel_box(boxes, row, c)
+            if c0 < c1 and r0 < r1:
+                cx = 0.5 * (c0 + c1 - 1)
+                blobs[n, 0] = feature
+                blobs[n, 1] = column_to_bearing(cx, c.width, c.horizontal_fov)
+                blobs[n, 2] = (c1 - c0) * (r1 - r0)
+                blobs[n, 3] = cx
+                blobs[n, 4] = 0.5 * (r0 + r1 - 1)
+                n += 1
+    return n
+
+
+@jit
+def observe(poses, o, c, seed, experiment, frame, boxes, blobs, features):
+    """Robot ``o``'s visual state at ``frame`` without an image: (feature, angle, size,
+    bearing, area) of :func:`cr_vision.visual_state.paper_state` of :func:`view_blobs`."""
+    lost, shift, scale = view_nuisances(c, seed, experiment, o, frame)
+    n = 0
+    if not lost:
+        n = view_blobs(poses, o, c, shift, scale, boxes, blobs)
+    for i in range(n):
+        features[i] = int(blobs[i, 0])
+    return paper_state(features, blobs[:, 1], blobs[:, 2], n, c.a0, c.a0)
+
+
+# -- from Python --------------------------------------------------------------------------------
+def _poses(world_or_poses) -> np.ndarray:
+    """The (2, 3) poses of a World, a (2, 3) array or two (x, y, yaw) triples."""
+    array = getattr(world_or_poses, 'array', None)
+    a = np.asarray(array if array is not None else world_or_poses, dtype=float)
+    if a.shape != (2, 3):
+        raise ValueError(f'poses must be a World, a (2, 3) array or two (x, y, yaw), got shape '
+                         f'{a.shape}')
+    if not np.isfinite(a).all():
+        raise ValueError(f'poses must be finite, got {a.tolist()}')
+    return a
+
+
+def _observer(observer) -> int:
     if observer == 0 or observer == 1:
         return int(observer)
     raise ValueError(f'observer must be 0 or 1, got {observer!r}')
 
 
-# -- geometry shared by both paths --------------------------------------------------------------
-def _boxes(s, o: int, cfg: CameraConfig, with_body: bool):
-    """Angular boxes (bearing_lo, bearing_hi, elev_lo, elev_hi) of body, face and LED (or None)
-    of the partner of robot ``o`` seen by robot ``o``; bearings continuous around the
-    partner's centre bearing (may exceed pi in magnitude: then out of view)."""
-    if o == 0:
-        ox, oy, oyaw, px, py, pyaw = s
-    else:
-        px, py, pyaw, ox, oy, oyaw = s
-    dx = px - ox
-    dy = py - oy
-    d = math.hypot(dx, dy)
-    R = cfg.body_radius
-    if d <= R:
-        return None, None, None  # inside the partner: not physical, see nothing
-    th = math.atan2(dy, dx)                       # world direction observer -> partner
-    bc = math.remainder(oyaw - th, 2.0 * math.pi)  # bearing of the partner's centre
-    h = cfg.camera_height
-    body = None
-    if with_body:
-        a = math.asin(R / d)
-        body = (bc - a, bc + a, math.atan2(-h, d - R),
-                max(math.atan2(cfg.body_height - h, d - R), math.atan2(cfg.body_height - h, d + R)))
-    # LED: a cylinder of radius rl at the centre
-    rl = cfg.led_radius
-    a = math.asin(rl / d)
-    zt = cfg.led_top - h
-    zb = cfg.led_bottom - h
-    led = (bc - a, bc + a,
-           min(math.atan2(zb, d - rl), math.atan2(zb, d + rl)),
-           max(math.atan2(zt, d - rl), math.atan2(zt, d + rl)))
-    # face: visible arc of the shell within face_half_angle of the partner's heading
-    face = None
-    psi = math.remainder(th + math.pi - pyaw, 2.0 * math.pi)  # observer seen from the partner
-    if -cfg.face_visible_half_angle <= psi <= cfg.face_visible_half_angle:
-        g = math.acos(R / d)
-        fa = cfg.face_half_angle
-        lo = psi - g if psi - g > -fa else -fa
-        hi = psi + g if psi + g < fa else fa
-        if lo < hi:
-            a1 = pyaw + lo
-            a2 = pyaw + hi
-            q1x = px + R * math.cos(a1) - ox
-            q1y = py + R * math.sin(a1) - oy
-            q2x = px + R * math.cos(a2) - ox
-            q2y = py + R * math.sin(a2) - oy
-            b1 = bc + math.remainder(th - math.atan2(q1y, q1x), 2.0 * math.pi)
-            b2 = bc + math.remainder(th - math.atan2(q2y, q2x), 2.0 * math.pi)
-            # nearest visible point: azimuth closest to psi within [lo, hi]
-            an = pyaw + (psi if lo <= psi <= hi else (lo if psi < lo else hi))
-            dn = math.hypot(px + R * math.cos(an) - ox, py + R * math.sin(an) - oy)
-            face = (b1 if b1 < b2 else b2, b2 if b1 < b2 else b1,
-                    math.atan2(cfg.face_bottom - h, dn), math.atan2(cfg.face_top - h, dn))
-    return body, face, led
-
-
-def _pixel_box(box, cfg: CameraConfig):
-    """Pixel ranges [c0, c1) x [r0, r1) whose centres lie in an angular box, or None."""
-    W, H = cfg.width, cfg.height
-    ku, kv = cfg._ku, cfg._kv
-    c0 = math.ceil(box[0] * ku + 0.5 * W - 0.5)
-    c1 = math.ceil(box[1] * ku + 0.5 * W - 0.5)
-    if c0 < 0:
-        c0 = 0
-    if c1 > W:
-        c1 = W
-    if c1 <= c0:
-        return None
-    r0 = math.ceil(0.5 * H - box[3] * kv - 0.5)
-    r1 = math.ceil(0.5 * H - box[2] * kv - 0.5)
-    if r0 < 0:
-        r0 = 0
-    if r1 > H:
-        r1 = H
-    if r1 <= r0:
-        return None
-    return c0, c1, r0, r1
-
-
-# -- analytic path ------------------------------------------------------------------------------
-_FACE = Feature.FACE
-_LED = Feature.LED
-_new = tuple.__new__
-_remainder = math.remainder
-_atan2 = math.atan2
-_hypot = math.hypot
-_ceil = math.ceil
-_cos = math.cos
-_sin = math.sin
-_TWO_PI = 2.0 * math.pi
-_PI = math.pi
-_acos = math.acos
-_asin = math.asin
-_exp = math.exp
-_FEATURES = (Feature.NONE, Feature.LED, Feature.FACE)
-
-
-def _analytic(s, o: int, k: tuple, need_led: bool):
-    """Fast scalar twin of ``_boxes`` + ``_pixel_box``: pixel boxes (c0, c1, r0, r1) of the
-    face and of the LED (None when not in the image). The LED is skipped (None) when the face
-    is visible and ``need_led`` is False."""
-    if o == 0:
-        ox, oy, oyaw, px, py, pyaw = s
-    else:
-        px, py, pyaw, ox, oy, oyaw = s
-    (R, gate, fa, fzb, fzt, rl, lzb, lzt, W, H, ku, kv, cu, cv) = k
-    dx = px - ox
-    dy = py - oy
-    d = _hypot(dx, dy)
-    if d <= R:
-        return None, None
-    th = _atan2(dy, dx)
-    bc = _remainder(oyaw - th, _TWO_PI)
-    face = None
-    psi = _remainder(th + _PI - pyaw, _TWO_PI)
-    if -gate <= psi <= gate:
-        g = _acos(R / d)
-        lo = psi - g
-        if lo < -fa:
-            lo = -fa
-        hi = psi + g
-        if hi > fa:
-            hi = fa
-        if lo < hi:
-            a1 = pyaw + lo
-            a2 = pyaw + hi
-            b1 = bc + _remainder(th - _atan2(py + R * _sin(a1) - oy, px + R * _cos(a1) - ox),
-                                 _TWO_PI)
-            b2 = bc + _remainder(th - _atan2(py + R * _sin(a2) - oy, px + R * _cos(a2) - ox),
-                                 _TWO_PI)
-            if b2 < b1:
-                b1, b2 = b2, b1
-            c0 = _ceil(b1 * ku + cu)
-            c1 = _ceil(b2 * ku + cu)
-            if c0 < 0:
-                c0 = 0
-            if c1 > W:
-                c1 = W
-            if c0 < c1:
-                an = pyaw + (psi if lo <= psi <= hi else (lo if psi < lo else hi))
-                dn = _hypot(px + R * _cos(an) - ox, py + R * _sin(an) - oy)
-                r0 = _ceil(cv - _atan2(fzt, dn) * kv)
-                r1 = _ceil(cv - _atan2(fzb, dn) * kv)
-                if r0 < 0:
-                    r0 = 0
-                if r1 > H:
-                    r1 = H
-                if r0 < r1:
-                    face = (c0, c1, r0, r1)
-    if face is not None and not need_led:
-        return face, None
-    led = None
-    a = _asin(rl / d)
-    c0 = _ceil((bc - a) * ku + cu)
-    c1 = _ceil((bc + a) * ku + cu)
-    if c0 < 0:
-        c0 = 0
-    if c1 > W:
-        c1 = W
-    if c0 < c1:
-        e_hi = _atan2(lzt, d - rl) if lzt >= 0.0 else _atan2(lzt, d + rl)
-        e_lo = _atan2(lzb, d - rl) if lzb <= 0.0 else _atan2(lzb, d + rl)
-        r0 = _ceil(cv - e_hi * kv)
-        r1 = _ceil(cv - e_lo * kv)
-        if r0 < 0:
-            r0 = 0
-        if r1 > H:
-            r1 = H
-        if r0 < r1:
-            led = (c0, c1, r0, r1)
-    return face, led
-
-
-def _fast_flat(world_or_poses):
-    if type(world_or_poses) is World:
-        return world_or_poses._s
-    return _flat(world_or_poses)
-
-
 def analytic_blobs(world_or_poses, observer: int, config: CameraConfig = DEFAULT_CAMERA,
-                   rng: Optional[np.random.Generator] = None) -> list[Blob]:
-    """The blobs robot ``observer`` would extract from its rendered image, without rendering.
+                   seed: int = 0, experiment: int = 0, frame: int = 0) -> list[Blob]:
+    """The blobs robot ``observer`` extracts from its rendered ``frame``, without rendering.
 
-    Same order as :func:`cr_vision.blobs.extract_blobs` (face, then LED). With
-    ``loss_probability`` > 0 an ``rng`` is required and one ``rng.random()`` is drawn, as in
-    :func:`render`; image noise is not modelled. Accepts a World (fastest), a (2, 3) array or
-    two (x, y, yaw) triples; NaN poses raise ValueError.
+    Same order as :func:`cr_vision.blobs.extract_blobs` (face, then LED); the nuisances are
+    drawn at (seed, experiment, observer, frame) as :func:`render` draws them.
     """
-    if config.loss_probability > 0.0:
-        if rng is None:
-            raise ValueError('loss_probability > 0 needs an rng')
-        if rng.random() < config.loss_probability:
-            return []
-    if observer != 0 and observer != 1:
-        raise ValueError(f'observer must be 0 or 1, got {observer!r}')
-    k = config._k
-    face, led = _analytic(_fast_flat(world_or_poses), observer, k, True)
-    out = []
-    W = k[8]
-    fov = config.horizontal_fov
-    if face is not None:
-        c0, c1, r0, r1 = face
-        cx = 0.5 * (c0 + c1 - 1)
-        out.append(_new(Blob, (_FACE, ((cx + 0.5) / W - 0.5) * fov,
-                               float((c1 - c0) * (r1 - r0)), cx, 0.5 * (r0 + r1 - 1))))
-    if led is not None:
-        c0, c1, r0, r1 = led
-        cx = 0.5 * (c0 + c1 - 1)
-        out.append(_new(Blob, (_LED, ((cx + 0.5) / W - 0.5) * fov,
-                               float((c1 - c0) * (r1 - r0)), cx, 0.5 * (r0 + r1 - 1))))
-    return out
+    o = _observer(observer)
+    c = config.record(a0=1.0)
+    lost, shift, scale = view_nuisances(c, seed, experiment, o, frame)
+    if lost:
+        return []
+    blobs = np.zeros((2, 5))
+    n = view_blobs(_poses(world_or_poses), o, c, shift, scale, np.zeros((3, 4)), blobs)
+    return [Blob(Feature(int(f)), float(b), float(a), float(cx), float(cy))
+            for f, b, a, cx, cy in blobs[:n]]
 
 
 def analytic_visual_state(world_or_poses, observer: int, config: CameraConfig = DEFAULT_CAMERA,
-                          a0: Optional[float] = None, rng: Optional[np.random.Generator] = None,
-                          led_a0: Optional[float] = None) -> VisualState:
-    """``state_from_blobs(analytic_blobs(...), a0, led_a0)`` in one fast call (the batch
-    engine's hot path); ``a0`` defaults to ``config.a0``. Same random draws as analytic_blobs."""
-    if config.loss_probability > 0.0:
-        if rng is None:
-            raise ValueError('loss_probability > 0 needs an rng')
-        if rng.random() < config.loss_probability:
-            return NOTHING_SEEN
-    if observer != 0 and observer != 1:
-        raise ValueError(f'observer must be 0 or 1, got {observer!r}')
-    if a0 is None:
-        a0 = config.a0
-        if a0 is None:
-            raise ValueError('a0 is None: pass a0 or calibrate (calibrate_a0)')
-    elif not a0 > 0.0:
+                          a0: Optional[float] = None, seed: int = 0, experiment: int = 0,
+                          frame: int = 0) -> VisualState:
+    """:func:`observe` from Python: ``state_from_blobs(analytic_blobs(...), a0)`` in one call;
+    ``a0`` defaults to ``config.a0``."""
+    if a0 is not None and not a0 > 0.0:
         raise ValueError(f'a0 must be > 0, got {a0!r}')
-    k = config._k
-    face, led = _analytic(world_or_poses._s if type(world_or_poses) is World
-                          else _flat(world_or_poses), observer, k, False)
-    if face is not None:
-        feature = 2
-        c0, c1, r0, r1 = face
-    elif led is not None:
-        feature = 1
-        c0, c1, r0, r1 = led
-        if led_a0 is not None:
-            if not led_a0 > 0.0:
-                raise ValueError(f'led_a0 must be > 0, got {led_a0!r}')
-            a0 = led_a0
-    else:
-        return NOTHING_SEEN
-    # make_state inlined: angle = (bearing + pi/2) / pi, size = exp(-area / a0)
-    bearing = ((0.5 * (c0 + c1) / k[8]) - 0.5) * config.horizontal_fov
-    angle = bearing / _PI + 0.5
-    angle = 1.0 if angle > 1.0 else (0.0 if angle < 0.0 else angle)
-    area = float((c1 - c0) * (r1 - r0))
-    return _new(VisualState, (_FEATURES[feature], angle, _exp(-area / a0), bearing, area))
+    return visual_state(*observe(_poses(world_or_poses), _observer(observer), config.record(a0),
+                                 seed, experiment, frame, np.zeros((3, 4)), np.zeros((2, 5)),
+                                 np.zeros(2, dtype=np.int64)))
 
 
 # -- rendering ----------------------------------------------------------------------------------
@@ -449,8 +367,6 @@ class _RenderTables(NamedTuple):
     """Per-config constants of :func:`render` (see :func:`_render_tables`)."""
 
     bearings: np.ndarray       #: (W,) pixel-centre bearing of each column, increasing
-    bearing_list: list         #: the same as Python floats (for bisect)
-    neg_elevation_list: list   #: minus the (decreasing) row elevations, increasing
     elevations_up: np.ndarray  #: (H,) row elevations bottom row first, increasing
     wall_floor: np.ndarray     #: (H + 1, H, 3): image column k = wall above row k, floor below
     ceiling_step: np.ndarray   #: (H + 1, H, 3): ceiling - wall (mod 256) above row k, else 0
@@ -478,36 +394,36 @@ def _render_tables(cfg: CameraConfig) -> _RenderTables:
     partner = tuple(np.array(c, dtype=np.uint8) for c in (cfg.body_rgb, cfg.face_rgb, cfg.led_rgb))
     for a in (cb, wall_floor, ceiling_step, edges) + partner:
         a.flags.writeable = False
-    return _RenderTables(cb, cb.tolist(), (-er).tolist(), er[::-1].copy(), wall_floor,
-                         ceiling_step, edges, partner)
+    return _RenderTables(cb, er[::-1].copy(), wall_floor, ceiling_step, edges, partner)
 
 
 def render(world_or_poses, observer: int, config: CameraConfig = DEFAULT_CAMERA,
-           rng: Optional[np.random.Generator] = None) -> np.ndarray:
-    """The RGB uint8 image (height, width, 3) robot ``observer`` sees (see module doc)."""
+           seed: int = 0, experiment: int = 0, frame: int = 0) -> np.ndarray:
+    """The RGB uint8 image (height, width, 3) robot ``observer`` sees at ``frame`` (module
+    doc); the nuisances are drawn at (seed, experiment, observer, frame)."""
     import cv2  # here, not at the top: the analytic path stays OpenCV-free
 
     cfg = config
-    o = _observer_index(observer)
-    if (cfg.loss_probability > 0.0 or cfg.noise_std > 0.0) and rng is None:
-        raise ValueError('noise_std > 0 or loss_probability > 0 needs an rng')
-    if cfg.loss_probability > 0.0 and rng.random() < cfg.loss_probability:
+    o = _observer(observer)
+    poses = _poses(world_or_poses)
+    c = cfg.record(a0=1.0)
+    lost, shift, scale = view_nuisances(c, seed, experiment, o, frame)
+    if lost:
         return np.zeros((cfg.height, cfg.width, 3), dtype=np.uint8)
-    s = _fast_flat(world_or_poses)
-    ox, oy, oyaw = s[3 * o: 3 * o + 3]
+    ox, oy, oyaw = poses[o]
     tab = _render_tables(cfg)
     H, W = cfg.height, cfg.width
     # walls: distance t along each column's ray to the square's boundary, the nearer of its
     # x and y crossings (inf when the ray is parallel to that pair of walls)
     th = oyaw - tab.bearings
-    c, sn = np.cos(th), np.sin(th)
+    cos, sin = np.cos(th), np.sin(th)
     L = cfg.arena_size
     tx = np.full(W, np.inf)
-    np.divide(L - ox, c, out=tx, where=c > 1e-12)
-    np.divide(-ox, c, out=tx, where=c < -1e-12)
+    np.divide(L - ox, cos, out=tx, where=cos > 1e-12)
+    np.divide(-ox, cos, out=tx, where=cos < -1e-12)
     ty = np.full(W, np.inf)
-    np.divide(L - oy, sn, out=ty, where=sn > 1e-12)
-    np.divide(-oy, sn, out=ty, where=sn < -1e-12)
+    np.divide(L - oy, sin, out=ty, where=sin > 1e-12)
+    np.divide(-oy, sin, out=ty, where=sin < -1e-12)
     t = np.maximum(np.minimum(tx, ty), 1e-6)
     # elevations of the wall's top and bottom edges in each column; the rows above an edge
     # (elevation > edge) are the column's first n, as elevation decreases down the image
@@ -517,20 +433,18 @@ def render(world_or_poses, observer: int, config: CameraConfig = DEFAULT_CAMERA,
     cols = tab.wall_floor.take(np.maximum(n_bot, n_top), axis=0)           # (W, H, 3)
     cols += tab.ceiling_step.take(np.minimum(n_bot, n_top), axis=0)
     img = cv2.transpose(cols)                                                # (H, W, 3)
-    # the partner: body, face, LED, each filled where pixel centres fall inside its box:
-    # columns with b_lo <= bearing < b_hi, rows with e_lo < elevation <= e_hi
-    body, face, led = _boxes(s, o, cfg, True)
-    for box, rgb in zip((body, face, led), tab.partner_rgb):
-        if box is None or not (box[0] < box[1] and box[2] < box[3]):
-            continue
-        c0 = bisect_left(tab.bearing_list, box[0])
-        c1 = bisect_left(tab.bearing_list, box[1])
-        r0 = bisect_left(tab.neg_elevation_list, -box[3])
-        r1 = bisect_left(tab.neg_elevation_list, -box[2])
-        if c0 < c1 and r0 < r1:
-            img[r0:r1, c0:c1] = rgb
+    # the partner: body, face, LED (painter's order), each its pixel box
+    boxes = np.zeros((3, 4))
+    found = partner_boxes(poses, o, c, boxes)
+    perturb_boxes(boxes, found, shift, scale)
+    for row, rgb in zip((BODY, FACE_BOX, LED_BOX), tab.partner_rgb):
+        if found & (1 << row):
+            c0, c1, r0, r1 = pixel_box(boxes, row, c)
+            if c0 < c1 and r0 < r1:
+                img[r0:r1, c0:c1] = rgb
     if cfg.noise_std > 0.0:
-        noisy = rng.normal(0.0, cfg.noise_std, size=img.shape)
+        noisy = normals(seed, experiment, o, IMAGE_NOISE, frame, np.empty(img.size))
+        noisy = noisy.reshape(img.shape) * cfg.noise_std
         noisy += img
         np.rint(noisy, out=noisy)
         img = np.clip(noisy, 0, 255, out=noisy).astype(np.uint8)
@@ -566,11 +480,18 @@ def calibrate_a0(config: CameraConfig = DEFAULT_CAMERA, distances=CALIBRATION_DI
 
     from cr_vision.calibration import calibrate_a0 as fit
 
-    clean = dataclasses.replace(config, noise_std=0.0, loss_probability=0.0)
+    clean = dataclasses.replace(config, noise_std=0.0, loss_probability=0.0,
+                                bearing_noise_std=0.0, scale_noise_std=0.0, a0=1.0)
     views = calibration_views(clean, distances, phases)
     images = [render(p, 0, clean) for p, _ in views]
     return fit(images, [d for _, d in views], Feature.FACE, reference_distance,
                reference_size).a0
+
+
+@functools.lru_cache(maxsize=64)
+def calibrated_a0(config: CameraConfig) -> float:
+    """:func:`calibrate_a0` of ``config``, computed once per configuration."""
+    return float(calibrate_a0(config))
 
 
 if __name__ == '__main__':  # regenerate SIMULATION_A0

@@ -1,8 +1,8 @@
 """PettingZoo ``ParallelEnv`` of the mating task, over the same world as the batch engine.
 
 Agents ``"sender"`` and ``"receiver"`` act simultaneously, one 200 ms control step per
-:meth:`MatingEnv.step`, through :class:`cr_sim.mating_task.MatingTask` (same world, cameras,
-vision, IR link and step order as the batch engine; the policies replace the learners).
+:meth:`MatingEnv.step`, through :class:`cr_sim.simulator.Simulator` (the same world, cameras,
+IR channel, draws and step order as the batch engine; the policies replace the learners).
 
 Action space: ``Discrete(9)`` -- the primitives of Table I (0 = the paper's action 1 =
 stop / sending). The hand-coded search and the options are *not* part of the environment: a
@@ -20,11 +20,11 @@ Rewards, per the task: +1 to both when the sender's action 0 is a mating attempt
 visible, |bearing| <= pi/4) and the IR link works in both directions at the current poses; -1
 to a robot on each loss of all visual information (its observation goes from LED / face to
 none). Episode = one trial: terminated on a mating, truncated at ``max_steps_per_trial`` of
-the task config. ``reset()`` starts the next trial (world re-placed from the world stream);
-``reset(seed=s)`` restarts the world stream from seed ``s``.
+the task config. ``reset()`` starts the next trial (the robots placed as the batch engine
+places trial n); ``reset(seed=s)`` starts experiment (s, 0) from its first trial.
 
-``infos[agent]`` holds the raw visual state (``feature``, ``angle``, ``size``, ``bearing``),
-and on the sender ``attempt``, ``ir_forward``, ``ir_backward``.
+``infos[agent]`` holds the raw visual state (``feature``, ``angle``, ``size``, ``bearing``;
+None when nothing is seen), and on the sender ``attempt``, ``ir_forward``, ``ir_backward``.
 """
 from __future__ import annotations
 
@@ -35,12 +35,19 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from cr_common.observation import Feature, VisualState
+from cr_common.observation import Feature, VisualState, normalized_angle
+from cr_common.robots import N_PRIMITIVES, RECEIVER, ROLES, SENDER
+from cr_learner.actions import WHEELS_M_S, is_sending_attempt
+from cr_learner.config import LearnerConfig
 
-from .mating_task import MatingTask, TaskConfig, is_sending_attempt
+from .simulator import Simulator
+from .trial import TaskConfig
 
-AGENTS = ('sender', 'receiver')
-N_PRIMITIVES = 9
+AGENTS = ROLES
+AGENTS_I = (SENDER, RECEIVER)
+#: The sending range of the attempt rule, normalized (the learners' default, [-pi/4, pi/4]).
+_SEND = (normalized_angle(-LearnerConfig().send_angle_limit),
+         normalized_angle(LearnerConfig().send_angle_limit))
 
 
 def encode(state: VisualState) -> np.ndarray:
@@ -51,19 +58,6 @@ def encode(state: VisualState) -> np.ndarray:
         obs[3] = min(1.0, max(0.0, state.angle))
         obs[4] = min(1.0, max(0.0, state.size))
     return obs
-
-
-class _Decision:
-    """What MatingTask.apply needs of a decision made by an external policy."""
-
-    __slots__ = ('action', 'attempt', 'learning', 'searching', 'reward')
-
-    def __init__(self, action, attempt, visible, reward):
-        self.action = int(action)
-        self.attempt = attempt
-        self.learning = visible
-        self.searching = not visible
-        self.reward = reward
 
 
 class MatingEnv(ParallelEnv):
@@ -80,7 +74,7 @@ class MatingEnv(ParallelEnv):
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
         self._seed = seed
-        self._task: Optional[MatingTask] = None
+        self._sim: Optional[Simulator] = None
         self._states = None
 
     @functools.lru_cache(maxsize=None)
@@ -93,72 +87,83 @@ class MatingEnv(ParallelEnv):
 
     # -----------------------------------------------------------------------------------
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
-        if seed is not None or self._task is None:
+        if seed is not None or self._sim is None:
             if seed is None:
                 seed = self._seed if self._seed is not None else int(
-                    np.random.SeedSequence().entropy % (2 ** 63))
-            self._task = MatingTask(int(seed), self.config)
-        else:
-            self._task.begin_trial()
-        if options and 'poses' in options:
-            self._task.set_poses(options['poses'])
+                    np.random.SeedSequence().entropy % (2 ** 62))
+            self._sim = Simulator(self.config, int(seed))
+        self._sim.begin_trial(None if not options else options.get('poses'))
         self.agents = list(AGENTS)
-        self._states = self._task.observe()
+        self._observe()
         return self._observations(), self._infos()
 
     def step(self, actions: dict):
         if not self.agents:
             raise RuntimeError('step() after the end of the trial: call reset()')
         prev = self._states
-        a_s = int(actions.get('sender', 0))
-        a_r = int(actions.get('receiver', 0))
-        for a in (a_s, a_r):
-            if not 0 <= a < N_PRIMITIVES:
+        chosen = [actions.get(ag, 0) for ag in AGENTS]
+        for a in chosen:
+            if isinstance(a, bool) or not isinstance(a, (int, np.integer)) \
+                    or not 0 <= a < N_PRIMITIVES:
                 raise ValueError(f'actions must be in [0, {N_PRIMITIVES - 1}], got {actions!r}')
-        attempt = is_sending_attempt(a_s, prev[0])
-        out = self._task.apply((_Decision(a_s, attempt, prev[0].visible, 0.0),
-                                _Decision(a_r, False, prev[1].visible, 0.0)))
+        s = prev[SENDER]
+        attempt = bool(is_sending_attempt(int(chosen[SENDER]), True, int(s.feature),
+                                          float(s.angle), *_SEND))
+        forward = backward = None
+        mated = False
+        if attempt:
+            forward = self._sim.passes(SENDER)
+            backward = self._sim.passes(RECEIVER) if forward else None
+            mated = bool(forward and backward)
         rewards = {ag: 0.0 for ag in AGENTS}
-        if out.mated:
+        truncated = False
+        if mated:
             rewards = {ag: 1.0 for ag in AGENTS}
         else:
-            self._states = self._task.observe()
-            for i, ag in enumerate(AGENTS):
-                if prev[i].visible and not self._states[i].visible:
-                    rewards[ag] = -1.0
+            self._sim.drive(WHEELS_M_S[[int(a) for a in chosen]], 0.2)
+            truncated = self._sim.at_step_cap
+            if not truncated:
+                self._observe()
+                for i, ag in enumerate(AGENTS):
+                    if prev[i].visible and not self._states[i].visible:
+                        rewards[ag] = -1.0
         obs = self._observations()
         infos = self._infos()
-        infos['sender'].update(attempt=attempt, ir_forward=out.ir_forward,
-                               ir_backward=out.ir_backward)
-        term = {ag: bool(out.mated) for ag in AGENTS}
-        trunc = {ag: bool(out.truncated) for ag in AGENTS}
-        if out.trial_over:
+        infos['sender'].update(attempt=attempt, ir_forward=forward, ir_backward=backward)
+        term = {ag: mated for ag in AGENTS}
+        trunc = {ag: truncated for ag in AGENTS}
+        if mated or truncated:
             self.agents = []
         return obs, rewards, term, trunc, infos
 
     def render(self):
-        if self.render_mode != 'rgb_array' or self._task is None:
+        if self.render_mode != 'rgb_array' or self._sim is None:
             return None
-        from cr_sim import camera as cam
-        cfg = self._task.config.camera if self._task.config.camera is not None \
-            else cam.CameraConfig()
-        images = [cam.render(self._task.world, i, cfg) for i in (0, 1)]
-        return np.concatenate(images, axis=0)
+        from cr_sim.camera import render
+        return np.concatenate([render(self._sim.world, i, self.config.camera) for i in AGENTS_I],
+                              axis=0)
 
     def close(self):
-        self._task = None
+        self._sim = None
 
     def state(self):
         """The global state: both poses (x, y, yaw), sender first, float32 (6,)."""
-        return np.asarray(self._task.poses, dtype=np.float32).ravel()
+        return np.asarray(self._sim.poses, dtype=np.float32).ravel()
 
     # -----------------------------------------------------------------------------------
+    def _observe(self):
+        self._states = tuple(self._sim.state(i) for i in AGENTS_I)
+        for i in AGENTS_I:
+            self._sim.frame_taken(i)
+
     def _observations(self):
         return {ag: encode(s) for ag, s in zip(AGENTS, self._states)}
 
     def _infos(self):
-        return {ag: {'feature': int(s.feature), 'angle': s.angle, 'size': s.size,
-                     'bearing': s.bearing} for ag, s in zip(AGENTS, self._states)}
+        def value(x):
+            return None if x != x else float(x)      # NaN (nothing seen) as None
+        return {ag: {'feature': int(s.feature), 'angle': value(s.angle), 'size': value(s.size),
+                     'bearing': value(s.bearing)} for ag, s in zip(AGENTS, self._states)}
 
 
 def parallel_env(**kwargs) -> MatingEnv:

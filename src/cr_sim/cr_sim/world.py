@@ -1,7 +1,10 @@
 """The simulated arena: two Cyber Rodents in a walled square, differential drive, collisions.
 
-Written like a Gymnasium classic-control environment: the whole physics is in this file, in
-plain Python ``math`` (two bodies: numpy overhead would dominate).
+Written like a Gymnasium classic-control environment: the whole physics is in this file. The
+functions :func:`drive`, :func:`place_uniform` and :func:`place_random_moves` are compiled
+(``cr_common.jit``) and work on one experiment's ``poses`` array; the batch engine calls them
+for thousands of experiments in one loop, the simulator node and the tests through
+:class:`World` (one experiment).
 
 State ("observation space" of the physics)
     ``poses``: float array (2, 3), row ``i`` = ``(x, y, yaw)`` of robot ``i`` (0 = sender,
@@ -9,15 +12,15 @@ State ("observation space" of the physics)
     body radius), yaw in rad in ``[-pi, pi]``, counter-clockwise from +x (REP-103).
 
 Commands ("action space")
-    A sequence of two ``(v_right, v_left)`` wheel velocity pairs, m/s, one per robot (Table I
-    pairs are (right, left), NOTES.md item 1). Any finite values are accepted.
+    ``commands``: float array (2, 2), row ``i`` = ``(v_right, v_left)`` of robot ``i`` in m/s
+    (Table I pairs are (right, left)), each wheel within ``max_wheel_speed``.
 
-Dynamics (one call of :meth:`World.step` advances ``dt`` = 0.2 s)
+Dynamics (:func:`drive` advances ``dt`` seconds, 0.2 s per control step)
     Unicycle kinematics of a differential drive with wheel base ``b``:
     ``v = (v_R + v_L) / 2``, ``omega = (v_R - v_L) / b``, integrated exactly along the arc
-    (constant wheel speeds over the step). So 150 mm/s on both wheels moves 30 mm per step and
-    (75, -75) mm/s turns +0.03 / b rad (counter-clockwise = left) (NOTES.md item 8). A step is
-    split into sub-steps when a wheel would travel more than ``max_substep_distance``.
+    (constant wheel speeds over the interval). So 150 mm/s on both wheels moves 30 mm per step
+    and (75, -75) mm/s turns +0.03 / b rad (counter-clockwise = left). An interval is split
+    into sub-steps when a wheel would travel more than ``max_substep_distance``.
 
 Collisions (bodies are discs of radius ``r``)
     * walls: the centre is projected back into ``[r, L - r]^2`` (the robot slides along the
@@ -28,25 +31,39 @@ Collisions (bodies are discs of radius ``r``)
       (rotation of a disc never collides). Reported as ``robots``.
     Invariant (up to 1e-9 m of rounding): both discs inside the walls and not overlapping.
 
-Placement between trials (:meth:`World.reset`, NOTES.md "between trials")
-    ``placement='uniform'`` (default): independent uniformly random poses, resampling the
-    receiver until the discs do not overlap (plus ``placement_clearance``).
-    ``placement='random_moves'``: from the current poses, ``placement_moves`` steps in which
-    each robot executes a wheel pair drawn uniformly from ``placement_commands`` (or the
-    ``commands`` argument of ``reset``), e.g. Table I; with collisions as usual.
+Placement between trials
+    ``uniform`` (default): independent uniformly random poses, resampling the receiver until
+    the discs do not overlap (plus ``placement_clearance``). ``random_moves``: from the current
+    poses, ``placement_moves`` steps in which each robot executes a primitive of Table I drawn
+    uniformly, with collisions as usual. ``none``: the robots stay where the last trial ended.
+    Draws: the n-th trial's placement uses the world's PLACEMENT stream at ``(n, j)``
+    (``cr_common.seeding``), so trial n starts from the same placement in every condition.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple, Optional, Sequence
+from typing import NamedTuple, Optional
 
 import numpy as np
 
-_TWO_PI = 2.0 * math.pi
-_PI = math.pi
-_cos, _sin, _sqrt, _ceil, _remainder = math.cos, math.sin, math.sqrt, math.ceil, math.remainder
-PLACEMENTS = ('uniform', 'random_moves')
+from cr_common.jit import jit
+from cr_common.observation import wrap_angle
+from cr_common.robots import STEP_SECONDS
+from cr_common.seeding import PLACEMENT, WORLD, uniform
+from cr_learner.actions import WHEELS_M_S
+
+PLACEMENTS = ('uniform', 'random_moves', 'none')
+UNIFORM, RANDOM_MOVES, NO_PLACEMENT = range(len(PLACEMENTS))
+
+#: Bits of the result of :func:`drive`.
+WALL_0, WALL_1, ROBOTS = 1, 2, 4
+
+PARAMS_DTYPE = np.dtype([
+    ('arena_size', 'f8'), ('body_radius', 'f8'), ('wheel_base', 'f8'),
+    ('max_substep_distance', 'f8'), ('placement', 'i8'), ('placement_moves', 'i8'),
+    ('placement_clearance', 'f8'), ('max_placement_attempts', 'i8'),
+], align=True)
 
 
 @dataclass(frozen=True)
@@ -54,15 +71,13 @@ class WorldConfig:
     """Parameters of the arena and the bodies (SI units). Out-of-range values raise
     ValueError naming the parameter."""
 
-    arena_size: float = 2.5            #: side L of the walled square, m (NOTES.md, ours)
-    body_radius: float = 0.11          #: disc radius r of a CR body, m (NOTES.md, ours)
-    wheel_base: float = 0.12           #: b, distance between the wheels, m (NOTES.md, ours)
-    dt: float = 0.2                    #: control step, s (Table II)
+    arena_size: float = 2.5            #: side L of the walled square, m (ours)
+    body_radius: float = 0.11          #: disc radius r of a CR body, m (the CR is 22 cm long)
+    wheel_base: float = 0.12           #: b, distance between the wheels, m (ours)
+    max_wheel_speed: float = 1.0       #: physical bound of a wheel's speed, m/s
     max_substep_distance: float = 0.05  #: a sub-step moves no wheel farther than this, m
-    placement: str = 'uniform'         #: 'uniform' or 'random_moves' (see module doc)
+    placement: str = 'uniform'         #: 'uniform', 'random_moves' or 'none' (module doc)
     placement_moves: int = 10          #: number of random moves per robot ('random_moves')
-    #: candidate (v_right, v_left) pairs, m/s, for 'random_moves' (e.g. Table I)
-    placement_commands: Optional[tuple[tuple[float, float], ...]] = None
     placement_clearance: float = 0.0   #: extra gap between the discs at placement, m
     max_placement_attempts: int = 10000  #: rejection-sampling bound ('uniform')
 
@@ -71,7 +86,8 @@ class WorldConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f'{name} must be a finite number > 0, got {v!r}')
-        for name in ('arena_size', 'body_radius', 'wheel_base', 'dt', 'max_substep_distance'):
+        for name in ('arena_size', 'body_radius', 'wheel_base', 'max_wheel_speed',
+                     'max_substep_distance'):
             pos(name)
         if not (math.isfinite(self.placement_clearance) and self.placement_clearance >= 0):
             raise ValueError(f'placement_clearance must be >= 0, got {self.placement_clearance!r}')
@@ -80,25 +96,154 @@ class WorldConfig:
                              f'body_radius {self.body_radius!r}')
         if self.placement not in PLACEMENTS:
             raise ValueError(f'placement must be one of {PLACEMENTS}, got {self.placement!r}')
-        if not (isinstance(self.placement_moves, int) and self.placement_moves >= 0):
-            raise ValueError(f'placement_moves must be an int >= 0, got {self.placement_moves!r}')
+        if not (isinstance(self.placement_moves, int) and 0 <= self.placement_moves <= 10000):
+            raise ValueError(f'placement_moves must be an int in [0, 10000], got '
+                             f'{self.placement_moves!r}')
         if not (isinstance(self.max_placement_attempts, int) and self.max_placement_attempts >= 1):
             raise ValueError('max_placement_attempts must be an int >= 1, got '
                              f'{self.max_placement_attempts!r}')
-        if self.placement_commands is not None:
-            _check_candidates(self.placement_commands, 'placement_commands')
+
+    def record(self) -> np.void:
+        """The compiled functions' parameters: a record of :data:`PARAMS_DTYPE`."""
+        r = np.zeros(1, dtype=PARAMS_DTYPE)
+        for name in PARAMS_DTYPE.names:
+            r[0][name] = PLACEMENTS.index(self.placement) if name == 'placement' \
+                else getattr(self, name)
+        return r[0]
 
 
-def _check_candidates(commands, name='commands') -> tuple[tuple[float, float], ...]:
-    try:
-        out = tuple((float(a), float(b)) for a, b in commands)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} must be a sequence of (v_right, v_left) pairs') from None
-    if not out or not all(math.isfinite(a) and math.isfinite(b) for a, b in out):
-        raise ValueError(f'{name} must be a non-empty sequence of finite (v_right, v_left) pairs')
-    return out
+# -- dynamics ---------------------------------------------------------------------------------
+@jit
+def _arc(x, y, t, v, w, h):
+    """Exact integration of the unicycle (v, omega) over h seconds from (x, y, t)."""
+    if -1e-12 < w < 1e-12:
+        return x + v * h * math.cos(t), y + v * h * math.sin(t), t
+    nt = t + w * h
+    k = v / w
+    return x + k * (math.sin(nt) - math.sin(t)), y - k * (math.cos(nt) - math.cos(t)), nt
 
 
+@jit
+def drive(poses, commands, dt, p):
+    """Advance both robots ``dt`` seconds with wheel velocities ``commands`` (2, 2), m/s.
+
+    Returns the bits ``WALL_0 | WALL_1 | ROBOTS`` of what was touched.
+    """
+    m = 0.0
+    for i in range(2):
+        for j in range(2):
+            m = max(m, abs(commands[i, j]))
+    m *= dt
+    if m <= p.max_substep_distance:
+        n = 1
+        h = dt
+    else:
+        n = int(math.ceil(m / p.max_substep_distance))
+        h = dt / n
+    b = p.wheel_base
+    v0 = 0.5 * (commands[0, 0] + commands[0, 1])
+    w0 = (commands[0, 0] - commands[0, 1]) / b
+    v1 = 0.5 * (commands[1, 0] + commands[1, 1])
+    w1 = (commands[1, 0] - commands[1, 1]) / b
+    lo = p.body_radius
+    hi = p.arena_size - p.body_radius
+    min_d2 = (2.0 * p.body_radius) ** 2
+    x0, y0, t0 = poses[0, 0], poses[0, 1], poses[0, 2]
+    x1, y1, t1 = poses[1, 0], poses[1, 1], poses[1, 2]
+    wall0 = wall1 = hit = False
+    for _ in range(n):
+        nx0, ny0, nt0 = _arc(x0, y0, t0, v0, w0, h)
+        nx1, ny1, nt1 = _arc(x1, y1, t1, v1, w1, h)
+        # walls: project the centres back inside [r, L - r]^2
+        if nx0 < lo or nx0 > hi or ny0 < lo or ny0 > hi:
+            wall0 = True
+            nx0 = min(hi, max(lo, nx0))
+            ny0 = min(hi, max(lo, ny0))
+        if nx1 < lo or nx1 > hi or ny1 < lo or ny1 > hi:
+            wall1 = True
+            nx1 = min(hi, max(lo, nx1))
+            ny1 = min(hi, max(lo, ny1))
+        # robots: sweep D(t) = D0 + t dD, stop both at the first |D| = 2r in [0, 1]
+        dx = x1 - x0
+        dy = y1 - y0
+        ddx = nx1 - x1 - nx0 + x0
+        ddy = ny1 - y1 - ny0 + y0
+        bq = dx * ddx + dy * ddy
+        if bq < 0.0:  # approaching
+            aq = ddx * ddx + ddy * ddy
+            cq = dx * dx + dy * dy - min_d2
+            disc = bq * bq - aq * cq
+            if disc > 0.0:
+                tc = cq / (math.sqrt(disc) - bq)  # first root, stable form
+                if tc < 1.0:
+                    hit = True
+                    tc = 0.0 if tc <= 0.0 else tc * (1.0 - 1e-9)
+                    nx0 = x0 + tc * (nx0 - x0)
+                    ny0 = y0 + tc * (ny0 - y0)
+                    nx1 = x1 + tc * (nx1 - x1)
+                    ny1 = y1 + tc * (ny1 - y1)
+        x0, y0, t0, x1, y1, t1 = nx0, ny0, nt0, nx1, ny1, nt1
+    if t0 > math.pi or t0 < -math.pi:
+        t0 = wrap_angle(t0)
+    if t1 > math.pi or t1 < -math.pi:
+        t1 = wrap_angle(t1)
+    poses[0, 0], poses[0, 1], poses[0, 2] = x0, y0, t0
+    poses[1, 0], poses[1, 1], poses[1, 2] = x1, y1, t1
+    return (WALL_0 if wall0 else 0) | (WALL_1 if wall1 else 0) | (ROBOTS if hit else 0)
+
+
+# -- placement --------------------------------------------------------------------------------
+@jit
+def place_uniform(poses, p, seed, experiment, trial):
+    """Independent uniformly random non-overlapping poses for ``trial``; False if none found.
+
+    Draws (PLACEMENT, trial, j): j = 0..2 the sender (x, y, yaw), then 3 per receiver attempt.
+    """
+    lo = p.body_radius
+    span = p.arena_size - 2.0 * p.body_radius
+    min_d2 = (2.0 * p.body_radius + p.placement_clearance) ** 2
+    x0 = lo + span * uniform(seed, experiment, WORLD, PLACEMENT, trial, 0)
+    y0 = lo + span * uniform(seed, experiment, WORLD, PLACEMENT, trial, 1)
+    t0 = math.pi * (2.0 * uniform(seed, experiment, WORLD, PLACEMENT, trial, 2) - 1.0)
+    for attempt in range(p.max_placement_attempts):
+        j = 3 + 3 * attempt
+        x1 = lo + span * uniform(seed, experiment, WORLD, PLACEMENT, trial, j)
+        y1 = lo + span * uniform(seed, experiment, WORLD, PLACEMENT, trial, j + 1)
+        t1 = math.pi * (2.0 * uniform(seed, experiment, WORLD, PLACEMENT, trial, j + 2) - 1.0)
+        if (x1 - x0) ** 2 + (y1 - y0) ** 2 >= min_d2:
+            poses[0, 0], poses[0, 1], poses[0, 2] = x0, y0, t0
+            poses[1, 0], poses[1, 1], poses[1, 2] = x1, y1, t1
+            return True
+    return False
+
+
+@jit
+def place_random_moves(poses, p, wheels, dt, seed, experiment, trial, commands):
+    """``placement_moves`` steps of uniformly drawn rows of ``wheels`` (Table I) per robot.
+
+    Draws (PLACEMENT, trial, 2 m + i) for robot i's m-th move; ``commands`` (2, 2) is scratch.
+    """
+    n = wheels.shape[0]
+    for move in range(p.placement_moves):
+        for i in range(2):
+            u = uniform(seed, experiment, WORLD, PLACEMENT, trial, 2 * move + i)
+            row = min(n - 1, int(u * n))
+            commands[i, 0] = wheels[row, 0]
+            commands[i, 1] = wheels[row, 1]
+        drive(poses, commands, dt, p)
+
+
+@jit
+def place(poses, p, wheels, dt, seed, experiment, trial, commands):
+    """The placement of ``p.placement`` before ``trial``; False if 'uniform' found none."""
+    if p.placement == UNIFORM:
+        return place_uniform(poses, p, seed, experiment, trial)
+    if p.placement == RANDOM_MOVES:
+        place_random_moves(poses, p, wheels, dt, seed, experiment, trial, commands)
+    return True
+
+
+# -- one experiment, from Python ----------------------------------------------------------------
 class StepResult(NamedTuple):
     """What happened in one :meth:`World.step`."""
 
@@ -110,49 +255,48 @@ class StepResult(NamedTuple):
         return self.robots or self.wall[0] or self.wall[1]
 
 
-#: the eight possible results, shared (StepResult is immutable)
-_RESULTS = tuple(StepResult((bool(k & 1), bool(k & 2)), bool(k & 4)) for k in range(8))
+_RESULTS = tuple(StepResult((bool(k & WALL_0), bool(k & WALL_1)), bool(k & ROBOTS))
+                 for k in range(8))
 
 
 class World:
-    """Two CR bodies in a walled square arena. See the module docstring for the physics."""
+    """Two CR bodies in a walled square arena, one experiment (see the module doc)."""
 
     def __init__(self, config: WorldConfig = WorldConfig(), poses=None):
         if not isinstance(config, WorldConfig):
             raise ValueError('config must be a WorldConfig')
         self.config = config
-        self._r = config.body_radius
-        self._lo = config.body_radius
-        self._hi = config.arena_size - config.body_radius
-        self._b = config.wheel_base
-        self._dt = config.dt
-        self._min_d2 = (2.0 * config.body_radius) ** 2
-        self._max_sub = config.max_substep_distance
+        self.params = config.record()
+        self._poses = np.zeros((2, 3))
+        self._commands = np.zeros((2, 2))
         self.steps = 0  #: number of calls of step() since construction
         if poses is None:
             L = config.arena_size
             poses = ((0.25 * L, 0.5 * L, 0.0), (0.75 * L, 0.5 * L, math.pi))
         self.set_poses(poses)
 
-    # -- state -------------------------------------------------------------------------------
     @property
     def poses(self) -> np.ndarray:
         """A fresh (2, 3) float array of the poses (x, y, yaw); assigning it calls set_poses."""
-        s = self._s
-        return np.array(((s[0], s[1], s[2]), (s[3], s[4], s[5])))
+        return self._poses.copy()
 
     @poses.setter
     def poses(self, value) -> None:
         self.set_poses(value)
 
+    @property
+    def array(self) -> np.ndarray:
+        """The live (2, 3) poses array the compiled functions work on (do not resize)."""
+        return self._poses
+
     def pose(self, i: int) -> tuple[float, float, float]:
-        """Pose of robot ``i`` as a tuple of Python floats (fast)."""
-        s = self._s
-        return (s[3 * i], s[3 * i + 1], s[3 * i + 2])
+        """Pose of robot ``i`` as a tuple of Python floats."""
+        x, y, yaw = self._poses[i].tolist()
+        return (x, y, yaw)
 
     def flat_poses(self) -> list[float]:
-        """``[x0, y0, yaw0, x1, y1, yaw1]`` as Python floats (a copy; fast)."""
-        return list(self._s)
+        """``[x0, y0, yaw0, x1, y1, yaw1]`` as Python floats (a copy)."""
+        return self._poses.ravel().tolist()
 
     def set_poses(self, poses) -> None:
         """Place both robots; ValueError if not (2, 3) finite, outside the walls or overlapping."""
@@ -161,124 +305,44 @@ class World:
             raise ValueError(f'poses must have shape (2, 3), got {a.shape}')
         if not np.all(np.isfinite(a)):
             raise ValueError(f'poses must be finite, got {a.tolist()}')
-        tol = 1e-9
-        if a[:, :2].min() < self._lo - tol or a[:, :2].max() > self._hi + tol:
+        c, tol = self.config, 1e-9
+        lo, hi = c.body_radius, c.arena_size - c.body_radius
+        if a[:, :2].min() < lo - tol or a[:, :2].max() > hi + tol:
             raise ValueError(f'poses put a body outside the arena: {a.tolist()}')
         d2 = (a[0, 0] - a[1, 0]) ** 2 + (a[0, 1] - a[1, 1]) ** 2
-        if d2 < self._min_d2 - tol:
+        if d2 < (2.0 * c.body_radius) ** 2 - tol:
             raise ValueError(f'poses overlap the bodies (distance {math.sqrt(d2):.4f} m < 2r)')
-        s = a.ravel().tolist()
-        for k in (0, 1, 3, 4):
-            s[k] = min(self._hi, max(self._lo, s[k]))
-        s[2] = math.remainder(s[2], _TWO_PI)
-        s[5] = math.remainder(s[5], _TWO_PI)
-        self._s = s
+        a = a.copy()
+        a[:, :2] = np.clip(a[:, :2], lo, hi)
+        a[:, 2] = [wrap_angle(float(t)) for t in a[:, 2]]
+        self._poses[...] = a
 
-    # -- placement ---------------------------------------------------------------------------
-    def reset(self, rng: np.random.Generator, commands=None) -> np.ndarray:
-        """Re-place both robots for a new trial (see module doc); returns the new poses.
-
-        Draws, 'uniform': ``rng.random(3)`` for the sender, then ``rng.random(3)`` for the
-        receiver until it does not overlap. 'random_moves': one
-        ``rng.integers(0, len(commands), size=(placement_moves, 2))``.
-        """
-        c = self.config
-        if c.placement == 'uniform':
-            lo, span = self._lo, self._hi - self._lo
-            min_d2 = (2.0 * self._r + c.placement_clearance) ** 2
-            u = rng.random(3)
-            p0 = (lo + span * u[0], lo + span * u[1], math.pi * (2.0 * u[2] - 1.0))
-            for _ in range(c.max_placement_attempts):
-                u = rng.random(3)
-                p1 = (lo + span * u[0], lo + span * u[1], math.pi * (2.0 * u[2] - 1.0))
-                if (p1[0] - p0[0]) ** 2 + (p1[1] - p0[1]) ** 2 >= min_d2:
-                    self._s = [float(v) for v in p0 + p1]
-                    return self.poses
+    def reset(self, seed: int = 0, experiment: int = 0, trial: int = 0) -> np.ndarray:
+        """Place the robots for ``trial`` of experiment (seed, experiment); the new poses."""
+        if not place(self._poses, self.params, WHEELS_M_S, STEP_SECONDS, int(seed), int(experiment),
+                     int(trial), self._commands):
             raise RuntimeError('no non-overlapping placement found; arena too small?')
-        cands = commands if commands is not None else c.placement_commands
-        if cands is None:
-            raise ValueError("placement 'random_moves' needs placement_commands or commands")
-        cands = _check_candidates(cands)
-        idx = rng.integers(0, len(cands), size=(c.placement_moves, 2)).tolist()
-        for i0, i1 in idx:
-            self.step((cands[i0], cands[i1]))
         return self.poses
 
-    # -- dynamics ----------------------------------------------------------------------------
-    def step(self, commands: Sequence[Sequence[float]]) -> StepResult:
-        """Advance ``dt`` with wheel velocities ``((vR0, vL0), (vR1, vL1))`` in m/s."""
+    def step(self, commands, dt: float = STEP_SECONDS) -> StepResult:
+        """Advance ``dt`` s with wheel velocities ``((vR0, vL0), (vR1, vL1))`` in m/s.
+
+        ValueError for anything but two pairs of finite speeds within ``max_wheel_speed``.
+        """
         try:
-            (vr0, vl0), (vr1, vl1) = commands
-            ok = math.isfinite(vr0 + vl0 + vr1 + vl1)
+            c = np.array(commands, dtype=float)
         except (TypeError, ValueError):
             raise ValueError(f'commands must be two (v_right, v_left) pairs, got {commands!r}'
                              ) from None
-        if not ok:
-            raise ValueError(f'commands must be finite, got {commands!r}')
-        dt = self._dt
-        m = (vr0 if vr0 > -vr0 else -vr0)
-        if vl0 > m or -vl0 > m:
-            m = vl0 if vl0 > -vl0 else -vl0
-        if vr1 > m or -vr1 > m:
-            m = vr1 if vr1 > -vr1 else -vr1
-        if vl1 > m or -vl1 > m:
-            m = vl1 if vl1 > -vl1 else -vl1
-        m *= dt
-        if m <= self._max_sub:
-            n = 1
-            h = dt
-        else:
-            n = int(_ceil(m / self._max_sub))
-            h = dt / n
-        b = self._b
-        v0 = 0.5 * (vr0 + vl0); w0 = (vr0 - vl0) / b
-        v1 = 0.5 * (vr1 + vl1); w1 = (vr1 - vl1) / b
-        lo, hi, min_d2 = self._lo, self._hi, self._min_d2
-        x0, y0, t0, x1, y1, t1 = self._s
-        wall0 = wall1 = hit = False
-        for _ in range(n):
-            # exact arc integration of each body over the sub-step
-            if -1e-12 < w0 < 1e-12:
-                nx0 = x0 + v0 * h * _cos(t0); ny0 = y0 + v0 * h * _sin(t0); nt0 = t0
-            else:
-                nt0 = t0 + w0 * h; k = v0 / w0
-                nx0 = x0 + k * (_sin(nt0) - _sin(t0))
-                ny0 = y0 - k * (_cos(nt0) - _cos(t0))
-            if -1e-12 < w1 < 1e-12:
-                nx1 = x1 + v1 * h * _cos(t1); ny1 = y1 + v1 * h * _sin(t1); nt1 = t1
-            else:
-                nt1 = t1 + w1 * h; k = v1 / w1
-                nx1 = x1 + k * (_sin(nt1) - _sin(t1))
-                ny1 = y1 - k * (_cos(nt1) - _cos(t1))
-            # walls: project the centres back inside [r, L - r]^2
-            if nx0 < lo: nx0 = lo; wall0 = True
-            elif nx0 > hi: nx0 = hi; wall0 = True
-            if ny0 < lo: ny0 = lo; wall0 = True
-            elif ny0 > hi: ny0 = hi; wall0 = True
-            if nx1 < lo: nx1 = lo; wall1 = True
-            elif nx1 > hi: nx1 = hi; wall1 = True
-            if ny1 < lo: ny1 = lo; wall1 = True
-            elif ny1 > hi: ny1 = hi; wall1 = True
-            # robots: sweep D(t) = D0 + t dD, stop both at the first |D| = 2r in [0, 1]
-            dx = x1 - x0; dy = y1 - y0
-            ddx = nx1 - x1 - nx0 + x0; ddy = ny1 - y1 - ny0 + y0
-            bq = dx * ddx + dy * ddy
-            if bq < 0.0:  # approaching
-                aq = ddx * ddx + ddy * ddy
-                cq = dx * dx + dy * dy - min_d2
-                disc = bq * bq - aq * cq
-                if disc > 0.0:
-                    tc = cq / (_sqrt(disc) - bq)  # first root, stable form
-                    if tc < 1.0:
-                        hit = True
-                        tc = 0.0 if tc <= 0.0 else tc * (1.0 - 1e-9)
-                        nx0 = x0 + tc * (nx0 - x0); ny0 = y0 + tc * (ny0 - y0)
-                        nx1 = x1 + tc * (nx1 - x1); ny1 = y1 + tc * (ny1 - y1)
-            x0 = nx0; y0 = ny0; t0 = nt0; x1 = nx1; y1 = ny1; t1 = nt1
-        if t0 > _PI or t0 < -_PI:
-            t0 = _remainder(t0, _TWO_PI)
-        if t1 > _PI or t1 < -_PI:
-            t1 = _remainder(t1, _TWO_PI)
-        self._s = [x0, y0, t0, x1, y1, t1]
+        if c.shape != (2, 2):
+            raise ValueError(f'commands must be two (v_right, v_left) pairs, got {commands!r}')
+        top = self.config.max_wheel_speed
+        if not (np.isfinite(c).all() and np.abs(c).max() <= top):
+            raise ValueError(f'commands must be finite wheel speeds within {top} m/s, '
+                             f'got {c.tolist()}')
+        if not (math.isfinite(dt) and 0.0 <= dt <= 60.0):
+            raise ValueError(f'dt must be in [0, 60] s, got {dt!r}')
+        self._commands[...] = c
         self.steps += 1
-        return _RESULTS[wall0 + 2 * wall1 + 4 * hit]
+        return _RESULTS[drive(self._poses, self._commands, float(dt), self.params)]
+

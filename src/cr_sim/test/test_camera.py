@@ -122,35 +122,50 @@ def test_observer_one_and_world_input():
     assert render(w, 0, C).tobytes() == render(w.poses, 0, C).tobytes()
 
 
-def test_loss_probability_and_rng():
+def test_loss_probability_draws_per_frame():
     cfg = CameraConfig(loss_probability=1.0)
-    img = render(poses_facing(0.9), 0, cfg, np.random.default_rng(0))
+    img = render(poses_facing(0.9), 0, cfg)
     assert not img.any() and extract_blobs(img) == []
-    assert analytic_blobs(poses_facing(0.9), 0, cfg, np.random.default_rng(0)) == []
-    with pytest.raises(ValueError):
-        render(poses_facing(0.9), 0, cfg)
+    assert analytic_blobs(poses_facing(0.9), 0, cfg) == []
     half = CameraConfig(loss_probability=0.5)
-    rng = np.random.default_rng(5)
-    lost = sum(not render(poses_facing(0.9), 0, half, rng).any() for _ in range(400))
-    assert 150 < lost < 250
+    lost = [not render(poses_facing(0.9), 0, half, seed=5, frame=k).any() for k in range(400)]
+    assert 150 < sum(lost) < 250
+    # both paths lose the same frames
+    assert lost == [analytic_blobs(poses_facing(0.9), 0, half, seed=5, frame=k) == []
+                    for k in range(400)]
 
 
 def test_noise_std():
     cfg = CameraConfig(noise_std=8.0)
-    rng = np.random.default_rng(1)
     clean = render(poses_facing(0.9), 0, C).astype(float)
-    noisy = render(poses_facing(0.9), 0, cfg, rng).astype(float)
+    noisy = render(poses_facing(0.9), 0, cfg, seed=1).astype(float)
     assert np.std(noisy - clean) == pytest.approx(8.0, rel=0.1)
     # the features survive moderate noise and nothing else is segmented
-    b = extract_blobs(render(poses_facing(0.9), 0, cfg, rng))
+    b = extract_blobs(render(poses_facing(0.9), 0, cfg, seed=1, frame=1))
     assert {x.feature for x in b} == {Feature.FACE, Feature.LED}
     assert max(x.area for x in b if x.feature == Feature.FACE) >= 100
-    # same seed, same image; default profile draws nothing
-    a = render(poses_facing(0.9), 0, cfg, np.random.default_rng(3))
-    assert a.tobytes() == render(poses_facing(0.9), 0, cfg, np.random.default_rng(3)).tobytes()
-    g = np.random.default_rng(4)
-    render(poses_facing(0.9), 0, C, g)
-    assert g.random() == np.random.default_rng(4).random()
+    # the same frame, the same image; another frame, other noise
+    a = render(poses_facing(0.9), 0, cfg, seed=3, frame=7)
+    assert a.tobytes() == render(poses_facing(0.9), 0, cfg, seed=3, frame=7).tobytes()
+    assert a.tobytes() != render(poses_facing(0.9), 0, cfg, seed=3, frame=8).tobytes()
+
+
+def test_bearing_and_scale_noise_move_and_resize_the_partner():
+    p = poses_facing(0.9)
+    clean = {b.feature: b for b in analytic_blobs(p, 0, C)}
+    shifted = CameraConfig(bearing_noise_std=0.1)
+    scaled = CameraConfig(scale_noise_std=0.2)
+    moves = [analytic_blobs(p, 0, shifted, frame=k)[0].bearing for k in range(200)]
+    assert 0.05 < np.std(moves) < 0.15 and abs(np.mean(moves)) < 0.03
+    areas = [analytic_blobs(p, 0, scaled, frame=k)[0].area for k in range(200)]
+    assert np.std(np.log(areas)) == pytest.approx(0.4, rel=0.3)    # area ~ k^2
+    # the rendered image shows the same perturbed partner
+    for k in range(20):
+        rendered = extract_blobs(render(p, 0, scaled, frame=k))
+        analytic = analytic_blobs(p, 0, scaled, frame=k)
+        assert [(b.feature, b.area, b.cx) for b in rendered] == \
+            [(b.feature, b.area, b.cx) for b in analytic]
+    assert clean[Feature.FACE].area > 100
 
 
 def test_bad_inputs():
@@ -164,6 +179,7 @@ def test_bad_inputs():
         render(poses_facing(0.9), 2, C)
     for kw in (dict(width=1), dict(horizontal_fov=0.0), dict(loss_probability=1.5),
                dict(noise_std=-1.0), dict(face_top=0.2), dict(camera_height=0.05),
+               dict(bearing_noise_std=-0.1), dict(scale_noise_std=math.nan),
                dict(a0=-1.0), dict(face_rgb=(300, 0, 0))):
         with pytest.raises(ValueError, match=next(iter(kw)).split('_')[0]):
             CameraConfig(**kw)

@@ -1,9 +1,5 @@
-"""The analytic vision path against rendering + OpenCV extraction.
-
-Tolerance (also in cr_sim.camera's docstring): same feature kind, |d angle| <= 0.01 and
-|d size| <= 0.02 (normalized units), for at least 99.5 % of random poses. Measured: 100 % of
-3000 poses, with identical areas and centroids (both paths count the same pixel centres).
-"""
+"""The analytic vision path against rendering + OpenCV extraction: one geometry, so the
+same blobs (kind, area, centroid, bearing) and the same state, for every random pose."""
 import math
 
 import numpy as np
@@ -25,7 +21,7 @@ def random_near_poses(rng, n):
     out = []
     while len(out) < n:
         if rng.random() < 0.5:
-            out.append(w.reset(rng))
+            out.append(w.reset(seed=int(rng.integers(2 ** 31))))
             continue
         d = rng.uniform(0.23, 1.1)
         th = rng.uniform(-math.pi, math.pi)
@@ -44,26 +40,19 @@ def _close(a, b):
     return abs(a.angle - b.angle) <= 0.01 and abs(a.size - b.size) <= 0.02
 
 
-def test_analytic_matches_rendered_over_random_poses():
+def test_analytic_equals_rendered_over_random_poses():
     rng = np.random.default_rng(2024)
-    agree = kind_agree = exact = 0
     kinds = {f: 0 for f in Feature}
     for p in random_near_poses(rng, N):
         for o in (0, 1):
             rendered = extract_blobs(render(p, o, DEFAULT_CAMERA))
             analytic = analytic_blobs(p, o, DEFAULT_CAMERA)
+            assert [(b.feature, b.area, b.cx, b.cy, b.bearing) for b in rendered] == \
+                [(b.feature, b.area, b.cx, b.cy, b.bearing) for b in analytic], (p, o)
             sr, sa = state_from_blobs(rendered, A0), state_from_blobs(analytic, A0)
+            assert sr == sa or (sr.feature == sa.feature == Feature.NONE)
             kinds[sr.feature] += 1
-            kind_agree += sr.feature == sa.feature
-            agree += _close(sr, sa)
-            exact += sorted((b.feature, b.area, b.cx, b.cy) for b in rendered) == \
-                sorted((b.feature, b.area, b.cx, b.cy) for b in analytic)
-    n = 2 * N
-    print(f'kind agreement {kind_agree / n:.4%}, within tolerance {agree / n:.4%}, '
-          f'identical blobs {exact / n:.4%}, rendered kinds {kinds}')
-    assert all(kinds[f] > n // 10 for f in Feature)  # all three cases well represented
-    assert kind_agree / n >= 0.995
-    assert agree / n >= 0.995
+    assert all(kinds[f] > N // 5 for f in Feature), kinds   # all three cases well represented
 
 
 def test_fused_state_equals_blobs_then_state():
@@ -75,8 +64,7 @@ def test_fused_state_equals_blobs_then_state():
             b = analytic_visual_state(w, o)
             assert a.feature == b.feature
             if a.visible:
-                assert a.angle == pytest.approx(b.angle, abs=1e-12)
-                assert a.size == pytest.approx(b.size, abs=1e-12)
+                assert (a.angle, a.size, a.bearing, a.area) == (b.angle, b.size, b.bearing, b.area)
             c = analytic_visual_state(p, o, a0=A0)
             assert c.feature == b.feature and (not c.visible or c.size == b.size)
 

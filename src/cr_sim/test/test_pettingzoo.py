@@ -3,9 +3,9 @@ import math
 
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test
+from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-from cr_sim.mating_task import TaskConfig
+from cr_sim.trial import TaskConfig
 from cr_sim.pettingzoo_env import MatingEnv, encode, parallel_env
 from cr_common.observation import NOTHING_SEEN, Feature, VisualState
 
@@ -14,6 +14,11 @@ FACING = ((1.0, 1.25, 0.0), (1.5, 1.25, math.pi))
 
 def test_parallel_api():
     parallel_api_test(MatingEnv(TaskConfig(max_steps_per_trial=200), seed=3), num_cycles=300)
+
+
+def test_parallel_seed_test():
+    """PettingZoo's own seed test: the same seed gives the same episodes (no NaN in infos)."""
+    parallel_seed_test(lambda: MatingEnv(TaskConfig(max_steps_per_trial=200)), num_cycles=300)
 
 
 def test_api_with_short_trials_truncates():

@@ -77,7 +77,7 @@ def test_head_on_robots_stop_at_contact():
 
 
 def test_no_tunnelling_at_huge_speed():
-    cfg = WorldConfig(max_substep_distance=10.0)  # one sub-step: only the sweep protects
+    cfg = WorldConfig(max_substep_distance=10.0, max_wheel_speed=100.0)  # only the sweep protects
     w = World(cfg, poses=((0.5, 1.0, 0.0), (2.0, 1.0, math.pi)))
     res = w.step(((50.0, 50.0), (50.0, 50.0)))  # 10 m per step each
     assert res.robots
@@ -104,7 +104,7 @@ def _check_invariant(w):
 def test_1000_random_steps_never_overlap_or_leave(seed):
     rng = np.random.default_rng(seed)
     w = World(WorldConfig(arena_size=1.0))  # small arena: many collisions
-    w.reset(rng)
+    w.reset(seed=seed)
     hits = 0
     for k in range(1000):
         if k % 50 < 25:  # phases of head-on driving toward each other
@@ -128,8 +128,8 @@ def test_1000_random_steps_never_overlap_or_leave(seed):
 @given(st.lists(st.tuples(*[st.floats(-3.0, 3.0)] * 4), min_size=1, max_size=20),
        st.integers(0, 2**31))
 def test_property_random_speeds_keep_invariant(cmds, seed):
-    w = World(WorldConfig(arena_size=1.0))
-    w.reset(np.random.default_rng(seed))
+    w = World(WorldConfig(arena_size=1.0, max_wheel_speed=3.0))
+    w.reset(seed=seed)
     for a, b, c, d in cmds:
         w.step(((a, b), (c, d)))
         _check_invariant(w)
@@ -137,40 +137,45 @@ def test_property_random_speeds_keep_invariant(cmds, seed):
 
 def test_uniform_placement_inside_and_apart():
     w = World(WorldConfig(arena_size=0.6))  # cramped: rejection sampling is exercised
-    rng = np.random.default_rng(1)
     xs = []
-    for _ in range(500):
-        p = w.reset(rng)
+    for trial in range(500):
+        p = w.reset(seed=1, trial=trial)
         _check_invariant(w)
         xs.append(p[0, 0])
     assert min(xs) < 0.2 and max(xs) > 0.4
 
 
-def test_placement_reproducible():
+def test_placement_is_a_function_of_seed_experiment_and_trial():
     a, b = World(), World()
-    np.testing.assert_array_equal(a.reset(np.random.default_rng(7)), b.reset(np.random.default_rng(7)))
+    np.testing.assert_array_equal(a.reset(7, 2, 5), b.reset(7, 2, 5))
+    b.reset(7, 2, 6)                       # another trial first: no effect on trial 5
+    np.testing.assert_array_equal(a.reset(7, 2, 5), b.reset(7, 2, 5))
+    for other in ((8, 2, 5), (7, 3, 5), (7, 2, 4)):
+        assert not np.array_equal(a.reset(7, 2, 5), b.reset(*other))
 
 
 def test_random_moves_placement():
-    cfg = WorldConfig(placement='random_moves', placement_moves=10,
-                      placement_commands=tuple(TABLE_I))
-    w = World(cfg)
+    w = World(WorldConfig(placement='random_moves', placement_moves=10))
     start = w.poses
-    p = w.reset(np.random.default_rng(3))
+    p = w.reset(seed=3)
     _check_invariant(w)
     assert not np.allclose(p, start)
-    assert np.all(np.abs(p[:, :2] - start[:, :2]) <= 10 * 0.04 + 1e-9)
-    w2 = World(WorldConfig(placement='random_moves'))
-    with pytest.raises(ValueError):
-        w2.reset(np.random.default_rng(3))
-    w2.reset(np.random.default_rng(3), commands=TABLE_I)
-    np.testing.assert_allclose(w2.poses, p)
+    assert np.all(np.abs(p[:, :2] - start[:, :2]) <= 10 * 0.04 + 1e-9)   # Table I: <= 40 mm/step
+    w2 = World(WorldConfig(placement='random_moves', placement_moves=10))
+    np.testing.assert_array_equal(w2.reset(seed=3), p)
+
+
+def test_no_placement_keeps_the_poses():
+    w = World(WorldConfig(placement='none'))
+    w.poses = ((1.0, 1.0, 0.5), (2.0, 2.0, -0.5))
+    np.testing.assert_array_equal(w.reset(seed=3, trial=9), w.poses)
+    assert w.pose(0) == (1.0, 1.0, 0.5)
 
 
 @pytest.mark.parametrize('kw', [dict(arena_size=0.0), dict(arena_size=float('nan')),
-                                dict(body_radius=-1.0), dict(wheel_base=0.0), dict(dt=-0.2),
+                                dict(body_radius=-1.0), dict(wheel_base=0.0), dict(max_wheel_speed=-0.2),
                                 dict(arena_size=0.3), dict(placement='teleport'),
-                                dict(placement_moves=-1), dict(placement_commands=((1.0,),)),
+                                dict(placement_moves=-1), dict(max_wheel_speed=0.0),
                                 dict(max_substep_distance=0.0), dict(placement_clearance=-1.0)])
 def test_config_validation(kw):
     name = next(iter(kw))
@@ -194,6 +199,8 @@ def test_bad_poses_and_commands_raise():
         w.step(((0.0, 0.0),))
     with pytest.raises(ValueError):
         w.step((('a', 0.0), STILL))
+    with pytest.raises(ValueError, match='within'):
+        w.step(((1e9, 0.0), STILL))      # a runaway command is refused, never simulated
 
 
 def test_poses_is_a_copy_and_settable():

@@ -2,52 +2,39 @@
 
 A *condition* is learning with macro actions (``'macros'``: 9 primitives + 3 options) or
 without (``'no_macros'``: 9 primitives). An *experiment* is one independent run of T trials by
-a fresh sender and receiver; experiment ``e`` uses seed ``base_seed + e`` in every condition
-(world stream 0, sender stream 1, receiver stream 2; ``cr_common.seeding``), so its results
-depend only on (condition, seed) -- never on the number of workers or the order of the tasks.
+a fresh sender and receiver; experiment ``e`` of a study with seed ``s`` draws every random
+number from the streams of ``(s, e)`` (``cr_common.seeding``) in every condition, so its
+results depend only on (condition, seed, e) -- never on the number of workers, the chunks or
+the order of the tasks.
 
-The work is one task per (condition, experiment), spread over a process pool (``workers``;
-0 or 1 runs everything in this process). A tqdm bar counts completed trials.
+The experiments of each condition are cut into chunks of ``chunk`` experiments; each chunk is
+one :class:`cr_sim.trial.TrialBatch` (K experiments stepped together as arrays by the compiled
+trial procedure) and one task of a process pool of ``workers`` processes (0 or 1 runs
+everything in this process). A tqdm bar counts finished trials.
 
-Outputs (:func:`run_batch` with ``out_dir``):
-
-* ``trials.csv`` -- one row per condition x experiment x trial (:data:`CSV_FIELDS`);
-* ``summary.json`` -- settings, seeds, per-condition statistics, the claims table;
-* ``fig3_reward.png``, ``fig4_states.png``, ``actions_per_mating.png`` (:mod:`cr_study.plots`).
+Outputs (:func:`run_batch` with ``out_dir``): the run folder of ``cr_study.results``.
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
-import math
 import os
-import platform
 import queue as queue_mod
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
-from typing import Optional, Sequence
+from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
-from . import claims as claims_mod
-from .claims import ConditionData
-from cr_sim.mating_task import (DEFAULT_MAX_STEPS, FACE_BINS, STEP_SECONDS, MatingTask, TaskConfig,
-                          TrialRecord, run_trials)
+from cr_common.robots import STEP_SECONDS
+from cr_learner.config import LearnerConfig
+from cr_sim.trial import DEFAULT_MAX_STEPS, VISION_MODES, TaskConfig, TrialBatch
+
+from . import results as results_mod
 
 CONDITIONS = ('macros', 'no_macros')
 _USE_MACROS = {'macros': True, 'no_macros': False}
-
-FACE_FIELDS = [f'face_a{a}_s{s}' for a in range(FACE_BINS) for s in range(FACE_BINS)]
-CSV_FIELDS = ['condition', 'experiment', 'seed', 'trial', 'steps', 'mated', 'truncated',
-              'reward_sender', 'reward_receiver', 'losses_sender', 'losses_receiver',
-              'actions_sender', 'actions_receiver',
-              'learning_steps_sender', 'learning_steps_receiver',
-              'learning_time_sender', 'learning_time_receiver',
-              'cumulative_learning_time_sender', 'cumulative_learning_time_receiver',
-              'search_steps_sender', 'search_steps_receiver', 'attempts'] + FACE_FIELDS
 
 
 @dataclass(frozen=True)
@@ -61,28 +48,30 @@ class BatchSettings:
     vision: str = 'analytic'
     max_steps_per_trial: int = DEFAULT_MAX_STEPS
     workers: int = 2
+    #: experiments per task (one TrialBatch); 0 = split each condition evenly over the workers
+    chunk: int = 10
     #: LearnerConfig overrides (as LearnerConfig.to_dict keys) applied to both learners
     learner_overrides: tuple = ()
 
     def __post_init__(self):
-        if self.runs < 1:
-            raise ValueError(f'runs must be >= 1, got {self.runs}')
-        if self.trials < 1:
-            raise ValueError(f'trials must be >= 1, got {self.trials}')
-        if self.base_seed < 0:
-            raise ValueError(f'base_seed must be >= 0, got {self.base_seed}')
-        if self.workers < 0:
-            raise ValueError(f'workers must be >= 0, got {self.workers}')
-        if self.max_steps_per_trial < 1:
-            raise ValueError(f'max_steps_per_trial must be >= 1, got {self.max_steps_per_trial}')
+        for name, lo in (('runs', 1), ('trials', 1), ('base_seed', 0), ('workers', 0),
+                         ('chunk', 0), ('max_steps_per_trial', 1)):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
+                raise ValueError(f'{name} must be an integer >= {lo}, got {v!r}')
         bad = [c for c in self.conditions if c not in _USE_MACROS]
         if bad or not self.conditions:
             raise ValueError(f'conditions must be a non-empty subset of {CONDITIONS}, got '
                              f'{self.conditions}')
-        TaskConfig(vision=self.vision)  # validates the vision mode
+        if self.vision not in VISION_MODES:
+            raise ValueError(f'vision must be one of {VISION_MODES}, got {self.vision!r}')
+        learner_configs(self.conditions[0], dict(self.learner_overrides))   # validates them
 
-    def seeds(self) -> list[int]:
-        return [self.base_seed + e for e in range(self.runs)]
+    def experiments(self) -> list[int]:
+        return list(range(self.runs))
+
+    def task(self) -> TaskConfig:
+        return TaskConfig(vision=self.vision, max_steps_per_trial=self.max_steps_per_trial)
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -93,41 +82,22 @@ class BatchSettings:
 
 def learner_configs(condition: str, overrides: Optional[dict] = None):
     """(sender, receiver) ``LearnerConfig`` of a condition (Table II defaults)."""
-    from cr_learner.config import LearnerConfig
     base = dict(overrides or {})
     base['use_macros'] = _USE_MACROS[condition]
     return (LearnerConfig.from_dict({**base, 'role': 'sender'}),
             LearnerConfig.from_dict({**base, 'role': 'receiver'}))
 
 
-@dataclass
-class ExperimentResult:
-    condition: str
-    experiment: int
-    seed: int
-    records: list[TrialRecord]
-    wall_seconds: float
-    steps: int = 0
-
-    def rows(self) -> list[dict]:
-        return [trial_row(self.condition, self.experiment, self.seed, r) for r in self.records]
-
-
-def trial_row(condition: str, experiment: int, seed: int, r: TrialRecord) -> dict:
-    row = {'condition': condition, 'experiment': experiment, 'seed': seed, 'trial': r.trial,
-           'steps': r.steps, 'mated': int(r.mated), 'truncated': int(r.truncated),
-           'attempts': r.attempts}
-    for i, who in enumerate(('sender', 'receiver')):
-        row[f'reward_{who}'] = r.reward[i]
-        row[f'losses_{who}'] = r.losses[i]
-        row[f'actions_{who}'] = r.actions[i]
-        row[f'learning_steps_{who}'] = r.learning_steps[i]
-        row[f'learning_time_{who}'] = round(r.learning_time[i], 6)
-        row[f'cumulative_learning_time_{who}'] = round(r.cumulative_learning_time[i], 6)
-        row[f'search_steps_{who}'] = r.search_steps[i]
-    for name, v in zip(FACE_FIELDS, r.face_visits.ravel()):
-        row[name] = int(v)
-    return row
+def chunks(settings: BatchSettings) -> list[tuple[str, list[int]]]:
+    """The tasks: (condition, experiments), conditions interleaved so both progress at once."""
+    experiments = settings.experiments()
+    size = settings.chunk or -(-len(experiments) // max(1, settings.workers))
+    per = {c: [experiments[i:i + size] for i in range(0, len(experiments), size)]
+           for c in settings.conditions}
+    out = []
+    for i in range(max(len(v) for v in per.values())):
+        out += [(c, per[c][i]) for c in settings.conditions if i < len(per[c])]
+    return out
 
 
 _PROGRESS = None
@@ -138,70 +108,67 @@ def _init_worker(progress_queue):
     _PROGRESS = progress_queue
 
 
-def run_experiment(condition: str, experiment: int, settings: BatchSettings,
-                   progress=None) -> ExperimentResult:
-    """One experiment: fresh task and agents seeded with ``base_seed + experiment``.
-
-    ``progress`` is a callable (or, in a worker, the pool's queue) told about every finished
-    trial.
-    """
-    from cr_learner.agent import Agent
-    from cr_common.seeding import RECEIVER_STREAM, SENDER_STREAM
-
-    seed = settings.base_seed + experiment
+def run_chunk(condition: str, experiments: list[int], settings: BatchSettings,
+              on_trials=None) -> tuple[str, list[int], np.ndarray, float]:
+    """One task: the experiments of one condition as one TrialBatch; (condition, experiments,
+    records (len(experiments), trials), wall seconds)."""
     t0 = time.perf_counter()
-    task = MatingTask(seed, TaskConfig(vision=settings.vision,
-                                       max_steps_per_trial=settings.max_steps_per_trial))
-    cfg_s, cfg_r = learner_configs(condition, dict(settings.learner_overrides))
-    agents = (Agent(cfg_s, seed, SENDER_STREAM), Agent(cfg_r, seed, RECEIVER_STREAM))
-    if progress is None and _PROGRESS is not None:
-        q = _PROGRESS
-        progress = lambda rec: q.put(1)  # noqa: E731
-    records = run_trials(task, agents, settings.trials, on_trial=progress)
-    return ExperimentResult(condition, experiment, seed, records, time.perf_counter() - t0,
-                            sum(r.steps for r in records))
+    if on_trials is None and _PROGRESS is not None:
+        on_trials = _PROGRESS.put
+    batch = TrialBatch(settings.task(), learner_configs(condition, dict(settings.learner_overrides)),
+                       settings.base_seed, experiments, settings.trials)
+    records = batch.run(on_trials)
+    return condition, experiments, records, time.perf_counter() - t0
 
 
 def _task(args):
-    return run_experiment(*args)
+    return run_chunk(*args)
 
 
-def run_experiments(settings: BatchSettings, progress: bool = True) -> list[ExperimentResult]:
-    """All (condition, experiment) tasks; results sorted by (condition order, experiment)."""
-    tasks = [(c, e, settings) for e in range(settings.runs) for c in settings.conditions]
-    total = len(tasks) * settings.trials
+def warm_up(settings: BatchSettings) -> None:
+    """Load (or compile, the first time on a machine) the compiled kernels in this process, so
+    that forked workers start with them."""
+    run_chunk(settings.conditions[0], [0], dataclasses.replace(settings, trials=1))
+
+
+def run_experiments(settings: BatchSettings, progress: bool = True) -> dict:
+    """Every experiment of every condition: ``{condition: records (E, T)}``, experiments in
+    order."""
+    tasks = chunks(settings)
+    total = len(settings.conditions) * settings.runs * settings.trials
     bar = _bar(total, progress)
-    results = []
+    done = []
     try:
         if settings.workers <= 1:
-            for t in tasks:
-                results.append(run_experiment(*t, progress=lambda rec: bar.update(1)))
+            for condition, experiments in tasks:
+                done.append(run_chunk(condition, experiments, settings, bar.update))
         else:
             import multiprocessing as mp
+            warm_up(settings)
             ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
             q = ctx.Queue()
             with ProcessPoolExecutor(max_workers=settings.workers, mp_context=ctx,
                                      initializer=_init_worker, initargs=(q,)) as pool:
-                futures = [pool.submit(_task, t) for t in tasks]
+                futures = [pool.submit(_task, (c, e, settings)) for c, e in tasks]
                 pending = set(futures)
                 while pending:
                     try:
-                        q.get(timeout=0.2)
-                        bar.update(1)
+                        bar.update(q.get(timeout=0.2))
                         while True:
-                            q.get_nowait()
-                            bar.update(1)
+                            bar.update(q.get_nowait())
                     except queue_mod.Empty:
                         pass
                     pending = {f for f in pending if not f.done()}
-                results = [f.result() for f in futures]
+                done = [f.result() for f in futures]
                 bar.n = total
                 bar.refresh()
     finally:
         bar.close()
-    order = {c: i for i, c in enumerate(settings.conditions)}
-    results.sort(key=lambda r: (order[r.condition], r.experiment))
-    return results
+    out = {}
+    for condition in settings.conditions:
+        parts = sorted((e[0], r) for c, e, r, _ in done if c == condition)
+        out[condition] = np.concatenate([r for _, r in parts])
+    return out
 
 
 def _bar(total: int, enabled: bool):
@@ -210,155 +177,56 @@ def _bar(total: int, enabled: bool):
                 file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
 
 
-def condition_data(results: Sequence[ExperimentResult], condition: str) -> ConditionData:
-    """(E, T) arrays of one condition from its experiment results."""
-    rs = sorted((r for r in results if r.condition == condition), key=lambda r: r.experiment)
-    if not rs:
-        raise KeyError(condition)
-
-    def arr(f, dtype=float):
-        return np.array([[f(t) for t in r.records] for r in rs], dtype=dtype)
-
-    return ConditionData(
-        name=condition, seeds=np.array([r.seed for r in rs]),
-        reward=arr(lambda t: t.reward[0]), reward_r=arr(lambda t: t.reward[1]),
-        actions=arr(lambda t: t.actions[0]), actions_r=arr(lambda t: t.actions[1]),
-        learning_time=arr(lambda t: t.learning_time[0]),
-        cum_learning_time=arr(lambda t: t.cumulative_learning_time[0]),
-        mated=arr(lambda t: t.mated, bool), truncated=arr(lambda t: t.truncated, bool),
-        face=np.array([[t.face_visits for t in r.records] for r in rs], dtype=np.int64))
-
-
-def condition_data_from_rows(rows: Sequence[dict], condition: str) -> ConditionData:
-    """The same arrays from CSV rows (e.g. a ``trials.csv`` read back)."""
-    rows = [r for r in rows if r['condition'] == condition]
-    exps = sorted({int(r['experiment']) for r in rows})
-    by = {e: sorted((r for r in rows if int(r['experiment']) == e), key=lambda r: int(r['trial']))
-          for e in exps}
-
-    def arr(key, dtype=float):
-        return np.array([[float(r[key]) for r in by[e]] for e in exps]).astype(dtype)
-
-    face = np.array([[[float(r[k]) for k in FACE_FIELDS] for r in by[e]] for e in exps])
-    return ConditionData(
-        name=condition, seeds=np.array([int(by[e][0]['seed']) for e in exps]),
-        reward=arr('reward_sender'), reward_r=arr('reward_receiver'),
-        actions=arr('actions_sender'), actions_r=arr('actions_receiver'),
-        learning_time=arr('learning_time_sender'),
-        cum_learning_time=arr('cumulative_learning_time_sender'),
-        mated=arr('mated', bool), truncated=arr('truncated', bool),
-        face=face.reshape(len(exps), -1, FACE_BINS, FACE_BINS).astype(np.int64))
-
-
-def condition_stats(d: ConditionData) -> dict:
-    """Per-condition summary statistics (sender unless stated), t CIs over experiments."""
-    def ci(values):
-        m, lo, hi = claims_mod.t_interval(values)
-        return {'mean': claims_mod._num(m), 'ci95': [claims_mod._num(lo), claims_mod._num(hi)]}
-
-    last = slice(max(0, d.trials - 50), d.trials)
-    return {
-        'runs': d.runs, 'trials': d.trials,
-        'truncated_trials': int(d.truncated.sum()),
-        'experiments_with_truncation': int(d.truncated.any(axis=1).sum()),
-        'mated_trials': int(d.mated.sum()),
-        'reward_all_trials': ci(d.reward.mean(axis=1)),
-        'reward_last_50': ci(d.reward[:, last].mean(axis=1)),
-        'reward_receiver_last_50': ci(d.reward_r[:, last].mean(axis=1)),
-        'actions_per_mating_last_100': ci(claims_mod.actions_per_mating(
-            d, slice(max(0, d.trials - 100), d.trials))),
-        'actions_per_mating_second_half': ci(claims_mod.actions_per_mating(
-            d, slice(d.trials // 2, d.trials))),
-        'total_learning_time_s': ci(d.cum_learning_time[:, -1]),
-        # [angle bin][size bin], angle bins from -pi/2; None where no data
-        'state_distribution_early': _grid(claims_mod.state_distribution(
-            d, claims_mod.early_window(d))),
-        'state_distribution_end': _grid(claims_mod.state_distribution(
-            d, claims_mod.end_window(d))),
-    }
-
-
-def _grid(a: np.ndarray) -> list:
-    return [[None if not math.isfinite(v) else round(float(v), 4) for v in row] for row in a]
-
-
 @dataclass
 class BatchResult:
     settings: BatchSettings
-    results: list[ExperimentResult]
-    data: dict                      #: condition -> ConditionData
-    claims: list[dict]
+    records: dict                   #: condition -> records (E, T), cr_sim.trial.TRIAL_DTYPE
     summary: dict
     wall_seconds: float
-    paths: dict = field(default_factory=dict)
+    out_dir: Optional[str] = None
 
     @property
-    def rows(self) -> list[dict]:
-        return [row for r in self.results for row in r.rows()]
+    def data(self) -> dict:
+        """condition -> cr_study.claims.ConditionData."""
+        return {c: results_mod.condition_data(c, self.settings.experiments(), r)
+                for c, r in self.records.items()}
+
+    @property
+    def claims(self) -> list:
+        return self.summary.get('claims', [])
+
+
+def performance(records: dict, wall: float) -> dict:
+    """Speed of a batch run: control steps, steps/s, world and learning time per wall second."""
+    steps = int(sum(r['steps'].sum() for r in records.values()))
+    learning = float(sum(r['cumulative_learning_time'][:, -1, 0].sum() for r in records.values()))
+    world = steps * STEP_SECONDS
+    return {'wall_seconds': wall, 'control_steps': steps,
+            'steps_per_second': steps / wall if wall > 0 else None,
+            'world_time_s': world, 'world_time_per_wall_second': world / wall if wall else None,
+            'sender_learning_time_s': learning,
+            'learning_time_per_wall_second': learning / wall if wall > 0 else None}
 
 
 def run_batch(settings: BatchSettings = BatchSettings(), out_dir: Optional[str] = None,
               progress: bool = True, plots: bool = True, n_boot: int = 2000) -> BatchResult:
-    """Run every experiment, evaluate the claims, write the outputs into ``out_dir``."""
+    """Run every experiment, evaluate the claims, write the run folder into ``out_dir``."""
     t0 = time.perf_counter()
-    results = run_experiments(settings, progress=progress)
+    records = run_experiments(settings, progress=progress)
     wall = time.perf_counter() - t0
-    data = {c: condition_data(results, c) for c in settings.conditions}
-    table = claims_mod.evaluate(data, n_boot=n_boot, seed=settings.base_seed)
-    steps = sum(r.steps for r in results)
-    sim_learning = float(sum(d.cum_learning_time[:, -1].sum() for d in data.values()))
-    summary = {
-        'settings': settings.to_dict(),
-        'seeds': settings.seeds(),
-        'learner_configs': {c: [x.to_dict() for x in learner_configs(
-            c, dict(settings.learner_overrides))] for c in settings.conditions},
-        'conditions': {c: condition_stats(d) for c, d in data.items()},
-        'claims': table,
-        'performance': {
-            'wall_seconds': wall, 'control_steps': steps,
-            'steps_per_second': steps / wall if wall > 0 else None,
-            'sender_learning_time_s': sim_learning,
-            'simulated_time_s': steps * STEP_SECONDS,
-            'learning_time_per_wall_second': sim_learning / wall if wall > 0 else None,
-            'worker_seconds': sum(r.wall_seconds for r in results),
-        },
-        'platform': {'python': platform.python_version(), 'machine': platform.machine(),
-                     'cpus': os.cpu_count()},
-    }
-    out = BatchResult(settings, results, data, table, summary, wall)
-    if out_dir is not None:
-        out.paths = write_outputs(out, out_dir, plots=plots)
-    return out
-
-
-def write_outputs(res: BatchResult, out_dir: str, plots: bool = True) -> dict:
-    os.makedirs(out_dir, exist_ok=True)
-    paths = {'csv': os.path.join(out_dir, 'trials.csv'),
-             'summary': os.path.join(out_dir, 'summary.json')}
-    with open(paths['csv'], 'w', newline='') as f:
-        w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
-        w.writeheader()
-        w.writerows(res.rows)
-    if plots:
-        from . import plots as plots_mod
-        for p in plots_mod.write_all(res.data, out_dir):
-            paths[os.path.splitext(os.path.basename(p))[0]] = p
-    res.summary['files'] = dict(paths, summary=paths['summary'])
-    with open(paths['summary'], 'w') as f:
-        json.dump(res.summary, f, indent=1, default=_json_default, allow_nan=False)
-    return paths
-
-
-def _json_default(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return claims_mod._num(float(o))
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o))
-
-
-def read_csv(path: str) -> list[dict]:
-    with open(path, newline='') as f:
-        return list(csv.DictReader(f))
+    experiments = settings.experiments()
+    runs = {c: (settings.base_seed, experiments, r) for c, r in records.items()}
+    run = {'kind': 'batch', 'seed': settings.base_seed, 'experiments': experiments,
+           'settings': settings.to_dict(),
+           'learner_configs': {c: [x.to_dict() for x in learner_configs(
+               c, dict(settings.learner_overrides))] for c in settings.conditions}}
+    extra = {'performance': performance(records, wall)}
+    if out_dir is None:
+        import tempfile
+        with tempfile.TemporaryDirectory() as tmp:
+            summary = results_mod.write_run(tmp, runs, run, plots=False, n_boot=n_boot,
+                                            extra=extra)
+    else:
+        summary = results_mod.write_run(out_dir, runs, run, plots=plots, n_boot=n_boot,
+                                        extra=extra)
+    return BatchResult(settings, records, summary, wall, out_dir)

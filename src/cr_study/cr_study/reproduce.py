@@ -3,6 +3,8 @@
     reproduce --runs 50 --trials 300 --out DIR      # the defaults reproduce the paper
     python -m cr_study.reproduce --runs 4 --trials 100 --out /tmp/r --workers 2
 
+The run folder (``cr_study.results``) defaults to runs/batch__<conditions>__seed<seed>__<time>.
+
 Prints a progress bar (stderr), then a summary table per condition, the claims table and the
 paths of the files written (``trials.csv``, ``summary.json``, three PNG figures). Bad
 arguments exit with status 2 and an argparse message.
@@ -16,7 +18,8 @@ import tempfile
 from typing import Optional, Sequence
 
 from .batch import CONDITIONS, BatchSettings, run_batch
-from cr_sim.mating_task import DEFAULT_MAX_STEPS, VISION_MODES
+from .results import run_name
+from cr_sim.trial import DEFAULT_MAX_STEPS, VISION_MODES
 
 
 def _non_negative(text: str) -> int:
@@ -57,12 +60,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help='independent experiments per condition (default 50, as the paper)')
     p.add_argument('--trials', type=_positive, default=300,
                    help='trials per experiment (default 300, as the paper\'s figures)')
-    p.add_argument('--out', default='reproduction',
-                   help='output directory, created if missing (default ./reproduction)')
+    p.add_argument('--out', default=None,
+                   help='the run folder, created if missing (default '
+                        'runs/batch__<conditions>__seed<seed>__<time>)')
     p.add_argument('--workers', type=_non_negative, default=2,
                    help='worker processes (default 2; 0 or 1 = in this process)')
     p.add_argument('--seed', type=_non_negative, default=0,
-                   help='base seed: experiment e uses seed + e (default 0)')
+                   help='the study\'s seed: experiment e draws from the streams of (seed, e) '
+                        '(default 0)')
     p.add_argument('--vision', choices=VISION_MODES, default='analytic',
                    help='analytic blobs (fast, default) or rendered images + OpenCV')
     p.add_argument('--conditions', type=_conditions, nargs='+',
@@ -114,22 +119,24 @@ def format_summary(summary: dict) -> str:
     lines += ['  '.join(v.ljust(w) for v, w in zip(r, widths)) for r in rows]
     p = summary['performance']
     lines.append(f"wall {p['wall_seconds']:.1f} s, {p['control_steps']} control steps "
-                 f"({p['steps_per_second']:.0f} steps/s), sender learning time "
+                 f"({p['steps_per_second']:.0f} steps/s): world time {p['world_time_s']:.0f} s "
+                 f"= {p['world_time_per_wall_second']:.0f} x real time (sender learning time "
                  f"{p['sender_learning_time_s']:.0f} s = "
-                 f"{p['learning_time_per_wall_second']:.0f} x real time")
+                 f"{p['learning_time_per_wall_second']:.0f} x)")
     return '\n'.join(lines)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    out = _check_out(parser, args.out)
     conditions = tuple(dict.fromkeys(c for group in args.conditions for c in group))
+    out = _check_out(parser, args.out or os.path.join(
+        'runs', run_name('batch', conditions, args.seed)))
     settings = BatchSettings(runs=args.runs, trials=args.trials, base_seed=args.seed,
                              conditions=conditions, vision=args.vision,
                              max_steps_per_trial=args.max_steps, workers=args.workers)
     print(f'reproduce: {len(conditions)} condition(s) x {args.runs} runs x {args.trials} '
-          f'trials, vision={args.vision}, seeds {args.seed}..{args.seed + args.runs - 1}, '
+          f'trials, vision={args.vision}, seed {args.seed}, experiments 0..{args.runs - 1}, '
           f'{args.workers} worker(s)', flush=True)
     res = run_batch(settings, out_dir=out, progress=not args.quiet, plots=not args.no_plots,
                     n_boot=args.bootstrap)
@@ -140,7 +147,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     print(format_table(res.claims))
     print()
     print('files written:')
-    for path in res.paths.values():
+    for path in res.summary['files'].values():
         print(f'  {path}')
     return 0
 

@@ -54,7 +54,8 @@ def test_small_run(tmp_path, capsys):
     out = capsys.readouterr().out
     assert 'claim' in out and 'verdict' in out and 'trials.csv' in out
     summary = json.loads((tmp_path / 'summary.json').read_text())
-    assert summary['settings']['runs'] == 2 and summary['settings']['trials'] == 3
+    settings = summary['run']['settings']
+    assert settings['runs'] == 2 and settings['trials'] == 3
     assert (tmp_path / 'fig3_reward.png').exists()
 
 
@@ -72,8 +73,9 @@ def test_python_dash_m(tmp_path):
 
 
 def test_ros_free():
-    code = ('import sys, cr_sim.mating_task, cr_study.batch, cr_study.plots, cr_study.claims, '
-            'cr_sim.pettingzoo_env, cr_study.reproduce; '
+    code = ('import sys, cr_sim.trial, cr_sim.simulator, cr_learner.agent, cr_study.batch, '
+            'cr_study.plots, cr_study.claims, cr_study.results, cr_sim.pettingzoo_env, '
+            'cr_study.reproduce, cr_bag.bag, cr_bag.cli; '
             'assert not any(m == "rclpy" or m.startswith("rclpy.") for m in sys.modules)')
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, env=env,

@@ -20,66 +20,88 @@ from __future__ import annotations
 import math
 from typing import Iterable
 
-from cr_common.observation import (HALF_FIELD_OF_VIEW, NOTHING_SEEN, Blob, Feature,
-                                   VisualState)
+import numpy as np
+
+from cr_common.jit import jit
+from cr_common.observation import NOTHING_SEEN, Blob, Feature, VisualState, normalized_angle
+
+NONE, LED, FACE = int(Feature.NONE), int(Feature.LED), int(Feature.FACE)
 
 
-def normalized_size(area: float, a0: float) -> float:
+@jit
+def size_state(area, a0):
     """The exponential size mapping s = exp(-A / A0) of a blob area A (pixels).
 
     "The relation between the blob size and the distance to the colour feature is non-linear
     and is mapped to the normalized interval using an exponential function approximator
     tuned for each robot" (section III). ``a0`` is that robot's calibrated constant.
     """
+    return math.exp(-max(area, 0.0) / a0)
+
+
+def normalized_size(area: float, a0: float) -> float:
+    """:func:`size_state` with ``a0`` checked (> 0)."""
     if not a0 > 0.0:
         raise ValueError(f'size mapping constant a0 must be > 0, got {a0!r}')
-    return math.exp(-max(area, 0.0) / a0)
+    return size_state(float(area), float(a0))
+
+
+@jit
+def paper_state(features, bearings, areas, n, a0, led_a0):
+    """The paper's visual state of ``n`` blobs, given as arrays: (feature, angle, size).
+
+    "If the face of the other agent is visible the state is the angle and blob size of the
+    colour feature for the face. Otherwise if the LED of the other agent is visible the state
+    is the angle and blob size of the colour feature for the LED" (section III): the largest
+    face blob, else the largest LED blob, else nothing (feature 0, NaN). ``led_a0`` maps an
+    LED blob's area. Returns (feature, angle, size, bearing, area).
+    """
+    face = -1
+    led = -1
+    for i in range(n):
+        if features[i] == FACE:
+            if face < 0 or areas[i] > areas[face]:
+                face = i
+        elif features[i] == LED:
+            if led < 0 or areas[i] > areas[led]:
+                led = i
+    if face >= 0:
+        return (FACE, normalized_angle(bearings[face]), size_state(areas[face], a0),
+                bearings[face], areas[face])
+    if led >= 0:
+        return (LED, normalized_angle(bearings[led]), size_state(areas[led], led_a0),
+                bearings[led], areas[led])
+    return NONE, math.nan, math.nan, math.nan, math.nan
 
 
 def state_from_blobs(blobs: Iterable[Blob], a0: float, led_a0: float | None = None
                      ) -> VisualState:
-    """The paper's visual state of a list of blobs (section III).
+    """The paper's visual state of a list of blobs: :func:`paper_state` (section III).
 
-    The largest face blob if there is one, else the largest LED blob, else
-    :data:`NOTHING_SEEN`. ``angle`` is :func:`normalized_angle` of the blob's bearing, ``size``
-    :func:`normalized_size` of its area with the robot's constant ``a0`` (pixels);
+    ``angle`` is :func:`~cr_common.observation.normalized_angle` of the chosen blob's bearing,
+    ``size`` :func:`size_state` of its area with the robot's constant ``a0`` (pixels);
     ``led_a0``, when given, is used instead for an LED blob (default: the same ``a0``).
     """
     if not a0 > 0.0:
         raise ValueError(f'size mapping constant a0 must be > 0, got {a0!r}')
-    face = led = None
-    for b in blobs:
-        f = b[0]
-        if f == 2:      # Feature.FACE
-            if face is None or b[2] > face[2]:
-                face = b
-        elif f == 1:    # Feature.LED
-            if led is None or b[2] > led[2]:
-                led = b
-    if face is not None:
-        best = face
-    elif led is not None:
-        best = led
-        if led_a0 is not None:
-            if not led_a0 > 0.0:
-                raise ValueError(f'size mapping constant led_a0 must be > 0, got {led_a0!r}')
-            a0 = led_a0
-    else:
+    if led_a0 is not None and not led_a0 > 0.0:
+        raise ValueError(f'size mapping constant led_a0 must be > 0, got {led_a0!r}')
+    blobs = list(blobs)
+    if not blobs:
         return NOTHING_SEEN
-    return make_state(best[0], best[1], best[2], a0)
+    features = np.array([int(b[0]) for b in blobs], dtype=np.int64)
+    bearings = np.array([float(b[1]) for b in blobs])
+    areas = np.array([float(b[2]) for b in blobs])
+    return visual_state(*paper_state(features, bearings, areas, len(blobs), float(a0),
+                                     float(a0 if led_a0 is None else led_a0)))
 
 
 _FEATURES = (Feature.NONE, Feature.LED, Feature.FACE)
-_new = tuple.__new__
 
 
-def make_state(feature: int, bearing: float, area: float, a0: float) -> VisualState:
-    """The VisualState of one blob (``feature``, ``bearing`` rad, ``area`` px) -- fast path.
-
-    angle = :func:`normalized_angle` (bearing), size = :func:`normalized_size` (area, a0);
-    ``a0`` is not validated here.
-    """
-    angle = (bearing + HALF_FIELD_OF_VIEW) / (2.0 * HALF_FIELD_OF_VIEW)
-    angle = 1.0 if angle > 1.0 else (0.0 if angle < 0.0 else angle)
-    return _new(VisualState, (_FEATURES[feature], angle,
-                              math.exp(-(area if area > 0.0 else 0.0) / a0), bearing, area))
+def visual_state(feature: int, angle: float, size: float, bearing: float, area: float
+                 ) -> VisualState:
+    """The :class:`~cr_common.observation.VisualState` of the numbers :func:`paper_state` gives."""
+    if feature == NONE:
+        return NOTHING_SEEN
+    return VisualState(_FEATURES[feature], angle, size, bearing, area)

@@ -4,7 +4,7 @@ import math
 import pytest
 
 from cr_common.observation import (NOTHING_SEEN, Blob, Feature, bearing_to_column, column_to_bearing, normalized_angle)
-from cr_vision.visual_state import make_state, normalized_size, state_from_blobs
+from cr_vision.visual_state import normalized_size, state_from_blobs, visual_state, paper_state
 
 
 def blob(feature, bearing, area):
@@ -33,10 +33,14 @@ def test_normalization():
     assert normalized_angle(math.pi / 10) == pytest.approx(0.6)
 
 
-def test_led_a0_and_make_state():
+def test_led_a0_and_the_compiled_rule():
     s = state_from_blobs([blob(Feature.LED, 0.0, 10.0)], 100.0, led_a0=10.0)
     assert s.size == pytest.approx(math.exp(-1.0))
-    assert make_state(2, 0.0, 0.0, 5.0) == (Feature.FACE, 0.5, 1.0, 0.0, 0.0)
+    import numpy as np
+    out = paper_state(np.array([2]), np.array([0.0]), np.array([0.0]), 1, 5.0, 5.0)
+    assert visual_state(*out) == (Feature.FACE, 0.5, 1.0, 0.0, 0.0)
+    assert visual_state(*paper_state(np.array([1]), np.array([0.0]), np.array([3.0]), 0, 5.0,
+                                     5.0)) is NOTHING_SEEN
 
 
 def test_bad_a0():

@@ -1,0 +1,43 @@
+"""The engine of an earlier revision, for benchmarks that compare old and new in one run.
+
+``tree(rev)`` extracts ``src/`` of git revision ``rev`` (``git archive``) into a cache folder
+under ``/tmp`` and returns it; ``env(rev)`` is an environment whose PYTHONPATH puts that
+revision's ROS-free packages first, so ``python -m cr_sim.reproduce`` (say) runs the old code
+with today's virtual environment.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import tarfile
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The last revision of the engine before the array core (issue 9): two Python Agent objects,
+#: one World and one MatingTask per experiment.
+BEFORE_ARRAY_CORE = '3130924'
+
+
+def tree(rev: str = BEFORE_ARRAY_CORE) -> Path:
+    sha = subprocess.check_output(['git', 'rev-parse', rev], cwd=ROOT, text=True).strip()
+    out = Path(tempfile.gettempdir()) / f'cr_baseline_{sha[:12]}'
+    if not (out / 'src').is_dir():
+        out.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(['git', 'archive', sha, 'src'], cwd=ROOT, check=True,
+                                 capture_output=True).stdout
+        tmp = out / 'src.tar'
+        tmp.write_bytes(archive)
+        with tarfile.open(tmp) as t:
+            t.extractall(out, filter='data')
+        tmp.unlink()
+    return out
+
+
+def env(rev: str = BEFORE_ARRAY_CORE) -> dict:
+    src = tree(rev) / 'src'
+    packages = [str(p) for p in sorted(src.iterdir()) if (p / 'setup.py').exists()]
+    e = dict(os.environ)
+    e['PYTHONPATH'] = os.pathsep.join(packages + [e.get('PYTHONPATH', '')])
+    e.setdefault('MPLBACKEND', 'Agg')
+    return e

@@ -1,0 +1,101 @@
+"""The simulated hardware of one experiment, free of ROS: what the simulator node (and the
+PettingZoo environment) run, the same pieces the batch engine's trial procedure runs.
+
+:class:`Simulator` holds the arena and both bodies (``cr_sim.world``), both cameras
+(``cr_sim.camera``), the IR channel (``cr_ir_link.geometry``) and the trial clock. It knows
+nothing of learning, rewards or the handshake: it renders what each robot sees, passes or
+drops each IR frame by geometry and chance, drives the wheels it is given, and counts the
+control steps of each trial. Its random draws are addressed exactly as the batch engine's
+(``cr_sim.trial``): placement by trial index, camera nuisances by the robot's frame index, the
+IR channel by the sender's step index and the sending robot, so the lockstep graph with the
+same (seed, experiment) sees the same world.
+"""
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from cr_common.robots import RECEIVER, SENDER
+from cr_common.observation import VisualState
+from cr_ir_link.geometry import frame_passes
+from cr_sim.camera import observe, render
+from cr_sim.trial import TaskConfig
+from cr_sim.world import World
+from cr_vision.visual_state import visual_state
+
+
+class Simulator:
+    """One experiment's world side (see the module doc); ``trials`` 0 = no limit."""
+
+    def __init__(self, task: TaskConfig, seed: int, experiment: int = 0, trials: int = 0):
+        from cr_common.seeding import check_key
+        check_key(int(seed), int(experiment))
+        self.task = task
+        self.seed = int(seed)
+        self.experiment = int(experiment)
+        self.trials = int(trials)
+        self.world = World(task.world)
+        self.cameras = task.camera_records()
+        self.ir = task.ir.record()
+        self.max_steps = task.max_steps_per_trial
+        self.trial = -1            #: the trial in progress
+        self.trial_steps = 0       #: sender frames of the trial in progress
+        self.step = 0              #: sender frames since the start (the IR channel's index)
+        self.frames = [0, 0]       #: each robot's frames since the start (its camera's index)
+        self._scratch = (np.zeros((3, 4)), np.zeros((2, 5)), np.zeros(2, dtype=np.int64))
+
+    # -- trials -------------------------------------------------------------------------------
+    def begin_trial(self, poses=None) -> None:
+        """Start the next trial: the robots placed (as the trial procedure places them for this
+        trial index), or at ``poses`` (2 x 3) when given."""
+        self.trial += 1
+        self.trial_steps = 0
+        if poses is not None:
+            self.world.set_poses(poses)
+        else:
+            self.world.reset(self.seed, self.experiment, self.trial)
+
+    @property
+    def at_step_cap(self) -> bool:
+        """The trial in progress has run its ``max_steps_per_trial`` control steps."""
+        return self.trial_steps >= self.max_steps
+
+    @property
+    def finished(self) -> bool:
+        """Every trial of a limited run has ended."""
+        return self.trials > 0 and self.trial + 1 >= self.trials
+
+    # -- one control step -------------------------------------------------------------------------
+    def image(self, robot: int) -> np.ndarray:
+        """Robot ``robot``'s camera image of its next frame at the current poses."""
+        return render(self.world.array, robot, self.task.camera, self.seed, self.experiment,
+                      self.frames[robot])
+
+    def state(self, robot: int) -> VisualState:
+        """Robot ``robot``'s visual state of its next frame, without an image (analytic)."""
+        return visual_state(*observe(self.world.array, robot, self.cameras[robot], self.seed,
+                                     self.experiment, self.frames[robot], *self._scratch))
+
+    def frame_taken(self, robot: int) -> None:
+        """Robot ``robot``'s frame was taken; a sender frame is one control step."""
+        self.frames[robot] += 1
+        if robot == SENDER:
+            self.step += 1
+            self.trial_steps += 1
+
+    def passes(self, tx: int, step: Optional[int] = None) -> bool:
+        """Does a frame from robot ``tx`` reach the other robot at control step ``step`` (by
+        default the step in progress: the last sender frame)?"""
+        if tx not in (SENDER, RECEIVER):
+            raise ValueError(f'tx must be {SENDER} or {RECEIVER}, got {tx!r}')
+        return bool(frame_passes(self.world.array, tx, self.ir, self.seed, self.experiment,
+                                 max(0, self.step - 1) if step is None else int(step)))
+
+    def drive(self, commands, dt: float) -> None:
+        """Move both robots ``dt`` s with wheel commands ((vR0, vL0), (vR1, vL1)), m/s."""
+        self.world.step(commands, dt)
+
+    @property
+    def poses(self) -> np.ndarray:
+        return self.world.poses
