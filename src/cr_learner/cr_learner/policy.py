@@ -24,20 +24,19 @@ def boltzmann_select(q, n_actions, beta, u):
     top = q[0]
     for a in range(1, n_actions):
         top = max(top, q[a])
+    cumulative = np.empty(n_actions)
     total = 0.0
     for a in range(n_actions):
-        total += math.exp(beta * (q[a] - top))
+        total += math.exp(beta * (q[a] - top))   # eq. (6): exp(beta Q(s, a)) / exp(beta max Q)
+        cumulative[a] = total
     target = u * total
-    cumulative = 0.0
-    last = 0
     for a in range(n_actions):
-        w = math.exp(beta * (q[a] - top))
-        cumulative += w
-        if w > 0.0:
-            last = a
-        if target < cumulative:
+        if target < cumulative[a]:
             return a
-    return last        # u * total rounded up to the total: the last action of non-zero weight
+    a = n_actions - 1         # u * total rounded up to the total: the last non-zero weight
+    while a > 0 and cumulative[a - 1] == total:
+        a -= 1
+    return a
 
 
 def boltzmann_probabilities(q, beta: float) -> list[float]:

@@ -86,11 +86,13 @@ def q_values(phi, theta, first_row, out):
     ``phi`` is one block (C,), ``theta`` the whole weight matrix; the block's rows start at
     ``first_row``. Fills ``out`` (one entry per column of theta).
     """
-    for a in range(out.shape[0]):
-        total = 0.0
-        for i in range(phi.shape[0]):
-            total += phi[i] * theta[first_row + i, a]
-        out[a] = total
+    n = out.shape[0]
+    for a in range(n):
+        out[a] = 0.0
+    for i in range(phi.shape[0]):            # row by row: the same sums, in the same order
+        p = phi[i]
+        for a in range(n):
+            out[a] += p * theta[first_row + i, a]
     return out
 
 

@@ -170,12 +170,13 @@ DEFAULT_CAMERA = CameraConfig()
 
 # -- the geometry of both paths ---------------------------------------------------------------
 @jit
-def partner_boxes(poses, o, c, boxes):
+def partner_boxes(poses, o, c, boxes, want):
     """Angular boxes (bearing_lo, bearing_hi, elev_lo, elev_hi) of the partner of robot ``o``.
 
-    Fills rows BODY, FACE_BOX, LED_BOX of ``boxes`` (3, 4); returns the bits (1 << row) of the
-    boxes that exist (the face only while the observer is within its visibility cone). Bearings
-    are continuous around the partner's centre bearing (beyond pi in magnitude: out of view).
+    Fills those of rows BODY, FACE_BOX, LED_BOX of ``boxes`` (3, 4) whose bit (1 << row) is in
+    ``want``; returns (the bits of the boxes that exist -- the face only while the observer is
+    within its visibility cone --, the bearing of the partner's centre). Bearings are
+    continuous around the centre bearing (beyond pi in magnitude: out of view).
     """
     ox, oy, oyaw = poses[o, 0], poses[o, 1], poses[o, 2]
     px, py, pyaw = poses[1 - o, 0], poses[1 - o, 1], poses[1 - o, 2]
@@ -184,27 +185,31 @@ def partner_boxes(poses, o, c, boxes):
     d = math.hypot(dx, dy)
     R = c.body_radius
     if d <= R:
-        return 0  # inside the partner: not physical, see nothing
+        return 0, 0.0  # inside the partner: not physical, see nothing
     th = math.atan2(dy, dx)                       # world direction observer -> partner
     bc = wrap_angle(oyaw - th)                    # bearing of the partner's centre
     h = c.camera_height
-    a = math.asin(R / d)
-    boxes[BODY, 0] = bc - a
-    boxes[BODY, 1] = bc + a
-    boxes[BODY, 2] = math.atan2(-h, d - R)
-    boxes[BODY, 3] = max(math.atan2(c.body_height - h, d - R),
-                         math.atan2(c.body_height - h, d + R))
-    found = 1 << BODY
-    # LED: a cylinder of radius rl at the centre
-    rl = c.led_radius
-    a = math.asin(rl / d)
-    zt = c.led_top - h
-    zb = c.led_bottom - h
-    boxes[LED_BOX, 0] = bc - a
-    boxes[LED_BOX, 1] = bc + a
-    boxes[LED_BOX, 2] = min(math.atan2(zb, d - rl), math.atan2(zb, d + rl))
-    boxes[LED_BOX, 3] = max(math.atan2(zt, d - rl), math.atan2(zt, d + rl))
-    found |= 1 << LED_BOX
+    found = 0
+    if want & (1 << BODY):
+        a = math.asin(R / d)
+        boxes[BODY, 0] = bc - a
+        boxes[BODY, 1] = bc + a
+        boxes[BODY, 2] = math.atan2(-h, d - R)
+        boxes[BODY, 3] = max(math.atan2(c.body_height - h, d - R),
+                             math.atan2(c.body_height - h, d + R))
+        found |= 1 << BODY
+    if want & (1 << LED_BOX):    # a cylinder of radius rl at the centre
+        rl = c.led_radius
+        a = math.asin(rl / d)
+        zt = c.led_top - h
+        zb = c.led_bottom - h
+        boxes[LED_BOX, 0] = bc - a
+        boxes[LED_BOX, 1] = bc + a
+        boxes[LED_BOX, 2] = min(math.atan2(zb, d - rl), math.atan2(zb, d + rl))
+        boxes[LED_BOX, 3] = max(math.atan2(zt, d - rl), math.atan2(zt, d + rl))
+        found |= 1 << LED_BOX
+    if not want & (1 << FACE_BOX):
+        return found, bc
     # face: the visible arc of the shell within face_half_angle of the partner's heading
     psi = wrap_angle(th + math.pi - pyaw)          # the observer seen from the partner
     if -c.face_visible_half_angle <= psi <= c.face_visible_half_angle:
@@ -227,16 +232,15 @@ def partner_boxes(poses, o, c, boxes):
             boxes[FACE_BOX, 2] = math.atan2(c.face_bottom - h, dn)
             boxes[FACE_BOX, 3] = math.atan2(c.face_top - h, dn)
             found |= 1 << FACE_BOX
-    return found
+    return found, bc
 
 
 @jit
-def perturb_boxes(boxes, found, shift, scale):
+def perturb_boxes(boxes, found, centre, shift, scale):
     """The nuisances: every box seen in direction +``shift`` and at 1/``scale`` the distance
-    (angles scaled by ``scale`` about the body's centre bearing and the horizon)."""
+    (angles scaled by ``scale`` about the partner's centre bearing and the horizon)."""
     if found == 0 or (shift == 0.0 and scale == 1.0):
         return
-    centre = 0.5 * (boxes[BODY, 0] + boxes[BODY, 1])
     for row in range(3):
         if found & (1 << row):
             boxes[row, 0] = centre + shift + scale * (boxes[row, 0] - centre)
@@ -272,11 +276,12 @@ def view_nuisances(c, seed, experiment, robot, frame):
 
 
 @jit
-def view_blobs(poses, o, c, shift, scale, boxes, blobs):
-    """The blobs robot ``o`` sees (face, then LED) as rows (feature, bearing, area, cx, cy) of
-    ``blobs`` (2, 5), as OpenCV finds them in :func:`render`'s image; returns their number."""
-    found = partner_boxes(poses, o, c, boxes)
-    perturb_boxes(boxes, found, shift, scale)
+def view_blobs(poses, o, c, shift, scale, boxes, blobs, want):
+    """The blobs robot ``o`` sees of the features in ``want`` (face, then LED) as rows
+    (feature, bearing, area, cx, cy) of ``blobs`` (2, 5), as OpenCV finds them in
+    :func:`render`'s image; returns their number."""
+    found, centre = partner_boxes(poses, o, c, boxes, want)
+    perturb_boxes(boxes, found, centre, shift, scale)
     n = 0
     for row, feature in ((FACE_BOX, FACE), (LED_BOX, LED)):
         if found & (1 << row):
@@ -295,11 +300,14 @@ def view_blobs(poses, o, c, shift, scale, boxes, blobs):
 @jit
 def observe(poses, o, c, seed, experiment, frame, boxes, blobs, features):
     """Robot ``o``'s visual state at ``frame`` without an image: (feature, angle, size,
-    bearing, area) of :func:`cr_vision.visual_state.paper_state` of :func:`view_blobs`."""
+    bearing, area) of :func:`cr_vision.visual_state.paper_state` of :func:`view_blobs` -- the
+    LED is looked at only when no face is seen (the state would not use it)."""
     lost, shift, scale = view_nuisances(c, seed, experiment, o, frame)
     n = 0
     if not lost:
-        n = view_blobs(poses, o, c, shift, scale, boxes, blobs)
+        n = view_blobs(poses, o, c, shift, scale, boxes, blobs, 1 << FACE_BOX)
+        if n == 0:
+            n = view_blobs(poses, o, c, shift, scale, boxes, blobs, 1 << LED_BOX)
     for i in range(n):
         features[i] = int(blobs[i, 0])
     return paper_state(features, blobs[:, 1], blobs[:, 2], n, c.a0, c.a0)
@@ -337,7 +345,8 @@ def analytic_blobs(world_or_poses, observer: int, config: CameraConfig = DEFAULT
     if lost:
         return []
     blobs = np.zeros((2, 5))
-    n = view_blobs(_poses(world_or_poses), o, c, shift, scale, np.zeros((3, 4)), blobs)
+    n = view_blobs(_poses(world_or_poses), o, c, shift, scale, np.zeros((3, 4)), blobs,
+                   (1 << FACE_BOX) | (1 << LED_BOX))
     return [Blob(Feature(int(f)), float(b), float(a), float(cx), float(cy))
             for f, b, a, cx, cy in blobs[:n]]
 
@@ -435,8 +444,8 @@ def render(world_or_poses, observer: int, config: CameraConfig = DEFAULT_CAMERA,
     img = cv2.transpose(cols)                                                # (H, W, 3)
     # the partner: body, face, LED (painter's order), each its pixel box
     boxes = np.zeros((3, 4))
-    found = partner_boxes(poses, o, c, boxes)
-    perturb_boxes(boxes, found, shift, scale)
+    found, centre = partner_boxes(poses, o, c, boxes, 7)
+    perturb_boxes(boxes, found, centre, shift, scale)
     for row, rgb in zip((BODY, FACE_BOX, LED_BOX), tab.partner_rgb):
         if found & (1 << row):
             c0, c1, r0, r1 = pixel_box(boxes, row, c)
