@@ -1,28 +1,11 @@
-# Parameters of the mating-task graph: one file for both robots (/** wildcards) with
-# per-robot sections. What varies per run (seed, trials, mode, use_macros, checkpoints) is
-# given on top of this by the experiment launcher or the launch file.
-/**:
-  ros__parameters:
-    seed: 0
-
-/**/vision:
-  ros__parameters:
-    a0: 261.0                  # px; = cr_sim.camera.SIMULATION_A0 (calibrated: s = 0.6 at 0.9 m)
-    fov: 3.141592653589793     # rad, [-pi/2, pi/2]
-
+# The plumbing of the mating-task graph: one file for both robots (/** wildcards) with
+# per-robot sections. The world, the cameras, the IR channel and the learners are the run's
+# configuration (cr_sim.config: python -m cr_sim.config prints it), which the experiment
+# launcher and the launch file give each node on top of this file, with what varies per run
+# (seed, experiment, trials, mode, use_macros, checkpoints).
 /**/learner:
   ros__parameters:
-    use_macros: true
-    alpha: 0.125               # Table II
-    gamma: 0.95
-    lam: 0.4
-    c_beta: 0.05
-    beta_max: 100.0
-    k_beta: 5
-    rbf_sigma: 0.25
-    option_timeout: 5
     checkpoint_every: 500      # control steps
-    compute_delay: 0.0         # s; Table II's robot: 0.24
 
 /**/wheels:
   ros__parameters:
@@ -56,10 +39,4 @@
     mode: lockstep
     trials: 0                  # 0 = until shut down
     robots: ['/cr1', '/cr2']
-    max_steps_per_trial: 5000
-    ir_profile: simulation     # realtime runs use: hardware
-    placement: uniform
-    image_noise: 0.0
-    vision_loss: 0.0
-    retransmit_after: 0.5
-    robot_timeout: 5.0
+    retransmit_after: 0.5      # s of wall time before an unanswered step is sent again

@@ -33,7 +33,7 @@ from cr_bag.bag import BagReader, bag_files_in, format_summary
 from cr_bringup.graph import MODES, graph_nodes
 from cr_bringup.graph_run import GraphRun, NodeFailed
 from cr_common.processes import claim_domain_id
-from cr_sim.trial import TRIAL_DTYPE
+from cr_sim.config import Config, load
 from cr_study import results as results_mod
 from cr_study.batch import CONDITIONS
 
@@ -61,7 +61,7 @@ def check_no_bag(out: Path, conditions) -> None:
 def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   record: bool = False, record_topics=(), progress: bool = True,
                   timeout: float = 0.0, params_file: Optional[Path] = None,
-                  compute_delay: float = 0.0, experiment: int = 0, on_record=None,
+                  config: Optional[Config] = None, experiment: int = 0, on_record=None,
                   problems: Optional[list] = None) -> np.ndarray:
     """Run one condition's graph until ``trials`` trials have ended: its records (1, T).
 
@@ -76,9 +76,9 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     run_info = {'condition': condition, 'seed': seed, 'experiment': experiment,
                 'trials': trials, 'mode': mode}
     specs = graph_nodes(seed=seed, experiment=experiment, trials=trials, mode=mode,
-                        use_macros=USE_MACROS[condition], run_dir=run_dir, record=record,
-                        record_topics=record_topics, run_info=run_info,
-                        compute_delay=compute_delay, observers=1)
+                        use_macros=USE_MACROS[condition], config=config, run_dir=run_dir,
+                        record=record, record_topics=record_topics, run_info=run_info,
+                        observers=1)
     bar = _progress_bar(trials, condition, progress)
 
     def on_trial(record):
@@ -139,8 +139,12 @@ def parse_args(argv=None):
     p.add_argument('--conditions', nargs='+', choices=list(CONDITIONS),
                    default=list(CONDITIONS), help='which conditions, in order (both)')
     p.add_argument('--mode', choices=MODES, default='lockstep', help='lockstep (default) or realtime')
-    p.add_argument('--compute-delay', type=float, default=0.0,
-                   help='s between a state and its decision in each learner (paper: 0.24)')
+    p.add_argument('--config', metavar='FILE', default=None,
+                   help='the configuration of the world and the learners (YAML, cr_sim.config)')
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                   help='override one configuration value, e.g. --set control.delay=0.24')
+    p.add_argument('--profile', choices=('simulation', 'hardware'), default=None,
+                   help='start from the simulation (default) or the hardware-like values')
     p.add_argument('--out', type=Path, default=None,
                    help='run folder (runs/graph__<conditions>__seed<seed>__<time>)')
     p.add_argument('--no-record', action='store_true',
@@ -172,6 +176,13 @@ def _non_negative(text):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    sets = ([f'profile={args.profile}'] if args.profile else []) + list(args.set)
+    try:                 # everything checked before anything starts
+        config = load(args.config, sets)
+        graph_nodes(mode=args.mode, config=config)
+    except ValueError as err:
+        print(f'experiment: configuration: {err}', file=sys.stderr)
+        return 2
     domain, _lock = claim_domain_id()
     print(f'experiment: {args.trials} {args.mode} trials per condition ({", ".join(args.conditions)}), '
           f'seed {args.seed}, experiment {args.experiment}, ROS_DOMAIN_ID={domain}, '
@@ -194,8 +205,7 @@ def main(argv=None) -> int:
                 condition, args.trials, args.seed, args.mode, args.out, record=record,
                 record_topics=args.record_topics, progress=not args.no_progress,
                 timeout=args.timeout, params_file=args.params_file,
-                compute_delay=args.compute_delay, experiment=args.experiment,
-                problems=problems)
+                config=config, experiment=args.experiment, problems=problems)
             runs[condition] = (args.seed, [args.experiment], records)
             steps = int(records['steps'].sum())
             print(f'{condition}: {records.shape[1]} trials, {steps} steps in '
@@ -211,7 +221,8 @@ def main(argv=None) -> int:
         code = 130
     if runs:
         run = {'kind': 'graph', 'seed': args.seed, 'experiments': [args.experiment],
-               'settings': {k: str(v) for k, v in vars(args).items()}}
+               'settings': {k: str(v) for k, v in vars(args).items()},
+               'config': config.to_dict()}
         summary = results_mod.write_run(str(args.out), runs, run, n_boot=200)
         print_summary(summary)
         print(f'\nwritten: ' + ', '.join(str(p) for p in summary['files'].values()))

@@ -7,8 +7,10 @@ never disagree on packages, executables, namespaces, parameters or remappings.
 The graph: one ``simulator`` (root namespace) and, per robot, ``vision``, ``learner``,
 ``wheels`` and ``ir_link`` in the robot's namespace (/cr1 the sender, /cr2 the receiver);
 optionally the ``recorder``. Every node reads the shared parameter file
-(``config/mating.yaml``, ``/**`` wildcards plus per-robot sections); what varies per run
-(seed, trials, mode, macros, checkpoints) is given on top of it.
+(``config/mating.yaml``: the graph's plumbing, ``/**`` wildcards plus per-robot sections); on
+top of it each node gets what the run's configuration (``cr_sim.config``: the world, the
+cameras, the IR channel, the learners) and the run itself (seed, experiment, trials, mode,
+macros, checkpoints) say -- the same validated configuration the batch engine runs.
 
 When recording, the simulator also waits, before the first trial, until the recorder has
 subscribed to every topic of :func:`step_topics` that it records: the bag then holds every
@@ -23,7 +25,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from cr_common.robots import IR_IDS, NAMESPACES, ROLES
-from cr_learner.config import LearnerConfig
+from cr_sim.config import Config, defaults
 
 #: Namespace, IR id and role of the two robots, sender first (cr_common.robots).
 ROBOTS = tuple(zip(NAMESPACES, IR_IDS, ROLES))
@@ -86,20 +88,23 @@ def step_topics(mode: str = 'lockstep') -> list[str]:
 
 
 def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macros: bool = True,
-                experiment: int = 0,
+                experiment: int = 0, config: Optional[Config] = None,
                 run_dir: Optional[os.PathLike] = None, resume: bool = False,
                 record: bool = False, record_topics: Sequence[str] = (),
-                run_info: Optional[dict] = None, compute_delay: float = 0.0,
-                observers: int = 0) -> list[NodeSpec]:
+                run_info: Optional[dict] = None, observers: int = 0) -> list[NodeSpec]:
     """Every process of one run. ``run_dir`` holds checkpoints (and the bag when recording).
 
-    ``record_topics``: the topics to record (exact names; empty = every topic).
-    ``observers``: nodes outside the graph (the launcher, a test) that must see every
-    ``/trial_event``; the simulator waits for them and the learners, and when recording for
-    the recorder's subscriptions to the recorded :func:`step_topics`.
+    ``config``: the run's validated configuration (default: the defaults); ValueError when the
+    mode cannot run it (Config.graph_parameters). ``record_topics``: the topics to record
+    (exact names; empty = every topic). ``observers``: nodes outside the graph (the launcher,
+    a test) that must see every ``/trial_event``; the simulator waits for them and the
+    learners, and when recording for the recorder's subscriptions to the recorded
+    :func:`step_topics`.
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+    config = config if config is not None else defaults()
+    parameters = config.graph_parameters(mode)
     lockstep = mode == 'lockstep'
     recorder = None
     if record:
@@ -111,22 +116,23 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
             **({'topics': list(record_topics)} if record_topics else {})})
     simulator = {'seed': seed, 'experiment': experiment, 'trials': trials, 'mode': mode,
                  'trial_event_subscribers': len(ROBOTS) + observers,
-                 **({} if lockstep else {'ir_profile': 'hardware'})}
+                 **parameters['simulator']}
     recorded = [t for t in step_topics(mode) if not record_topics or t in record_topics]
     if recorder is not None and recorded:
         simulator.update(recorder=recorder.fully_qualified_name, recorded_topics=recorded)
     nodes = [NodeSpec('simulator', 'cr_sim', 'simulator', '', simulator)]
-    for ns, robot_id, role in ROBOTS:
+    for (ns, robot_id, role), learner_config, learner_params in zip(
+            ROBOTS, config.learners(use_macros), parameters['learner']):
         learner = {'seed': seed, 'experiment': experiment, 'role': role,
-                   'use_macros': use_macros, 'resume': resume, 'compute_delay': compute_delay}
+                   'use_macros': use_macros, 'resume': resume, **learner_params}
         if run_dir is not None:
             learner['checkpoint'] = str(Path(run_dir) / f'{ns.strip("/")}_learner.npz')
         # the IR payload: this robot's learning meta-parameters (toward embodied evolution)
-        payload = json.dumps(LearnerConfig(role=role, use_macros=use_macros).to_dict(),
-                             sort_keys=True, separators=(',', ':'))
+        payload = json.dumps(learner_config.to_dict(), sort_keys=True, separators=(',', ':'))
         ir = {'robot_id': robot_id, 'partner_id': 3 - robot_id, 'role': role,
               'payload': payload, 'use_sim_time': lockstep}
-        per_node = {'vision': {}, 'learner': learner, 'wheels': {}, 'ir_link': ir}
+        per_node = {'vision': dict(parameters['vision']), 'learner': learner, 'wheels': {},
+                    'ir_link': ir}
         for name, package, executable in ROBOT_NODES:
             nodes.append(NodeSpec(f'{ns.strip("/")}/{name}', package, executable, ns,
                                   per_node[name]))

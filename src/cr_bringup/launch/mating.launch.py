@@ -1,9 +1,12 @@
-"""ros2 launch cr_bringup mating.launch.py [seed:=0] [trials:=300] [mode:=lockstep] [use_macros:=true]
+"""ros2 launch cr_bringup mating.launch.py [seed:=0] [trials:=300] [mode:=lockstep] [config:=FILE]
 
 The whole mating-task graph for the two namespaces /cr1 (sender) and /cr2 (receiver): the
 simulator and, per robot, vision, learner, wheels and ir_link, each its own process, with
-config/mating.yaml. The processes are those of the experiment launcher
-(``ros2 run cr_bringup experiment``): both come from ``cr_bringup.graph.graph_nodes``.
+config/mating.yaml and the run's configuration (``config:=FILE``, cr_sim.config; default our
+reading of the paper). The processes are those of the experiment launcher
+(``ros2 run cr_bringup experiment``): both come from ``cr_bringup.graph.graph_nodes``. Each
+Node action is named, so that the run's parameters are given to that node by name and
+outrank the file's sections.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -11,15 +14,18 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from cr_bringup.graph import default_params_file, graph_nodes
+from cr_sim.config import load
 
 ARGUMENTS = (
-    ('seed', '0', 'experiment seed'),
+    ('seed', '0', "the study's seed"),
+    ('experiment', '0', 'the experiment of the study'),
     ('trials', '0', 'trials to run (0 = until shut down)'),
     ('mode', 'lockstep', 'lockstep or realtime'),
     ('use_macros', 'true', 'learn with the three options'),
     ('run_dir', '', 'folder for checkpoints (and the bag when record is true)'),
     ('record', 'false', 'record the run to MCAP'),
-    ('params_file', '', 'parameter file (default: cr_sim config/mating.yaml)'),
+    ('params_file', '', 'parameter file (default: cr_bringup config/mating.yaml)'),
+    ('config', '', "the run's configuration, YAML (cr_sim.config; default: the defaults)"),
 )
 
 
@@ -30,10 +36,11 @@ def _truthy(text: str) -> bool:
 def _nodes(context):
     arg = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
     params_file = arg['params_file'] or str(default_params_file())
-    specs = graph_nodes(seed=int(arg['seed']), trials=int(arg['trials']), mode=arg['mode'],
-                        use_macros=_truthy(arg['use_macros']), run_dir=arg['run_dir'] or None,
-                        record=_truthy(arg['record']))
-    return [Node(package=spec.package, executable=spec.executable,
+    specs = graph_nodes(seed=int(arg['seed']), experiment=int(arg['experiment']),
+                        trials=int(arg['trials']), mode=arg['mode'],
+                        use_macros=_truthy(arg['use_macros']), config=load(arg['config'] or None),
+                        run_dir=arg['run_dir'] or None, record=_truthy(arg['record']))
+    return [Node(package=spec.package, executable=spec.executable, name=spec.node_name,
                  namespace=spec.namespace or None, parameters=[params_file, spec.params],
                  remappings=list(spec.remaps.items()), output='screen')
             for spec in specs]

@@ -20,7 +20,8 @@ from cr_learner import checkpoint
 from cr_learner.config import LearnerConfig
 from cr_bringup.graph_run import GraphRun, start_graph
 from cr_bringup.graph import ROBOTS, graph_nodes
-from cr_sim.trial import TaskConfig, run_trials
+from cr_sim.config import load
+from cr_sim.trial import run_trials
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -105,7 +106,7 @@ def test_learning_improves_over_100_trials(macros_run):
 
 def test_first_100_trials_equal_the_batch_engine(macros_run):
     learners = tuple(LearnerConfig(role=role, use_macros=True) for role in ('sender', 'receiver'))
-    batch = run_trials(TaskConfig(vision='rendered'), learners, SEED, [0], 100)[0]
+    batch = run_trials(load().task('rendered'), learners, SEED, [0], 100)[0]
     graph = macros_run.record_array()[0]
     assert graph.tobytes() == batch.tobytes()
 
@@ -184,8 +185,10 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
 
 
 def test_realtime_graph_runs_asynchronously_and_mates(tmp_path):
-    """Wall clock, each robot's camera on its own 200 ms timer, the hardware-like IR profile."""
+    """Wall clock, each robot's camera on its own 200 ms timer 100 ms apart, the hardware-like
+    profile (stochastic IR over a wider cone, the 240 ms computational delay)."""
     run = GraphRun(graph_nodes(seed=SEED, trials=2, mode='realtime', use_macros=True,
+                               config=load(sets=['profile=hardware']),
                                run_dir=tmp_path, observers=1), tmp_path)
     try:
         run.wait_finished(timeout=900)

@@ -72,6 +72,7 @@ def test_launch_file_starts_the_launchers_processes(launch_module, overrides):
     for node, spec in zip(nodes, specs):
         kw = node.kwargs
         assert (kw['package'], kw['executable']) == (spec.package, spec.executable)
+        assert kw['name'] == spec.node_name        # named: the run's parameters outrank the file
         assert (kw['namespace'] or '') == spec.namespace
         assert kw['parameters'][1] == spec.params
         assert dict(kw['remappings']) == spec.remaps
@@ -86,10 +87,18 @@ def test_every_package_executable_and_parameter_file_exists(launch_module):
                                            if n.kwargs['namespace']}
 
 
-def test_parameter_file_covers_both_robots_and_matches_the_camera_calibration():
-    from cr_sim.camera import SIMULATION_A0
+def test_a_configuration_file_reaches_the_nodes(launch_module, tmp_path):
+    config = tmp_path / 'config.yaml'
+    config.write_text('learner:\n  alpha: 0.2\nir:\n  range: 1.1\n')
+    nodes = {n.kwargs['name'] if not n.kwargs['namespace'] else
+             n.kwargs['namespace'] + '/' + n.kwargs['name']: n.kwargs['parameters'][1]
+             for n in _launch_nodes(launch_module, config=str(config))}
+    assert nodes['simulator']['ir.range'] == 1.1
+    assert nodes['/cr1/learner']['alpha'] == nodes['/cr2/learner']['alpha'] == 0.2
+
+
+def test_parameter_file_covers_both_robots():
     params = yaml.safe_load(default_params_file().read_text())
-    assert params['/**/vision']['ros__parameters']['a0'] == SIMULATION_A0
     assert params['/cr1/learner']['ros__parameters']['role'] == 'sender'
     assert params['/cr2/learner']['ros__parameters']['role'] == 'receiver'
     for ns, robot_id, role in ROBOTS:

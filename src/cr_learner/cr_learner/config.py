@@ -40,6 +40,21 @@ SEARCHES = ('random', 'toward_last_seen')
 POLICIES = ('learning', 'frozen', 'random')
 
 
+#: The allowed range of every number of a LearnerConfig, (low, high) inclusive: the one
+#: place they are written (the configuration of an experiment, cr_sim.config, uses them too).
+RANGES: dict[str, tuple] = {
+    'alpha': (0.001, 1.0), 'gamma': (0.0, 1.0), 'lam': (0.0, 1.0), 'c_beta': (0.0, 1e6),
+    'beta_max': (1.0, 1e6), 'k_beta': (1, 1000), 'rbf_sigma': (1e-3, 10.0),
+    'option_timeout': (1, 1000), 'send_angle_limit': (1e-3, math.pi / 2),
+    'rotate_target_half_angle': (1e-3, math.pi / 2), 'move_back_target': (0.0, 1.0),
+    'move_forward_target': (0.0, 1.0), 'loss_reward': (-10.0, 0.0), 'freeze_after': (0, 10 ** 9),
+}
+#: The allowed values of every choice of a LearnerConfig.
+CHOICES: dict[str, tuple] = {'beta_grid': BETA_GRIDS, 'role': ROLES,
+                             'loss_reward_mode': LOSS_REWARD_MODES, 'search': SEARCHES,
+                             'policy': POLICIES}
+
+
 def _real(name: str, value: Any, lo: float, hi: float, lo_open: bool = False,
           hi_open: bool = False) -> None:
     """Refuse ``value`` unless it is a finite real number in the interval [lo, hi] (or open)."""
@@ -101,13 +116,15 @@ class LearnerConfig:
     freeze_after: int = 0              #: trials learned before a 'frozen' policy freezes
 
     def __post_init__(self) -> None:
-        _real('alpha', self.alpha, 0.0, 1.0, lo_open=True)
-        _real('gamma', self.gamma, 0.0, 1.0)
-        _real('lam', self.lam, 0.0, 1.0)
-        _real('c_beta', self.c_beta, 0.0, 1e6)
-        _real('beta_max', self.beta_max, 1.0, 1e6)
-        _integer('k_beta', self.k_beta, 1, 1000)
-        _choice('beta_grid', self.beta_grid, BETA_GRIDS)
+        for name, (lo, hi) in RANGES.items():
+            if name == 'rbf_sigma':
+                continue
+            check = _integer if isinstance(lo, int) and not isinstance(lo, float) else _real
+            check(name, getattr(self, name), lo, hi)
+        for name, choices in CHOICES.items():
+            _choice(name, getattr(self, name), choices)
+        for name in ('use_macros', 'loss_terminal', 'trace_reset_on_loss'):
+            _boolean(name, getattr(self, name))
         centres = self.rbf_centres
         if not (isinstance(centres, tuple) and 1 <= len(centres) <= 1000 and all(
                 isinstance(c, tuple) and len(c) == 2 for c in centres)):
@@ -116,29 +133,15 @@ class LearnerConfig:
         for i, (a, s) in enumerate(centres):
             _real(f'rbf_centres[{i}].angle', a, 0.0, 1.0)
             _real(f'rbf_centres[{i}].size', s, 0.0, 1.0)
+        lo, hi = RANGES['rbf_sigma']
         if isinstance(self.rbf_sigma, tuple):
             if len(self.rbf_sigma) != len(centres):
                 raise ValueError(f'rbf_sigma must be one number or {len(centres)} numbers '
-                                 f'(one per centre) in (0, 10], got {self.rbf_sigma!r}')
+                                 f'(one per centre) in [{lo}, {hi}], got {self.rbf_sigma!r}')
             for i, sigma in enumerate(self.rbf_sigma):
-                _real(f'rbf_sigma[{i}]', sigma, 0.0, 10.0, lo_open=True)
+                _real(f'rbf_sigma[{i}]', sigma, lo, hi)
         else:
-            _real('rbf_sigma', self.rbf_sigma, 0.0, 10.0, lo_open=True)
-        _integer('option_timeout', self.option_timeout, 1, 1000)
-        _boolean('use_macros', self.use_macros)
-        _choice('role', self.role, ROLES)
-        _real('send_angle_limit', self.send_angle_limit, 0.0, math.pi / 2, lo_open=True)
-        _real('rotate_target_half_angle', self.rotate_target_half_angle, 0.0, math.pi / 2,
-              lo_open=True)
-        _real('move_back_target', self.move_back_target, 0.0, 1.0)
-        _real('move_forward_target', self.move_forward_target, 0.0, 1.0)
-        _real('loss_reward', self.loss_reward, -10.0, 0.0)
-        _choice('loss_reward_mode', self.loss_reward_mode, LOSS_REWARD_MODES)
-        _boolean('loss_terminal', self.loss_terminal)
-        _boolean('trace_reset_on_loss', self.trace_reset_on_loss)
-        _choice('search', self.search, SEARCHES)
-        _choice('policy', self.policy, POLICIES)
-        _integer('freeze_after', self.freeze_after, 0, 10 ** 9)
+            _real('rbf_sigma', self.rbf_sigma, lo, hi)
 
     @property
     def n_actions(self) -> int:

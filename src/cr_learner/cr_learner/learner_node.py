@@ -20,6 +20,10 @@ namespace:
   simulator waits for both robots' books before it places them again, and sends the END
   again while one is missing.
 
+The computational delay: ``compute_delay`` (s, realtime) publishes each decision that much
+later; ``delay_steps`` (lockstep) publishes at step k the action and attempt chosen at step
+k - delay_steps (stop before the first), as the batch engine's trial procedure does.
+
 Bad input (a NaN or out-of-range value in a state, an unknown feature, a state from another
 robot's camera) is rejected before it reaches the agent and counted on ``/diagnostics``; the
 weights never see it. The learner state is checkpointed every ``checkpoint_every`` steps and
@@ -32,6 +36,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections import deque
 
 from cr_interfaces.msg import Decision as DecisionMsg
 from cr_interfaces.msg import MatingResult, TrialBooks, TrialEvent
@@ -90,6 +95,9 @@ class LearnerNode(GraphNode):
         resume = param(self, 'resume', False, 'continue from the checkpoint file when it exists')
         self.compute_delay = float_param(self, 'compute_delay', 0.0, 0.0, 10.0,
                                          's between a state and its decision (Table II: 0.24)')
+        self.delay_steps = int_param(self, 'delay_steps', 0, 0, 10,
+                                     'lockstep: control steps between a decision and its '
+                                     'command (the computational delay in whole steps)')
         frame = param(self, 'camera_frame', '',
                       "expected header.frame_id of the states ('' = <namespace>/camera)")
         self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
@@ -114,6 +122,7 @@ class LearnerNode(GraphNode):
         self.last_stamp = -1
         self.trial_began_after = -1   # the last stamp of the previous trial
         self.last_decision = None
+        self.delayed = deque()        # lockstep delay: decisions chosen, not yet executed
 
         self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
         self.trial_pub = self.create_publisher(TrialBooks, 'learner/trial', LATCHED)
@@ -152,6 +161,12 @@ class LearnerNode(GraphNode):
             learning=decision.learning, attempt=decision.attempt,
             beta=float(decision.beta), q_values=list(decision.q_values),
             td_error=decision.td_error, reward=decision.reward)
+        if self.delay_steps:
+            # the command of this step is the decision of delay_steps steps ago (stop before)
+            self.delayed.append((decision.action, decision.attempt))
+            action, attempt = (self.delayed.popleft() if len(self.delayed) > self.delay_steps
+                               else (0, False))
+            self.last_decision.action, self.last_decision.attempt = action, attempt
         if self.compute_delay > 0.0:
             # the paper's robot took 240 ms from a state to its action
             self.create_oneshot(self.compute_delay,
@@ -211,6 +226,7 @@ class LearnerNode(GraphNode):
         self.agent.begin_trial()
         self.trial = trial + 1
         self.trial_began_after = self.last_stamp
+        self.delayed.clear()
         self.trial_pub.publish(msg)
         if self.checkpoint_path:
             self.save_checkpoint()

@@ -16,7 +16,8 @@ What the robot sees of its partner (:func:`partner_boxes`, the one geometry of b
       observer is within ``face_visible_half_angle`` (60 deg) of the partner's heading: a
       partner facing away hides its face behind its own body;
     * its LED, a green cylinder on top at the centre (``led_radius``, heights
-      [``led_bottom``, ``led_top``]), visible from any bearing.
+      [``led_bottom``, ``led_top``]), visible from any bearing (or only while the observer is
+      within ``led_visible_half_angle`` of the partner's heading).
     Each is an *angular box*: the bearings of its silhouette (for the face: of the ends of its
     visible arc) by the elevations of its top and bottom (LED: the cylinder's silhouette;
     face: at its visible point nearest to the observer). Apparent width and height both fall
@@ -69,7 +70,8 @@ PARAMS_DTYPE = np.dtype([
     ('width', 'i8'), ('height', 'i8'), ('horizontal_fov', 'f8'), ('vertical_fov', 'f8'),
     ('camera_height', 'f8'), ('body_radius', 'f8'), ('body_height', 'f8'),
     ('face_half_angle', 'f8'), ('face_bottom', 'f8'), ('face_top', 'f8'),
-    ('face_visible_half_angle', 'f8'), ('led_radius', 'f8'), ('led_bottom', 'f8'),
+    ('face_visible_half_angle', 'f8'), ('led_visible_half_angle', 'f8'),
+    ('led_radius', 'f8'), ('led_bottom', 'f8'),
     ('led_top', 'f8'), ('loss_probability', 'f8'), ('bearing_noise_std', 'f8'),
     ('scale_noise_std', 'f8'), ('a0', 'f8'),
     ('ku', 'f8'), ('kv', 'f8'), ('cu', 'f8'), ('cv', 'f8'),   # pixels per rad, centre offsets
@@ -91,6 +93,9 @@ class CameraConfig:
     face_bottom: float = 0.01             #: m
     face_top: float = 0.09                #: m
     face_visible_half_angle: float = math.pi / 3  #: face seen only within +-60 deg (ours)
+    #: the LED is seen while the observer is within this of the partner's heading (pi: from
+    #: any bearing, ours; the paper only says it is used to detect the other agent)
+    led_visible_half_angle: float = math.pi
     led_radius: float = 0.02              #: m
     led_bottom: float = 0.10              #: m (on top of the body)
     led_top: float = 0.14                 #: m
@@ -137,7 +142,7 @@ class CameraConfig:
                              f'got {self.camera_height!r}')
         if not self.led_radius < self.body_radius:
             raise ValueError(f'led_radius must be < body_radius, got {self.led_radius!r}')
-        for name in ('face_half_angle', 'face_visible_half_angle'):
+        for name in ('face_half_angle', 'face_visible_half_angle', 'led_visible_half_angle'):
             v = getattr(self, name)
             if not (math.isfinite(v) and 0.0 < v <= math.pi):
                 raise ValueError(f'{name} must be in (0, pi], got {v!r}')
@@ -188,6 +193,7 @@ def partner_boxes(poses, o, c, boxes, want):
         return 0, 0.0  # inside the partner: not physical, see nothing
     th = math.atan2(dy, dx)                       # world direction observer -> partner
     bc = wrap_angle(oyaw - th)                    # bearing of the partner's centre
+    psi = wrap_angle(th + math.pi - pyaw)         # the observer seen from the partner
     h = c.camera_height
     found = 0
     if want & (1 << BODY):
@@ -198,7 +204,8 @@ def partner_boxes(poses, o, c, boxes, want):
         boxes[BODY, 3] = max(math.atan2(c.body_height - h, d - R),
                              math.atan2(c.body_height - h, d + R))
         found |= 1 << BODY
-    if want & (1 << LED_BOX):    # a cylinder of radius rl at the centre
+    if want & (1 << LED_BOX) and abs(psi) <= c.led_visible_half_angle:
+        # a cylinder of radius rl at the centre
         rl = c.led_radius
         a = math.asin(rl / d)
         zt = c.led_top - h
@@ -211,7 +218,6 @@ def partner_boxes(poses, o, c, boxes, want):
     if not want & (1 << FACE_BOX):
         return found, bc
     # face: the visible arc of the shell within face_half_angle of the partner's heading
-    psi = wrap_angle(th + math.pi - pyaw)          # the observer seen from the partner
     if -c.face_visible_half_angle <= psi <= c.face_visible_half_angle:
         g = math.acos(R / d)
         fa = c.face_half_angle
@@ -498,9 +504,10 @@ def calibrate_a0(config: CameraConfig = DEFAULT_CAMERA, distances=CALIBRATION_DI
 
 
 @functools.lru_cache(maxsize=64)
-def calibrated_a0(config: CameraConfig) -> float:
-    """:func:`calibrate_a0` of ``config``, computed once per configuration."""
-    return float(calibrate_a0(config))
+def calibrated_a0(config: CameraConfig, reference_distance: float = 0.9) -> float:
+    """:func:`calibrate_a0` of ``config`` (s = 0.6 at ``reference_distance``), computed once
+    per configuration."""
+    return float(calibrate_a0(config, reference_distance=reference_distance))
 
 
 if __name__ == '__main__':  # regenerate SIMULATION_A0

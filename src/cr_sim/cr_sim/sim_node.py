@@ -57,17 +57,38 @@ from std_msgs.msg import Header
 from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                             int_param, ns_stamp, param, run, stamp_ns)
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
-from cr_ir_link.geometry import HARDWARE_PROFILE, SIMULATION_PROFILE
-from cr_sim.camera import CameraConfig
+from cr_sim.config import ENTRIES, Config, load
 from cr_sim.simulator import Simulator
-from cr_sim.trial import TaskConfig
-from cr_sim.world import PLACEMENTS, WorldConfig
 
 #: /trial_event: reliable, volatile, deep enough that no observer misses an event.
 EVENT_QUEUE = 1000
 MODES = ('lockstep', 'realtime')
-IR_PROFILES = {'simulation': SIMULATION_PROFILE, 'hardware': HARDWARE_PROFILE}
 ROBOTS = (SENDER, RECEIVER)
+#: The sections of the configuration (cr_sim.config) the simulator is made of; each entry is
+#: a parameter of the same name (``world.arena_size``, ``ir.half_angle``, ...).
+WORLD_SECTIONS = ('world', 'camera', 'calibration', 'ir', 'placement', 'trial')
+
+
+def world_configuration(node) -> Config:
+    """Declare the simulator's entries of the configuration as parameters (their ranges and
+    reasons from cr_sim.config) and validate them together."""
+    values = {}
+    for e in ENTRIES:
+        if e.key.split('.')[0] not in WORLD_SECTIONS and e.key != 'control.receiver_phase':
+            continue
+        text = f'{e.reason} ({e.unit})' if e.unit else e.reason
+        if e.choices:
+            values[e.key] = param(node, e.key, e.default, text, e.choices)
+        elif isinstance(e.default, bool):
+            values[e.key] = param(node, e.key, e.default, text)
+        elif isinstance(e.default, int):
+            values[e.key] = int_param(node, e.key, e.default, e.low, e.high, text)
+        else:
+            values[e.key] = float_param(node, e.key, e.default, e.low, e.high, text)
+    try:
+        return load(data=values)
+    except ValueError as err:
+        raise ParameterError(str(err)) from None
 
 
 class SimulatorNode(GraphNode):
@@ -84,12 +105,7 @@ class SimulatorNode(GraphNode):
         robots = param(self, 'robots', list(NAMESPACES), 'namespaces: sender, receiver')
         if len(robots) != 2 or len(set(robots)) != 2:
             raise ParameterError(f"parameter 'robots' must name two namespaces, got {robots}")
-        max_steps = int_param(self, 'max_steps_per_trial', 5000, 1, 10**9,
-                              'control steps before a trial is ended as truncated')
-        profile = param(self, 'ir_profile', 'simulation', 'IR channel model', tuple(IR_PROFILES))
-        placement = param(self, 'placement', 'uniform', 'placement between trials', PLACEMENTS)
-        noise = float_param(self, 'image_noise', 0.0, 0.0, 255.0, 'std of Gaussian image noise')
-        loss = float_param(self, 'vision_loss', 0.0, 0.0, 1.0, 'probability of a blank frame')
+        config = world_configuration(self)
         self.retransmit_after = float_param(self, 'retransmit_after', 0.5, 0.01, 60.0,
                                             's of wall time before a step is sent again')
         self.event_subscribers = int_param(
@@ -104,11 +120,8 @@ class SimulatorNode(GraphNode):
         recorded = self.get_parameter_or('recorded_topics', None)
         self.recorded_topics = [t for t in (recorded.value if recorded is not None else None)
                                 or [] if t] if self.recorder else []
-        self.camera_phase = float_param(self, 'camera_phase', 0.1, 0.0, 0.199,
-                                        's, realtime: receiver camera lag behind the sender')
-        task = TaskConfig(vision='rendered', max_steps_per_trial=max_steps,
-                          ir=IR_PROFILES[profile], world=WorldConfig(placement=placement),
-                          camera=CameraConfig(noise_std=noise, loss_probability=loss))
+        self.camera_phase = config['control.receiver_phase']
+        task = config.task('rendered')
         self.sim = Simulator(task, seed, experiment, trials)
         self.max_speed = task.world.max_wheel_speed
 
@@ -357,8 +370,7 @@ class Lockstep:
             return
         self.retransmits += 1
         self.node.counters['retransmits'] += 1
-        self.clock_pub.publish(ClockMsg(clock=self.stamp()))
-        for i in ROBOTS:
+        for i in ROBOTS:              # the same images again (the clock is published once)
             self.node.image_pubs[i].publish(self.views[i])
 
     def of_this_step(self, msg) -> bool:

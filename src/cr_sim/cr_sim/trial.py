@@ -27,7 +27,8 @@ A trial's steps are the sender's frames.
 
 Random draws, all counter-based (``cr_common.seeding``) and addressed by (seed, experiment):
 placement of trial n at (PLACEMENT, n, j); robot r's frame f at (CAMERA, f, j); the IR
-channel of sender step s at (IR_CHANNEL, s, sending robot); the learners' own. So an
+channel at (IR_CHANNEL, s, sending robot), s the step in progress when the attempt's command
+starts (the last sender frame's index); the learners' own. So an
 experiment's trials are the same alone or as one of K, in any process, and in the node graph.
 
 Vision: ``analytic`` computes each frame's state inside the loop (``cr_sim.camera.observe``);
@@ -69,7 +70,7 @@ EXPERIMENT_DTYPE = np.dtype([
     ('poses', 'f8', (2, 3)), ('commands', 'f8', (2, 2)), ('scratch', 'f8', (2, 2)),
     ('time_us', 'i8'), ('next_frame_us', 'i8', (2,)),
     ('pending_us', 'i8', (2, MAX_PENDING)), ('pending_action', 'i8', (2, MAX_PENDING)),
-    ('pending_attempt', 'u1', (2, MAX_PENDING)), ('pending_step', 'i8', (2, MAX_PENDING)),
+    ('pending_attempt', 'u1', (2, MAX_PENDING)),
     ('n_pending', 'i8', (2,)),
     ('trial', 'i8'), ('trial_steps', 'i8'), ('frames', 'i8', (2,)), ('steps', 'i8'),
     ('cumulative_learning_time', 'f8', (2,)),
@@ -262,7 +263,6 @@ def _advance_one(E, S, P, theta, traces, visits, phis, q, rbf, results, k, wp, c
                     e.pending_us[r, j] = t + tp.delay_us[r]
                     e.pending_action[r, j] = S[n].action
                     e.pending_attempt[r, j] = S[n].attempt
-                    e.pending_step[r, j] = e.steps
                     e.n_pending[r] = j + 1
                     e.frames[r] += 1
                     e.next_frame_us[r] = t + tp.period_us
@@ -275,15 +275,15 @@ def _advance_one(E, S, P, theta, traces, visits, phis, q, rbf, results, k, wp, c
             while e.n_pending[r] > 0 and e.pending_us[r, 0] <= t:
                 action = e.pending_action[r, 0]
                 attempt = e.pending_attempt[r, 0]
-                step = e.pending_step[r, 0]
                 for j in range(1, e.n_pending[r]):
                     e.pending_us[r, j - 1] = e.pending_us[r, j]
                     e.pending_action[r, j - 1] = e.pending_action[r, j]
                     e.pending_attempt[r, j - 1] = e.pending_attempt[r, j]
-                    e.pending_step[r, j - 1] = e.pending_step[r, j]
                 e.n_pending[r] -= 1
                 e.commands[r, 0] = wheels[action, 0]
                 e.commands[r, 1] = wheels[action, 1]
+                # the IR channel of the step in progress (the last sender frame's)
+                step = e.steps - 1
                 if attempt and frame_passes(e.poses, SENDER, irp, e.seed, e.experiment, step) \
                         and frame_passes(e.poses, RECEIVER, irp, e.seed, e.experiment, step):
                     learner_mated(S, P, theta, traces, phis, 2 * k)

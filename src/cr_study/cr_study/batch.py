@@ -28,8 +28,8 @@ from typing import Optional
 import numpy as np
 
 from cr_common.robots import STEP_SECONDS
-from cr_learner.config import LearnerConfig
-from cr_sim.trial import DEFAULT_MAX_STEPS, VISION_MODES, TaskConfig, TrialBatch
+from cr_sim.config import Config, defaults
+from cr_sim.trial import VISION_MODES, TaskConfig, TrialBatch
 
 from . import results as results_mod
 
@@ -46,16 +46,15 @@ class BatchSettings:
     base_seed: int = 0
     conditions: tuple[str, ...] = CONDITIONS
     vision: str = 'analytic'
-    max_steps_per_trial: int = DEFAULT_MAX_STEPS
     workers: int = 2
     #: experiments per task (one TrialBatch); 0 = split each condition evenly over the workers
     chunk: int = 10
-    #: LearnerConfig overrides (as LearnerConfig.to_dict keys) applied to both learners
-    learner_overrides: tuple = ()
+    #: the validated configuration of the world and the learners (cr_sim.config)
+    config: Config = dataclasses.field(default_factory=defaults)
 
     def __post_init__(self):
         for name, lo in (('runs', 1), ('trials', 1), ('base_seed', 0), ('workers', 0),
-                         ('chunk', 0), ('max_steps_per_trial', 1)):
+                         ('chunk', 0)):
             v = getattr(self, name)
             if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
                 raise ValueError(f'{name} must be an integer >= {lo}, got {v!r}')
@@ -65,27 +64,24 @@ class BatchSettings:
                              f'{self.conditions}')
         if self.vision not in VISION_MODES:
             raise ValueError(f'vision must be one of {VISION_MODES}, got {self.vision!r}')
-        learner_configs(self.conditions[0], dict(self.learner_overrides))   # validates them
+        if not isinstance(self.config, Config):
+            raise ValueError('config must be a cr_sim.config.Config (cr_sim.config.load)')
 
     def experiments(self) -> list[int]:
         return list(range(self.runs))
 
     def task(self) -> TaskConfig:
-        return TaskConfig(vision=self.vision, max_steps_per_trial=self.max_steps_per_trial)
+        return self.config.task(self.vision)
+
+    def learners(self, condition: str):
+        """(sender, receiver) ``LearnerConfig`` of a condition."""
+        return self.config.learners(_USE_MACROS[condition])
 
     def to_dict(self) -> dict:
-        d = dataclasses.asdict(self)
+        """The settings but the configuration (a run's summary has it as ``config``)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != 'config'}
         d['conditions'] = list(self.conditions)
-        d['learner_overrides'] = dict(self.learner_overrides)
         return d
-
-
-def learner_configs(condition: str, overrides: Optional[dict] = None):
-    """(sender, receiver) ``LearnerConfig`` of a condition (Table II defaults)."""
-    base = dict(overrides or {})
-    base['use_macros'] = _USE_MACROS[condition]
-    return (LearnerConfig.from_dict({**base, 'role': 'sender'}),
-            LearnerConfig.from_dict({**base, 'role': 'receiver'}))
 
 
 def chunks(settings: BatchSettings) -> list[tuple[str, list[int]]]:
@@ -103,7 +99,8 @@ def chunks(settings: BatchSettings) -> list[tuple[str, list[int]]]:
 _PROGRESS = None
 
 
-def _init_worker(progress_queue):
+def init_worker(progress_queue):
+    """A pool worker's initializer: finished trials are reported on ``progress_queue``."""
     global _PROGRESS
     _PROGRESS = progress_queue
 
@@ -115,13 +112,14 @@ def run_chunk(condition: str, experiments: list[int], settings: BatchSettings,
     t0 = time.perf_counter()
     if on_trials is None and _PROGRESS is not None:
         on_trials = _PROGRESS.put
-    batch = TrialBatch(settings.task(), learner_configs(condition, dict(settings.learner_overrides)),
-                       settings.base_seed, experiments, settings.trials)
+    batch = TrialBatch(settings.task(), settings.learners(condition), settings.base_seed,
+                       experiments, settings.trials)
     records = batch.run(on_trials)
     return condition, experiments, records, time.perf_counter() - t0
 
 
-def _task(args):
+def run_task(args):
+    """:func:`run_chunk` of a tuple (a pool task)."""
     return run_chunk(*args)
 
 
@@ -148,8 +146,8 @@ def run_experiments(settings: BatchSettings, progress: bool = True) -> dict:
             ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
             q = ctx.Queue()
             with ProcessPoolExecutor(max_workers=settings.workers, mp_context=ctx,
-                                     initializer=_init_worker, initargs=(q,)) as pool:
-                futures = [pool.submit(_task, (c, e, settings)) for c, e in tasks]
+                                     initializer=init_worker, initargs=(q,)) as pool:
+                futures = [pool.submit(run_task, (c, e, settings)) for c, e in tasks]
                 pending = set(futures)
                 while pending:
                     try:
@@ -217,9 +215,9 @@ def run_batch(settings: BatchSettings = BatchSettings(), out_dir: Optional[str] 
     experiments = settings.experiments()
     runs = {c: (settings.base_seed, experiments, r) for c, r in records.items()}
     run = {'kind': 'batch', 'seed': settings.base_seed, 'experiments': experiments,
-           'settings': settings.to_dict(),
-           'learner_configs': {c: [x.to_dict() for x in learner_configs(
-               c, dict(settings.learner_overrides))] for c in settings.conditions}}
+           'settings': settings.to_dict(), 'config': settings.config.to_dict(),
+           'learner_configs': {c: [x.to_dict() for x in settings.learners(c)]
+                               for c in settings.conditions}}
     extra = {'performance': performance(records, wall)}
     if out_dir is None:
         import tempfile

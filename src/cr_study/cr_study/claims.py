@@ -333,6 +333,84 @@ PER_CONDITION_CLAIMS: tuple[Claim, ...] = (
 )
 
 
+# -- the hardware experiment (sec. V-C, Figs 5 and 6), for runs of the hardware-like profile --
+#: The paper stopped learning without macros after 83 trials.
+HARDWARE_STOP = 83
+
+
+def _window(d: ConditionData, first: int, last: int) -> slice:
+    """Trials ``first``..``last`` (1-based, inclusive), cut to the trials there are."""
+    return slice(min(first - 1, d.trials), min(last, d.trials))
+
+
+def _learned_trial(d: ConditionData) -> float:
+    """First trial at which the 5-trial moving mean of the mean sender reward reaches 90 % of
+    its final level (the mean over the last 50 trials): "reaches a relatively stable level"."""
+    curve = moving_mean(d.reward.mean(axis=0), 5)
+    final = float(d.reward[:, max(0, d.trials - 50):].mean())
+    return first_crossing(curve, 0.9 * final) if final > 0 else math.inf
+
+
+def h_learned_trial(d, n_boot, rng):
+    return _boot(d, _learned_trial, n_boot, rng)
+
+
+def h_learned_time(d, n_boot, rng):
+    def stat(x):
+        k = _learned_trial(x)
+        return float(mean_time_axis(x)[int(k) - 1]) if math.isfinite(k) else math.inf
+    return _boot(d, stat, n_boot, rng)
+
+
+def h_early_reward(d, n_boot, rng):
+    return _t(d.reward[:, _window(d, 1, 10)].mean(axis=1), 'mean over trials 1-10')
+
+
+def h_stop_peak(d, n_boot, rng):
+    w = _window(d, HARDWARE_STOP - 19, HARDWARE_STOP)
+    return _boot(d, lambda x: float(np.nanmax(state_distribution(x, w))), n_boot, rng)
+
+
+def _mean_reward_until_stop(d):
+    return d.reward[:, _window(d, HARDWARE_STOP - 19, HARDWARE_STOP)].mean(axis=1)
+
+
+HARDWARE_CLAIMS: tuple[Claim, ...] = (
+    Claim('H1', 'macros', 'a good mating behaviour after ≈ 100 trials (hardware)',
+          'first trial at which the 5-trial moving mean of the mean sender reward reaches 90 % '
+          'of its final level (last 50 trials); bootstrap CI; band 100 ± 25 %', 'band',
+          (75.0, 125.0), h_learned_trial, 'trials'),
+    Claim('H2', 'macros', '... after ≈ 1000 s of learning time (hardware)',
+          'mean cumulative sender learning time at the H1 trial; bootstrap CI; band 1000 ± 25 %',
+          'band', (750.0, 1250.0), h_learned_time, 's'),
+    Claim('H3', 'macros', 'reward settles at ≈ 0.6 (5-trial moving average, hardware)',
+          'mean sender reward over the last 50 trials; t CI; band 0.6 ± 25 %', 'band',
+          (0.45, 0.75), m_final_reward),
+    Claim('H4', 'macros', '≈ 10 actions per mating once learned (hardware)',
+          'mean sender actions per mated trial over the last 100 trials; t CI; band 10 ± 25 %',
+          'band', (7.5, 12.5), m_actions_learned, 'actions'),
+    Claim('H7', 'macros', 'relatively high reward early on: near-random behaviour mates '
+          '(hardware)', 'mean sender reward over trials 1-10; t CI; above -1 (the simulation '
+          'without macros: below -1)', 'above', (-1.0,), h_early_reward),
+    Claim('H7', 'no_macros', 'relatively high reward early on: near-random behaviour mates '
+          '(hardware)', 'mean sender reward over trials 1-10; t CI; above -1', 'above', (-1.0,),
+          h_early_reward),
+    Claim('H6', 'no_macros', f'a flat state distribution at trial {HARDWARE_STOP} (hardware)',
+          f'mass of the largest cell of the mean 5x5 distribution over trials '
+          f'{HARDWARE_STOP - 19}-{HARDWARE_STOP}; bootstrap CI; below {LARGE_PEAK}', 'below',
+          (LARGE_PEAK,), h_stop_peak),
+)
+
+#: Compared in the hardware profile: measure(macros, no_macros, n_boot, rng).
+HARDWARE_COMPARATIVE_CLAIMS: tuple[Claim, ...] = (
+    Claim('H5', 'both', f'without macros no mating behaviour learned by trial {HARDWARE_STOP}'
+          ' (hardware)', f'difference (macros - no macros) of the mean sender reward over '
+          f'trials {HARDWARE_STOP - 19}-{HARDWARE_STOP}; Welch t CI; above 0', 'above', (0.0,),
+          lambda a, b, n_boot, rng: _welch(_mean_reward_until_stop(a),
+                                           _mean_reward_until_stop(b))),
+)
+
+
 def _welch(a, b) -> Measurement:
     a = np.asarray(a, float)
     b = np.asarray(b, float)
@@ -386,11 +464,13 @@ def _target_text(c: Claim) -> str:
     return f'centre, > {c.target[0]:g}'
 
 
-def evaluate(data: dict, n_boot: int = 2000, seed: int = 12345) -> list[dict]:
+def evaluate(data: dict, n_boot: int = 2000, seed: int = 12345,
+             profile: str = 'simulation') -> list[dict]:
     """The claims table for the conditions present in ``data`` (name -> ConditionData).
 
     Each row: key, condition, paper, test, target, value, ci_low, ci_high, unit, verdict,
-    note. Claims whose condition was not run are listed with verdict "not run".
+    note. Claims whose condition was not run are listed with verdict "not run". A run of the
+    hardware-like ``profile`` is held against the paper's hardware claims (sec. V-C), and C1.
     """
     rng = np.random.default_rng(seed)
     rows = []
@@ -406,13 +486,14 @@ def evaluate(data: dict, n_boot: int = 2000, seed: int = 12345) -> list[dict]:
                          target=_target_text(c), value=_num(m.value), ci_low=_num(m.low),
                          ci_high=_num(m.high), unit=c.unit, verdict=v, note=m.note))
 
-    for c in CLAIMS:
+    hardware = profile == 'hardware'
+    for c in HARDWARE_CLAIMS if hardware else CLAIMS:
         d = data.get(c.condition)
         row(c, c.condition, None if d is None else c.measure(d, n_boot, rng))
-    for c in COMPARATIVE_CLAIMS:
+    for c in (HARDWARE_COMPARATIVE_CLAIMS if hardware else ()) + COMPARATIVE_CLAIMS:
         a, b = data.get('macros'), data.get('no_macros')
         row(c, c.condition, None if a is None or b is None else c.measure(a, b, n_boot, rng))
-    for c in PER_CONDITION_CLAIMS:
+    for c in () if hardware else PER_CONDITION_CLAIMS:
         for name, d in data.items():
             row(c, name, c.measure(d, n_boot, rng))
     return rows

@@ -10,22 +10,26 @@ first differing trial and field) otherwise, 2 for a folder without trials.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from typing import Optional, Sequence
 
 import numpy as np
 
-from cr_sim.trial import TaskConfig, run_trials
+from cr_sim.config import Config, load
+from cr_sim.trial import run_trials
 
-from .batch import learner_configs
+from .batch import BatchSettings
 from .results import read_trials
 
 
-def differences(condition: str, seed: int, experiment: int, records: np.ndarray) -> list:
+def differences(condition: str, seed: int, experiment: int, records: np.ndarray,
+                config: Config) -> list:
     """(trial, field) of every difference between ``records`` (T,) and the batch engine."""
-    batch = run_trials(TaskConfig(vision='rendered'), learner_configs(condition), seed,
-                       [experiment], len(records))[0]
+    settings = BatchSettings(vision='rendered', config=config)
+    batch = run_trials(settings.task(), settings.learners(condition), seed, [experiment],
+                       len(records))[0]
     out = []
     for t, (a, b) in enumerate(zip(records, batch)):
         for field in records.dtype.names:
@@ -42,13 +46,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument('run', help='a run folder with trials.csv')
     args = p.parse_args(argv)
     path = os.path.join(args.run, 'trials.csv')
-    if not os.path.isfile(path):
-        print(f'compare: {path}: no such file', file=sys.stderr)
+    summary = os.path.join(args.run, 'summary.json')
+    if not (os.path.isfile(path) and os.path.isfile(summary)):
+        print(f'compare: {args.run}: no trials.csv and summary.json', file=sys.stderr)
         return 2
+    with open(summary) as f:
+        config = load(data=json.load(f)['run'].get('config'))
     code = 0
     for condition, (seed, experiments, records) in read_trials(path).items():
         for experiment, rows in zip(experiments, records):
-            diff = differences(condition, seed, experiment, rows)
+            diff = differences(condition, seed, experiment, rows, config)
             if diff:
                 t, field, graph, batch = diff[0]
                 print(f'compare: {condition}, seed {seed}, experiment {experiment}: '

@@ -28,7 +28,7 @@ import os
 
 import numpy as np
 
-from .claims import (FIG4_WINDOW, early_window, end_window, mean_time_axis,
+from .claims import (FIG4_WINDOW, HARDWARE_STOP, early_window, end_window, mean_time_axis,
                      moving_mean, state_distribution, t975)
 
 LABELS = {'macros': 'with macro actions', 'no_macros': 'without macro actions'}
@@ -53,7 +53,7 @@ def _band(y: np.ndarray):
     return m, h
 
 
-def fig3_reward(data: dict, path: str, cut: float = -3.0) -> str:
+def fig3_reward(data: dict, path: str, cut: float = -3.0, title: str = '') -> str:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for name, d in data.items():
@@ -71,7 +71,8 @@ def fig3_reward(data: dict, path: str, cut: float = -3.0) -> str:
                 f'{min(lows):.1f}', transform=ax.transAxes, fontsize=8, color='grey')
     ax.set_xlabel('learning time of the sender (s), mean over experiments at each trial')
     ax.set_ylabel('reward per trial (sender)')
-    ax.set_title('Fig. 3 analogue: mean reward per trial, 95 % band across experiments')
+    ax.set_title('Fig. 3 analogue: mean reward per trial, 95 % band across experiments'
+                 + (f'\n{title}' if title else ''), fontsize=10 if title else None)
     ax.legend(loc='lower right')
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -80,8 +81,13 @@ def fig3_reward(data: dict, path: str, cut: float = -3.0) -> str:
     return path
 
 
-def fig4_states(data: dict, path: str) -> str:
+def fig4_states(data: dict, path: str, windows: dict = None,
+                title: str = f'Fig. 4 analogue: sender, face visible (first / last {FIG4_WINDOW} '
+                             'trials)') -> str:
+    """Face-visible state distributions; ``windows`` maps a condition to its two trial
+    windows (slices; default the first and the last 20 trials)."""
     plt = _plt()
+    windows = windows or {}
     order = [(n, w) for n in ('no_macros', 'macros') if n in data for w in ('early', 'end')]
     order += [(n, w) for n in data if n not in ('no_macros', 'macros') for w in ('early', 'end')]
     cols = 2
@@ -95,7 +101,8 @@ def fig4_states(data: dict, path: str) -> str:
             continue
         name, which = order[k]
         d = data[name]
-        win = early_window(d) if which == 'early' else end_window(d)
+        default = (early_window(d), end_window(d))
+        win = windows.get(name, default)[0 if which == 'early' else 1]
         dist = state_distribution(d, win)
         im = ax.imshow(dist.T, origin='lower', extent=(0, 5, 0, 5), vmin=0,
                        vmax=max(0.2, float(np.nanmax(dist)) if np.isfinite(dist).any() else 0.2),
@@ -112,11 +119,10 @@ def fig4_states(data: dict, path: str) -> str:
         ax.set_yticklabels([f'{v:.1f}' for v in np.linspace(0, 1, 6)], fontsize=7)
         ax.set_xlabel('angle (bearing, rad)')
         ax.set_ylabel('size state')
-        span = (f'trials 1-{win.stop}' if which == 'early'
-                else f'trials {win.start + 1}-{win.stop}')
+        span = f'trials {win.start + 1}-{win.stop}'
         ax.set_title(f'({letters[k]}) {LABELS.get(name, name)}, {span}', fontsize=9)
         fig.colorbar(im, ax=ax, fraction=0.046)
-    fig.suptitle(f'Fig. 4 analogue: sender, face visible (first / last {FIG4_WINDOW} trials)')
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -152,9 +158,45 @@ def actions_per_mating(data: dict, path: str) -> str:
     return path
 
 
-def write_all(data: dict, out_dir: str) -> list[str]:
-    """Write the three figures into ``out_dir``; returns their paths."""
+def fig5_hardware(data: dict, path: str) -> str:
+    """Fig. 5 analogue: reward per trial as a moving average over 5 trials, sender and
+    receiver, over learning time; without macros up to the paper's trial 83 and beyond."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(data), figsize=(6 * len(data), 4.2), squeeze=False)
+    for ax, (name, d) in zip(axes.flat, data.items()):
+        x = mean_time_axis(d)
+        for reward, who, style in ((d.reward, 'sender', '-'), (d.reward_r, 'receiver', '--')):
+            curve = moving_mean(reward.astype(float).mean(axis=0), 5)
+            ax.plot(x, curve, style, color=COLOURS.get(name), lw=1.2, label=who)
+        if name == 'no_macros' and d.trials >= HARDWARE_STOP:
+            ax.axvline(x[HARDWARE_STOP - 1], color='grey', ls=':', lw=0.8)
+            ax.text(x[HARDWARE_STOP - 1], ax.get_ylim()[0], f' trial {HARDWARE_STOP}',
+                    fontsize=8, color='grey', va='bottom')
+        ax.axhline(0.6, color='grey', ls=':', lw=0.8)
+        ax.set_xlabel('learning time (s), mean over experiments at each trial')
+        ax.set_ylabel('reward per trial, 5-trial moving average')
+        ax.set_title(f'{LABELS.get(name, name)} (n={d.runs})', fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(loc='lower right')
+    fig.suptitle('Fig. 5 analogue (hardware-like profile): mean over experiments')
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def write_all(data: dict, out_dir: str, profile: str = 'simulation') -> list[str]:
+    """Write the figures into ``out_dir`` (with the hardware ones for the hardware-like
+    profile); returns their paths."""
     os.makedirs(out_dir, exist_ok=True)
-    return [fig3_reward(data, os.path.join(out_dir, 'fig3_reward.png')),
-            fig4_states(data, os.path.join(out_dir, 'fig4_states.png')),
-            actions_per_mating(data, os.path.join(out_dir, 'actions_per_mating.png'))]
+    paths = [fig3_reward(data, os.path.join(out_dir, 'fig3_reward.png')),
+             fig4_states(data, os.path.join(out_dir, 'fig4_states.png')),
+             actions_per_mating(data, os.path.join(out_dir, 'actions_per_mating.png'))]
+    if profile == 'hardware':
+        paths.append(fig5_hardware(data, os.path.join(out_dir, 'fig5_hardware.png')))
+        windows = {'no_macros': (slice(0, FIG4_WINDOW),
+                                 slice(HARDWARE_STOP - FIG4_WINDOW, HARDWARE_STOP))}
+        paths.append(fig4_states(data, os.path.join(out_dir, 'fig6_states.png'), windows,
+                                 'Fig. 6 analogue (hardware-like profile): sender, face '
+                                 f'visible; without macros at trial {HARDWARE_STOP}'))
+    return paths

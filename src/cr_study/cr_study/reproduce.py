@@ -19,7 +19,8 @@ from typing import Optional, Sequence
 
 from .batch import CONDITIONS, BatchSettings, run_batch
 from .results import run_name
-from cr_sim.trial import DEFAULT_MAX_STEPS, VISION_MODES
+from cr_sim.config import load
+from cr_sim.trial import VISION_MODES
 
 
 def _non_negative(text: str) -> int:
@@ -73,9 +74,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--conditions', type=_conditions, nargs='+',
                    default=[list(CONDITIONS)], metavar='COND',
                    help='macros and/or no_macros, comma or space separated (default both)')
-    p.add_argument('--max-steps', type=_positive, default=DEFAULT_MAX_STEPS,
-                   help=f'safety cap of control steps per trial (default {DEFAULT_MAX_STEPS});'
-                        ' truncated trials are counted and reported')
+    p.add_argument('--max-steps', type=_positive, default=None,
+                   help='safety cap of control steps per trial (the configuration\'s '
+                        'trial.max_steps, default 5000); truncated trials are counted and '
+                        'reported')
+    p.add_argument('--config', metavar='FILE', default=None,
+                   help='the configuration of the world and the learners (YAML, cr_sim.config; '
+                        'default: our reading of the paper)')
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                   help='override one configuration value, e.g. --set learner.alpha=0.2')
+    p.add_argument('--profile', choices=('simulation', 'hardware'), default=None,
+                   help='start from the simulation (default) or the hardware-like values')
     p.add_argument('--bootstrap', type=_positive, default=2000,
                    help='bootstrap resamples for the claims CIs (default 2000)')
     p.add_argument('--no-plots', action='store_true', help='do not write the PNG figures')
@@ -130,11 +139,24 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     conditions = tuple(dict.fromkeys(c for group in args.conditions for c in group))
+    sets = list(args.set)
+    if args.profile:
+        sets.insert(0, f'profile={args.profile}')
+    if args.max_steps is not None:
+        sets.append(f'trial.max_steps={args.max_steps}')
+    try:                             # refused before anything runs or is written
+        config = load(args.config, sets)
+    except ValueError as err:
+        parser.error(f'configuration: {err}')
     out = _check_out(parser, args.out or os.path.join(
         'runs', run_name('batch', conditions, args.seed)))
     settings = BatchSettings(runs=args.runs, trials=args.trials, base_seed=args.seed,
-                             conditions=conditions, vision=args.vision,
-                             max_steps_per_trial=args.max_steps, workers=args.workers)
+                             conditions=conditions, vision=args.vision, workers=args.workers,
+                             config=config)
+    changed = config.changed()
+    if changed:
+        print('reproduce: configuration ' + ', '.join(f'{k}={v}' for k, v in changed.items()),
+              flush=True)
     print(f'reproduce: {len(conditions)} condition(s) x {args.runs} runs x {args.trials} '
           f'trials, vision={args.vision}, seed {args.seed}, experiments 0..{args.runs - 1}, '
           f'{args.workers} worker(s)', flush=True)

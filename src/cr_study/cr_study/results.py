@@ -206,15 +206,17 @@ def write_run(out_dir: str, runs: Mapping[str, tuple], run: Mapping, *, claims: 
             writer.writerows(rows(c, seed, experiments, records))
     summary = {'run': dict(run),
                'conditions': {c: condition_stats(d) for c, d in data.items()}}
+    profile = (run.get('config') or {}).get('profile', 'simulation')
     if claims:
         summary['claims'] = claims_mod.evaluate(data, n_boot=n_boot,
-                                                seed=int(run.get('seed', 0) or 0))
+                                                seed=int(run.get('seed', 0) or 0),
+                                                profile=profile)
     summary.update(extra or {})
     summary['platform'] = {'python': platform.python_version(), 'machine': platform.machine(),
                            'cpus': os.cpu_count()}
     if plots and any(d.trials for d in data.values()):
         from . import plots as plots_mod
-        for p in plots_mod.write_all(data, out_dir):
+        for p in plots_mod.write_all(data, out_dir, profile):
             paths[os.path.splitext(os.path.basename(p))[0]] = p
     summary['files'] = paths
     with open(paths['summary'], 'w') as f:

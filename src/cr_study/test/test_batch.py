@@ -7,7 +7,9 @@ import pytest
 from cr_study.batch import BatchSettings, chunks, run_batch, run_chunk, run_experiments
 from cr_study.results import TRIAL_COLUMNS, read_trials
 
-SMALL = dict(runs=3, trials=4, max_steps_per_trial=1500)
+from cr_sim.config import load
+
+SMALL = dict(runs=3, trials=4, config=load(sets=['trial.max_steps=1500']))
 
 
 @pytest.fixture(scope='module')
@@ -34,11 +36,9 @@ def test_records_do_not_depend_on_workers_chunks_or_order(serial, workers, chunk
 
 
 def test_an_experiment_depends_only_on_seed_and_index(serial):
-    _, _, alone, _ = run_chunk('macros', [2], BatchSettings(runs=3, trials=4,
-                                                            max_steps_per_trial=1500))
+    _, _, alone, _ = run_chunk('macros', [2], BatchSettings(**SMALL))
     assert alone[0].tobytes() == serial['macros'][2].tobytes()
-    _, _, other, _ = run_chunk('macros', [2], BatchSettings(runs=3, trials=4, base_seed=1,
-                                                            max_steps_per_trial=1500))
+    _, _, other, _ = run_chunk('macros', [2], BatchSettings(base_seed=1, **SMALL))
     assert other[0].tobytes() != serial['macros'][2].tobytes()
 
 
@@ -56,7 +56,7 @@ def test_chunks_cover_every_experiment_once_and_interleave_conditions():
 
 
 def test_run_batch_writes_the_run_folder(tmp_path):
-    res = run_batch(BatchSettings(runs=2, trials=3, workers=1, max_steps_per_trial=1500),
+    res = run_batch(BatchSettings(runs=2, trials=3, workers=1, config=SMALL['config']),
                     out_dir=str(tmp_path), progress=False, n_boot=50)
     for name in ('trials.csv', 'summary.json', 'fig3_reward.png', 'fig4_states.png',
                  'actions_per_mating.png'):
@@ -83,26 +83,28 @@ def test_run_batch_writes_the_run_folder(tmp_path):
 
 
 def test_truncated_trials_are_counted_not_hidden():
-    res = run_batch(BatchSettings(runs=1, trials=2, workers=1, max_steps_per_trial=5,
-                                  conditions=('no_macros',)), progress=False, n_boot=20)
+    res = run_batch(BatchSettings(runs=1, trials=2, workers=1, conditions=('no_macros',),
+                                  config=load(sets=['trial.max_steps=10'])),
+                    progress=False, n_boot=20)
     d = res.data['no_macros']
     assert d.truncated.shape == (1, 2)
     assert res.summary['conditions']['no_macros']['truncated_trials'] == int(d.truncated.sum())
-    assert d.truncated.sum() >= 1                # 5 steps are rarely enough to mate
-    assert (res.records['no_macros']['steps'] <= 5).all()
+    assert d.truncated.sum() >= 1                # 10 steps are rarely enough to mate
+    assert (res.records['no_macros']['steps'] <= 10).all()
 
 
 def test_bad_settings():
     for kw in (dict(runs=0), dict(trials=0), dict(workers=-1), dict(conditions=('x',)),
                dict(vision='x'), dict(base_seed=-1), dict(conditions=()), dict(chunk=-1),
-               dict(learner_overrides=(('alpha', 7.0),))):
+               dict(config={'learner.alpha': 7.0})):
         with pytest.raises(ValueError):
             BatchSettings(**kw)
 
 
 def test_rendered_and_analytic_vision_give_the_same_records():
     """One camera geometry: the rendered image and OpenCV find exactly the analytic blobs."""
-    s = dict(runs=1, trials=3, workers=1, max_steps_per_trial=800, conditions=('macros',))
+    s = dict(runs=1, trials=3, workers=1, conditions=('macros',),
+             config=load(sets=['trial.max_steps=800']))
     analytic = run_experiments(BatchSettings(**s), progress=False)['macros']
     rendered = run_experiments(BatchSettings(vision='rendered', **s), progress=False)['macros']
     assert analytic.tobytes() == rendered.tobytes()
