@@ -62,7 +62,7 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   record: bool = False, record_topics=(), progress: bool = True,
                   timeout: float = 0.0, params_file: Optional[Path] = None,
                   config: Optional[Config] = None, experiment: int = 0, on_record=None,
-                  problems: Optional[list] = None) -> np.ndarray:
+                  problems: Optional[list] = None, real_time_factor: float = 1.0) -> np.ndarray:
     """Run one condition's graph until ``trials`` trials have ended: its records (1, T).
 
     NodeFailed if a node fails. ``record``: to :func:`bag_dir` (``record_topics``: exact
@@ -78,7 +78,7 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     specs = graph_nodes(seed=seed, experiment=experiment, trials=trials, mode=mode,
                         use_macros=USE_MACROS[condition], config=config, run_dir=run_dir,
                         record=record, record_topics=record_topics, run_info=run_info,
-                        observers=1)
+                        observers=1, real_time_factor=real_time_factor)
     bar = _progress_bar(trials, condition, progress)
 
     def on_trial(record):
@@ -139,6 +139,8 @@ def parse_args(argv=None):
     p.add_argument('--conditions', nargs='+', choices=list(CONDITIONS),
                    default=list(CONDITIONS), help='which conditions, in order (both)')
     p.add_argument('--mode', choices=MODES, default='lockstep', help='lockstep (default) or realtime')
+    p.add_argument('--real-time-factor', type=float, default=1.0, metavar='K',
+                   help="realtime: the graph's clock runs K times faster than the wall (1)")
     p.add_argument('--config', metavar='FILE', default=None,
                    help='the configuration of the world and the learners (YAML, cr_sim.config)')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
@@ -205,7 +207,8 @@ def main(argv=None) -> int:
                 condition, args.trials, args.seed, args.mode, args.out, record=record,
                 record_topics=args.record_topics, progress=not args.no_progress,
                 timeout=args.timeout, params_file=args.params_file,
-                config=config, experiment=args.experiment, problems=problems)
+                config=config, experiment=args.experiment, problems=problems,
+                real_time_factor=args.real_time_factor)
             runs[condition] = (args.seed, [args.experiment], records)
             steps = int(records['steps'].sum())
             print(f'{condition}: {records.shape[1]} trials, {steps} steps in '

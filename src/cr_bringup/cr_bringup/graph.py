@@ -91,7 +91,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                 experiment: int = 0, config: Optional[Config] = None,
                 run_dir: Optional[os.PathLike] = None, resume: bool = False,
                 record: bool = False, record_topics: Sequence[str] = (),
-                run_info: Optional[dict] = None, observers: int = 0) -> list[NodeSpec]:
+                run_info: Optional[dict] = None, observers: int = 0,
+                real_time_factor: float = 1.0) -> list[NodeSpec]:
     """Every process of one run. ``run_dir`` holds checkpoints (and the bag when recording).
 
     ``config``: the run's validated configuration (default: the defaults); ValueError when the
@@ -99,7 +100,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     (exact names; empty = every topic). ``observers``: nodes outside the graph (the launcher,
     a test) that must see every ``/trial_event``; the simulator waits for them and the
     learners, and when recording for the recorder's subscriptions to the recorded
-    :func:`step_topics`.
+    :func:`step_topics`. ``real_time_factor``: realtime, the graph's clock runs this many times
+    faster than the wall.
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
@@ -114,9 +116,13 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
             'output': str(Path(run_dir) / 'bag'),
             'run_info': json.dumps(run_info or {}, sort_keys=True), 'use_sim_time': False,
             **({'topics': list(record_topics)} if record_topics else {})})
+    # every node runs on the graph's clock, which the simulator publishes (lockstep: one step
+    # at a time; realtime: real_time_factor x the wall)
     simulator = {'seed': seed, 'experiment': experiment, 'trials': trials, 'mode': mode,
                  'trial_event_subscribers': len(ROBOTS) + observers,
-                 **parameters['simulator']}
+                 'use_sim_time': not lockstep, **parameters['simulator']}
+    if not lockstep:
+        simulator['real_time_factor'] = real_time_factor
     recorded = [t for t in step_topics(mode) if not record_topics or t in record_topics]
     if recorder is not None and recorded:
         simulator.update(recorder=recorder.fully_qualified_name, recorded_topics=recorded)
@@ -130,12 +136,12 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
         # the IR payload: this robot's learning meta-parameters (toward embodied evolution)
         payload = json.dumps(learner_config.to_dict(), sort_keys=True, separators=(',', ':'))
         ir = {'robot_id': robot_id, 'partner_id': 3 - robot_id, 'role': role,
-              'payload': payload, 'use_sim_time': lockstep}
+              'payload': payload}
         per_node = {'vision': dict(parameters['vision']), 'learner': learner, 'wheels': {},
                     'ir_link': ir}
         for name, package, executable in ROBOT_NODES:
             nodes.append(NodeSpec(f'{ns.strip("/")}/{name}', package, executable, ns,
-                                  per_node[name]))
+                                  {'use_sim_time': True, **per_node[name]}))
     if recorder is not None:
         nodes.append(recorder)
     return nodes

@@ -4,8 +4,9 @@ Subscribes ``learner/decision`` (cr_interfaces/Decision); publishes ``wheels/cmd
 (cr_interfaces/WheelVelocities, stamped with the decision's stamp). The mapping is
 :func:`cr_learner.actions.wheel_velocities` (Table I, pairs read as (right, left)); each
 wheel is clipped to ``max_wheel_speed``. When no decision has arrived for ``watchdog_timeout``
-seconds of wall time, the robot is stopped: a zero command flagged ``watchdog`` (stamped with
-the node's clock), repeated every ``watchdog_timeout`` until decisions come back. A decision
+seconds of the node's clock (the graph's, with ``use_sim_time``), the robot is stopped: a zero
+command flagged ``watchdog`` (stamped with the node's clock), repeated every
+``watchdog_timeout`` until decisions come back. A decision
 with an action outside 0..8 is rejected and counted on ``/diagnostics``.
 
     ros2 run cr_learner wheels --ros-args -r __ns:=/cr1
@@ -13,7 +14,6 @@ with an action outside 0..8 is rejected and counted on ``/diagnostics``.
 import sys
 
 from cr_interfaces.msg import Decision, WheelVelocities
-from rclpy.clock import Clock, ClockType
 from std_msgs.msg import Header
 
 from cr_learner.actions import N_PRIMITIVES, wheel_velocities
@@ -28,12 +28,11 @@ class WheelsNode(GraphNode):
         self.max_speed = float_param(self, 'max_wheel_speed', 0.25, 0.0, 2.0,
                                      'm/s, limit of each wheel\'s speed')
         timeout = float_param(self, 'watchdog_timeout', 1.0, 0.01, 60.0,
-                              's of wall time without a decision before the robot is stopped')
+                              's without a decision before the robot is stopped')
         self.counters = {'commands': 0, 'watchdog_stops': 0, 'clipped': 0, 'rejected_action': 0}
         self.cmd_pub = self.create_publisher(WheelVelocities, 'wheels/cmd', STEP_QUEUE)
         self.create_subscription(Decision, 'learner/decision', self.on_decision, STEP_QUEUE)
-        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self.watchdog = self.create_timer(timeout, self.on_watchdog, clock=self.wall)
+        self.watchdog = self.create_timer(timeout, self.on_watchdog)
 
     def on_decision(self, msg: Decision) -> None:
         if not 0 <= msg.action < N_PRIMITIVES:

@@ -27,10 +27,11 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
   gives the batch engine's trials (vision 'rendered'). A step still open after
   ``retransmit_after`` s of wall time is sent again (the nodes answer a repeated input with
   their output for it).
-* :class:`Realtime` (``realtime``): the node's clock. Each robot's camera fires on
-  its own 200 ms timer (the receiver ``camera_phase`` behind), as on the asynchronous
-  hardware; the world moves continuously with the latest wheel command of each robot (it is
-  advanced to the present at every event); IR frames are relayed as they arrive.
+* :class:`Realtime` (``realtime``): the graph's clock, which the simulator publishes at
+  ``real_time_factor`` x the wall's pace. Each robot's camera fires on its own 200 ms timer
+  (the receiver ``control.receiver_phase`` behind), as on the asynchronous hardware; the world
+  moves continuously with the latest wheel command of each robot (it is advanced to the
+  present at every event); IR frames are relayed as they arrive.
 
     ros2 run cr_sim simulator --ros-args -p seed:=1 -p trials:=300
 """
@@ -446,15 +447,32 @@ class Lockstep:
 
 
 class Realtime:
-    """The node's clock; asynchronous cameras; the world advanced at every event."""
+    """The graph's clock; asynchronous cameras; the world advanced at every event.
+
+    The simulator publishes ``/clock`` itself, ``real_time_factor`` times faster than the wall
+    (as Gazebo's real-time factor), in steps of ``clock_step`` seconds of sim time; every node of
+    the graph runs with ``use_sim_time``, so every timer, delay and timeout of the graph (the
+    cameras, the computational delay, the IR timeout, the wheels' watchdog) runs on that clock.
+    """
 
     def __init__(self, node: SimulatorNode):
         self.node = node
+        self.factor = float_param(node, 'real_time_factor', 1.0, 0.1, 50.0,
+                                  'realtime: sim seconds per wall second of the graph\'s clock')
+        self.clock_step = float_param(node, 'clock_step', 0.005, 0.001, 0.05,
+                                      'realtime: s of sim time between two /clock messages')
+        self.clock_pub = node.create_publisher(ClockMsg, '/clock', STEP_QUEUE)
+        self.wall_start = time.monotonic_ns()
+        node.create_timer(self.clock_step / self.factor, self.publish_clock, clock=node.wall)
         self.latest = [(0.0, 0.0), (0.0, 0.0)]
         self.timing = [CommandTiming(), CommandTiming()]
         self.cameras = [None, None]
         self.last_ns = None
         self.receiver_matings = None
+
+    def publish_clock(self) -> None:
+        sim_ns = int((time.monotonic_ns() - self.wall_start) * self.factor)
+        self.clock_pub.publish(ClockMsg(clock=ns_stamp(sim_ns)))
 
     def stamp(self):
         return self.node.get_clock().now().to_msg()
@@ -474,9 +492,14 @@ class Realtime:
         self.latest = [(0.0, 0.0), (0.0, 0.0)]
         self.last_ns = self.now_ns()
         self.cameras[SENDER] = node.create_timer(STEP_SECONDS, lambda: self.view(SENDER))
-        self.cameras[RECEIVER] = node.create_timer(STEP_SECONDS, lambda: self.view(RECEIVER),
-                                                   autostart=False)
-        node.create_oneshot(node.camera_phase, self.cameras[RECEIVER].reset)
+        receiver = node.create_timer(STEP_SECONDS, lambda: self.view(RECEIVER), autostart=False)
+        self.cameras[RECEIVER] = receiver
+
+        def first_receiver_frame():       # the receiver's cycle, camera_phase behind
+            if self.cameras[RECEIVER] is receiver:
+                receiver.reset()
+                self.view(RECEIVER)
+        node.create_oneshot(node.camera_phase, first_receiver_frame)
         self.view(SENDER)
 
     def stop_trial(self) -> None:
