@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Apply the fixes the ROS 2 Jazzy PyPI wheels need (../shared/ros2-pip.md), idempotently.
+"""Apply, idempotently, the two fixes the ROS 2 Jazzy PyPI wheels need to build interfaces.
 
 Run with the virtual environment's python:
 

@@ -20,5 +20,5 @@ def test_calibrated_size_at_reference_distances():
                                       0, cfg).size for k in range(5)]
         return sum(vals) / len(vals)
     assert abs(size(0.9) - 0.6) < 0.03
-    assert abs(size(0.63) - 0.35) < 0.05  # NOTES.md: 0.35 ~ 0.63 m
+    assert abs(size(0.63) - 0.35) < 0.05  # docs/paper.md: 0.35 ~ 0.63 m
     assert size(0.5) < size(0.7) < size(1.1) < size(1.5)

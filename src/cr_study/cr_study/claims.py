@@ -1,4 +1,4 @@
-"""The paper's simulation claims beside what our batch runs measure (NOTES.md, "Claims").
+"""The paper's simulation claims beside what our batch runs measure (docs/paper.md, "The claims we test").
 
 Every claim has an explicit operational test on the per-trial results of E independent
 experiments of T trials (sender values unless stated, as in the paper's Fig. 3 and 4), a 95 %
@@ -175,7 +175,7 @@ class Claim:
 
     key: str
     condition: str               #: 'macros', 'no_macros' or 'both'
-    paper: str                   #: the claim in the paper's words (NOTES.md)
+    paper: str                   #: the claim in the paper's words (docs/paper.md)
     test: str                    #: the operational test
     kind: str                    #: 'band', 'below', 'above', 'peak'
     target: tuple                #: band (lo, hi) or (threshold,)

@@ -1,9 +1,9 @@
-"""Calibration of the size mapping constant A0 of one robot (section III, NOTES.md).
+"""Calibration of the size mapping constant A0 of one robot (section III; docs/paper.md, reading 2).
 
 "The relation between the blob size and the distance to the colour feature is non-linear and
 is mapped to the normalized interval using an exponential function approximator tuned for
 each robot." The state is s = exp(-A / A0) of the blob area A (pixels); A0 is chosen so that
-a partner at the reference distance (0.9 m, the IR range) gives s = 0.6 (NOTES.md):
+a partner at the reference distance (0.9 m, the IR range) gives s = 0.6 (docs/paper.md):
 
 1. show the robot its partner's face at known distances and extract the blob areas;
 2. fit the power law A(d) = k * d**(-p) by least squares on log A vs log d (a pinhole camera
@@ -23,9 +23,9 @@ import numpy as np
 from cr_vision.blobs import DEFAULT_BLOB_CONFIG, BlobConfig, extract_blobs
 from cr_common.observation import Blob, Feature
 
-#: The partner distance (m) that maps to REFERENCE_SIZE: the IR range (NOTES.md).
+#: The partner distance (m) that maps to REFERENCE_SIZE: the IR range (docs/paper.md).
 REFERENCE_DISTANCE = 0.9
-#: The size state at REFERENCE_DISTANCE (NOTES.md): the move-forward option target.
+#: The size state at REFERENCE_DISTANCE (docs/paper.md): the move-forward option target.
 REFERENCE_SIZE = 0.6
 
 
