@@ -79,7 +79,8 @@ def test_records_both_link_check_namespaces(tmp_path):
         assert deserialize_message(msg.data, msg_type) == sample_messages(robot_id)[msg_type]
         assert abs(msg.log_time - time.time_ns()) < 600e9  # receive time, wall clock
     decoded = {m.topic: obj for m, obj in reader.decoded(['/cr2/link_check/IrFrame'])}
-    assert decoded['/cr2/link_check/IrFrame'].checksum == 0xDEADBEEF
+    frame = decoded['/cr2/link_check/IrFrame']
+    assert frame.epoch == 2**64 - 2 and bytes(frame.mac)[:2] == bytes([2, 19])
 
 
 class Streamer:

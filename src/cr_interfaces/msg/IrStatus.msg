@@ -8,7 +8,7 @@ uint8 FRAME = 2      # the input was a frame from ir/rx
 uint8 TIMER = 3      # a pending handshake timed out
 
 std_msgs/Header header   # the input's stamp: the decision's, the frame's, or the clock's
-uint32 epoch             # session epoch of the link (a restarted link has a new one)
+uint64 epoch             # the link's session epoch, as in its frames (new at each start)
 uint8 input              # DECISION, FRAME or TIMER
 uint8 rx_from            # FRAME: from_id, sequence and kind of the frame handled
 uint32 rx_sequence

@@ -14,14 +14,20 @@ Topics, relative to the robot's namespace (``/cr1`` the sender, ``/cr2`` the rec
   wall time and at shutdown.
 
 A decision repeated with its stamp (the lockstep simulator sent a step again) starts nothing
-new: the frames this link sent for it are sent again, and its status. Timeouts run on the
-node's clock (sim time with ``use_sim_time``).
+new: the frames this link sent for it are sent again, byte for byte, and its status. Timeouts
+run on the node's clock (sim time with ``use_sim_time``).
+
+Frames are authenticated with ``auth_key``, the experiment's key as a hex string (the
+experiment launcher and the launch file give both links a new one per run). The empty key
+(the default, for a link started by hand) means no authentication: anyone who can publish on
+``ir/rx`` can forge frames; the node says so in its log. The session epoch of the frames is
+the wall clock at the start of the process (ns since the Unix epoch), so a restarted link is
+a new, later session its partner accepts.
 
     ros2 run cr_ir_link ir_link --ros-args -r __ns:=/cr1 -p robot_id:=1 -p partner_id:=2 \\
-        -p role:=sender -p payload:="'{\\"alpha\\": 0.125}'"
+        -p role:=sender -p payload:="'{\\"alpha\\": 0.125}'" -p auth_key:="'<64 hex digits>'"
 """
 import sys
-
 import time
 
 from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
@@ -32,13 +38,17 @@ from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param,
 
 
 def frame_from_msg(msg: IrFrame) -> protocol.Frame:
-    return protocol.Frame(msg.from_id, msg.to_id, msg.sequence, msg.kind, bytes(msg.payload),
-                          msg.checksum, stamp_ns(msg.header.stamp))
+    """The protocol's frame of a message."""
+    return protocol.Frame(msg.from_id, msg.to_id, msg.epoch, msg.peer_epoch, msg.sequence,
+                          msg.kind, bytes(msg.payload), stamp_ns(msg.header.stamp),
+                          bytes(msg.mac))
 
 
 def frame_to_msg(frame: protocol.Frame) -> IrFrame:
-    msg = IrFrame(from_id=frame.from_id, to_id=frame.to_id, sequence=frame.sequence,
-                  kind=frame.kind, payload=list(frame.payload), checksum=frame.checksum)
+    """The message of a (signed) protocol frame."""
+    msg = IrFrame(from_id=frame.from_id, to_id=frame.to_id, epoch=frame.epoch,
+                  peer_epoch=frame.peer_epoch, sequence=frame.sequence, kind=frame.kind,
+                  payload=list(frame.payload), mac=list(frame.mac))
     msg.header.stamp = ns_stamp(frame.stamp_ns)
     return msg
 
@@ -68,17 +78,21 @@ class IrLinkNode(GraphNode):
                               's of the node clock to wait for an answer, in (0.001, 10]')
         payload = param(self, 'payload', '{}', "this robot's learning meta-parameters (a JSON "
                         'string), sent to the partner')
+        auth_key = param(self, 'auth_key', '', "the experiment's key of the IR frames' MAC, hex "
+                         f"(at least {2 * protocol.MIN_KEY_BYTES} digits); '' = no "
+                         'authentication')
         try:
+            # this process's session: a new, later epoch at each start
             self.link = protocol.Handshake(robot_id, partner_id, role, timeout,
-                                           protocol.encode_payload(payload))
+                                           protocol.encode_payload(payload),
+                                           key=protocol.parse_key(auth_key),
+                                           epoch=time.time_ns())
         except ValueError as err:
             raise ParameterError(str(err)) from None
 
         self._tx = self.create_publisher(IrFrame, 'ir/tx', STEP_QUEUE)
         self._result = self.create_publisher(MatingResult, 'mating_result', STEP_QUEUE)
         self._status = self.create_publisher(IrStatus, 'ir/status', STEP_QUEUE)
-        # this process's session: a restarted link starts its counts afresh
-        self.epoch = time.time_ns() & 0xFFFFFFFF
         self.frames_sent = 0
         self.frames_received = 0
         self.sent_for = (-1, [])      # (attempt stamp, the frames sent for that attempt)
@@ -87,10 +101,19 @@ class IrLinkNode(GraphNode):
         # checks the deadline of a pending exchange on the node clock; runs only while one is
         self._timeout_timer = self.create_timer(max(timeout / 10.0, 0.001), self._on_timer)
         self._timeout_timer.cancel()
-        self.get_logger().info(f'{role} {robot_id} <-> partner {partner_id}, timeout {timeout} s')
+        self.get_logger().info(f'{role} {robot_id} <-> partner {partner_id}, timeout {timeout} s, '
+                               f'session epoch {self.link.epoch}')
+        if self.link.authenticated:
+            self.get_logger().info('IR frames authenticated: HMAC-SHA256, key id '
+                                   f'{protocol.key_id(self.link.key)}')
+        else:
+            self.get_logger().warn('auth_key is empty: IR frames are NOT authenticated (anyone '
+                                   'who can publish on ir/rx can forge one); for a link used '
+                                   'alone only')
 
     def diagnostic_values(self) -> dict:
-        return dict(sorted(self.link.counters.as_dict().items()))
+        """The link's counters and its session epoch."""
+        return {**dict(sorted(self.link.counters.as_dict().items())), 'epoch': self.link.epoch}
 
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -123,7 +146,7 @@ class IrLinkNode(GraphNode):
         self._handle(([], self.link.on_time(self._now())), IrStatus.TIMER, self._now())
 
     def publish_status(self, kind: int, stamp: int, sent, rx=(0, 0, 0)) -> None:
-        msg = IrStatus(epoch=self.epoch, input=kind, rx_from=rx[0], rx_sequence=rx[1],
+        msg = IrStatus(epoch=self.link.epoch, input=kind, rx_from=rx[0], rx_sequence=rx[1],
                        rx_kind=rx[2], tx_sequences=[f.sequence for f in sent],
                        tx_kinds=[f.kind for f in sent], frames_sent=self.frames_sent,
                        frames_received=self.frames_received,

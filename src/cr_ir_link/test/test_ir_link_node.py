@@ -2,7 +2,8 @@
 
 The test's own node relays /cr1/ir/tx -> /cr2/ir/rx and /cr2/ir/tx -> /cr1/ir/rx (or drops
 frames), publishes the sender learner's Decision and reads both MatingResults and
-/diagnostics. Every wait is on an event with a timeout, never a fixed sleep.
+/diagnostics. Both links hold the experiment's key ``KEY`` unless a test says otherwise.
+Every wait is on an event with a timeout, never a fixed sleep.
 """
 import json
 import signal
@@ -17,8 +18,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
-from cr_interfaces.msg import Decision, IrFrame, MatingResult
+from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
 from cr_ir_link import protocol
+from cr_ir_link.ir_link_node import frame_from_msg, frame_to_msg
 from cr_common.processes import ProcessGroup
 
 pytestmark = pytest.mark.ros
@@ -28,6 +30,9 @@ STAMP = Time(sec=42, nanosec=200_000_000)
 STAMP_NS = 42_200_000_000
 NODES = ('/cr1/ir_link', '/cr2/ir_link')
 DISCOVERY_S = 30.0
+KEY = bytes(range(7, 39))                   # the experiment's key (32 bytes)
+OTHER_KEY = bytes(range(200, 232))          # one a forger guessed
+MAX_U32 = 2**32 - 1
 
 
 def compact(value) -> bytes:
@@ -35,7 +40,9 @@ def compact(value) -> bytes:
 
 
 def start_pair(group, tmp_path, **params):
-    """Sender /cr1 (id 1) and receiver /cr2 (id 2), configured by a parameter file."""
+    """Sender /cr1 (id 1) and receiver /cr2 (id 2), configured by a parameter file (with the
+    key ``KEY`` unless ``auth_key`` is given); the file's path."""
+    params.setdefault('auth_key', KEY.hex())
     config = {}
     for ns, robot_id, partner_id, role in (('/cr1', 1, 2, 'sender'), ('/cr2', 2, 1, 'receiver')):
         config[f'{ns}/ir_link'] = {'ros__parameters': dict(
@@ -44,8 +51,13 @@ def start_pair(group, tmp_path, **params):
     path = tmp_path / 'ir_link.yaml'
     path.write_text(json.dumps(config))  # JSON is YAML
     for ns in ('/cr1', '/cr2'):
-        group.start(ns, 'cr_ir_link', 'ir_link',
-                    ['--ros-args', '-r', f'__ns:={ns}', '--params-file', str(path)])
+        start_link(group, ns, path)
+    return path
+
+
+def start_link(group, ns, path):
+    group.start(ns, 'cr_ir_link', 'ir_link',
+                ['--ros-args', '-r', f'__ns:={ns}', '--params-file', str(path)])
 
 
 class Channel(Node):
@@ -66,6 +78,10 @@ class Channel(Node):
             MatingResult, f'{ns}/mating_result', lambda m, ns=ns: self.results[ns].append(m), 10)
             for ns in ('/cr1', '/cr2')]
         self.decision = self.create_publisher(Decision, '/cr1/learner/decision', 10)
+        self.statuses = {'/cr1': [], '/cr2': []}
+        self.status_subs = [self.create_subscription(
+            IrStatus, f'{ns}/ir/status', lambda m, ns=ns: self.statuses[ns].append(m), 10)
+            for ns in ('/cr1', '/cr2')]
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
 
     def _relay(self, source, msg):
@@ -89,9 +105,18 @@ class Channel(Node):
                 and all(s.get_publisher_count() >= 1 for s in subscriptions)
                 and all(name in self.diagnostics for name in NODES))
 
-    def attempt(self, stamp=STAMP):
-        self.decision.publish(Decision(header=Header(stamp=stamp), attempt=True, action=0,
+    def attempt(self, stamp=STAMP, attempt=True):
+        self.decision.publish(Decision(header=Header(stamp=stamp), attempt=attempt, action=0,
                                        option=Decision.NO_OPTION))
+
+    def endpoints(self, ns):
+        """Per topic of the ir_link in ``ns``, the gids of its DDS readers or writers."""
+        found = {t: self.get_subscriptions_info_by_topic(f'{ns}/{t}')
+                 for t in ('ir/rx', 'learner/decision')}
+        found.update({t: self.get_publishers_info_by_topic(f'{ns}/{t}')
+                      for t in ('ir/tx', 'ir/status', 'mating_result')})
+        return {t: {bytes(e.endpoint_gid) for e in infos if e.node_name == 'ir_link'}
+                for t, infos in found.items()}
 
 
 @pytest.fixture
@@ -149,24 +174,33 @@ def test_lossless_channel_gives_a_mating_with_each_others_payload(tmp_path, ros)
         assert sender.header.stamp == receiver.header.stamp == STAMP
         assert sender.reason == receiver.reason == ''
 
-        # the frames on the channel: REQUEST, ACKNOWLEDGE, CONFIRM, all with the attempt stamp
-        frames = [*channel.frames['/cr1'], *channel.frames['/cr2']]
-        assert sorted(f.kind for f in frames) == [IrFrame.REQUEST, IrFrame.ACKNOWLEDGE,
-                                                  IrFrame.CONFIRM]
-        for f in frames:
-            assert f.header.stamp == STAMP and f.sequence == 1
-            assert f.checksum == protocol.checksum(f.from_id, f.to_id, f.sequence, f.kind,
-                                                   bytes(f.payload))
+        # the frames on the channel: REQUEST, ACKNOWLEDGE, CONFIRM, all with the attempt stamp,
+        # each with its transmitter's epoch, the answered frame's epoch and the key's MAC
         spin_until(lambda: all(channel.counters(n).get('matings') == 1 for n in NODES), 5.0,
                    'diagnostics counting the mating')
+        epochs = {ns: channel.counters(f'{ns}/ir_link')['epoch'] for ns in ('/cr1', '/cr2')}
+        (request, confirm), (ack,) = channel.frames['/cr1'], channel.frames['/cr2']
+        assert [f.kind for f in (request, ack, confirm)] == [IrFrame.REQUEST, IrFrame.ACKNOWLEDGE,
+                                                             IrFrame.CONFIRM]
+        sender_epoch, receiver_epoch = epochs['/cr1'], epochs['/cr2']
+        assert [(f.epoch, f.peer_epoch) for f in (request, ack, confirm)] == [
+            (sender_epoch, 0), (receiver_epoch, sender_epoch), (sender_epoch, receiver_epoch)]
+        for f in (request, ack, confirm):
+            assert f.header.stamp == STAMP and f.sequence == 1
+            assert protocol.verify(frame_from_msg(f), KEY)
+        assert all(channel.counters(n)['partner_epochs'] == 1 for n in NODES)
+        key_id = protocol.key_id(KEY)
+        for ns in ('/cr1', '/cr2'):
+            assert f'authenticated: HMAC-SHA256, key id {key_id}' in group.log_text(ns)
         assert_clean_exit(group)
 
 
 def test_dropping_channel_gives_a_timeout_on_wall_time(tmp_path, ros):
+    """(Without a key: the links warn that their frames are not authenticated, and mate.)"""
     add, spin_until = ros
     timeout = 0.5
     with ProcessGroup(tmp_path) as group:
-        start_pair(group, tmp_path, timeout=timeout)
+        start_pair(group, tmp_path, timeout=timeout, auth_key='')
         # the receiver's ACKNOWLEDGE never reaches the sender
         channel = add(Channel(drop=lambda source, msg: source == '/cr2'))
         spin_until(channel.connected, DISCOVERY_S, 'discovery')
@@ -194,6 +228,8 @@ def test_dropping_channel_gives_a_timeout_on_wall_time(tmp_path, ros):
         sender, (receiver,) = channel.results['/cr1'][1], channel.results['/cr2']
         assert sender.success and receiver.success and sender.sequence == receiver.sequence == 2
         assert sender.header.stamp == receiver.header.stamp == Time(sec=43)
+        for ns in ('/cr1', '/cr2'):
+            assert 'auth_key is empty: IR frames are NOT authenticated' in group.log_text(ns)
         assert_clean_exit(group)
 
 
@@ -228,6 +264,12 @@ def test_timeout_runs_on_sim_time(tmp_path, ros):
         assert_clean_exit(group)
 
 
+def forged(from_id, to_id, sequence, kind, payload=b'{}', key=KEY, epoch=1, peer_epoch=0):
+    """A frame made by someone else than the links: signed with ``key``."""
+    return frame_to_msg(protocol.sign(protocol.Frame(from_id, to_id, epoch, peer_epoch,
+                                                     sequence, kind, payload, STAMP_NS), key))
+
+
 def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
     add, spin_until = ros
     with ProcessGroup(tmp_path) as group:
@@ -245,27 +287,31 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
         assert channel.results['/cr1'][0].success and channel.results['/cr2'][0].success
         request, confirm = channel.frames['/cr1']
         (ack,) = channel.frames['/cr2']
-
-        def forged(from_id, to_id, sequence, kind, payload=b'{}', crc=None):
-            frame = protocol.make_frame(from_id, to_id, sequence, kind, payload)
-            return IrFrame(header=Header(stamp=STAMP), from_id=from_id, to_id=to_id,
-                           sequence=sequence, kind=kind, payload=list(payload),
-                           checksum=frame.checksum if crc is None else crc)
+        sender_epoch, receiver_epoch = request.epoch, ack.epoch
 
         for msg in (forged(3, 2, 50, IrFrame.REQUEST),                   # a third robot
-                    forged(1, 2, 51, IrFrame.REQUEST, crc=0x12345678),   # forged, bad CRC
-                    forged(1, 2, 52, 9),                                 # no such kind
-                    forged(1, 3, 53, IrFrame.REQUEST),                   # not for /cr2
+                    # without the key, fresh sequences: what a CRC let through
+                    forged(1, 2, 51, IrFrame.REQUEST, key=OTHER_KEY, epoch=sender_epoch),
+                    forged(1, 2, 52, IrFrame.REQUEST, key=b'', epoch=sender_epoch + 1),
+                    forged(1, 2, 53, IrFrame.CONFIRM, b'', key=b'', epoch=sender_epoch,
+                           peer_epoch=receiver_epoch),
+                    forged(1, 2, MAX_U32, IrFrame.REQUEST, key=OTHER_KEY,   # the 2**32-1 attack
+                           epoch=sender_epoch),
+                    forged(1, 2, 54, 9),                                 # no such kind
+                    forged(1, 3, 55, IrFrame.REQUEST),                   # not for /cr2
                     request, confirm):                                   # replays
             inject['/cr2'].publish(msg)
-        for msg in (ack, forged(2, 1, 54, IrFrame.REQUEST)):             # replay, wrong way
+        for msg in (ack, forged(2, 1, 56, IrFrame.REQUEST),              # replay, wrong way
+                    forged(2, 1, 1, IrFrame.ACKNOWLEDGE, key=OTHER_KEY, epoch=receiver_epoch,
+                           peer_epoch=sender_epoch)):
             inject['/cr1'].publish(msg)
 
         expected = {
-            '/cr2/ir_link': {'frames_rejected_foreign': 1, 'frames_rejected_checksum': 1,
+            '/cr2/ir_link': {'frames_rejected_foreign': 1, 'frames_rejected_forged': 4,
                              'frames_rejected_bad_kind': 1, 'frames_rejected_not_addressed': 1,
                              'frames_rejected_replayed': 2},
-            '/cr1/ir_link': {'frames_rejected_replayed': 1, 'frames_rejected_wrong_direction': 1},
+            '/cr1/ir_link': {'frames_rejected_replayed': 1, 'frames_rejected_wrong_direction': 1,
+                             'frames_rejected_forged': 1},
         }
 
         def all_counted():
@@ -280,6 +326,85 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
             assert rejected == expected[name]
         assert [len(channel.results[ns]) for ns in ('/cr1', '/cr2')] == [1, 1]
         assert [len(channel.frames[ns]) for ns in ('/cr1', '/cr2')] == [2, 1]  # nothing answered
+
+        # the next attempt mates: the 2**32-1 REQUEST blocked nothing
+        channel.attempt(stamp=Time(sec=43))
+        spin_until(lambda: len(channel.results['/cr2']) == 2, 10.0, 'the second mating')
+        assert all(channel.results[ns][1].success for ns in ('/cr1', '/cr2'))
+        assert channel.results['/cr2'][1].sequence == 2
+        assert_clean_exit(group)
+
+
+def restart(group, channel, spin_until, ns, path):
+    """SIGKILL the ir_link in ``ns`` and start it again alone; once every DDS endpoint of the
+    new process is known (its predecessor's may linger until their lease ends) and its first
+    diagnostics have come: its new session epoch."""
+    old_epoch = channel.counters(f'{ns}/ir_link')['epoch']
+    old = channel.endpoints(ns)
+    group.kill(ns, signal.SIGKILL)
+    group.forget(ns)
+    start_link(group, ns, path)
+    spin_until(lambda: all(gids - old[t] for t, gids in channel.endpoints(ns).items())
+               and channel.counters(f'{ns}/ir_link').get('epoch', old_epoch) != old_epoch,
+               DISCOVERY_S, f'the restarted {ns}/ir_link')
+    epoch = channel.counters(f'{ns}/ir_link')['epoch']
+    assert epoch > old_epoch
+    return epoch
+
+
+def test_a_link_restarted_alone_mates_at_once_and_its_earlier_frames_are_refused(tmp_path, ros):
+    """Kill either link and start it again, its partner left running: the next handshake
+    mates; the frames of the killed process, played again, are refused as stale."""
+    add, spin_until = ros
+    with ProcessGroup(tmp_path) as group:
+        path = start_pair(group, tmp_path, timeout=2.0)
+        channel = add(Channel())
+        intruder = add(Node('intruder'))
+        inject = {ns: intruder.create_publisher(IrFrame, f'{ns}/ir/rx', 10)
+                  for ns in ('/cr1', '/cr2')}
+        spin_until(channel.connected, DISCOVERY_S, 'discovery')
+
+        def mate(sec):
+            """One attempt, stamped ``sec``: both results; the frames it took."""
+            before = {ns: (len(channel.results[ns]), len(channel.frames[ns]))
+                      for ns in ('/cr1', '/cr2')}
+            channel.attempt(stamp=Time(sec=sec))
+            spin_until(lambda: all(len(channel.results[ns]) > before[ns][0]
+                                   for ns in ('/cr1', '/cr2')), 10.0, f'mating {sec}')
+            for ns in ('/cr1', '/cr2'):
+                (result,) = channel.results[ns][before[ns][0]:]
+                assert result.success and result.header.stamp == Time(sec=sec), result
+            return {ns: channel.frames[ns][before[ns][1]:] for ns in ('/cr1', '/cr2')}
+
+        def counted(name, **want):
+            spin_until(lambda: all(channel.counters(name).get(k) == v for k, v in want.items()),
+                       10.0, f'{name}: {want}')
+
+        first = mate(42)
+        (old_request, old_confirm), (old_ack,) = first['/cr1'], first['/cr2']
+
+        # the receiver restarts alone: the sender's next REQUEST (sequence 2) mates with it;
+        # its predecessor's ACK, played to the sender, is stale
+        receiver_epoch = restart(group, channel, spin_until, '/cr2', path)
+        second = mate(43)
+        assert [f.sequence for f in second['/cr1']] == [2, 2]
+        assert second['/cr2'][0].epoch == receiver_epoch
+        inject['/cr1'].publish(old_ack)
+        counted('/cr1/ir_link', matings=2, partner_epochs=2, frames_rejected_stale_epoch=1)
+
+        # the sender restarts alone: its sequences start at 1 again, in its new session; the
+        # receiver takes that at once. Its predecessor's frames are stale.
+        sender_epoch = restart(group, channel, spin_until, '/cr1', path)
+        third = mate(44)
+        assert [(f.epoch, f.sequence) for f in third['/cr1']] == [(sender_epoch, 1)] * 2
+        for msg in (old_request, old_confirm):
+            inject['/cr2'].publish(msg)
+        counted('/cr2/ir_link', matings=2, partner_epochs=2, frames_rejected_stale_epoch=2)
+        counted('/cr1/ir_link', matings=1, partner_epochs=1)
+        for name in NODES:
+            counts = channel.counters(name)
+            assert {k for k, v in counts.items() if k.startswith('frames_rejected_') and v} \
+                <= {'frames_rejected_stale_epoch'}, counts
         assert_clean_exit(group)
 
 
@@ -302,6 +427,7 @@ def test_shutdown_exits_0_with_final_diagnostics(tmp_path, ros, sig):
     ('robot_id:=0', 'robot_id'), ('robot_id:=256', 'robot_id'), ("robot_id:=one", 'robot_id'),
     ('partner_id:=1', 'partner_id'), ('role:=leader', 'role'), ('timeout:=0.001', 'timeout'),
     ('timeout:=10.5', 'timeout'), ("payload:='{not json'", 'payload'),
+    ('auth_key:=not-hex', 'auth_key'), ('auth_key:=abcdef', 'auth_key'),
 ])
 def test_invalid_parameter_stops_the_node_naming_it(tmp_path, override, name):
     with ProcessGroup(tmp_path) as group:
