@@ -32,6 +32,8 @@
 /**/ir_link:
   ros__parameters:
     timeout: 0.1               # s of the node's clock (sim time in lockstep)
+    auth_key: ''               # the IR frames' key, hex: the launcher gives a new one per run;
+                               # '' = no authentication (a link started by hand)
 
 /cr1/learner:
   ros__parameters:

@@ -4,8 +4,9 @@
     python -m cr_bringup.experiment --trials 100 --conditions macros --seed 3
 
 For each condition it starts the simulator and, per robot namespace, vision, learner, wheels
-and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`), and the recorder (unless
-``--no-record``), in an isolated ROS domain (localhost-only discovery, a domain id no other
+and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`; the two ir_links share a
+new key, so their IR frames are authenticated), and the recorder (unless ``--no-record``), in
+an isolated ROS domain (localhost-only discovery, a domain id no other
 run on this machine holds). The recorder writes every topic (or those of
 ``--record-topics``) to the MCAP bag ``<run>/<condition>/bag``; the first trial starts only
 once it has subscribed, so the bag holds every step. An existing bag is never overwritten:

@@ -10,6 +10,10 @@ optionally the ``recorder``. Every node reads the shared parameter file
 (``config/mating.yaml``, ``/**`` wildcards plus per-robot sections); what varies per run
 (seed, trials, mode, macros, checkpoints) is given on top of it.
 
+Each call of :func:`graph_nodes` is one run and gives both ``ir_link`` nodes the same new
+key (:func:`new_auth_key`, from :mod:`secrets`): their IR frames are authenticated, and frames
+of another run (another launcher, a replayed bag) are refused as forged.
+
 When recording, the simulator also waits, before the first trial, until the recorder has
 subscribed to every topic of :func:`step_topics` that it records: the bag then holds every
 message of every step and trial, from the first one on.
@@ -18,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Sequence
@@ -35,6 +40,8 @@ ROBOT_NODES = (('vision', 'cr_vision', 'vision'), ('learner', 'cr_learner', 'lea
 ROBOT_STEP_TOPICS = ('camera/image_raw', 'pose', 'vision/blobs', 'vision/state',
                      'learner/decision', 'learner/trial', 'wheels/cmd', 'ir/tx', 'ir/rx',
                      'ir/status', 'mating_result')
+#: Bytes of a run's IR key.
+AUTH_KEY_BYTES = 32
 
 
 @dataclass(frozen=True)
@@ -78,6 +85,11 @@ def default_params_file() -> Path:
     return Path(__file__).resolve().parent.parent / 'config' / 'mating.yaml'
 
 
+def new_auth_key() -> str:
+    """A new key for the IR links of one run: AUTH_KEY_BYTES random bytes as hex."""
+    return secrets.token_hex(AUTH_KEY_BYTES)
+
+
 def step_topics(mode: str = 'lockstep') -> list[str]:
     """Every topic whose messages make up the steps and trials of a run (``/clock`` only in
     lockstep mode): a recording must hold each of their messages."""
@@ -90,9 +102,11 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                 run_dir: Optional[os.PathLike] = None, resume: bool = False,
                 record: bool = False, record_topics: Sequence[str] = (),
                 run_info: Optional[dict] = None, compute_delay: float = 0.0,
-                observers: int = 0) -> list[NodeSpec]:
+                observers: int = 0, auth_key: Optional[str] = None) -> list[NodeSpec]:
     """Every process of one run. ``run_dir`` holds checkpoints (and the bag when recording).
 
+    ``auth_key``: the IR links' key, hex; None (default): a new one (:func:`new_auth_key`);
+    '': no authentication.
     ``record_topics``: the topics to record (exact names; empty = every topic).
     ``observers``: nodes outside the graph (the launcher, a test) that must see every
     ``/trial_event``; the simulator waits for them and the learners, and when recording for
@@ -116,6 +130,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     if recorder is not None and recorded:
         simulator.update(recorder=recorder.fully_qualified_name, recorded_topics=recorded)
     nodes = [NodeSpec('simulator', 'cr_sim', 'simulator', '', simulator)]
+    if auth_key is None:
+        auth_key = new_auth_key()
     for ns, robot_id, role in ROBOTS:
         learner = {'seed': seed, 'experiment': experiment, 'role': role,
                    'use_macros': use_macros, 'resume': resume, 'compute_delay': compute_delay}
@@ -125,7 +141,7 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
         payload = json.dumps(LearnerConfig(role=role, use_macros=use_macros).to_dict(),
                              sort_keys=True, separators=(',', ':'))
         ir = {'robot_id': robot_id, 'partner_id': 3 - robot_id, 'role': role,
-              'payload': payload, 'use_sim_time': lockstep}
+              'payload': payload, 'auth_key': auth_key, 'use_sim_time': lockstep}
         per_node = {'vision': {}, 'learner': learner, 'wheels': {}, 'ir_link': ir}
         for name, package, executable in ROBOT_NODES:
             nodes.append(NodeSpec(f'{ns.strip("/")}/{name}', package, executable, ns,

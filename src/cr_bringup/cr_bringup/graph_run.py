@@ -7,6 +7,7 @@ rclpy node in a context of its own that follows ``/trial_event`` and ``/diagnost
 """
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Callable, Optional, Sequence
@@ -32,12 +33,16 @@ class NodeFailed(RuntimeError):
 
 def start_graph(group: ProcessGroup, specs: Sequence[NodeSpec], run_dir: Path,
                 params_file: Optional[Path] = None) -> None:
-    """Start every process of ``specs``: the shared parameter file, then the run's own."""
+    """Start every process of ``specs``: the shared parameter file, then the run's own (in
+    ``<run_dir>/params``, readable by the owner only: the ir_links' hold the run's IR key)."""
     params_file = params_file or default_params_file()
     for spec in specs:
         overrides = Path(run_dir) / 'params' / f'{spec.name.replace("/", "_")}.yaml'
         overrides.parent.mkdir(parents=True, exist_ok=True)
-        overrides.write_text(yaml.safe_dump(spec.params_yaml()))
+        fd = os.open(overrides, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        os.fchmod(fd, 0o600)     # also when the file was there before
+        with os.fdopen(fd, 'w') as out:
+            out.write(yaml.safe_dump(spec.params_yaml()))
         group.start(spec.name, spec.package, spec.executable, ros_args(
             namespace=spec.namespace or None, params_files=[params_file, overrides],
             remaps=spec.remaps))

@@ -3,7 +3,8 @@
 The whole mating-task graph for the two namespaces /cr1 (sender) and /cr2 (receiver): the
 simulator and, per robot, vision, learner, wheels and ir_link, each its own process, with
 config/mating.yaml. The processes are those of the experiment launcher
-(``ros2 run cr_bringup experiment``): both come from ``cr_bringup.graph.graph_nodes``.
+(``ros2 run cr_bringup experiment``): both come from ``cr_bringup.graph.graph_nodes``, which
+gives the two ir_links a new key for their IR frames at each launch.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction

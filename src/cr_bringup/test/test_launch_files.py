@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from cr_bringup.graph import ROBOTS, default_params_file, graph_nodes
+from cr_bringup.graph import AUTH_KEY_BYTES, ROBOTS, default_params_file, graph_nodes
 from cr_common.processes import find_executable
 
 LAUNCH_FILE = Path(__file__).resolve().parent.parent / 'launch' / 'mating.launch.py'
@@ -69,13 +69,20 @@ def test_launch_file_starts_the_launchers_processes(launch_module, overrides):
                         mode=overrides.get('mode', 'lockstep'),
                         use_macros=overrides.get('use_macros', 'true') == 'true')
     assert len(nodes) == len(specs)
+    keys = set()
     for node, spec in zip(nodes, specs):
         kw = node.kwargs
         assert (kw['package'], kw['executable']) == (spec.package, spec.executable)
         assert (kw['namespace'] or '') == spec.namespace
-        assert kw['parameters'][1] == spec.params
+        params, expected = dict(kw['parameters'][1]), dict(spec.params)
+        if spec.executable == 'ir_link':   # each launch its own key, the same for both links
+            keys.add(params.pop('auth_key'))
+            assert expected.pop('auth_key') not in keys
+        assert params == expected
         assert dict(kw['remappings']) == spec.remaps
         assert Path(kw['parameters'][0]) == default_params_file()
+    (key,) = keys
+    assert len(bytes.fromhex(key)) == AUTH_KEY_BYTES
 
 
 def test_every_package_executable_and_parameter_file_exists(launch_module):
@@ -95,3 +102,16 @@ def test_parameter_file_covers_both_robots_and_matches_the_camera_calibration():
     for ns, robot_id, role in ROBOTS:
         ir = params[f'{ns}/ir_link']['ros__parameters']
         assert (ir['robot_id'], ir['partner_id'], ir['role']) == (robot_id, 3 - robot_id, role)
+
+
+def test_each_run_gives_both_ir_links_one_new_key():
+    def keys(**kwargs):
+        return {s.namespace: s.params['auth_key'] for s in graph_nodes(**kwargs)
+                if s.executable == 'ir_link'}
+    first, second = keys(), keys(mode='realtime')
+    assert set(first) == {ns for ns, _, _ in ROBOTS}
+    assert len(set(first.values())) == len(set(second.values())) == 1
+    assert first != second
+    assert len(bytes.fromhex(first['/cr1'])) == AUTH_KEY_BYTES
+    assert set(keys(auth_key='').values()) == {''}                     # no authentication
+    assert set(keys(auth_key='ab' * 16).values()) == {'ab' * 16}
