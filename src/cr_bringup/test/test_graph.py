@@ -7,15 +7,16 @@ NaN, forged IR frames) have short runs of their own.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import signal
+from collections import Counter
 from pathlib import Path
 
 import pytest
 
 from cr_interfaces.msg import IrFrame, VisualState
 from cr_ir_link import protocol
+from cr_ir_link.ir_link_node import frame_to_msg
 from cr_learner import checkpoint
 from cr_learner.config import LearnerConfig
 from cr_bringup.graph_run import GraphRun, start_graph
@@ -136,10 +137,14 @@ def test_learner_killed_and_restarted_resumes_from_its_checkpoint(tmp_path):
 
 
 def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
+    """NaN states, and IR frames forged without the run's key -- fresh sequence numbers, the
+    MAC anyone can compute (as a CRC was), the 2**32-1 REQUEST that once blocked every later
+    mating -- are refused and counted; the run goes on mating."""
     run = graph_run(tmp_path, trials=4)
     try:
-        run.spin_until(lambda: run.counter('/cr1/learner', 'steps') > 0
-                       or len(run.ends) >= 1, 120, 'the first steps')
+        run.spin_until(lambda: (run.counter('/cr1/learner', 'steps') > 0 or len(run.ends) >= 1)
+                       and all('epoch' in run.diagnostics.get(f'{ns}/ir_link', {})
+                               for ns in ('/cr1', '/cr2')), 120, 'the first steps')
         far = 10**6   # a stamp newer than any real one, so the state is not merely stale
         bad_state = run.node.create_publisher(VisualState, '/cr1/vision/state', 10)
         forged = {ns: run.node.create_publisher(IrFrame, f'{ns}/ir/rx', 10)
@@ -152,30 +157,43 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
             msg.header.stamp.sec = far + k
             msg.header.frame_id = 'cr1/camera'
             bad_state.publish(msg)
-        frames = [
-            # a third robot asks the receiver and confirms: foreign
-            protocol.make_frame(3, 2, 1, protocol.REQUEST, b'{}', 0),
-            protocol.make_frame(3, 2, 1, protocol.CONFIRM, b'', 0),
-            # the sender's id with a broken checksum
-            dataclasses.replace(protocol.make_frame(1, 2, 99, protocol.CONFIRM, b'', 0), checksum=1),
-            # an acknowledgement nobody asked for
-            protocol.make_frame(2, 1, 77, protocol.ACKNOWLEDGE, b'{}', 0),
+        sender_epoch, receiver_epoch = (int(run.diagnostics[f'{ns}/ir_link']['epoch'])
+                                        for ns in ('/cr1', '/cr2'))
+        run_key = bytes.fromhex(next(s.params['auth_key'] for s in run.specs
+                                     if s.executable == 'ir_link'))
+        guessed = bytes(range(32))
+        frames = [   # (key, frame, why it is refused)
+            (b'', protocol.Frame(1, 2, sender_epoch, 0, 1000, protocol.REQUEST, b'{}'),
+             'forged'),
+            (b'', protocol.Frame(1, 2, sender_epoch, receiver_epoch, 1001, protocol.CONFIRM),
+             'forged'),
+            (guessed, protocol.Frame(1, 2, 2**64 - 1, 0, 2**32 - 1, protocol.REQUEST, b'{}'),
+             'forged'),
+            (guessed, protocol.Frame(2, 1, receiver_epoch, sender_epoch, 77,
+                                     protocol.ACKNOWLEDGE, b'{}'), 'forged'),
+            # a third robot of this run, with the key: not the partner
+            (run_key, protocol.Frame(3, 2, 1, 0, 1, protocol.REQUEST, b'{}'), 'foreign'),
         ]
-        from cr_ir_link.ir_link_node import frame_to_msg
-        for frame in frames:
-            forged['/cr1' if frame.to_id == 1 else '/cr2'].publish(frame_to_msg(frame))
+        for key, frame, _ in frames:
+            forged[f'/cr{frame.to_id}'].publish(frame_to_msg(protocol.sign(frame, key)))
+        injected_in = len(run.ends)      # the trial running while the frames came
         run.spin_until(lambda: run.counter('/cr1/learner', 'rejected_state') >= 3, 60,
                        'the NaN states to be counted')
         run.wait_finished(timeout=600)
         mated = sum(1 for e in run.ends.values() if not e.truncated)
         run.spin_until(lambda: all(run.counter(f'{ns}/learner', 'matings') >= mated
                                    for ns, _, _ in ROBOTS), 10, 'the last diagnostics')
+        assert sorted(run.ends) == list(range(4)) and injected_in < 3
+        # every trial begun after the forged frames mated (the 2**32-1 REQUEST blocked nothing)
+        assert all(not run.ends[t].truncated for t in range(injected_in + 1, 4)), run.ends
         for ns, _, _ in ROBOTS:
             assert run.counter(f'{ns}/learner', 'matings') == mated
-        rejected = sum(int(v) for ns in ('/cr1', '/cr2')
-                       for k, v in run.diagnostics[f'{ns}/ir_link'].items()
-                       if k.startswith('frames_rejected'))
-        assert rejected >= len(frames)
+            assert run.counter(f'{ns}/ir_link', 'matings') == mated
+        for ns, robot_id, _ in ROBOTS:   # each refusal counted, and nothing else refused
+            want = Counter(f'frames_rejected_{why}' for _, f, why in frames if f.to_id == robot_id)
+            got = {k: int(v) for k, v in run.diagnostics[f'{ns}/ir_link'].items()
+                   if k.startswith('frames_rejected_') and int(v)}
+            assert got == dict(want), (ns, got)
         final = checkpoint.load(tmp_path / 'cr1_learner.npz')
         assert all(math.isfinite(v) for v in final.theta.flat)
     finally:
