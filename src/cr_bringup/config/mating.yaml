@@ -32,8 +32,9 @@
 /**/ir_link:
   ros__parameters:
     timeout: 0.1               # s of the node's clock (sim time in lockstep)
-    auth_key: ''               # the IR frames' key, hex: the launcher gives a new one per run;
-                               # '' = no authentication (a link started by hand)
+    # auth_key (the IR frames' key, hex) is not set here: the launcher and the launch file
+    # give both links a new one per run; without it (a link started by hand) the default ''
+    # means no authentication
 
 /cr1/learner:
   ros__parameters:
