@@ -148,7 +148,7 @@ class Replay(Node):
             if self.rate > 0:
                 due = start + (msg.log_time - first) / 1e9 / self.rate
                 while rclpy.ok() and time.monotonic() < due:
-                    time.sleep(min(0.1, due - time.monotonic()))
+                    time.sleep(max(0.0, min(0.1, due - time.monotonic())))
             if self.clock_pub is not None and msg.log_time != last_clock:
                 stamp = Clock()
                 stamp.clock.sec, stamp.clock.nanosec = divmod(msg.log_time, 1_000_000_000)

@@ -12,6 +12,10 @@ top of it each node gets what the run's configuration (``cr_sim.config``: the wo
 cameras, the IR channel, the learners) and the run itself (seed, experiment, trials, mode,
 macros, checkpoints) say -- the same validated configuration the batch engine runs.
 
+Each call of :func:`graph_nodes` is one run and gives both ``ir_link`` nodes the same new
+key (:func:`new_auth_key`, from :mod:`secrets`): their IR frames are authenticated, and frames
+of another run (another launcher, a replayed bag) are refused as forged.
+
 When recording, the simulator also waits, before the first trial, until the recorder has
 subscribed to every topic of :func:`step_topics` that it records: the bag then holds every
 message of every step and trial, from the first one on.
@@ -20,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Sequence
@@ -37,6 +42,8 @@ ROBOT_NODES = (('vision', 'cr_vision', 'vision'), ('learner', 'cr_learner', 'lea
 ROBOT_STEP_TOPICS = ('camera/image_raw', 'pose', 'vision/blobs', 'vision/state',
                      'learner/decision', 'learner/trial', 'wheels/cmd', 'ir/tx', 'ir/rx',
                      'ir/status', 'mating_result')
+#: Bytes of a run's IR key.
+AUTH_KEY_BYTES = 32
 
 
 @dataclass(frozen=True)
@@ -80,6 +87,11 @@ def default_params_file() -> Path:
     return Path(__file__).resolve().parent.parent / 'config' / 'mating.yaml'
 
 
+def new_auth_key() -> str:
+    """A new key for the IR links of one run: AUTH_KEY_BYTES random bytes as hex."""
+    return secrets.token_hex(AUTH_KEY_BYTES)
+
+
 def step_topics(mode: str = 'lockstep') -> list[str]:
     """Every topic whose messages make up the steps and trials of a run (``/clock`` only in
     lockstep mode): a recording must hold each of their messages."""
@@ -92,7 +104,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                 run_dir: Optional[os.PathLike] = None, resume: bool = False,
                 record: bool = False, record_topics: Sequence[str] = (),
                 run_info: Optional[dict] = None, observers: int = 0,
-                real_time_factor: float = 1.0) -> list[NodeSpec]:
+                real_time_factor: float = 1.0, auth_key: Optional[str] = None
+                ) -> list[NodeSpec]:
     """Every process of one run. ``run_dir`` holds checkpoints (and the bag when recording).
 
     ``config``: the run's validated configuration (default: the defaults); ValueError when the
@@ -101,7 +114,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     a test) that must see every ``/trial_event``; the simulator waits for them and the
     learners, and when recording for the recorder's subscriptions to the recorded
     :func:`step_topics`. ``real_time_factor``: realtime, the graph's clock runs this many times
-    faster than the wall.
+    faster than the wall. ``auth_key``: the IR links' key, hex; None (default): a new one
+    (:func:`new_auth_key`); '': no authentication.
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
@@ -127,6 +141,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     if recorder is not None and recorded:
         simulator.update(recorder=recorder.fully_qualified_name, recorded_topics=recorded)
     nodes = [NodeSpec('simulator', 'cr_sim', 'simulator', '', simulator)]
+    if auth_key is None:
+        auth_key = new_auth_key()
     for (ns, robot_id, role), learner_config, learner_params in zip(
             ROBOTS, config.learners(use_macros), parameters['learner']):
         learner = {'seed': seed, 'experiment': experiment, 'role': role,
@@ -136,7 +152,7 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
         # the IR payload: this robot's learning meta-parameters (toward embodied evolution)
         payload = json.dumps(learner_config.to_dict(), sort_keys=True, separators=(',', ':'))
         ir = {'robot_id': robot_id, 'partner_id': 3 - robot_id, 'role': role,
-              'payload': payload}
+              'payload': payload, 'auth_key': auth_key}
         per_node = {'vision': dict(parameters['vision']), 'learner': learner, 'wheels': {},
                     'ir_link': ir}
         for name, package, executable in ROBOT_NODES:
