@@ -103,11 +103,45 @@ class ConditionData:
     def trials(self) -> int:
         return self.reward.shape[1]
 
+    def face_distributions(self, trials: slice) -> tuple[np.ndarray, np.ndarray]:
+        """Per experiment, its normalized face-visit distribution over ``trials`` (E, 5, 5)
+        and whether it has any visit there (E,); computed once per window."""
+        cache = self.__dict__.setdefault('_face_cache', {})
+        key = (trials.start, trials.stop, trials.step)
+        if key not in cache:
+            counts = self.face[:, trials].sum(axis=1).astype(float)   # (E, 5, 5)
+            tot = counts.sum(axis=(1, 2))
+            ok = tot > 0
+            cache[key] = (counts / np.where(ok, tot, 1.0)[:, None, None], ok)
+        return cache[key]
+
     def take(self, idx) -> 'ConditionData':
-        """The same condition restricted to experiments ``idx`` (bootstrap resampling)."""
-        return ConditionData(self.name, self.seeds[idx], *(getattr(self, f)[idx] for f in (
-            'reward', 'reward_r', 'actions', 'actions_r', 'learning_time', 'cum_learning_time',
-            'mated', 'truncated', 'face')))
+        """The same condition restricted to experiments ``idx`` (bootstrap resampling).
+
+        A view: each array is taken from this one the first time a statistic reads it, so a
+        resample costs only what its statistic uses."""
+        return _Resampled(self, np.asarray(idx))
+
+
+class _Resampled(ConditionData):
+    """:meth:`ConditionData.take` -- the arrays of ``base`` at experiments ``idx``, on demand."""
+
+    def __init__(self, base: ConditionData, idx: np.ndarray):   # noqa: D107 -- no fields set
+        self._base = base
+        self._idx = idx
+
+    def __getattr__(self, name):      # only for what __init__ did not set: the fields
+        if name.startswith('_'):
+            raise AttributeError(name)
+        value = getattr(self._base, name)
+        if isinstance(value, np.ndarray):
+            value = value[self._idx]
+        setattr(self, name, value)
+        return value
+
+    def face_distributions(self, trials: slice) -> tuple[np.ndarray, np.ndarray]:
+        dist, ok = self._base.face_distributions(trials)
+        return dist[self._idx], ok[self._idx]
 
 
 # -- statistics shared with the plots --------------------------------------------------
@@ -135,12 +169,10 @@ def first_crossing(curve: np.ndarray, threshold: float) -> float:
 def state_distribution(d: ConditionData, trials: slice) -> np.ndarray:
     """(5, 5) mean over experiments of each experiment's normalized face-visit distribution
     over ``trials`` (experiments without any face visit in the window are left out)."""
-    counts = d.face[:, trials].sum(axis=1).astype(float)   # (E, 5, 5)
-    tot = counts.sum(axis=(1, 2))
-    ok = tot > 0
+    dist, ok = d.face_distributions(trials)
     if not ok.any():
         return np.full((5, 5), math.nan)
-    return (counts[ok] / tot[ok, None, None]).mean(axis=0)
+    return dist[ok].mean(axis=0)
 
 
 def early_window(d: ConditionData) -> slice:

@@ -39,6 +39,7 @@ that make the results); a rerun skips it. Outputs in DIR:
 from __future__ import annotations
 
 import argparse
+import ast
 import csv
 import dataclasses
 import hashlib
@@ -61,8 +62,12 @@ from . import claims as claims_mod
 from . import results as results_mod
 from .batch import CONDITIONS, BatchSettings, chunks, run_chunk, warm_up
 
-#: The packages whose code makes a cell's results: their sources are the code version.
+#: The packages whose code makes a cell's records; of these, the modules the batch engine
+#: imports are the code version (:func:`code_version`).
 RESULT_PACKAGES = ('cr_common', 'cr_learner', 'cr_vision', 'cr_ir_link', 'cr_sim', 'cr_study')
+#: Modules of RESULT_PACKAGES that read records but never make them: not part of the version.
+TABLE_MODULES = ('cr_study.claims', 'cr_study.plots', 'cr_study.results', 'cr_study.sweep',
+                 'cr_study.compare', 'cr_study.reproduce', 'cr_study.warm')
 #: The claims of the table, per condition, in this order.
 TABLE_CLAIMS = ('C1', 'M1', 'M2', 'M3', 'M4', 'M5', 'N1', 'N2', 'N3', 'N4', 'S1')
 
@@ -87,15 +92,36 @@ class Spec:
     cells: tuple
 
 
+def _code_text(path: Path) -> str:
+    """A module's code without its docstrings and comments (its AST): what it computes."""
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        body = getattr(node, 'body', None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
+                and isinstance(body[0].value, ast.Constant) \
+                and isinstance(body[0].value.value, str):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree)
+
+
 def code_version() -> str:
-    """SHA-256 of the Python sources of :data:`RESULT_PACKAGES` (what makes the results)."""
+    """SHA-256 of the code of every module that makes a cell's records.
+
+    Those are the modules of :data:`RESULT_PACKAGES` the batch engine imports (not the nodes,
+    not the table's statistics, :data:`TABLE_MODULES`), compared by their syntax trees without
+    docstrings or comments: a change of wording keeps the finished cells, a change of code
+    reruns them."""
     import importlib
+    for name in ('cr_study.batch', 'cr_sim.trial', 'cr_vision.blobs', 'cr_vision.visual_state'):
+        importlib.import_module(name)      # the batch engine, with its rendered-vision path
     h = hashlib.sha256()
-    for name in RESULT_PACKAGES:
-        root = Path(importlib.import_module(name).__file__).resolve().parent
-        for path in sorted(root.rglob('*.py')):
-            h.update(f'{name}/{path.relative_to(root)}\n'.encode())
-            h.update(path.read_bytes())
+    for name in sorted(sys.modules):
+        module = sys.modules[name]
+        if name.split('.')[0] not in RESULT_PACKAGES or name in TABLE_MODULES \
+                or not getattr(module, '__file__', None):
+            continue
+        h.update(f'{name}\n'.encode())
+        h.update(_code_text(Path(module.__file__)).encode())
     return h.hexdigest()
 
 
