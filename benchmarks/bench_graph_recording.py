@@ -19,7 +19,7 @@ from pathlib import Path
 def one_run(run_dir: Path, trials: int, seed: int, record: bool) -> dict:
     from cr_interfaces.msg import TrialEvent
 
-    from cr_bag import bag
+    from cr_bag.reader import open_bag
     from cr_bringup.graph import graph_nodes
     from cr_bringup.graph_run import GraphRun
 
@@ -37,9 +37,9 @@ def one_run(run_dir: Path, trials: int, seed: int, record: bool) -> dict:
     wall = times[TrialEvent.END, trials - 1] - times[TrialEvent.START, 0]
     result = {'steps': steps, 'wall': wall, 'steps_per_s': steps / wall}
     if record:
-        info = bag.BagReader(run_dir / 'bag').info()
-        result.update(bag_MB=info.size / 1e6, messages=info.message_count,
-                      bag_MB_per_1000_steps=info.size / 1e6 * 1000 / steps)
+        info = open_bag(run_dir / 'bag').get_metadata()
+        result.update(bag_MB=info.bag_size / 1e6, messages=info.message_count,
+                      bag_MB_per_1000_steps=info.bag_size / 1e6 * 1000 / steps)
     return result
 
 

@@ -4,7 +4,7 @@ A representative step of the lockstep graph (200 ms): /clock; per robot a 160x12
 camera image (rendered by cr_sim.camera at moving poses), its Blobs, VisualState, Decision
 (12 Q-values), WheelVelocities and ground-truth PoseStamped; a TrialEvent every 50 steps.
 
-1. size: the stream written with cr_bag.bag.BagWriter (zstd chunks), per 1000 steps;
+1. size: the stream written with cr_bag.writer.SequentialWriter (zstd chunks), per 1000 steps;
 2. throughput: the same stream published as fast as this process can, over DDS, to a
    ``recorder`` process; received messages and MB per second of the recorder (from the log
    times it stamped), and how many were lost.
@@ -84,16 +84,18 @@ def type_of(msg) -> str:
 def bench_size(steps: int, tmp: Path) -> dict:
     from rclpy.serialization import serialize_message
 
-    from cr_bag import bag
+    from cr_bag.schema import StorageOptions, TopicMetadata, qos_profile
+    from cr_bag.writer import SequentialWriter
     stream = [[(topic, type_of(m), serialize_message(m)) for topic, m in msgs]
               for msgs in step_messages(steps)]
     raw = sum(len(d) for msgs in stream for _, _, d in msgs)
     n = sum(len(msgs) for msgs in stream)
     t0 = time.perf_counter()
-    with bag.BagWriter(tmp / 'size') as w:
+    with SequentialWriter() as w:
+        w.open(StorageOptions(str(tmp / 'size')))
         for k, msgs in enumerate(stream):
             for topic, type_name, data in msgs:
-                w.add_topic(topic, type_name, [bag.qos_profile()])
+                w.create_topic(TopicMetadata(0, topic, type_name, 'cdr', [qos_profile()]))
                 w.write(topic, data, k * 200_000_000)
     wall = time.perf_counter() - t0
     size = sum(f.stat().st_size for f in (tmp / 'size').iterdir())
@@ -107,7 +109,7 @@ def bench_recorder(steps: int, tmp: Path) -> dict:
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
 
-    from cr_bag import bag
+    from cr_bag.reader import open_bag
     from cr_common.processes import ProcessGroup, claim_domain_id, ros_args
 
     claim_domain_id()
@@ -140,15 +142,19 @@ def bench_recorder(steps: int, tmp: Path) -> dict:
         group.kill('recorder', signal.SIGINT)
         node.destroy_node()
         rclpy.shutdown()
-    times = [m.log_time for m in bag.BagReader(out).messages()]
+    times, cdr_bytes = [], 0
+    reader = open_bag(out)
+    while reader.has_next():
+        _, data, log_time = reader.read_next()
+        times.append(log_time)
+        cdr_bytes += len(data)
     recorded = len(times)
     span = (max(times) - min(times)) / 1e9 if times else math.nan
     size = sum(f.stat().st_size for f in out.iterdir())
     return {'sent': sent, 'recorded': recorded, 'lost': sent - recorded,
             'publish_wall_s': publish_wall, 'recorder_span_s': span,
             'recorder_msgs_per_s': recorded / span, 'recorder_steps_per_s': steps / span,
-            'recorder_MB_per_s': sum(len(m.data) for m in bag.BagReader(out).messages())
-            / 1e6 / span, 'bag_MB': size / 1e6}
+            'recorder_MB_per_s': cdr_bytes / 1e6 / span, 'bag_MB': size / 1e6}
 
 
 def main() -> int:
@@ -163,7 +169,7 @@ def main() -> int:
               f'{size["raw_MB"]:.1f} MB of CDR')
         print(f'bag size: {size["bag_MB_per_1000_steps"]:.2f} MB per 1000 steps '
               f'(zstd chunks; {size["raw_MB"] / size["bag_MB"]:.1f}x smaller than the CDR)')
-        print(f'BagWriter alone: {size["writer_steps_per_s"]:.0f} steps/s, '
+        print(f'SequentialWriter alone: {size["writer_steps_per_s"]:.0f} steps/s, '
               f'{size["writer_msgs_per_s"]:.0f} msg/s')
         rec = bench_recorder(args.steps, Path(d))
         print(f'recorder node: {rec["recorded"]}/{rec["sent"]} messages recorded '

@@ -3,7 +3,7 @@
 <package format="3">
   <name>cr_bag</name>
   <version>0.2.0</version>
-  <description>rosbag2-compatible MCAP bags without rosbag2: writer, reader, reindex, info; the recorder and replay nodes and the cr_bag command.</description>
+  <description>rosbag2-compatible MCAP bags without rosbag2, with rosbag2_py's Python API: schema, writer, reader, reindex, info, analysis; the recorder and replay nodes and the cr_bag command.</description>
   <maintainer email="cyber-rodent@users.noreply.github.com">Cyber Rodent ROS 2 developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,7 +11,6 @@
   <exec_depend>cr_common</exec_depend>
   <exec_depend>cr_sim</exec_depend>
   <exec_depend>cr_study</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
@@ -19,6 +18,7 @@
   <!-- mcap and mcap-ros2-support come from PyPI (requirements/python.txt); rosdep has no key -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>cr_interfaces</test_depend>
+  <test_depend>rcl_interfaces</test_depend>
   <test_depend>std_msgs</test_depend>
 
   <export>

@@ -1,4 +1,4 @@
-"""recorder: records topics of the graph into a rosbag2-compatible MCAP bag (cr_bag.bag).
+"""recorder: records topics of the graph into a rosbag2-compatible MCAP bag (cr_bag.writer).
 
 Our own ``ros2 bag record -s mcap`` for machines without rosbag2. Every ``discovery_period``
 it lists the graph's topics, and subscribes to each new one that is selected -- ``topics``
@@ -25,7 +25,9 @@ Parameters:
 
 SIGINT or SIGTERM close the bag (summary, metadata.yaml) and exit 0, after writing what the
 subscriptions still hold (the messages already received, until none came for
-``DRAIN_QUIET`` s).
+``DRAIN_QUIET`` s). When the bag cannot be written (a full disk), recording stops: the bag is
+closed with what it holds if at all possible (else left readable up to its last chunk), and
+the node exits 1 with one line naming the cause ("No space left on device").
 
     ros2 run cr_bag recorder --ros-args -p output:=bags/run1 -p 'exclude:=[/rosout]'
 """
@@ -38,14 +40,16 @@ import time
 
 import rclpy
 import rclpy.logging
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from cr_bag import bag
-from cr_common.node import run
+from cr_bag.schema import (DEFAULT_CHUNK_SIZE, MESSAGE_ENCODING, BagError, StorageOptions,
+                           TopicMetadata, cdr_stamp, duration_dict, header_first, qos_profile,
+                           run_custom_data, split_type_name)
+from cr_bag.writer import SequentialWriter, default_bag_name
+from cr_common.node import float_param, int_param, param, run
 
 #: Depth of the recorder's subscriptions (history does not affect QoS compatibility).
 RECORD_DEPTH = 1000
@@ -57,23 +61,23 @@ DRAIN_LIMIT = 5.0
 
 def import_message_type(type_name: str):
     """The Python class of ``pkg/msg/Type`` (or ``pkg/srv/Type_Event``...)."""
-    pkg, ns, name = bag.split_type_name(type_name)
+    pkg, ns, name = split_type_name(type_name)
     try:
         return getattr(importlib.import_module(f'{pkg}.{ns}'), name)
     except (ImportError, AttributeError):
-        raise bag.BagError(f'message type {type_name} is not installed '
-                           f'(source the workspace that builds {pkg})') from None
+        raise BagError(f'message type {type_name} is not installed '
+                       f'(source the workspace that builds {pkg})') from None
 
 
 def qos_dict(qos: QoSProfile) -> dict:
     """An rclpy QoS profile as the bag's ``offered_qos_profiles`` entry (names in lowercase)."""
-    return bag.qos_profile(
+    return qos_profile(
         reliability=qos.reliability.name.lower(), durability=qos.durability.name.lower(),
         history=qos.history.name.lower(), depth=qos.depth,
-        deadline=bag.duration_dict(qos.deadline.nanoseconds),
-        lifespan=bag.duration_dict(qos.lifespan.nanoseconds),
+        deadline=duration_dict(qos.deadline.nanoseconds),
+        lifespan=duration_dict(qos.lifespan.nanoseconds),
         liveliness=qos.liveliness.name.lower(),
-        liveliness_lease_duration=bag.duration_dict(qos.liveliness_lease_duration.nanoseconds),
+        liveliness_lease_duration=duration_dict(qos.liveliness_lease_duration.nanoseconds),
         avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
 
 
@@ -91,11 +95,9 @@ def request_qos(offered) -> QoSProfile:
                       else DurabilityPolicy.VOLATILE)
 
 
-def string_list(node: Node, name: str) -> list:
-    """A string-array parameter; unset or ``[]`` on the command line is the empty list."""
-    param = node.get_parameter_or(name, None)
-    value = param.value if param is not None else None
-    return [v for v in (value or []) if v]
+def string_list(node: Node, name: str, description: str) -> list:
+    """Declare a string-array parameter; unset or ``[]`` on the command line is the empty list."""
+    return [v for v in (param(node, name, Parameter.Type.STRING_ARRAY, description) or []) if v]
 
 
 class Recorder(Node):
@@ -103,45 +105,39 @@ class Recorder(Node):
 
     def __init__(self):
         super().__init__('recorder')
-        self.declare_parameter('output', '', ParameterDescriptor(
-            description='bag directory; default bags/rosbag2_<date-time>'))
-        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            description='topics to record (exact names); empty = every topic'))
-        self.declare_parameter('exclude', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            description='regexes (full match) of topics not to record'))
-        self.declare_parameter('run_info', '', ParameterDescriptor(
-            description='JSON object: the run parameters and seed, stored in the bag'))
-        self.declare_parameter('chunk_size', bag.DEFAULT_CHUNK_SIZE, ParameterDescriptor(
-            description='bytes of messages per compressed chunk',
-            integer_range=[IntegerRange(from_value=1024, to_value=1 << 30)]))
-        self.declare_parameter('flush_period', 1.0, ParameterDescriptor(
-            description='s; the chunk in progress is written at least this often',
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=3600.0)]))
-        self.declare_parameter('discovery_period', 0.5, ParameterDescriptor(
-            description='s between looks at the graph for new topics',
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
-
-        output = self.get_parameter('output').value or os.path.join(
-            'bags', bag.default_bag_name())
-        self.topics = set(string_list(self, 'topics'))
+        output = param(self, 'output', '', 'bag directory; default bags/rosbag2_<date-time>') \
+            or os.path.join('bags', default_bag_name())
+        self.topics = set(string_list(self, 'topics',
+                                      'topics to record (exact names); empty = every topic'))
+        exclude = string_list(self, 'exclude', 'regexes (full match) of topics not to record')
+        text = param(self, 'run_info', '',
+                     'JSON object: the run parameters and seed, stored in the bag')
+        chunk_size = int_param(self, 'chunk_size', DEFAULT_CHUNK_SIZE, 1024, 1 << 30,
+                               'bytes of messages per compressed chunk')
+        flush_period = float_param(self, 'flush_period', 1.0, 0.05, 3600.0,
+                                   's; the chunk in progress is written at least this often')
+        discovery_period = float_param(self, 'discovery_period', 0.5, 0.01, 60.0,
+                                       's between looks at the graph for new topics')
         try:
-            self.exclude = [re.compile(x) for x in string_list(self, 'exclude')]
+            self.exclude = [re.compile(x) for x in exclude]
         except re.error as err:
-            raise bag.BagError(f'bad exclude regex: {err}') from None
-        text = self.get_parameter('run_info').value
+            raise BagError(f'bad exclude regex: {err}') from None
         try:
             run_info = json.loads(text) if text else None
         except ValueError as err:
-            raise bag.BagError(f'run_info is not JSON: {err}') from None
+            raise BagError(f'run_info is not JSON: {err}') from None
         self.sim_time = self.get_parameter('use_sim_time').value
-        self.writer = bag.BagWriter(output, chunk_size=self.get_parameter('chunk_size').value,
-                                    run_info=run_info)
+        self.writer = SequentialWriter(chunk_size=chunk_size)
+        self.writer.open(StorageOptions(output, custom_data={} if run_info is None
+                                        else run_custom_data(run_info)))
+        self.done = False
+        self.exit_code = 0
         self._subscriptions_by_topic = {}
         self._skipped = set()
         self.get_logger().info(f'recording to {self.writer.path} '
                                f'({"all topics" if not self.topics else sorted(self.topics)})')
-        self.create_timer(self.get_parameter('discovery_period').value, self.discover)
-        self.create_timer(self.get_parameter('flush_period').value, self.writer.flush)
+        self.create_timer(discovery_period, self.discover)
+        self.create_timer(flush_period, lambda: self.guarded(self.writer.flush))
         self.discover()
 
     def selected(self, topic: str) -> bool:
@@ -169,27 +165,41 @@ class Recorder(Node):
             return  # only subscribers so far: look again later
         try:
             msg_type = import_message_type(type_name)
-            self.writer.add_topic(topic, type_name, [qos_dict(q) for q in offered])
-        except bag.BagError as err:
+            self.writer.create_topic(TopicMetadata(0, topic, type_name, MESSAGE_ENCODING,
+                                                   [qos_dict(q) for q in offered]))
+        except BagError as err:
             self.get_logger().error(f'not recording {topic}: {err}')
             self._skipped.add(topic)
             return
-        stamped = self.sim_time and bag.header_first(
-            self.writer.definitions[self.writer.topics[topic].type])
+        stamped = self.sim_time and header_first(
+            self.writer.definitions[self.writer.topics[topic].topic_metadata.type])
         self._subscriptions_by_topic[topic] = self.create_subscription(
             msg_type, topic, lambda data, info: self.on_message(topic, stamped, data, info),
             request_qos(offered), raw=True)
         self.get_logger().info(f'recording {topic} [{type_name}]')
 
     def on_message(self, topic: str, stamped: bool, data: bytes, info: dict) -> None:
+        if self.done:
+            return
         publish_time = info.get('source_timestamp') or time.time_ns()
         if not self.sim_time:
             log_time = info.get('received_timestamp') or time.time_ns()
         elif stamped:
-            log_time = bag.cdr_stamp(data)
+            log_time = cdr_stamp(data)
         else:
             log_time = self.get_clock().now().nanoseconds
-        self.writer.write(topic, data, log_time, publish_time)
+        self.guarded(lambda: self.writer.write(topic, data, log_time, publish_time))
+
+    def guarded(self, write) -> None:
+        """Run a write of the bag; if the bag cannot be written, stop recording (exit 1)."""
+        if self.done:
+            return
+        try:
+            write()
+        except BagError as err:    # the writer has closed the bag as well as it could
+            print(f'recorder: error: {err}; recording stopped', file=sys.stderr, flush=True)
+            self.done = True
+            self.exit_code = 1
 
     def drain(self) -> None:
         """Write the messages the subscriptions hold but have not handed over yet."""
@@ -206,20 +216,22 @@ class Recorder(Node):
                 count, quiet_since = self.writer.message_count, time.monotonic()
         executor.remove_node(self)
 
-    def on_shutdown(self) -> dict:
+    def on_shutdown(self) -> None:
         """Called by :func:`cr_common.node.run` after SIGINT/SIGTERM: drain, close."""
+        if self.done:              # stopped by a write that failed: the bag is closed
+            return
         self.drain()
-        meta = self.writer.close()
-        rclpy.logging.get_logger('recorder').info(
-            f'closed {self.writer.path}: {meta["message_count"]} messages on '
-            f'{len(meta["topics_with_message_count"])} topics')
-        return meta
+        self.guarded(self.writer.close)
+        if not self.done:
+            rclpy.logging.get_logger('recorder').info(
+                f'closed {self.writer.path}: {self.writer.message_count} messages on '
+                f'{len(self.writer.topics)} topics')
 
 
 def main(args=None):
     try:
         return run(Recorder, args)
-    except bag.BagError as err:
+    except BagError as err:
         print(f'recorder: error: {err}', file=sys.stderr)
         return 1
 

@@ -27,16 +27,16 @@ import sys
 import time
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from cr_bag import bag
+from cr_bag.reader import open_bag
 from cr_bag.recorder_node import import_message_type, string_list
+from cr_bag.schema import BagError, StorageFilter
+from cr_common.node import ParameterError, float_param, int_param, param
 
 MIN_VOLATILE_DEPTH = 100
 
@@ -61,7 +61,7 @@ def parse_remaps(items) -> dict:
     for item in items:
         src, sep, dst = item.partition(':=')
         if not sep or not src or not dst:
-            raise bag.BagError(f"remap entries must read 'from:=to', got {item!r}")
+            raise BagError(f"remap entries must read 'from:=to', got {item!r}")
         remaps[src] = dst
     return remaps
 
@@ -71,40 +71,30 @@ class Replay(Node):
 
     def __init__(self):
         super().__init__('replay')
-        self.declare_parameter('bag', '', ParameterDescriptor(description='bag to play'))
-        self.declare_parameter('rate', 1.0, ParameterDescriptor(
-            description='time scale; 0 = as fast as possible',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)]))
-        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            description='topics to play (exact names); empty = all'))
-        self.declare_parameter('exclude', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            description='regexes (full match) of topics not to play'))
-        self.declare_parameter('remap', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            description="'from:=to' topic renames"))
-        self.declare_parameter('loop', False)
-        self.declare_parameter('clock', False, ParameterDescriptor(
-            description='publish /clock from the log times of the bag'))
-        self.declare_parameter('wait_for_subscribers', 0, ParameterDescriptor(
-            description='subscriptions every publisher waits for before playing'))
-        self.declare_parameter('wait_timeout', 30.0, ParameterDescriptor(
-            description='s to wait for those subscriptions at most'))
-
-        path = self.get_parameter('bag').value
-        if not path:
-            raise bag.BagError('no bag given: -p bag:=<directory>')
-        self.reader = bag.BagReader(path)
-        self.rate = float(self.get_parameter('rate').value)
-        self.loop = bool(self.get_parameter('loop').value)
-        self.clock = bool(self.get_parameter('clock').value)
-        wanted = set(string_list(self, 'topics'))
+        self.path = param(self, 'bag', '', 'bag to play')
+        self.rate = float_param(self, 'rate', 1.0, 0.0, 1e6, 'time scale; 0 = as fast as possible')
+        wanted = set(string_list(self, 'topics', 'topics to play (exact names); empty = all'))
+        exclude = string_list(self, 'exclude', 'regexes (full match) of topics not to play')
+        remap = string_list(self, 'remap', "'from:=to' topic renames")
+        self.loop = bool(param(self, 'loop', False, 'play again from the start at the end'))
+        self.clock = bool(param(self, 'clock', False,
+                                'publish /clock from the log times of the bag'))
+        self.subscribers = int_param(self, 'wait_for_subscribers', 0, 0, 10_000,
+                                     'subscriptions every publisher waits for before playing')
+        self.wait_timeout = float_param(self, 'wait_timeout', 30.0, 0.0, 86_400.0,
+                                        's to wait for those subscriptions at most')
+        if not self.path:
+            raise BagError('no bag given: -p bag:=<directory>')
+        self.reader = open_bag(self.path)
         try:
-            exclude = [re.compile(x) for x in string_list(self, 'exclude')]
+            exclude = [re.compile(x) for x in exclude]
         except re.error as err:
-            raise bag.BagError(f'bad exclude regex: {err}') from None
-        remaps = parse_remaps(string_list(self, 'remap'))
+            raise BagError(f'bad exclude regex: {err}') from None
+        remaps = parse_remaps(remap)
 
         self.publishers_by_topic = {}
-        for info in self.reader.topics().values():
+        recorded = self.reader.get_all_topics_and_types()
+        for info in recorded:
             if wanted and info.name not in wanted:
                 continue
             if any(x.fullmatch(info.name) for x in exclude):
@@ -115,17 +105,17 @@ class Replay(Node):
             self.publishers_by_topic[info.name] = self.create_publisher(
                 msg_type, remaps.get(info.name, info.name),
                 publisher_qos(info.offered_qos_profiles))
-        absent = wanted - set(self.reader.topics())
+        absent = wanted - {info.name for info in recorded}
         if absent:
             self.get_logger().warning(f'not in the bag: {sorted(absent)}')
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) if self.clock else None
         self.published = 0
 
     def wait_for_subscribers(self) -> bool:
-        needed = int(self.get_parameter('wait_for_subscribers').value)
+        needed = self.subscribers
         if needed <= 0:
             return True
-        deadline = time.monotonic() + float(self.get_parameter('wait_timeout').value)
+        deadline = time.monotonic() + self.wait_timeout
         pubs = list(self.publishers_by_topic.values())
         while rclpy.ok() and time.monotonic() < deadline:
             if all(p.get_subscription_count() >= needed for p in pubs):
@@ -140,21 +130,24 @@ class Replay(Node):
         first = None
         start = time.monotonic()
         last_clock = None
-        for msg in self.reader.messages(self.publishers_by_topic):
+        self.reader = open_bag(self.path)
+        self.reader.set_filter(StorageFilter(topics=list(self.publishers_by_topic)))
+        while self.publishers_by_topic and self.reader.has_next():
+            topic, data, log_time = self.reader.read_next()
             if not rclpy.ok():
                 return
             if first is None:
-                first = msg.log_time
+                first = log_time
             if self.rate > 0:
-                due = start + (msg.log_time - first) / 1e9 / self.rate
+                due = start + (log_time - first) / 1e9 / self.rate
                 while rclpy.ok() and time.monotonic() < due:
                     time.sleep(min(0.1, due - time.monotonic()))
-            if self.clock_pub is not None and msg.log_time != last_clock:
+            if self.clock_pub is not None and log_time != last_clock:
                 stamp = Clock()
-                stamp.clock.sec, stamp.clock.nanosec = divmod(msg.log_time, 1_000_000_000)
+                stamp.clock.sec, stamp.clock.nanosec = divmod(log_time, 1_000_000_000)
                 self.clock_pub.publish(stamp)
-                last_clock = msg.log_time
-            self.publishers_by_topic[msg.topic].publish(msg.data)
+                last_clock = log_time
+            self.publishers_by_topic[topic].publish(data)
             self.published += 1
         if self.reader.problem:
             self.get_logger().warning(self.reader.problem)
@@ -167,7 +160,7 @@ class Replay(Node):
                 break
         for pub in self.publishers_by_topic.values():
             pub.wait_for_all_acked(Duration(seconds=5.0))
-        self.get_logger().info(f'replayed {self.published} messages from {self.reader.path}')
+        self.get_logger().info(f'replayed {self.published} messages from {self.path}')
 
 
 def main(args=None):
@@ -177,9 +170,12 @@ def main(args=None):
         node = Replay()
         node.play()
         return 0
-    except bag.BagError as err:
+    except BagError as err:
         print(f'replay: error: {err}', file=sys.stderr)
         return 1
+    except ParameterError as err:
+        print(f'[FATAL] invalid {err}', file=sys.stderr)
+        return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     finally:

@@ -8,8 +8,10 @@ import pytest
 from rclpy.serialization import serialize_message
 
 from cr_interfaces.msg import TrialBooks, TrialEvent
-from cr_bag import bag
-from cr_bag.cli import analyze, condition_of, trial_records
+from cr_bag.analysis import analyze, condition_of, trial_records
+from cr_bag.reader import open_bag
+from cr_bag.schema import StorageOptions, TopicMetadata, qos_profile, run_custom_data
+from cr_bag.writer import SequentialWriter
 from cr_common.processes import find_executable
 
 TRIALS = 25
@@ -28,10 +30,12 @@ def synthetic_run(path, trials=TRIALS, run_info=None):
     Trial k lasts k + 3 steps; every third is truncated, the others mated; the learners'
     books: the sender lost vision once in odd trials, both saw the face in k + 1 cells.
     """
-    w = bag.BagWriter(path, run_info=run_info)
+    w = SequentialWriter()
+    w.open(StorageOptions(str(path), custom_data=run_custom_data(run_info) if run_info else {}))
     for topic, cls in (('/trial_event', TrialEvent), ('/cr1/learner/trial', TrialBooks),
                        ('/cr2/learner/trial', TrialBooks)):
-        w.add_topic(topic, f'cr_interfaces/msg/{cls.__name__}', [bag.qos_profile()])
+        w.create_topic(TopicMetadata(0, topic, f'cr_interfaces/msg/{cls.__name__}', 'cdr',
+                                     [qos_profile()]))
 
     def put(topic, msg, ns):
         w.write(topic, serialize_message(msg), ns)
@@ -68,7 +72,7 @@ def synthetic_run(path, trials=TRIALS, run_info=None):
 
 def test_trial_records_from_a_bag(tmp_path):
     expected = synthetic_run(tmp_path / 'run')
-    records = trial_records(bag.BagReader(tmp_path / 'run'))
+    records = trial_records(open_bag(tmp_path / 'run'))
     assert len(records) == TRIALS
     cumulative = [0.0, 0.0]
     for r, e in zip(records, expected):
@@ -88,15 +92,17 @@ def test_trial_records_from_a_bag(tmp_path):
 def test_a_trial_without_both_books_ends_the_records(tmp_path):
     synthetic_run(tmp_path / 'run', trials=4)
     path = tmp_path / 'cut'
-    reader = bag.BagReader(tmp_path / 'run')
-    w = bag.BagWriter(path)
-    for name, topic in reader.topics().items():
-        w.add_topic(name, topic.type, topic.offered_qos_profiles)
-    for m, obj in reader.decoded():
-        if not (m.topic == '/cr2/learner/trial' and obj.trial == 2):
-            w.write(m.topic, m.data, m.log_time)
+    reader = open_bag(tmp_path / 'run')
+    w = SequentialWriter()
+    w.open(StorageOptions(str(path)))
+    for topic in reader.get_all_topics_and_types():
+        w.create_topic(topic)
+    while reader.has_next():
+        topic, data, t = reader.read_next()
+        if not (topic == '/cr2/learner/trial' and reader.decode(topic, data).trial == 2):
+            w.write(topic, data, t)
     w.close()
-    assert [int(r['trial']) for r in trial_records(bag.BagReader(path))] == [0, 1]
+    assert [int(r['trial']) for r in trial_records(open_bag(path))] == [0, 1]
 
 
 def test_analyze_writes_the_run_folder(tmp_path):

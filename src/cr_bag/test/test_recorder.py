@@ -1,4 +1,4 @@
-"""The recorder node in its own process, over real DDS, into a bag read back with cr_bag.bag."""
+"""The recorder node in its own process, over real DDS, into a bag read back with cr_bag."""
 import json
 import signal
 import time
@@ -9,7 +9,10 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from cr_interfaces.msg import VisualState
-from cr_bag import bag
+from cr_bag.reader import open_bag
+from cr_bag.reindex import Reindexer
+from cr_bag.schema import BagError, StorageOptions
+from cr_bag.writer import SequentialWriter
 from cr_common.link_check_node import MESSAGE_TYPES, sample_messages
 from cr_common.processes import ProcessGroup, ros_args
 
@@ -34,11 +37,19 @@ def start_recorder(group, name, output, **params):
              'the recorder to start')
 
 
+def messages(reader) -> list:
+    """(topic, CDR bytes, log time) of every message left in a reader."""
+    out = []
+    while reader.has_next():
+        out.append(reader.read_next())
+    return out
+
+
 def readable_count(path) -> int:
     """Messages readable so far from a bag being recorded (complete chunks only)."""
     try:
-        return sum(1 for _ in bag.BagReader(path).messages())
-    except bag.BagError:
+        return len(messages(open_bag(path)))
+    except BagError:
         return 0
 
 
@@ -60,26 +71,27 @@ def test_records_both_link_check_namespaces(tmp_path):
         assert group.processes['recorder'].returncode == 0, group.log_text('recorder')
         assert not {'/cr1', '/cr2'} & set(group.exited()), 'a link_check ended early'
 
-    reader = bag.BagReader(out)
-    info = reader.info()
+    reader = open_bag(out)
+    info = reader.get_metadata()
     assert info.closed and info.message_count == 2 * len(MESSAGE_TYPES)
-    assert info.run_info == RUN_INFO and reader.run_info() == RUN_INFO
-    topics = reader.topics()
+    assert info.run_info == RUN_INFO
+    topics = {t.topic_metadata.name: t for t in info.topics_with_message_count}
     for robot_id, ns in ((1, '/cr1'), (2, '/cr2')):
-        expected = sample_messages(robot_id)
         for msg_type in MESSAGE_TYPES:
             topic = topics[f'{ns}/link_check/{msg_type.__name__}']
-            assert topic.type == f'cr_interfaces/msg/{msg_type.__name__}'
+            assert topic.topic_metadata.type == f'cr_interfaces/msg/{msg_type.__name__}'
             assert topic.message_count == 1
-            assert topic.offered_qos_profiles[0]['durability'] == 'transient_local'
-            assert topic.type_description_hash.startswith('RIHS01_')
-    for msg in reader.messages():
-        robot_id = int(msg.topic[3])
-        msg_type = next(t for t in MESSAGE_TYPES if msg.topic.endswith('/' + t.__name__))
-        assert deserialize_message(msg.data, msg_type) == sample_messages(robot_id)[msg_type]
-        assert abs(msg.log_time - time.time_ns()) < 600e9  # receive time, wall clock
-    decoded = {m.topic: obj for m, obj in reader.decoded(['/cr2/link_check/IrFrame'])}
-    assert decoded['/cr2/link_check/IrFrame'].checksum == 0xDEADBEEF
+            assert topic.topic_metadata.offered_qos_profiles[0]['durability'] == \
+                'transient_local'
+            assert topic.topic_metadata.type_description_hash.startswith('RIHS01_')
+    while reader.has_next():
+        topic, data, log_time = reader.read_next()
+        robot_id = int(topic[3])
+        msg_type = next(t for t in MESSAGE_TYPES if topic.endswith('/' + t.__name__))
+        assert deserialize_message(data, msg_type) == sample_messages(robot_id)[msg_type]
+        assert abs(log_time - time.time_ns()) < 600e9  # receive time, wall clock
+        if topic == '/cr2/link_check/IrFrame':
+            assert reader.decode(topic, data).checksum == 0xDEADBEEF
 
 
 class Streamer:
@@ -125,22 +137,27 @@ def test_sigkill_leaves_a_readable_bag_that_reindex_rebuilds(tmp_path):
         streamer.close()
 
     assert not (out / 'metadata.yaml').exists()
-    reader = bag.BagReader(out)
-    assert not reader.closed
-    numbers = [deserialize_message(m.data, VisualState).header.stamp.sec
-               for m in reader.messages(['/stream/state'])]
-    assert numbers == list(range(len(numbers)))      # a prefix, in order, nothing skipped
-    assert 600 <= len(numbers) <= 650, len(numbers)
-    info = reader.info()
-    assert not info.closed and 'not closed' in info.problem
-    assert {t.name: t.message_count for t in info.topics}['/stream/state'] == len(numbers)
 
-    rebuilt = bag.reindex(out)
+    def numbers(reader):
+        return [deserialize_message(data, VisualState).header.stamp.sec
+                for topic, data, _ in messages(reader) if topic == '/stream/state']
+
+    reader = open_bag(out)
+    assert not reader.closed
+    recorded = numbers(reader)
+    assert recorded == list(range(len(recorded)))      # a prefix, in order, nothing skipped
+    assert 600 <= len(recorded) <= 650, len(recorded)
+    info = reader.get_metadata()
+    assert not info.closed and 'not closed' in info.problem and not info.damaged
+    assert {t.topic_metadata.name: t.message_count for t in info.topics_with_message_count}[
+        '/stream/state'] == len(recorded)
+
+    rebuilt = Reindexer().reindex(StorageOptions(str(out))).info
     assert rebuilt.closed and (out / 'metadata.yaml').is_file()
-    again = bag.BagReader(out)
-    assert [deserialize_message(m.data, VisualState).header.stamp.sec
-            for m in again.messages(['/stream/state'])] == numbers
-    assert again.topics()['/stream/state'].type == 'cr_interfaces/msg/VisualState'
+    again = open_bag(out)
+    assert numbers(again) == recorded
+    assert {t.name: t.type for t in again.get_all_topics_and_types()}['/stream/state'] == \
+        'cr_interfaces/msg/VisualState'
 
 
 def test_sigterm_closes_the_bag(tmp_path):
@@ -156,15 +173,17 @@ def test_sigterm_closes_the_bag(tmp_path):
             assert group.processes['recorder'].returncode == 0, group.log_text('recorder')
     finally:
         streamer.close()
-    info = bag.BagReader(out).info()
+    info = open_bag(out).get_metadata()
     assert info.closed
-    assert [t.name for t in info.topics] == ['/stream/state']
+    assert [t.topic_metadata.name for t in info.topics_with_message_count] == ['/stream/state']
     assert info.message_count == 100
 
 
 def test_refuses_to_overwrite_an_existing_bag(tmp_path):
     out = tmp_path / 'existing'
-    bag.BagWriter(out).close()
+    writer = SequentialWriter()
+    writer.open(StorageOptions(str(out)))
+    writer.close()
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     with ProcessGroup(tmp_path / 'logs') as group:
         group.start('recorder', 'cr_bag', 'recorder', ros_args(params={'output': str(out)}))

@@ -10,7 +10,8 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from cr_interfaces.msg import VisualState
-from cr_bag import bag
+from cr_bag.schema import StorageOptions, TopicMetadata, qos_profile
+from cr_bag.writer import SequentialWriter
 from cr_common.processes import ProcessGroup, ros_args
 
 pytestmark = pytest.mark.ros
@@ -26,9 +27,11 @@ def write_bag(path):
     Both reliable: counts are exact only when delivery is (best effort may drop the first
     messages while the subscriber side is still matching).
     """
-    w = bag.BagWriter(path)
-    w.add_topic('/a', 'std_msgs/msg/String', [bag.qos_profile()])
-    w.add_topic('/b', 'cr_interfaces/msg/VisualState', [bag.qos_profile()])
+    w = SequentialWriter()
+    w.open(StorageOptions(str(path)))
+    w.create_topic(TopicMetadata(0, '/a', 'std_msgs/msg/String', 'cdr', [qos_profile()]))
+    w.create_topic(TopicMetadata(0, '/b', 'cr_interfaces/msg/VisualState', 'cdr',
+                                 [qos_profile()]))
     written = []
     for i in range(N):
         t = T0 + i * SPACING_NS

@@ -29,7 +29,8 @@ from typing import Optional
 
 import numpy as np
 
-from cr_bag.bag import BagReader, bag_files_in, format_summary
+from cr_bag.info import bag_files_in, format_summary
+from cr_bag.reader import open_bag
 from cr_bringup.graph import MODES, graph_nodes
 from cr_bringup.graph_run import GraphRun, NodeFailed
 from cr_common.processes import claim_domain_id
@@ -201,7 +202,7 @@ def main(argv=None) -> int:
             print(f'{condition}: {records.shape[1]} trials, {steps} steps in '
                   f'{time.monotonic() - tc:.1f} s wall', flush=True)
             if record:
-                info = BagReader(bag_dir(args.out, condition)).info()
+                info = open_bag(bag_dir(args.out, condition)).get_metadata()
                 print(f'{condition}: bag {format_summary(info)}', flush=True)
     except NodeFailed as err:
         print(f'experiment: FAILED: {err}', file=sys.stderr)

@@ -17,8 +17,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from cr_interfaces.msg import TrialEvent, VisualState
-from cr_bag import bag
 from cr_bag import cli as bag_tools
+from cr_bag.analysis import trial_records
+from cr_bag.reader import open_bag
+from cr_bag.schema import BagError, StorageFilter
 from cr_study.results import read_trials
 from cr_bringup.experiment import bag_dir, run_condition
 from cr_bringup.graph import graph_nodes
@@ -54,33 +56,34 @@ def recorded(tmp_path_factory):
     results = run_condition('macros', TRIALS, SEED, 'lockstep', out, record=True,
                             progress=False, timeout=900)
     path = bag_dir(out, 'macros')
-    reader = bag.BagReader(path)
-    topics = reader.topics()
+    reader = open_bag(path)
     events, diagnostics = [], {}
     copies = defaultdict(lambda: defaultdict(list))   # topic -> stamp -> [CDR bytes]
-    for msg, obj in reader.decoded():
-        assert msg.schema.name == topics[msg.topic].type
-        if msg.topic == '/trial_event':
+    while reader.has_next():
+        topic, data, _ = reader.read_next()
+        obj = reader.decode(topic, data)
+        if topic == '/trial_event':
             events.append(obj)
-        elif msg.topic == '/diagnostics':
+        elif topic == '/diagnostics':
             diagnostics.update({s.name: {kv.key: kv.value for kv in s.values}
                                 for s in obj.status})
-        elif msg.topic == '/clock':
-            copies[msg.topic][stamp_ns(obj.clock)].append(msg.data)
-        elif msg.topic in PER_STEP and not getattr(obj, 'watchdog', False):
-            copies[msg.topic][stamp_ns(obj.header.stamp)].append(msg.data)
-    return {'out': out, 'path': path, 'results': results, 'reader': reader, 'events': events,
-            'simulator': diagnostics['/simulator'], 'copies': copies}
+        elif topic == '/clock':
+            copies[topic][stamp_ns(obj.clock)].append(data)
+        elif topic in PER_STEP and not getattr(obj, 'watchdog', False):
+            copies[topic][stamp_ns(obj.header.stamp)].append(data)
+    return {'out': out, 'path': path, 'results': results, 'info': reader.get_metadata(),
+            'events': events, 'simulator': diagnostics['/simulator'], 'copies': copies}
 
 
 def test_the_bag_is_closed_with_the_run_info_and_the_right_types(recorded):
-    info = recorded['reader'].info()
+    info = recorded['info']
     assert info.closed and info.storage_identifier == 'mcap'
     assert info.run_info == {'condition': 'macros', 'seed': SEED, 'experiment': 0,
                              'trials': TRIALS, 'mode': 'lockstep'}
-    topics = recorded['reader'].topics()
+    topics = {t.topic_metadata.name: t.topic_metadata.type
+              for t in info.topics_with_message_count}
     for topic, type_name in TYPES.items():
-        assert topics[topic].type == type_name, topic
+        assert topics[topic] == type_name, topic
 
 
 def test_every_trial_has_its_start_and_end(recorded):
@@ -125,7 +128,8 @@ def test_cr_bag_analyze_gives_the_launchers_trial_records(recorded, tmp_path):
 def test_replayed_images_give_a_fresh_vision_node_the_recorded_states(recorded, tmp_path):
     """Only /cr1/camera/image_raw, at the recorded pace, into a vision node started alone."""
     images = set(recorded['copies']['/cr1/camera/image_raw'])
-    recorded_states = {t: s for t, s in _states(recorded['reader']).items() if t in images}
+    recorded_states = {t: s for t, s in _states(open_bag(recorded['path'])).items()
+                       if t in images}
     context = rclpy.Context()
     rclpy.init(context=context)
     node = Node('replay_listener', context=context)
@@ -171,9 +175,12 @@ def _fields(state) -> tuple:
 
 def _states(reader) -> dict:
     states = {}
-    for _, obj in reader.decoded(['/cr1/vision/state']):
-        fields = _fields(obj)
-        assert states.setdefault(stamp_ns(obj.header.stamp), fields) == fields
+    reader.set_filter(StorageFilter(topics=['/cr1/vision/state']))
+    while reader.has_next():
+        topic, data, _ = reader.read_next()
+        state = reader.decode(topic, data)
+        fields = _fields(state)
+        assert states.setdefault(stamp_ns(state.header.stamp), fields) == fields
     return states
 
 
@@ -189,20 +196,20 @@ def test_a_recorder_killed_during_a_run_leaves_a_bag_the_tools_read(tmp_path):
     finally:
         run.close()
     assert not (path / 'metadata.yaml').exists()
-    killed = bag.BagReader(path)
-    assert not killed.info().closed
+    killed = open_bag(path)
+    assert not killed.get_metadata().closed
     # read to its last complete chunk: at least the trial seen on disk before the kill
-    trials = [int(r['trial']) for r in bag_tools.trial_records(killed)]
+    trials = [int(r['trial']) for r in trial_records(killed)]
     assert trials[:1] == [0] and trials == list(range(len(trials))), trials
     assert bag_tools.main(['reindex', str(path)]) == 0
-    rebuilt = bag.BagReader(path)
+    rebuilt = open_bag(path)
     assert rebuilt.closed
-    assert [int(r['trial']) for r in bag_tools.trial_records(rebuilt)] == trials
+    assert [int(r['trial']) for r in trial_records(rebuilt)] == trials
 
 
 def _trials_on_disk(path) -> list:
     """The ended trials readable from a bag being written (its complete chunks)."""
     try:
-        return [int(r['trial']) for r in bag_tools.trial_records(bag.BagReader(path))]
-    except bag.BagError:
+        return [int(r['trial']) for r in trial_records(open_bag(path))]
+    except BagError:
         return []
