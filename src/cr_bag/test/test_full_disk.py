@@ -123,7 +123,7 @@ def test_reindex_on_a_full_disk_leaves_the_original_untouched(small_disk):
     assert sorted(p.name for p in small_disk.iterdir()) == ['bag']   # no copy left behind
 
 
-CHILD = textwrap.dedent('''
+CHILD = textwrap.dedent("""
     import resource, signal, sys
     import numpy as np
     from rclpy.serialization import serialize_message
@@ -146,7 +146,7 @@ CHILD = textwrap.dedent('''
     except BagError as err:
         print(f'writer: error: {err}', file=sys.stderr)
         sys.exit(1)
-''')
+""")
 
 
 def test_a_writer_that_cannot_close_leaves_a_bag_readable_to_its_last_chunk(tmp_path):
