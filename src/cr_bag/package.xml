@@ -3,16 +3,19 @@
 <package format="3">
   <name>cr_bag</name>
   <version>0.2.0</version>
-  <description>rosbag2-compatible MCAP bags without rosbag2, with rosbag2_py's Python API: schema, writer, reader, reindex, info, analysis; the recorder and replay nodes and the cr_bag command.</description>
+  <description>rosbag2-compatible MCAP bags without rosbag2, with rosbag2_py's Python API: schema, writer, reader, reindex, info, analysis, render; the recorder and replay nodes and the cr_bag command.</description>
   <maintainer email="cyber-rodent@users.noreply.github.com">Cyber Rodent ROS 2 developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>cr_common</exec_depend>
+  <exec_depend>cr_ir_link</exec_depend>
+  <exec_depend>cr_learner</exec_depend>
   <exec_depend>cr_sim</exec_depend>
   <exec_depend>cr_study</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <!-- mcap and mcap-ros2-support come from PyPI (requirements/python.txt); rosdep has no key -->

@@ -3,8 +3,9 @@
 Modules by role, all free of rclpy but the two nodes: ``schema`` (format constants, errors,
 option types, message definitions, QoS, CDR stamps), ``writer`` (SequentialWriter),
 ``reader`` (SequentialReader, the chunk-by-chunk walk), ``reindex`` (Reindexer), ``info``
-(BagInfo, metadata.yaml, ``ros2 bag info``'s layout), ``analysis`` (the results of bags);
-``recorder_node`` and ``replay_node``; ``cli`` (the ``cr_bag`` command).
+(BagInfo, metadata.yaml, ``ros2 bag info``'s layout), ``analysis`` (the results of bags),
+``render`` (trial videos and pictures); ``recorder_node`` and ``replay_node``; ``cli`` (the
+``cr_bag`` command).
 
 The package exports rosbag2_py's names, so that code written against rosbag2_py runs on these
 bags as ``import cr_bag as rosbag2_py``.

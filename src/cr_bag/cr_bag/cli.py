@@ -1,13 +1,14 @@
-"""cr_bag: inspect, analyse and repair recorded bags, without the graph (no rclpy).
+"""cr_bag: inspect, analyse, repair and render recorded bags, without the graph (no rclpy).
 
     cr_bag info BAG                 # like `ros2 bag info`, plus chunks, run info, damage
     cr_bag analyze BAG... --out DIR # the results (trials.csv, summary.json, figures) of bags
     cr_bag reindex BAG              # rebuild a bag whose recorder died, or that is damaged
+    cr_bag render BAG [--trials A-B] --out FILE.mp4   # trial videos (or --png DIR)
 
 ``info`` checks every chunk: a damaged bag is flagged, with what is lost (exit status 1).
 ``reindex`` keeps every intact chunk, reports what it could not keep, and replaces the bag
 only once the rebuilt copy reads back whole (``cr_bag.reindex``). ``analyze`` writes the run
-folder of bags (``cr_bag.analysis``).
+folder of bags (``cr_bag.analysis``); ``render`` draws trials (``cr_bag.render``).
 
 A thin shell: errors are one line on stderr and exit status 1 (2 for bad arguments).
 """
@@ -34,6 +35,27 @@ def _print_analysis(summary: dict) -> None:
         print(f'  {key}: {path}')
 
 
+def _render(args) -> None:
+    from cr_bag import render   # OpenCV and the world's geometry: only for this command
+    if args.png:
+        written = render.render_pngs(args.bag, args.png, args.trials)
+        print(f'wrote {len(written)} trajectory pictures in {args.png}')
+    else:
+        done = render.render_video(args.bag, args.out, args.trials, args.fps)
+        trials = done['trials']
+        print(f'wrote {done["out"]}: {done["frames"]} frames of {done["size"][0]}x'
+              f'{done["size"][1]} at {done["fps"]:g} fps, trials {trials[0]}-{trials[-1]}')
+
+
+def _trial_range(text):
+    """argparse type of --trials: (A, B)."""
+    from cr_bag.render import parse_trials
+    try:
+        return parse_trials(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog='cr_bag', description=__doc__.split('\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
@@ -47,6 +69,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument('--no-plots', action='store_true', help='only trials.csv and summary.json')
     p = sub.add_parser('reindex', help='rebuild a bag that was not closed, or is damaged')
     p.add_argument('bag')
+    p = sub.add_parser('render', help='trial videos (mp4) or trajectory pictures (--png)')
+    p.add_argument('bag')
+    p.add_argument('--trials', metavar='A-B', type=_trial_range,
+                   help='trials A to B (from 0; default all), or A')
+    out = p.add_mutually_exclusive_group(required=True)
+    out.add_argument('--out', metavar='FILE.mp4', help='the video to write')
+    out.add_argument('--png', metavar='DIR', help='one trajectory picture per trial, in DIR')
+    p.add_argument('--fps', type=float, default=10.0,
+                   help='video frames per second; one frame is one 200 ms step (default 10)')
     args = parser.parse_args(argv)
     try:
         if args.command == 'info':
@@ -56,8 +87,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if args.command == 'analyze':
             _print_analysis(analyze(args.bags, args.out, args.sender, args.receiver,
                                     plots=not args.no_plots))
-        else:
+        elif args.command == 'reindex':
             print('\n'.join(Reindexer().reindex(StorageOptions(args.bag)).lines()))
+        else:
+            _render(args)
     except BagError as err:
         print(f'cr_bag: error: {err}', file=sys.stderr)
         return 1

@@ -10,6 +10,7 @@ import signal
 import time
 from collections import defaultdict
 
+import cv2
 import numpy as np
 import pytest
 import rclpy
@@ -121,6 +122,17 @@ def test_cr_bag_analyze_gives_the_launchers_trial_records(recorded, tmp_path):
             np.testing.assert_array_equal(records[field], recorded['results'][field], field)
     ends = {e.trial: e for e in recorded['events'] if e.kind == TrialEvent.END}
     assert [int(r['steps']) for r in records[0]] == [ends[t].steps for t in range(TRIALS)]
+
+
+def test_cr_bag_render_draws_a_frame_per_step_of_the_recorded_trials(recorded, tmp_path):
+    out = tmp_path / 'trials.mp4'
+    assert bag_tools.main(['render', str(recorded['path']), '--trials', '1-3', '--out',
+                           str(out)]) == 0
+    ends = {e.trial: e.steps for e in recorded['events'] if e.kind == TrialEvent.END}
+    video = cv2.VideoCapture(str(out))
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == sum(ends[t] for t in (1, 2, 3))
+    assert (video.get(cv2.CAP_PROP_FRAME_WIDTH), video.get(cv2.CAP_PROP_FRAME_HEIGHT)) == \
+        (800, 552)
 
 
 def test_replayed_images_give_a_fresh_vision_node_the_recorded_states(recorded, tmp_path):

@@ -75,6 +75,8 @@ class IrProfile:
 SIMULATION_PROFILE = IrProfile()
 HARDWARE_PROFILE = IrProfile(emit_half_angle=math.pi / 6, accept_half_angle=math.pi / 6,
                              max_range=1.0, success_probability=0.7)
+#: The profiles by the name the simulator's ``ir_profile`` parameter gives them.
+PROFILES = {'simulation': SIMULATION_PROFILE, 'hardware': HARDWARE_PROFILE}
 
 
 @jit

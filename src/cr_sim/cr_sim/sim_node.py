@@ -57,7 +57,7 @@ from std_msgs.msg import Header
 from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                             int_param, ns_stamp, param, run, stamp_ns)
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
-from cr_ir_link.geometry import HARDWARE_PROFILE, SIMULATION_PROFILE
+from cr_ir_link.geometry import PROFILES
 from cr_sim.camera import CameraConfig
 from cr_sim.simulator import Simulator
 from cr_sim.trial import TaskConfig
@@ -66,7 +66,6 @@ from cr_sim.world import PLACEMENTS, WorldConfig
 #: /trial_event: reliable, volatile, deep enough that no observer misses an event.
 EVENT_QUEUE = 1000
 MODES = ('lockstep', 'realtime')
-IR_PROFILES = {'simulation': SIMULATION_PROFILE, 'hardware': HARDWARE_PROFILE}
 ROBOTS = (SENDER, RECEIVER)
 
 
@@ -86,7 +85,7 @@ class SimulatorNode(GraphNode):
             raise ParameterError(f"parameter 'robots' must name two namespaces, got {robots}")
         max_steps = int_param(self, 'max_steps_per_trial', 5000, 1, 10**9,
                               'control steps before a trial is ended as truncated')
-        profile = param(self, 'ir_profile', 'simulation', 'IR channel model', tuple(IR_PROFILES))
+        profile = param(self, 'ir_profile', 'simulation', 'IR channel model', tuple(PROFILES))
         placement = param(self, 'placement', 'uniform', 'placement between trials', PLACEMENTS)
         noise = float_param(self, 'image_noise', 0.0, 0.0, 255.0, 'std of Gaussian image noise')
         loss = float_param(self, 'vision_loss', 0.0, 0.0, 1.0, 'probability of a blank frame')
@@ -107,7 +106,7 @@ class SimulatorNode(GraphNode):
         self.camera_phase = float_param(self, 'camera_phase', 0.1, 0.0, 0.199,
                                         's, realtime: receiver camera lag behind the sender')
         task = TaskConfig(vision='rendered', max_steps_per_trial=max_steps,
-                          ir=IR_PROFILES[profile], world=WorldConfig(placement=placement),
+                          ir=PROFILES[profile], world=WorldConfig(placement=placement),
                           camera=CameraConfig(noise_std=noise, loss_probability=loss))
         self.sim = Simulator(task, seed, experiment, trials)
         self.max_speed = task.world.max_wheel_speed

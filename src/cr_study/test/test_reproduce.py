@@ -76,7 +76,7 @@ def test_ros_free():
     code = ('import sys, cr_sim.trial, cr_sim.simulator, cr_learner.agent, cr_study.batch, '
             'cr_study.plots, cr_study.claims, cr_study.results, cr_sim.pettingzoo_env, '
             'cr_study.reproduce, cr_bag.schema, cr_bag.writer, cr_bag.reader, cr_bag.reindex, '
-            'cr_bag.info, cr_bag.analysis, cr_bag.cli; '
+            'cr_bag.info, cr_bag.analysis, cr_bag.render, cr_bag.cli; '
             'assert not any(m == "rclpy" or m.startswith("rclpy.") for m in sys.modules)')
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, env=env,
