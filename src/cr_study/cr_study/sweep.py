@@ -13,6 +13,9 @@ A *spec* (YAML) lists what to run::
       placement.mode: [random_moves, none]
     combinations:             # explicit cells: mappings of keys
       - {world.arena_size: 1.5, camera.face_visible_half_angle: 0.5236}
+    grid:                     # a full factorial: a cell for every combination of values
+      learner.beta_max: [10.0, 100.0]
+      camera.loss_probability: [0.0, 0.03]
     conditions: [macros, no_macros]
 
 Every cell (the base, each factor value, each combination) is validated before anything
@@ -43,6 +46,7 @@ import ast
 import csv
 import dataclasses
 import hashlib
+import itertools
 import json
 import os
 import queue as queue_mod
@@ -56,6 +60,7 @@ from typing import Optional, Sequence
 import numpy as np
 import yaml
 
+from cr_common.robots import STEP_SECONDS
 from cr_sim.config import Config, load
 
 from . import claims as claims_mod
@@ -104,24 +109,59 @@ def _code_text(path: Path) -> str:
     return ast.dump(tree)
 
 
+#: The modules the batch engine starts from (with its rendered-vision path).
+ENGINE_MODULES = ('cr_study.batch', 'cr_sim.trial', 'cr_vision.blobs', 'cr_vision.visual_state')
+
+
+def _imported_modules(name: str) -> set:
+    """The modules of :data:`RESULT_PACKAGES` that module ``name`` imports anywhere in its
+    code (also inside functions), read from its source: whatever has been imported so far."""
+    import importlib.util
+    spec = importlib.util.find_spec(name)
+    package = name if spec.submodule_search_locations else name.rpartition('.')[0]
+    found = set()
+    for node in ast.walk(ast.parse(Path(spec.origin).read_text())):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = importlib.util.resolve_name('.' * node.level + (node.module or ''), package) \
+                if node.level else node.module
+            found.add(base)
+            found.update(f'{base}.{a.name}' for a in node.names)   # 'from pkg import module'
+    return {m for m in found if m.split('.')[0] in RESULT_PACKAGES and _is_module(m)}
+
+
+def _is_module(name: str) -> bool:
+    import importlib.util
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False                  # 'pkg.function': a name, not a module
+
+
 def code_version() -> str:
     """SHA-256 of the code of every module that makes a cell's records.
 
-    Those are the modules of :data:`RESULT_PACKAGES` the batch engine imports (not the nodes,
-    not the table's statistics, :data:`TABLE_MODULES`), compared by their syntax trees without
-    docstrings or comments: a change of wording keeps the finished cells, a change of code
-    reruns them."""
-    import importlib
-    for name in ('cr_study.batch', 'cr_sim.trial', 'cr_vision.blobs', 'cr_vision.visual_state'):
-        importlib.import_module(name)      # the batch engine, with its rendered-vision path
-    h = hashlib.sha256()
-    for name in sorted(sys.modules):
-        module = sys.modules[name]
-        if name.split('.')[0] not in RESULT_PACKAGES or name in TABLE_MODULES \
-                or not getattr(module, '__file__', None):
+    Those are the modules of :data:`RESULT_PACKAGES` that the batch engine's modules
+    (:data:`ENGINE_MODULES`) import, directly or not, read from their sources (not the nodes,
+    not the table's statistics, :data:`TABLE_MODULES`), and compared by their syntax trees
+    without docstrings or comments: a change of wording keeps the finished cells, a change of
+    code reruns them. The same sources give the same version whatever else has been
+    imported."""
+    import importlib.util
+    todo, seen = list(ENGINE_MODULES), set()
+    while todo:
+        name = todo.pop()
+        if name in seen or name in TABLE_MODULES:
             continue
+        seen.add(name)
+        todo += sorted(_imported_modules(name))
+        if '.' in name:
+            todo.append(name.rpartition('.')[0])     # a package's __init__ runs first
+    h = hashlib.sha256()
+    for name in sorted(seen):
         h.update(f'{name}\n'.encode())
-        h.update(_code_text(Path(module.__file__)).encode())
+        h.update(_code_text(Path(importlib.util.find_spec(name).origin)).encode())
     return h.hexdigest()
 
 
@@ -138,7 +178,7 @@ def read_spec(path: str) -> Spec:
         raise ValueError(f'{path}: {err.strerror or err}') from None
     except yaml.YAMLError as err:
         raise ValueError(f'{path}: not valid YAML: {err}') from None
-    known = {'runs', 'trials', 'seed', 'base', 'factors', 'combinations', 'conditions',
+    known = {'runs', 'trials', 'seed', 'base', 'factors', 'combinations', 'grid', 'conditions',
              'include_base'}
     unknown = sorted(set(data) - known)
     if unknown:
@@ -162,7 +202,13 @@ def read_spec(path: str) -> Spec:
             config = load(data={factor: value}, base=base)
             cells.append(Cell(f'{factor}={_value_text(value)}', factor, value, {factor: value},
                               config))
-    for i, combo in enumerate(data.get('combinations') or []):
+    grid = data.get('grid') or {}
+    if not isinstance(grid, dict) or any(not isinstance(v, list) or not v for v in grid.values()):
+        raise ValueError(f'{path}: grid: a mapping of keys to non-empty lists of values')
+    combinations = list(data.get('combinations') or [])
+    if grid:
+        combinations += [dict(zip(grid, v)) for v in itertools.product(*grid.values())]
+    for i, combo in enumerate(combinations):
         if not isinstance(combo, dict) or not combo:
             raise ValueError(f'{path}: combination {i}: a mapping of keys to values')
         cells.append(Cell('combination ' + ', '.join(f'{k}={_value_text(v)}'
@@ -276,11 +322,31 @@ def run_sweep(spec: Spec, out: str, workers: int = 0, ray_address=False, progres
     rows = write_table(out, spec, keys, n_boot)
     if plots:
         plot_sweep(out, spec, keys, rows)
+    steps, worker_seconds = _cost(cells_dir, keys)
     with open(Path(out) / 'sweep.json', 'w') as f:
         json.dump({'cells': len(keys), 'run_now': len(todo), 'wall_seconds': wall,
                    'runs': spec.runs, 'trials': spec.trials, 'seed': spec.seed,
-                   'code_version': version}, f, indent=1)
+                   'code_version': version,
+                   # every cell, also those of earlier runs: what the whole study cost
+                   'steps': steps, 'worker_seconds': worker_seconds,
+                   'steps_per_worker_second': steps / worker_seconds if worker_seconds else 0.0,
+                   'real_time_factor_per_worker':
+                       steps * STEP_SECONDS / worker_seconds if worker_seconds else 0.0},
+                  f, indent=1)
     return rows
+
+
+def _cost(cells_dir: Path, keys) -> tuple:
+    """(control steps, worker seconds) of the cells ``keys``: what the study cost."""
+    steps = worker_seconds = 0
+    for key in keys:
+        meta = json.loads((cells_dir / key / 'cell.json').read_text())
+        worker_seconds += meta['worker_seconds']
+        if 'steps' not in meta:           # a cell stored before cells counted their steps
+            meta['steps'] = sum(int(r['steps'].sum())
+                                for r in load_records(str(cells_dir / key)).values())
+        steps += meta['steps']
+    return steps, worker_seconds
 
 
 def _store_cell(path: Path, cell: Cell, spec: Spec, parts: list, version: str) -> None:
@@ -295,7 +361,8 @@ def _store_cell(path: Path, cell: Cell, spec: Spec, parts: list, version: str) -
     meta = {'name': cell.name, 'factor': cell.factor, 'value': cell.value,
             'changes': cell.changes, 'config': dict(cell.config), 'runs': spec.runs,
             'trials': spec.trials, 'seed': spec.seed, 'code_version': version,
-            'worker_seconds': sum(p[3] for p in parts)}
+            'worker_seconds': sum(p[3] for p in parts),
+            'steps': int(sum(int(r['steps'].sum()) for r in records.values()))}
     (path / 'cell.json').write_text(json.dumps(meta, indent=1, default=str))   # last: the mark
 
 

@@ -41,6 +41,25 @@ def test_cells_are_the_base_and_each_factor_value(local):
     assert spec.cells[2].config['trial.max_steps'] == 600        # the base is kept
 
 
+def test_a_grid_is_every_combination_of_its_values(tmp_path):
+    spec = tmp_path / 'spec.yaml'
+    spec.write_text('runs: 2\ntrials: 5\ninclude_base: false\n'
+                    'grid:\n  learner.beta_max: [10.0, 100.0]\n'
+                    '  camera.loss_probability: [0.0, 0.03, 0.1]\n')
+    cells = read_spec(str(spec)).cells
+    assert len(cells) == 6
+    assert {(c.config['learner.beta_max'], c.config['camera.loss_probability'])
+            for c in cells} == {(b, p) for b in (10.0, 100.0) for p in (0.0, 0.03, 0.1)}
+
+
+def test_the_study_counts_what_it_cost(local):
+    _, out = local
+    meta = json.loads((out / 'run' / 'sweep.json').read_text())
+    assert meta['steps'] > 5 * 2 * 3 * 20 and meta['worker_seconds'] > 0
+    assert meta['real_time_factor_per_worker'] == pytest.approx(
+        meta['steps'] * 0.2 / meta['worker_seconds'])
+
+
 def test_the_table_has_a_row_per_cell_and_condition_with_the_claims(local):
     _, out = local
     rows = table(out / 'run')
@@ -75,6 +94,7 @@ def test_ray_gives_the_same_table(local):
     ('combinations:\n  - {ir.range: 9.0}\n', 'ir.range: must be in [0.3, 2.0]'),
     ('runs: 0\n', 'runs must be an integer'),
     ('colour: red\n', 'unknown spec key'),
+    ('grid:\n  ir.range: []\n', 'grid: a mapping of keys'),
 ])
 def test_a_bad_spec_is_refused_before_anything_runs(tmp_path, capsys, bad, message):
     spec = tmp_path / 'spec.yaml'
