@@ -468,17 +468,19 @@ class Realtime:
         self.timing = [CommandTiming(), CommandTiming()]
         self.cameras = [None, None]
         self.last_ns = None
+        self.trial_start_ns = 0
         self.receiver_matings = None
 
+    def now_ns(self) -> int:
+        """The graph's time: the simulator makes it, so it reads it from the wall and the
+        factor, not from its own /clock (which reaches it late when the machine is busy)."""
+        return int((time.monotonic_ns() - self.wall_start) * self.factor)
+
     def publish_clock(self) -> None:
-        sim_ns = int((time.monotonic_ns() - self.wall_start) * self.factor)
-        self.clock_pub.publish(ClockMsg(clock=ns_stamp(sim_ns)))
+        self.clock_pub.publish(ClockMsg(clock=ns_stamp(self.now_ns())))
 
     def stamp(self):
-        return self.node.get_clock().now().to_msg()
-
-    def now_ns(self) -> int:
-        return self.node.get_clock().now().nanoseconds
+        return ns_stamp(self.now_ns())
 
     def advance(self) -> None:
         """Move the world from the last event to now with the commands in force."""
@@ -490,7 +492,9 @@ class Realtime:
     def start_trial(self) -> None:
         node = self.node
         self.latest = [(0.0, 0.0), (0.0, 0.0)]
-        self.last_ns = self.now_ns()
+        self.last_ns = self.trial_start_ns = self.now_ns()
+        for timing in self.timing:
+            timing.new_trial()
         self.cameras[SENDER] = node.create_timer(STEP_SECONDS, lambda: self.view(SENDER))
         receiver = node.create_timer(STEP_SECONDS, lambda: self.view(RECEIVER), autostart=False)
         self.cameras[RECEIVER] = receiver
@@ -529,7 +533,10 @@ class Realtime:
             v = self.node.valid_command(msg)
             if v is None:
                 return
-            self.timing[i].command(self.now_ns(), stamp_ns(msg.header.stamp))
+            stamp = stamp_ns(msg.header.stamp)
+            if self.node.phase == 'running' and stamp >= self.trial_start_ns:
+                # a control period of this trial, not a pause between two
+                self.timing[i].command(self.now_ns(), stamp)
         self.advance()
         self.latest[i] = v
 
@@ -563,6 +570,10 @@ class CommandTiming:
     def __init__(self, keep: int = 20000):
         self.latency_ns = deque(maxlen=keep)
         self.period_ns = deque(maxlen=keep)
+        self.last_ns = None
+
+    def new_trial(self) -> None:
+        """The pause between two trials is not a control period."""
         self.last_ns = None
 
     def command(self, now_ns: int, stamp_ns: int) -> None:
