@@ -20,6 +20,7 @@ setup(
     entry_points={
         'console_scripts': [
             'link_check = cr_common.link_check_node:main',
+            'fault_proxy = cr_common.fault_proxy_node:main',
         ],
     },
 )

@@ -18,6 +18,11 @@ results in the one schema of ``cr_study.results`` (``trials.csv``, ``summary.jso
 figures), then per condition the bag, the nodes' logs, parameters and checkpoints. The exit
 code is 0 when every node ran and stopped cleanly, 1 when a node failed (its log is printed)
 or a bag exists, 130 on Ctrl-C.
+
+``--fault [TOPIC:]drop=P,delay=S,jitter=S,duplicate=P`` (repeatable) puts message faults on
+every topic a node reads (or on one, ``/cr1/wheels/cmd:drop=0.2``), through a fault proxy
+(:mod:`cr_common.faults`); the lockstep graph retransmits what is lost (``--retransmit-after``)
+and gives the same trials as without faults.
 """
 from __future__ import annotations
 
@@ -30,8 +35,9 @@ from typing import Optional
 import numpy as np
 
 from cr_bag.bag import BagReader, bag_files_in, format_summary
-from cr_bringup.graph import MODES, graph_nodes
+from cr_bringup.graph import MODES, faultable_topics, graph_nodes
 from cr_bringup.graph_run import GraphRun, NodeFailed
+from cr_common.faults import parse_faults
 from cr_common.processes import claim_domain_id
 from cr_sim.config import Config, load
 from cr_study import results as results_mod
@@ -62,14 +68,17 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   record: bool = False, record_topics=(), progress: bool = True,
                   timeout: float = 0.0, params_file: Optional[Path] = None,
                   config: Optional[Config] = None, experiment: int = 0, on_record=None,
-                  problems: Optional[list] = None, real_time_factor: float = 1.0) -> np.ndarray:
+                  problems: Optional[list] = None, real_time_factor: float = 1.0,
+                  faults=None, fault_seed: int = 0,
+                  retransmit_after: Optional[float] = None) -> np.ndarray:
     """Run one condition's graph until ``trials`` trials have ended: its records (1, T).
 
     NodeFailed if a node fails. ``record``: to :func:`bag_dir` (``record_topics``: exact
     names, empty = all); an existing bag raises BagExists before anything starts. ``timeout``
     (s, 0 = none) bounds the whole run. A node that did not stop cleanly *after* the run
     completed is appended to ``problems`` when it is given (the results stand), else raises
-    NodeFailed."""
+    NodeFailed. ``faults``, ``fault_seed``, ``retransmit_after``: as
+    :func:`cr_bringup.graph.graph_nodes`."""
     if record:
         check_no_bag(out, [condition])
     run_dir = out / condition
@@ -78,7 +87,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     specs = graph_nodes(seed=seed, experiment=experiment, trials=trials, mode=mode,
                         use_macros=USE_MACROS[condition], config=config, run_dir=run_dir,
                         record=record, record_topics=record_topics, run_info=run_info,
-                        observers=1, real_time_factor=real_time_factor)
+                        observers=1, real_time_factor=real_time_factor, faults=faults,
+                        fault_seed=fault_seed, retransmit_after=retransmit_after)
     bar = _progress_bar(trials, condition, progress)
 
     def on_trial(record):
@@ -156,6 +166,13 @@ def parse_args(argv=None):
     p.add_argument('--timeout', type=float, default=0.0, help='s per condition (0 = none)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--fault', action='append', default=[], metavar='[TOPIC:]SPEC',
+                   help='message faults, e.g. drop=0.05 (every topic a node reads) or '
+                        '/cr1/wheels/cmd:drop=0.2,delay=0.01,jitter=0.01,duplicate=0.05')
+    p.add_argument('--fault-seed', type=_non_negative, default=0,
+                   help='seed of the fault draws (0)')
+    p.add_argument('--retransmit-after', type=float, default=None, metavar='S',
+                   help='s of wall time before an open step is sent again (simulator: 0.5)')
     args = p.parse_args(argv)
     if args.out is None:
         args.out = Path('runs') / results_mod.run_name('graph', args.conditions, args.seed)
@@ -181,7 +198,12 @@ def main(argv=None) -> int:
     sets = ([f'profile={args.profile}'] if args.profile else []) + list(args.set)
     try:                 # everything checked before anything starts
         config = load(args.config, sets)
-        graph_nodes(mode=args.mode, config=config)
+        faults = parse_faults(args.fault, faultable_topics())
+        if args.retransmit_after is not None and not 0.01 <= args.retransmit_after <= 60.0:
+            raise ValueError(f'--retransmit-after must be in [0.01, 60] s, got '
+                             f'{args.retransmit_after}')
+        graph_nodes(mode=args.mode, config=config, faults=faults,
+                    retransmit_after=args.retransmit_after)
     except ValueError as err:
         print(f'experiment: configuration: {err}', file=sys.stderr)
         return 2
@@ -208,7 +230,8 @@ def main(argv=None) -> int:
                 record_topics=args.record_topics, progress=not args.no_progress,
                 timeout=args.timeout, params_file=args.params_file,
                 config=config, experiment=args.experiment, problems=problems,
-                real_time_factor=args.real_time_factor)
+                real_time_factor=args.real_time_factor, faults=faults,
+                fault_seed=args.fault_seed, retransmit_after=args.retransmit_after)
             runs[condition] = (args.seed, [args.experiment], records)
             steps = int(records['steps'].sum())
             print(f'{condition}: {records.shape[1]} trials, {steps} steps in '

@@ -15,6 +15,12 @@ macros, checkpoints) say -- the same validated configuration the batch engine ru
 When recording, the simulator also waits, before the first trial, until the recorder has
 subscribed to every topic of :func:`step_topics` that it records: the bag then holds every
 message of every step and trial, from the first one on.
+
+Message faults (``faults``, :mod:`cr_common.faults`): one ``fault_proxy`` node relays each
+faulted topic of :func:`faultable_topics` to ``<topic>/faulty``, and every node of the graph
+that reads the topic is remapped to read it there (observers and the recorder read the
+original). The lockstep graph repairs what is lost by retransmission (``retransmit_after``)
+and recognises duplicates by their step: the same seed gives the same trials with faults.
 """
 from __future__ import annotations
 
@@ -22,8 +28,9 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Mapping, Optional, Sequence
 
+from cr_common.faults import FAULTY_SUFFIX, FaultSpec
 from cr_common.robots import IR_IDS, NAMESPACES, ROLES
 from cr_sim.config import Config, defaults
 
@@ -37,6 +44,40 @@ ROBOT_NODES = (('vision', 'cr_vision', 'vision'), ('learner', 'cr_learner', 'lea
 ROBOT_STEP_TOPICS = ('camera/image_raw', 'pose', 'vision/blobs', 'vision/state',
                      'learner/decision', 'learner/trial', 'wheels/cmd', 'ir/tx', 'ir/rx',
                      'ir/status', 'mating_result')
+
+#: Per robot (relative to its namespace): each topic a node of the graph reads, its type, and
+#: the nodes (of the same robot; 'simulator' the root one) that read it.
+ROBOT_READS = (('camera/image_raw', 'sensor_msgs/msg/Image', ('vision',)),
+               ('vision/state', 'cr_interfaces/msg/VisualState', ('learner',)),
+               ('learner/decision', 'cr_interfaces/msg/Decision', ('wheels', 'ir_link')),
+               ('learner/trial', 'cr_interfaces/msg/TrialBooks', ('simulator',)),
+               ('wheels/cmd', 'cr_interfaces/msg/WheelVelocities', ('simulator',)),
+               ('ir/tx', 'cr_interfaces/msg/IrFrame', ('simulator',)),
+               ('ir/rx', 'cr_interfaces/msg/IrFrame', ('ir_link',)),
+               ('ir/status', 'cr_interfaces/msg/IrStatus', ('simulator',)),
+               ('mating_result', 'cr_interfaces/msg/MatingResult', ('learner',)))
+#: Topics of the latched QoS among them.
+LATCHED_TOPICS = ('learner/trial',)
+
+
+def topic_readers() -> dict[str, tuple[str, tuple[str, ...]]]:
+    """Every topic a node of the graph reads from another: its type and its readers (the
+    names of :class:`NodeSpec`). ``/clock`` is read by every robot node (the simulator
+    publishes it, and in realtime mode reads its own)."""
+    robot_nodes = [f'{ns.strip("/")}/{name}' for ns, _, _ in ROBOTS for name, _, _ in ROBOT_NODES]
+    readers = {'/clock': ('rosgraph_msgs/msg/Clock', tuple(robot_nodes)),
+               '/trial_event': ('cr_interfaces/msg/TrialEvent',
+                                tuple(f'{ns.strip("/")}/learner' for ns, _, _ in ROBOTS))}
+    for ns, _, _ in ROBOTS:
+        for topic, type_name, nodes in ROBOT_READS:
+            readers[f'{ns}/{topic}'] = (type_name, tuple(
+                n if n == 'simulator' else f'{ns.strip("/")}/{n}' for n in nodes))
+    return readers
+
+
+def faultable_topics() -> list[str]:
+    """The topics message faults may be put on (``graph_nodes(faults=...)``)."""
+    return list(topic_readers())
 
 
 @dataclass(frozen=True)
@@ -92,7 +133,9 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                 run_dir: Optional[os.PathLike] = None, resume: bool = False,
                 record: bool = False, record_topics: Sequence[str] = (),
                 run_info: Optional[dict] = None, observers: int = 0,
-                real_time_factor: float = 1.0) -> list[NodeSpec]:
+                real_time_factor: float = 1.0,
+                faults: Optional[Mapping[str, FaultSpec]] = None, fault_seed: int = 0,
+                retransmit_after: Optional[float] = None) -> list[NodeSpec]:
     """Every process of one run. ``run_dir`` holds checkpoints (and the bag when recording).
 
     ``config``: the run's validated configuration (default: the defaults); ValueError when the
@@ -101,7 +144,10 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     a test) that must see every ``/trial_event``; the simulator waits for them and the
     learners, and when recording for the recorder's subscriptions to the recorded
     :func:`step_topics`. ``real_time_factor``: realtime, the graph's clock runs this many times
-    faster than the wall.
+    faster than the wall. ``faults``: topic -> :class:`cr_common.faults.FaultSpec`, topics of
+    :func:`faultable_topics` (``cr_common.faults.parse_faults``), drawn with ``fault_seed``.
+    ``retransmit_after``: s of wall time before the simulator sends an open step again and a
+    waiting learner repeats its books (default: the nodes' own, 0.5 s and 1 s).
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
@@ -144,4 +190,41 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                                   {'use_sim_time': True, **per_node[name]}))
     if recorder is not None:
         nodes.append(recorder)
+    if retransmit_after is not None:
+        nodes = [_with(n, params={'retransmit_after': retransmit_after}) if n.name == 'simulator'
+                 else _with(n, params={'books_repeat': retransmit_after})
+                 if n.executable == 'learner' else n for n in nodes]
+    if faults:
+        nodes = _with_faults(nodes, faults, fault_seed)
     return nodes
+
+
+def _with(spec: NodeSpec, params=None, remaps=None) -> NodeSpec:
+    return NodeSpec(spec.name, spec.package, spec.executable, spec.namespace,
+                    {**spec.params, **(params or {})}, {**spec.remaps, **(remaps or {})})
+
+
+def _with_faults(nodes: list[NodeSpec], faults: Mapping[str, FaultSpec],
+                 seed: int) -> list[NodeSpec]:
+    """The fault proxy relaying each faulted topic, and its readers remapped to its relay."""
+    readers = topic_readers()
+    unknown = sorted(set(faults) - set(readers))
+    if unknown:
+        raise ValueError(f'faults on {", ".join(unknown)}: not faultable topics; those are '
+                         + ', '.join(readers))
+    topics = sorted(t for t, s in faults.items() if s.active)
+    if not topics:
+        return nodes
+    remaps: dict[str, dict[str, str]] = {}
+    for t in topics:
+        for reader in readers[t][1]:
+            remaps.setdefault(reader, {})[t] = t + FAULTY_SUFFIX
+    latched = [t for t in topics if any(t.endswith('/' + x) for x in LATCHED_TOPICS)]
+    proxy = NodeSpec('fault_proxy', 'cr_common', 'fault_proxy', '', {
+        'seed': seed, 'topics': topics, 'types': [readers[t][0] for t in topics],
+        'faults': [faults[t].text() for t in topics], 'latched': latched or [''],
+        'use_sim_time': False})
+    out = [_with(n, params={'faulty_topics': topics}) if n.name == 'simulator' else n
+           for n in nodes]
+    out = [_with(n, remaps=remaps[n.name]) if n.name in remaps else n for n in out]
+    return out + [proxy]

@@ -13,22 +13,28 @@ Topics, relative to the robot's namespace (``/cr1`` the sender, ``/cr2`` the rec
 * publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): the counters, every 1 s of
   wall time and at shutdown.
 
-A decision repeated with its stamp (the lockstep simulator sent a step again) starts nothing
-new: the frames this link sent for it are sent again, and its status. Timeouts run on the
-node's clock (sim time with ``use_sim_time``).
+Inputs repeated (the lockstep simulator sent a step again, or the transport duplicated a
+message): a decision or a frame this link has already handled starts nothing new; everything
+the link published for that step (its frames, results and statuses, in their order) is
+published again, so a message lost anywhere downstream is repaired by the step's
+retransmission and the handshake is run once. A decision older than the newest one is stale
+and ignored (a late duplicate would otherwise start a handshake of a finished step). Timeouts
+run on the node's clock (sim time with ``use_sim_time``).
 
     ros2 run cr_ir_link ir_link --ros-args -r __ns:=/cr1 -p robot_id:=1 -p partner_id:=2 \\
         -p role:=sender -p payload:="'{\\"alpha\\": 0.125}'"
 """
 import sys
-
 import time
 
 from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
 
 from cr_ir_link import protocol
-from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param,
-                                    int_param, ns_stamp, param, run, stamp_ns)
+from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param, int_param,
+                            ns_stamp, param, run, stamp_ns)
+
+#: Steps whose outputs a link keeps to publish again (the step in progress, and one before).
+KEPT_STEPS = 2
 
 
 def frame_from_msg(msg: IrFrame) -> protocol.Frame:
@@ -81,7 +87,10 @@ class IrLinkNode(GraphNode):
         self.epoch = time.time_ns() & 0xFFFFFFFF
         self.frames_sent = 0
         self.frames_received = 0
-        self.sent_for = (-1, [])      # (attempt stamp, the frames sent for that attempt)
+        self.newest_decision = -1     # stamp of the newest decision handled
+        #: per step stamp: the inputs handled (keys) and the outputs published (publisher, msg)
+        self.steps: dict[int, tuple[set, list]] = {}
+        self.node_counters = {'inputs_repeated': 0, 'decisions_stale': 0}
         self.create_subscription(Decision, 'learner/decision', self._on_decision, STEP_QUEUE)
         self.create_subscription(IrFrame, 'ir/rx', self._on_frame, STEP_QUEUE)
         # checks the deadline of a pending exchange on the node clock; runs only while one is
@@ -90,32 +99,65 @@ class IrLinkNode(GraphNode):
         self.get_logger().info(f'{role} {robot_id} <-> partner {partner_id}, timeout {timeout} s')
 
     def diagnostic_values(self) -> dict:
-        return dict(sorted(self.link.counters.as_dict().items()))
+        return dict(sorted({**self.link.counters.as_dict(), **self.node_counters}.items()))
 
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds
 
+    def _step(self, stamp: int) -> tuple[set, list]:
+        """The inputs handled and outputs published for the step stamped ``stamp``."""
+        if stamp not in self.steps:
+            self.steps[stamp] = (set(), [])
+            while len(self.steps) > KEPT_STEPS:
+                del self.steps[min(self.steps)]
+        return self.steps[stamp]
+
+    def _repeated(self, key: tuple, stamp: int) -> bool:
+        """True when input ``key`` of step ``stamp`` was handled already: the step's outputs
+        are published again (lost ones are repaired; duplicates are ignored downstream)."""
+        step = self.steps.get(stamp)
+        if step is None or key not in step[0]:
+            return False
+        self.node_counters['inputs_repeated'] += 1
+        for publisher, out in step[1]:
+            publisher.publish(out)
+        return True
+
+    def _publish(self, publisher, msg, stamp: int, keep: bool = True) -> None:
+        """Publish ``msg``; an output of the step in progress is kept to be sent again."""
+        if keep and stamp >= self.newest_decision:
+            self._step(stamp)[1].append((publisher, msg))
+        publisher.publish(msg)
+
     def _on_decision(self, msg: Decision):
         stamp = stamp_ns(msg.header.stamp)
-        if msg.attempt and stamp == self.sent_for[0]:
-            # the step sent again: the same frames again, nothing new started
-            for frame in self.sent_for[1]:
-                self._tx.publish(frame_to_msg(frame))
-            self.publish_status(IrStatus.DECISION, stamp, self.sent_for[1])
-        elif msg.attempt:
-            self.sent_for = (stamp, [])
+        if stamp < self.newest_decision:
+            self.node_counters['decisions_stale'] += 1
+            return
+        key = ('decision',)
+        if self._repeated(key, stamp):
+            return
+        self.newest_decision = stamp
+        self._step(stamp)[0].add(key)
+        if msg.attempt:
             self._handle(self.link.on_attempt(self._now(), stamp), IrStatus.DECISION, stamp)
         else:
             self.publish_status(IrStatus.DECISION, stamp, [])
 
     def _on_frame(self, msg: IrFrame):
-        self.frames_received += 1
+        stamp = stamp_ns(msg.header.stamp)
         rx = (msg.from_id, msg.sequence, msg.kind)
+        key = ('frame', *rx, msg.checksum)
+        if self._repeated(key, stamp):
+            return
+        self.frames_received += 1
+        if stamp >= self.newest_decision:      # frames of older steps are not kept
+            self._step(stamp)[0].add(key)
         try:
             frame = frame_from_msg(msg)
         except Exception:  # noqa: BLE001 -- bad contents must never stop the node
             self.link.counters.reject('malformed')
-            self.publish_status(IrStatus.FRAME, stamp_ns(msg.header.stamp), [], rx)
+            self.publish_status(IrStatus.FRAME, stamp, [], rx)
             return
         self._handle(self.link.on_frame(frame, self._now()), IrStatus.FRAME, frame.stamp_ns, rx)
 
@@ -123,6 +165,7 @@ class IrLinkNode(GraphNode):
         self._handle(([], self.link.on_time(self._now())), IrStatus.TIMER, self._now())
 
     def publish_status(self, kind: int, stamp: int, sent, rx=(0, 0, 0)) -> None:
+        """The link's status after an input (a timeout's is not kept to be sent again)."""
         msg = IrStatus(epoch=self.epoch, input=kind, rx_from=rx[0], rx_sequence=rx[1],
                        rx_kind=rx[2], tx_sequences=[f.sequence for f in sent],
                        tx_kinds=[f.kind for f in sent], frames_sent=self.frames_sent,
@@ -130,17 +173,16 @@ class IrLinkNode(GraphNode):
                        matings=self.link.counters['matings'],
                        pending=self.link.pending is not None)
         msg.header.stamp = ns_stamp(stamp)
-        self._status.publish(msg)
+        self._publish(self._status, msg, stamp, keep=kind != IrStatus.TIMER)
 
     def _handle(self, result, kind: int, stamp: int, rx=(0, 0, 0)):
         frames, outcomes = result
+        keep = kind != IrStatus.TIMER
         for frame in frames:
-            self._tx.publish(frame_to_msg(frame))
+            self._publish(self._tx, frame_to_msg(frame), stamp, keep)
             self.frames_sent += 1
-            if frame.stamp_ns == self.sent_for[0]:
-                self.sent_for[1].append(frame)
         for outcome in outcomes:
-            self._result.publish(outcome_to_msg(outcome))
+            self._publish(self._result, outcome_to_msg(outcome), stamp, keep)
             if outcome.success:   # rclpy: one severity per logging call site
                 self.get_logger().info(f'handshake {outcome.sequence}: mating')
             else:

@@ -18,7 +18,10 @@ namespace:
   only after both robots' commands of its last step). The node then publishes the trial's
   books on ``learner/trial`` (cr_interfaces/TrialBooks, latched) and begins trial n + 1; the
   simulator waits for both robots' books before it places them again, and sends the END
-  again while one is missing.
+  again while one is missing: an END repeated for the trial just finished is answered with
+  its books again. While it waits for its next trial (no state of it yet), the learner also
+  publishes its latest books again every ``books_repeat`` s of wall time, so that a lost
+  message of the books (the first ones too, before trial 0) costs time, not the run.
 
 The computational delay: ``compute_delay`` (s, realtime) publishes each decision that much
 later; ``delay_steps`` (lockstep) publishes at step k the action and attempt chosen at step
@@ -37,6 +40,8 @@ from __future__ import annotations
 import os
 import sys
 from collections import deque
+
+from rclpy.clock import Clock, ClockType
 
 from cr_interfaces.msg import Decision as DecisionMsg
 from cr_interfaces.msg import MatingResult, TrialBooks, TrialEvent
@@ -98,6 +103,9 @@ class LearnerNode(GraphNode):
         self.delay_steps = int_param(self, 'delay_steps', 0, 0, 10,
                                      'lockstep: control steps between a decision and its '
                                      'command (the computational delay in whole steps)')
+        books_repeat = float_param(self, 'books_repeat', 1.0, 0.01, 60.0,
+                                   's of wall time between repeats of the latest books while '
+                                   'the learner waits for its next trial')
         frame = param(self, 'camera_frame', '',
                       "expected header.frame_id of the states ('' = <namespace>/camera)")
         self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
@@ -115,7 +123,7 @@ class LearnerNode(GraphNode):
             self.agent.begin_trial()          # trial 0
 
         self.counters = {'steps': 0, 'matings': 0, 'retransmitted': 0, 'stale': 0,
-                         'rejected_state': 0, 'rejected_frame': 0}
+                         'books_repeated': 0, 'rejected_state': 0, 'rejected_frame': 0}
         self.trial = self.agent.n_trials - 1   # the trial this agent is in
         self.mated = False          # learned from a mating since its trial began
         self.pending_mating = None  # the attempt stamp of a success not yet learned from
@@ -129,7 +137,11 @@ class LearnerNode(GraphNode):
         self.create_subscription(VisualStateMsg, 'vision/state', self.on_state, STEP_QUEUE)
         self.create_subscription(MatingResult, 'mating_result', self.on_mating_result, STEP_QUEUE)
         self.create_subscription(TrialEvent, '/trial_event', self.on_trial_event, 100)
-        self.trial_pub.publish(TrialBooks(trial=self.trial - 1, next_trial=self.trial))
+        self.books_msg = TrialBooks(trial=self.trial - 1, next_trial=self.trial)
+        self.waiting = True           # for the first state of self.trial
+        self.trial_pub.publish(self.books_msg)
+        self.create_timer(books_repeat, self.repeat_books,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- control step ----------------------------------------------------------------------
     def on_state(self, msg: VisualStateMsg) -> None:
@@ -155,6 +167,7 @@ class LearnerNode(GraphNode):
             return
         self.counters['steps'] += 1
         self.last_stamp = t
+        self.waiting = False
         self.last_decision = DecisionMsg(
             header=msg.header, trial=max(0, self.trial), step=self.agent.n_steps - 1,
             action=decision.action, option=decision.option, searching=decision.searching,
@@ -200,6 +213,9 @@ class LearnerNode(GraphNode):
         """The simulator's trial numbering is the one that counts: a learner that missed
         trials (it was restarted from an older checkpoint) catches up."""
         if msg.trial < self.trial:
+            if msg.kind == TrialEvent.END and msg.trial == self.books_msg.trial:
+                self.counters['books_repeated'] += 1
+                self.trial_pub.publish(self.books_msg)   # the books were lost: again
             return            # an END sent again for a trial already finished
         if msg.kind == TrialEvent.START:
             if msg.trial > self.trial:
@@ -227,9 +243,18 @@ class LearnerNode(GraphNode):
         self.trial = trial + 1
         self.trial_began_after = self.last_stamp
         self.delayed.clear()
+        self.books_msg = msg
+        self.waiting = True
         self.trial_pub.publish(msg)
         if self.checkpoint_path:
             self.save_checkpoint()
+
+    def repeat_books(self) -> None:
+        """Wall-clock liveness only: the latest books again while the next trial has not
+        begun for this learner (they may have been lost on the way)."""
+        if self.waiting:
+            self.counters['books_repeated'] += 1
+            self.trial_pub.publish(self.books_msg)
 
     # -- housekeeping ----------------------------------------------------------------------
     def save_checkpoint(self) -> None:

@@ -25,8 +25,12 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
   receiver's link reports one in the step. Inputs are taken in a fixed order
   whatever their arrival order, and nothing depends on a wall-clock timeout, so the same seed
   gives the batch engine's trials (vision 'rendered'). A step still open after
-  ``retransmit_after`` s of wall time is sent again (the nodes answer a repeated input with
-  their output for it).
+  ``retransmit_after`` s of wall time (then 2x, 3x ... that, at most ``retransmit_max``) is
+  sent again: both images, and every IR frame the channel passed in the step (the nodes
+  answer a repeated input with their outputs for it; a frame emitted again is relayed again
+  when it passed, never drawn twice). Messages are recognised by their step's stamp, so a lost
+  one only costs time and a duplicate is ignored: retransmission affects liveness, never
+  results.
 * :class:`Realtime` (``realtime``): the graph's clock, which the simulator publishes at
   ``real_time_factor`` x the wall's pace. Each robot's camera fires on its own 200 ms timer
   (the receiver ``control.receiver_phase`` behind), as on the asynchronous hardware; the world
@@ -57,6 +61,7 @@ from std_msgs.msg import Header
 
 from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                             int_param, ns_stamp, param, run, stamp_ns)
+from cr_common.faults import FAULTY_SUFFIX
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
 from cr_sim.config import ENTRIES, Config, load
 from cr_sim.simulator import Simulator
@@ -109,6 +114,14 @@ class SimulatorNode(GraphNode):
         config = world_configuration(self)
         self.retransmit_after = float_param(self, 'retransmit_after', 0.5, 0.01, 60.0,
                                             's of wall time before a step is sent again')
+        self.retransmit_max = float_param(self, 'retransmit_max', 5.0, 0.01, 600.0,
+                                          's of wall time between retransmissions, at most')
+        self.declare_parameter('faulty_topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description='topics relayed by a fault proxy: their subscribers read '
+                        f'<topic>{FAULTY_SUFFIX} (cr_common.faults)'))
+        faulty = self.get_parameter_or('faulty_topics', None)
+        self.faulty_topics = {t for t in (faulty.value if faulty is not None else None) or []
+                              if t}
         self.event_subscribers = int_param(
             self, 'trial_event_subscribers', 2, 0, 100,
             'subscribers of /trial_event to wait for before the first trial (the learners, '
@@ -128,8 +141,9 @@ class SimulatorNode(GraphNode):
 
         self.ns = [r.rstrip('/') for r in robots]
         self.frame_ids = [f'{n.strip("/")}/camera' for n in self.ns]
-        self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'ir_relayed': 0,
-                         'ir_dropped': 0, 'stale': 0, 'rejected_command': 0}
+        self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'steps_retransmitted': 0,
+                         'ir_relayed': 0, 'ir_relayed_again': 0, 'ir_dropped': 0, 'stale': 0,
+                         'rejected_command': 0}
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.image_pubs = [self.create_publisher(Image, f'{n}/camera/image_raw', STEP_QUEUE)
                            for n in self.ns]
@@ -163,23 +177,31 @@ class SimulatorNode(GraphNode):
     def graph_ready(self) -> bool:
         if any(not self.recorder_subscribes(t) for t in self.recorded_topics):
             return False
+        subscribers = self.subscribers
         for n in self.ns:
             # vision, wheels, ir_link and learner of each robot: every link of a control step
-            if (self.count_subscribers(f'{n}/camera/image_raw')
-                    < 1 + self.recorded(f'{n}/camera/image_raw')
+            if (subscribers(f'{n}/camera/image_raw') < 1 + self.recorded(f'{n}/camera/image_raw')
                     or self.count_publishers(f'{n}/wheels/cmd') < 1
                     or self.count_publishers(f'{n}/learner/decision') < 1
-                    or self.count_subscribers(f'{n}/learner/decision')
+                    or subscribers(f'{n}/learner/decision')
                     < 2 + self.recorded(f'{n}/learner/decision')    # wheels, ir_link
                     or self.count_publishers(f'{n}/ir/tx') < 1
                     or self.count_publishers(f'{n}/ir/status') < 1
-                    or self.count_subscribers(f'{n}/ir/rx') < 1 + self.recorded(f'{n}/ir/rx')
-                    or self.count_subscribers(f'{n}/mating_result') < 1):
+                    or subscribers(f'{n}/ir/rx') < 1 + self.recorded(f'{n}/ir/rx')
+                    or subscribers(f'{n}/mating_result') < 1):
                 return False
-        if (self.count_subscribers('/trial_event')
+        if (subscribers('/trial_event')
                 < self.event_subscribers + self.recorded('/trial_event')):
             return False
         return all(b is not None for b in self.books)
+
+    def subscribers(self, topic: str) -> int:
+        """Subscribers of ``topic``: when a fault proxy relays it, those of its relayed topic
+        (the proxy and any reader of the original, e.g. the recorder, count once)."""
+        n = self.count_subscribers(topic)
+        if topic in self.faulty_topics:
+            n += self.count_subscribers(topic + FAULTY_SUFFIX) - 1
+        return n
 
     def recorded(self, topic: str) -> int:
         """1 if the recorder subscribes to ``topic`` (it then counts among its subscribers)."""
@@ -340,6 +362,7 @@ class Lockstep:
         self.commands = [None, None]       # the step's wheel command
         self.decided = [False, False]      # its IR link handled the step's decision
         self.seen = [set(), set()]         # frames that came from its IR link (seq, kind)
+        self.passed = [{}, {}]             # of those, the frames the channel passed: msg
         self.sent = [set(), set()]         # frames its IR link says it sent (seq, kind)
         self.relayed = [set(), set()]      # frames relayed to it (from, seq, kind)
         self.handled = [set(), set()]      # frames its IR link says it handled
@@ -366,13 +389,22 @@ class Lockstep:
         self.retransmits = 0
 
     def on_retransmit_tick(self) -> None:
-        if not self.open or time.monotonic() - self.sent_wall < \
-                self.node.retransmit_after * (1 + self.retransmits):
+        node = self.node
+        if not self.open or time.monotonic() - self.sent_wall < min(
+                node.retransmit_after * (1 + self.retransmits), node.retransmit_max):
             return
+        self.sent_wall = time.monotonic()
+        if self.retransmits == 0:
+            node.counters['steps_retransmitted'] += 1
         self.retransmits += 1
-        self.node.counters['retransmits'] += 1
-        for i in ROBOTS:              # the same images again (the clock is published once)
-            self.node.image_pubs[i].publish(self.views[i])
+        node.counters['retransmits'] += 1
+        # the same images again, and the frames that passed (/clock is published once per
+        # step: a node whose clock lags behind the step loses nothing, module doc)
+        for i in ROBOTS:
+            node.image_pubs[i].publish(self.views[i])
+        for i in ROBOTS:
+            for msg in self.passed[i].values():
+                node.rx_pubs[1 - i].publish(msg)
 
     def of_this_step(self, msg) -> bool:
         if self.open and stamp_ns(msg.header.stamp) == self.step_ns:
@@ -392,12 +424,17 @@ class Lockstep:
         """A frame emitted by robot i in this step: the channel passes it or drops it."""
         if not self.of_this_step(msg):
             return
-        if (msg.sequence, msg.kind) in self.seen[i]:
-            return                 # the same frame again (sent again for a repeated step)
-        self.seen[i].add((msg.sequence, msg.kind))
+        key = (msg.sequence, msg.kind)
+        if key in self.seen[i]:    # the same frame again (sent again for a repeated step):
+            if key in self.passed[i]:      # relayed again, the channel drawn once
+                self.node.counters['ir_relayed_again'] += 1
+                self.node.rx_pubs[1 - i].publish(self.passed[i][key])
+            return
+        self.seen[i].add(key)
         passed = self.node.sim.passes(i)
         if passed:
             self.relayed[1 - i].add((msg.from_id, msg.sequence, msg.kind))
+            self.passed[i][key] = msg
         self.node.relay(i, msg, passed)
         self.maybe_advance()
 
