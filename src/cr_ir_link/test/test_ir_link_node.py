@@ -162,6 +162,42 @@ def test_lossless_channel_gives_a_mating_with_each_others_payload(tmp_path, ros)
         assert_clean_exit(group)
 
 
+def test_a_repeated_step_repairs_a_lost_frame_and_runs_the_handshake_once(tmp_path, ros):
+    """The receiver's ACKNOWLEDGE is lost once; the step's decision sent again makes the
+    sender send its REQUEST again, the receiver answers the repeated REQUEST with its
+    ACKNOWLEDGE again (nothing new started): one handshake, one mating each. A decision older
+    than the newest is stale and starts nothing."""
+    add, spin_until = ros
+    lost = []
+
+    def drop_first_ack(source, msg):
+        if source == '/cr2' and msg.kind == IrFrame.ACKNOWLEDGE and not lost:
+            lost.append(msg)
+            return True
+        return False
+
+    with ProcessGroup(tmp_path) as group:
+        start_pair(group, tmp_path, timeout=5.0)
+        channel = add(Channel(drop_first_ack))
+        spin_until(channel.connected, DISCOVERY_S, 'discovery')
+        channel.attempt()
+        spin_until(lambda: lost, 10.0, 'the lost acknowledgement')
+        channel.attempt()              # the step again (the lockstep simulator's retransmission)
+        spin_until(lambda: channel.results['/cr1'] and channel.results['/cr2'], 10.0,
+                   'both mating results')
+        channel.attempt(Time(sec=41))  # stale
+        spin_until(lambda: all(channel.counters(n).get('inputs_repeated', 0) >= 1
+                               for n in NODES)
+                   and channel.counters('/cr1/ir_link').get('decisions_stale') == 1, 10.0,
+                   'the repeats and the stale decision counted')
+        for n in NODES:
+            counts = channel.counters(n)
+            assert counts['matings'] == 1 and counts['handshakes_started'] == 1, (n, counts)
+        assert all(r.success for r in channel.results['/cr1'] + channel.results['/cr2'])
+        assert {r.sequence for r in channel.results['/cr1'] + channel.results['/cr2']} == {1}
+        assert_clean_exit(group)
+
+
 def test_dropping_channel_gives_a_timeout_on_wall_time(tmp_path, ros):
     add, spin_until = ros
     timeout = 0.5
