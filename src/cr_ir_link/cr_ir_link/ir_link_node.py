@@ -33,8 +33,9 @@ from cr_ir_link import protocol
 from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param, int_param,
                             ns_stamp, param, run, stamp_ns)
 
-#: Steps whose outputs a link keeps to publish again (the step in progress, and one before).
-KEPT_STEPS = 2
+#: Steps whose outputs a link keeps to publish again: the newest decision's and those nearest
+#: to it (a frame of the next step may come before its decision).
+KEPT_STEPS = 3
 
 
 def frame_from_msg(msg: IrFrame) -> protocol.Frame:
@@ -108,8 +109,8 @@ class IrLinkNode(GraphNode):
         """The inputs handled and outputs published for the step stamped ``stamp``."""
         if stamp not in self.steps:
             self.steps[stamp] = (set(), [])
-            while len(self.steps) > KEPT_STEPS:
-                del self.steps[min(self.steps)]
+            while len(self.steps) > KEPT_STEPS:     # the farthest from the newest decision
+                del self.steps[max(self.steps, key=lambda t: abs(t - self.newest_decision))]
         return self.steps[stamp]
 
     def _repeated(self, key: tuple, stamp: int) -> bool:

@@ -288,13 +288,20 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
                            sequence=sequence, kind=kind, payload=list(payload),
                            checksum=frame.checksum if crc is None else crc)
 
+        def replayed(msg):
+            """A frame heard again later (an exact copy in the same step is a repeated input,
+            answered with the step's outputs: test_a_repeated_step_repairs_a_lost_frame...)."""
+            return IrFrame(header=Header(stamp=Time(sec=43)), from_id=msg.from_id,
+                           to_id=msg.to_id, sequence=msg.sequence, kind=msg.kind,
+                           payload=msg.payload, checksum=msg.checksum)
+
         for msg in (forged(3, 2, 50, IrFrame.REQUEST),                   # a third robot
                     forged(1, 2, 51, IrFrame.REQUEST, crc=0x12345678),   # forged, bad CRC
                     forged(1, 2, 52, 9),                                 # no such kind
                     forged(1, 3, 53, IrFrame.REQUEST),                   # not for /cr2
-                    request, confirm):                                   # replays
+                    replayed(request), replayed(confirm)):               # replays
             inject['/cr2'].publish(msg)
-        for msg in (ack, forged(2, 1, 54, IrFrame.REQUEST)):             # replay, wrong way
+        for msg in (replayed(ack), forged(2, 1, 54, IrFrame.REQUEST)):   # replay, wrong way
             inject['/cr1'].publish(msg)
 
         expected = {
