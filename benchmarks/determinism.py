@@ -23,8 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from cr_bag.bag import BagReader
-from cr_bag.cli import trial_records
+from cr_bag.analysis import trial_records
+from cr_bag.reader import open_bag
 from cr_bringup.graph import faultable_topics, graph_nodes
 from cr_bringup.graph_run import GraphRun
 from cr_common.faults import parse_faults
@@ -55,7 +55,7 @@ def graph_run(seed: int, trials: int, run_dir: Path, faults=None) -> dict:
         run.wait_finished(timeout=3600)
     finally:
         codes = run.close(check=False)
-    bag = trial_records(BagReader(run_dir / 'bag'))
+    bag = trial_records(open_bag(run_dir / 'bag'))
     return {'records': run.record_array()[0], 'bag': bag, 'codes': codes,
             'wall_s': time.monotonic() - t0,
             'retransmits': run.counter('/simulator', 'retransmits'),

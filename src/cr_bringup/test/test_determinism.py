@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from cr_bag.bag import BagReader
-from cr_bag.cli import trial_records
+from cr_bag.analysis import trial_records
+from cr_bag.reader import open_bag
 from cr_bringup import experiment
 from cr_bringup.graph import faultable_topics, graph_nodes
 from cr_bringup.graph_run import GraphRun
@@ -46,7 +46,7 @@ def recorded_run(run_dir: Path, trials: int = TRIALS, faults=None) -> GraphRun:
         run.wait_finished(timeout=900)
     finally:
         run.codes = run.close(check=False)
-    run.bag_records = trial_records(BagReader(run_dir / 'bag'))
+    run.bag_records = trial_records(open_bag(run_dir / 'bag'))
     return run
 
 

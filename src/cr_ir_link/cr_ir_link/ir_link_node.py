@@ -14,15 +14,26 @@ Topics, relative to the robot's namespace (``/cr1`` the sender, ``/cr2`` the rec
   wall time and at shutdown.
 
 Inputs repeated (the lockstep simulator sent a step again, or the transport duplicated a
-message): a decision or a frame this link has already handled starts nothing new; everything
-the link published for that step (its frames, results and statuses, in their order) is
-published again, so a message lost anywhere downstream is repaired by the step's
-retransmission and the handshake is run once. A decision older than the newest one is stale
-and ignored (a late duplicate would otherwise start a handshake of a finished step). Timeouts
-run on the node's clock (sim time with ``use_sim_time``).
+message): a decision or a frame this link has already handled (a frame: the same one, MAC
+and all, of the partner's present session) starts nothing new; what the link published in answer to that input (its frames,
+results and status, in their order, byte for byte) is published again, so a message lost
+anywhere downstream is repaired by the step's retransmission and the handshake is run once.
+Only the answers to that one input: a repeated ACKNOWLEDGE brings the CONFIRM again, not the
+REQUEST, so repeats between two links that relay each other's frames end with the handshake
+(a REQUEST's answer is an ACKNOWLEDGE, whose answer is a CONFIRM, which has none). A decision
+older than the newest one is stale and ignored (a late duplicate would otherwise start a
+handshake of a finished step). Timeouts run on the node's clock (sim time with
+``use_sim_time``).
+
+Frames are authenticated with ``auth_key``, the experiment's key as a hex string (the
+experiment launcher and the launch file give both links a new one per run). The empty key
+(the default, for a link started by hand) means no authentication: anyone who can publish on
+``ir/rx`` can forge frames; the node says so in its log. The session epoch of the frames is
+the wall clock at the start of the process (ns since the Unix epoch), so a restarted link is
+a new, later session its partner accepts.
 
     ros2 run cr_ir_link ir_link --ros-args -r __ns:=/cr1 -p robot_id:=1 -p partner_id:=2 \\
-        -p role:=sender -p payload:="'{\\"alpha\\": 0.125}'"
+        -p role:=sender -p payload:="'{\\"alpha\\": 0.125}'" -p auth_key:="'<64 hex digits>'"
 """
 import sys
 import time
@@ -39,13 +50,17 @@ KEPT_STEPS = 3
 
 
 def frame_from_msg(msg: IrFrame) -> protocol.Frame:
-    return protocol.Frame(msg.from_id, msg.to_id, msg.sequence, msg.kind, bytes(msg.payload),
-                          msg.checksum, stamp_ns(msg.header.stamp))
+    """The protocol's frame of a message."""
+    return protocol.Frame(msg.from_id, msg.to_id, msg.epoch, msg.peer_epoch, msg.sequence,
+                          msg.kind, bytes(msg.payload), stamp_ns(msg.header.stamp),
+                          bytes(msg.mac))
 
 
 def frame_to_msg(frame: protocol.Frame) -> IrFrame:
-    msg = IrFrame(from_id=frame.from_id, to_id=frame.to_id, sequence=frame.sequence,
-                  kind=frame.kind, payload=list(frame.payload), checksum=frame.checksum)
+    """The message of a (signed) protocol frame."""
+    msg = IrFrame(from_id=frame.from_id, to_id=frame.to_id, epoch=frame.epoch,
+                  peer_epoch=frame.peer_epoch, sequence=frame.sequence, kind=frame.kind,
+                  payload=list(frame.payload), mac=list(frame.mac))
     msg.header.stamp = ns_stamp(frame.stamp_ns)
     return msg
 
@@ -75,59 +90,78 @@ class IrLinkNode(GraphNode):
                               's of the node clock to wait for an answer, in (0.001, 10]')
         payload = param(self, 'payload', '{}', "this robot's learning meta-parameters (a JSON "
                         'string), sent to the partner')
+        auth_key = param(self, 'auth_key', '', "the experiment's key of the IR frames' MAC, hex "
+                         f"(at least {2 * protocol.MIN_KEY_BYTES} digits); '' = no "
+                         'authentication')
         try:
+            # this process's session: a new, later epoch at each start
             self.link = protocol.Handshake(robot_id, partner_id, role, timeout,
-                                           protocol.encode_payload(payload))
+                                           protocol.encode_payload(payload),
+                                           key=protocol.parse_key(auth_key),
+                                           epoch=time.time_ns())
         except ValueError as err:
             raise ParameterError(str(err)) from None
 
         self._tx = self.create_publisher(IrFrame, 'ir/tx', STEP_QUEUE)
         self._result = self.create_publisher(MatingResult, 'mating_result', STEP_QUEUE)
         self._status = self.create_publisher(IrStatus, 'ir/status', STEP_QUEUE)
-        # this process's session: a restarted link starts its counts afresh
-        self.epoch = time.time_ns() & 0xFFFFFFFF
         self.frames_sent = 0
         self.frames_received = 0
         self.newest_decision = -1     # stamp of the newest decision handled
-        #: per step stamp: the inputs handled (keys) and the outputs published (publisher, msg)
-        self.steps: dict[int, tuple[set, list]] = {}
+        #: per step stamp, per input handled (its key): the answers published (publisher, msg)
+        self.steps: dict[int, dict[tuple, list]] = {}
+        self._answers = None          # those of the input being handled
         self.node_counters = {'inputs_repeated': 0, 'decisions_stale': 0}
         self.create_subscription(Decision, 'learner/decision', self._on_decision, STEP_QUEUE)
         self.create_subscription(IrFrame, 'ir/rx', self._on_frame, STEP_QUEUE)
         # checks the deadline of a pending exchange on the node clock; runs only while one is
         self._timeout_timer = self.create_timer(max(timeout / 10.0, 0.001), self._on_timer)
         self._timeout_timer.cancel()
-        self.get_logger().info(f'{role} {robot_id} <-> partner {partner_id}, timeout {timeout} s')
+        self.get_logger().info(f'{role} {robot_id} <-> partner {partner_id}, timeout {timeout} s, '
+                               f'session epoch {self.link.epoch}')
+        if self.link.authenticated:
+            self.get_logger().info('IR frames authenticated: HMAC-SHA256, key id '
+                                   f'{protocol.key_id(self.link.key)}')
+        else:
+            self.get_logger().warn('auth_key is empty: IR frames are NOT authenticated (anyone '
+                                   'who can publish on ir/rx can forge one); for a link used '
+                                   'alone only')
 
     def diagnostic_values(self) -> dict:
-        return dict(sorted({**self.link.counters.as_dict(), **self.node_counters}.items()))
+        """The link's counters, the repeats and stale decisions, and its session epoch."""
+        counts = {**self.link.counters.as_dict(), **self.node_counters}
+        return {**dict(sorted(counts.items())), 'epoch': self.link.epoch}
 
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _step(self, stamp: int) -> tuple[set, list]:
-        """The inputs handled and outputs published for the step stamped ``stamp``."""
+    def _input(self, key: tuple, stamp: int) -> None:
+        """Begin input ``key`` of the step stamped ``stamp``: what is published in answer to it
+        is kept (only for the steps nearest the newest decision, module doc)."""
+        self._answers = None
+        if stamp < self.newest_decision:       # inputs of older steps are not kept
+            return
         if stamp not in self.steps:
-            self.steps[stamp] = (set(), [])
+            self.steps[stamp] = {}
             while len(self.steps) > KEPT_STEPS:     # the farthest from the newest decision
                 del self.steps[max(self.steps, key=lambda t: abs(t - self.newest_decision))]
-        return self.steps[stamp]
+        self._answers = self.steps.get(stamp, {}).setdefault(key, [])
 
     def _repeated(self, key: tuple, stamp: int) -> bool:
-        """True when input ``key`` of step ``stamp`` was handled already: the step's outputs
-        are published again (lost ones are repaired; duplicates are ignored downstream)."""
-        step = self.steps.get(stamp)
-        if step is None or key not in step[0]:
+        """True when input ``key`` of step ``stamp`` was handled already: its answers are
+        published again (lost ones are repaired; duplicates are ignored downstream)."""
+        answers = self.steps.get(stamp, {}).get(key)
+        if answers is None:
             return False
         self.node_counters['inputs_repeated'] += 1
-        for publisher, out in step[1]:
+        for publisher, out in answers:
             publisher.publish(out)
         return True
 
-    def _publish(self, publisher, msg, stamp: int, keep: bool = True) -> None:
-        """Publish ``msg``; an output of the step in progress is kept to be sent again."""
-        if keep and stamp >= self.newest_decision:
-            self._step(stamp)[1].append((publisher, msg))
+    def _publish(self, publisher, msg, keep: bool = True) -> None:
+        """Publish ``msg``; an answer to a kept input is kept to be sent again."""
+        if keep and self._answers is not None:
+            self._answers.append((publisher, msg))
         publisher.publish(msg)
 
     def _on_decision(self, msg: Decision):
@@ -139,7 +173,7 @@ class IrLinkNode(GraphNode):
         if self._repeated(key, stamp):
             return
         self.newest_decision = stamp
-        self._step(stamp)[0].add(key)
+        self._input(key, stamp)
         if msg.attempt:
             self._handle(self.link.on_attempt(self._now(), stamp), IrStatus.DECISION, stamp)
         else:
@@ -148,12 +182,12 @@ class IrLinkNode(GraphNode):
     def _on_frame(self, msg: IrFrame):
         stamp = stamp_ns(msg.header.stamp)
         rx = (msg.from_id, msg.sequence, msg.kind)
-        key = ('frame', *rx, msg.checksum)
-        if self._repeated(key, stamp):
+        key = ('frame', *rx, msg.to_id, msg.epoch, msg.peer_epoch, bytes(msg.mac))
+        partner = self.link.partner        # a copy from an older session is for the protocol
+        if partner is not None and msg.epoch == partner.epoch and self._repeated(key, stamp):
             return
         self.frames_received += 1
-        if stamp >= self.newest_decision:      # frames of older steps are not kept
-            self._step(stamp)[0].add(key)
+        self._input(key, stamp)
         try:
             frame = frame_from_msg(msg)
         except Exception:  # noqa: BLE001 -- bad contents must never stop the node
@@ -166,24 +200,24 @@ class IrLinkNode(GraphNode):
         self._handle(([], self.link.on_time(self._now())), IrStatus.TIMER, self._now())
 
     def publish_status(self, kind: int, stamp: int, sent, rx=(0, 0, 0)) -> None:
-        """The link's status after an input (a timeout's is not kept to be sent again)."""
-        msg = IrStatus(epoch=self.epoch, input=kind, rx_from=rx[0], rx_sequence=rx[1],
+        """The link's status after an input (kept with the input's answers, module doc)."""
+        msg = IrStatus(epoch=self.link.epoch, input=kind, rx_from=rx[0], rx_sequence=rx[1],
                        rx_kind=rx[2], tx_sequences=[f.sequence for f in sent],
                        tx_kinds=[f.kind for f in sent], frames_sent=self.frames_sent,
                        frames_received=self.frames_received,
                        matings=self.link.counters['matings'],
                        pending=self.link.pending is not None)
         msg.header.stamp = ns_stamp(stamp)
-        self._publish(self._status, msg, stamp, keep=kind != IrStatus.TIMER)
+        self._publish(self._status, msg, keep=kind != IrStatus.TIMER)
 
     def _handle(self, result, kind: int, stamp: int, rx=(0, 0, 0)):
         frames, outcomes = result
         keep = kind != IrStatus.TIMER
         for frame in frames:
-            self._publish(self._tx, frame_to_msg(frame), stamp, keep)
+            self._publish(self._tx, frame_to_msg(frame), keep)
             self.frames_sent += 1
         for outcome in outcomes:
-            self._publish(self._result, outcome_to_msg(outcome), stamp, keep)
+            self._publish(self._result, outcome_to_msg(outcome), keep)
             if outcome.success:   # rclpy: one severity per logging call site
                 self.get_logger().info(f'handshake {outcome.sequence}: mating')
             else:
