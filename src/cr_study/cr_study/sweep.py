@@ -422,6 +422,13 @@ def write_table(out: str, spec: Spec, keys: dict, n_boot: int) -> list:
     return rows
 
 
+def short_name(cell: str) -> str:
+    """A cell's name for a plot: 'beta_max=10, loss_probability=0.03' (no section names)."""
+    if cell.startswith('combination '):
+        cell = cell[len('combination '):]
+    return ', '.join(part.strip().split('.', 1)[-1] for part in cell.split(','))
+
+
 def plot_sweep(out: str, spec: Spec, keys: dict, rows: list, n_curves: int = 4) -> list:
     """The forest plot of C1 and the Fig 3 curves of the most informative cells."""
     from . import plots as plots_mod
@@ -441,13 +448,16 @@ def plot_sweep(out: str, spec: Spec, keys: dict, rows: list, n_curves: int = 4) 
     ax.scatter(vals, y, c=colours, s=14, zorder=3)
     ax.axvline(0.0, color='k', lw=0.8)
     ax.set_yticks(y)
-    ax.set_yticklabels([r['cell'] for r in order], fontsize=7)
+    ax.set_yticklabels([short_name(r['cell']) for r in order], fontsize=7)
+    if np.nanmax(np.abs(np.r_[lo, hi, vals])) > 5.0:      # a few cells far out: symlog
+        ax.set_xscale('symlog', linthresh=1.0)
     ax.set_xlabel('C1: reward per trial, macros - no macros, last 100 trials (95 % CI)')
-    ax.set_title('Does learning with macros beat learning without? (green: yes, red: no)')
+    ax.set_title('Does learning with macros beat learning without?\n'
+                 '(green: yes, red: no, grey: inconclusive)', fontsize=10)
     ax.grid(axis='x', alpha=0.3)
     fig.tight_layout()
     paths = [os.path.join(out, 'forest_c1.png')]
-    fig.savefig(paths[0], dpi=110)
+    fig.savefig(paths[0], dpi=110, bbox_inches='tight')
     plt.close(fig)
     # the most informative cells: the largest C1 either way
     by_c1 = sorted(c1, key=lambda r: float(r['C1']))
@@ -455,9 +465,10 @@ def plot_sweep(out: str, spec: Spec, keys: dict, rows: list, n_curves: int = 4) 
     cells_dir = Path(out) / 'cells'
     for key, r in chosen.items():
         data = _cell_data(cells_dir, key, spec)
-        safe = ''.join(ch if ch.isalnum() or ch in '._-' else '_' for ch in r['cell'])[:60]
-        path = os.path.join(out, f'fig3_{safe}.png')
-        plots_mod.fig3_reward(data, path, title=r['cell'])
+        label = short_name(r['cell'])
+        safe = ''.join(ch if ch.isalnum() or ch in '.-' else '_' for ch in label)
+        path = os.path.join(out, f'fig3_{safe[:100]}.png')
+        plots_mod.fig3_reward(data, path, title=label)
         paths.append(path)
     return paths
 
