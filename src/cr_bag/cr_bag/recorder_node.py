@@ -29,7 +29,6 @@ subscriptions still hold (the messages already received, until none came for
 
     ros2 run cr_bag recorder --ros-args -p output:=bags/run1 -p 'exclude:=[/rosout]'
 """
-import importlib
 import json
 import os
 import re
@@ -42,9 +41,10 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 
 from cr_bag import bag
+from cr_bag.discovery import TopicDiscovery, import_message_type, request_qos
 from cr_common.node import run
 
 #: Depth of the recorder's subscriptions (history does not affect QoS compatibility).
@@ -53,16 +53,6 @@ RECORD_DEPTH = 1000
 DRAIN_QUIET = 0.2
 #: ...and s of draining at most (publishers that keep publishing).
 DRAIN_LIMIT = 5.0
-
-
-def import_message_type(type_name: str):
-    """The Python class of ``pkg/msg/Type`` (or ``pkg/srv/Type_Event``...)."""
-    pkg, ns, name = bag.split_type_name(type_name)
-    try:
-        return getattr(importlib.import_module(f'{pkg}.{ns}'), name)
-    except (ImportError, AttributeError):
-        raise bag.BagError(f'message type {type_name} is not installed '
-                           f'(source the workspace that builds {pkg})') from None
 
 
 def qos_dict(qos: QoSProfile) -> dict:
@@ -75,20 +65,6 @@ def qos_dict(qos: QoSProfile) -> dict:
         liveliness=qos.liveliness.name.lower(),
         liveliness_lease_duration=bag.duration_dict(qos.liveliness_lease_duration.nanoseconds),
         avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
-
-
-def request_qos(offered) -> QoSProfile:
-    """The subscription QoS that matches every offered profile (rosbag2's rule)."""
-    profiles = list(offered)
-    reliable = bool(profiles) and all(q.reliability == ReliabilityPolicy.RELIABLE
-                                      for q in profiles)
-    latched = bool(profiles) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                                     for q in profiles)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable
-                      else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                      else DurabilityPolicy.VOLATILE)
 
 
 def string_list(node: Node, name: str) -> list:
@@ -137,49 +113,32 @@ class Recorder(Node):
         self.writer = bag.BagWriter(output, chunk_size=self.get_parameter('chunk_size').value,
                                     run_info=run_info)
         self._subscriptions_by_topic = {}
-        self._skipped = set()
         self.get_logger().info(f'recording to {self.writer.path} '
                                f'({"all topics" if not self.topics else sorted(self.topics)})')
-        self.create_timer(self.get_parameter('discovery_period').value, self.discover)
         self.create_timer(self.get_parameter('flush_period').value, self.writer.flush)
-        self.discover()
+        self.discovery = TopicDiscovery(self, self.subscribe, self.selected,
+                                        self.get_parameter('discovery_period').value)
 
     def selected(self, topic: str) -> bool:
         if self.topics and topic not in self.topics:
             return False
         return not any(x.fullmatch(topic) for x in self.exclude)
 
-    def discover(self) -> None:
-        for topic, types in self.get_topic_names_and_types():
-            if topic in self._subscriptions_by_topic or topic in self._skipped:
-                continue
-            if not self.selected(topic):
-                self._skipped.add(topic)
-                continue
-            if len(types) != 1:
-                self.get_logger().warning(f'not recording {topic}: it has {len(types)} types '
-                                          f'{types}')
-                self._skipped.add(topic)
-                continue
-            self.subscribe(topic, types[0])
-
-    def subscribe(self, topic: str, type_name: str) -> None:
-        offered = [e.qos_profile for e in self.get_publishers_info_by_topic(topic)]
-        if not offered:
-            return  # only subscribers so far: look again later
+    def subscribe(self, topic: str, type_name: str, offered: list) -> bool:
+        """Record a new topic (:class:`TopicDiscovery` hands it over); False if it cannot be."""
         try:
             msg_type = import_message_type(type_name)
             self.writer.add_topic(topic, type_name, [qos_dict(q) for q in offered])
         except bag.BagError as err:
             self.get_logger().error(f'not recording {topic}: {err}')
-            self._skipped.add(topic)
-            return
+            return False
         stamped = self.sim_time and bag.header_first(
             self.writer.definitions[self.writer.topics[topic].type])
         self._subscriptions_by_topic[topic] = self.create_subscription(
             msg_type, topic, lambda data, info: self.on_message(topic, stamped, data, info),
-            request_qos(offered), raw=True)
+            request_qos(offered, RECORD_DEPTH), raw=True)
         self.get_logger().info(f'recording {topic} [{type_name}]')
+        return True
 
     def on_message(self, topic: str, stamped: bool, data: bytes, info: dict) -> None:
         publish_time = info.get('source_timestamp') or time.time_ns()

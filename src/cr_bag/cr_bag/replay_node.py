@@ -36,7 +36,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from cr_bag import bag
-from cr_bag.recorder_node import import_message_type, string_list
+from cr_bag.discovery import import_message_type
+from cr_bag.recorder_node import string_list
 
 MIN_VOLATILE_DEPTH = 100
 
