@@ -23,6 +23,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-websockets</exec_depend>
+  <!-- foxglove-sdk comes from PyPI (requirements/python.txt); rosdep has no key -->
 
   <test_depend>python3-pytest</test_depend>
 

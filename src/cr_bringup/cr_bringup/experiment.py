@@ -12,6 +12,8 @@ once it has subscribed, so the bag holds every step. An existing bag is never ov
 the launcher refuses before it starts anything. It follows ``/trial_event`` and both learners'
 books with a progress bar, and when the simulator has run the trials it stops every process
 (SIGINT, then SIGTERM, then SIGKILL: no orphans). Ctrl-C stops them the same way.
+``--foxglove [PORT]`` adds the live view: a Foxglove WebSocket server on localhost (port 8765
+by default) to connect the Foxglove app to, with the layout ``config/foxglove_layout.json``.
 
 The run folder (``--out``, default ``runs/graph__<conditions>__seed<seed>__<time>``) holds the
 results in the one schema of ``cr_study.results`` (``trials.csv``, ``summary.json``, the
@@ -30,7 +32,9 @@ from typing import Optional
 import numpy as np
 
 from cr_bag.bag import BagReader, bag_files_in, format_summary
-from cr_bringup.graph import MODES, graph_nodes
+from cr_bringup.foxglove_bridge import DEFAULT_PORT
+from cr_bringup.foxglove_layout import LAYOUT_FILE
+from cr_bringup.graph import MODES, config_file, graph_nodes
 from cr_bringup.graph_run import GraphRun, NodeFailed
 from cr_common.processes import claim_domain_id
 from cr_sim.trial import TRIAL_DTYPE
@@ -62,14 +66,15 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   record: bool = False, record_topics=(), progress: bool = True,
                   timeout: float = 0.0, params_file: Optional[Path] = None,
                   compute_delay: float = 0.0, experiment: int = 0, on_record=None,
-                  problems: Optional[list] = None) -> np.ndarray:
+                  problems: Optional[list] = None,
+                  foxglove_port: Optional[int] = None) -> np.ndarray:
     """Run one condition's graph until ``trials`` trials have ended: its records (1, T).
 
     NodeFailed if a node fails. ``record``: to :func:`bag_dir` (``record_topics``: exact
     names, empty = all); an existing bag raises BagExists before anything starts. ``timeout``
     (s, 0 = none) bounds the whole run. A node that did not stop cleanly *after* the run
     completed is appended to ``problems`` when it is given (the results stand), else raises
-    NodeFailed."""
+    NodeFailed. ``foxglove_port``: the live view's port (None: no live view)."""
     if record:
         check_no_bag(out, [condition])
     run_dir = out / condition
@@ -78,7 +83,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     specs = graph_nodes(seed=seed, experiment=experiment, trials=trials, mode=mode,
                         use_macros=USE_MACROS[condition], run_dir=run_dir, record=record,
                         record_topics=record_topics, run_info=run_info,
-                        compute_delay=compute_delay, observers=1)
+                        compute_delay=compute_delay, observers=1,
+                        foxglove_port=foxglove_port)
     bar = _progress_bar(trials, condition, progress)
 
     def on_trial(record):
@@ -147,6 +153,9 @@ def parse_args(argv=None):
                    help='do not record (default: each condition to <out>/<condition>/bag)')
     p.add_argument('--record-topics', nargs='+', default=[], metavar='TOPIC',
                    help='topics to record (exact names; default: every topic)')
+    p.add_argument('--foxglove', type=_port, nargs='?', const=DEFAULT_PORT, default=None,
+                   metavar='PORT', help='serve the live view to Foxglove on this port of '
+                   f'localhost ({DEFAULT_PORT} when no port is given)')
     p.add_argument('--timeout', type=float, default=0.0, help='s per condition (0 = none)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -163,6 +172,13 @@ def _positive(text):
     return v
 
 
+def _port(text):
+    v = int(text)
+    if not 1 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f'must be a TCP port (1-65535), got {v}')
+    return v
+
+
 def _non_negative(text):
     v = int(text)
     if v < 0:
@@ -176,6 +192,9 @@ def main(argv=None) -> int:
     print(f'experiment: {args.trials} {args.mode} trials per condition ({", ".join(args.conditions)}), '
           f'seed {args.seed}, experiment {args.experiment}, ROS_DOMAIN_ID={domain}, '
           f'output {args.out}', flush=True)
+    if args.foxglove is not None:
+        print(f'experiment: live view: open Foxglove, connect to ws://localhost:{args.foxglove} '
+              f'and load the layout {config_file(LAYOUT_FILE)}', flush=True)
     record = not args.no_record
     if record:
         try:
@@ -195,7 +214,7 @@ def main(argv=None) -> int:
                 record_topics=args.record_topics, progress=not args.no_progress,
                 timeout=args.timeout, params_file=args.params_file,
                 compute_delay=args.compute_delay, experiment=args.experiment,
-                problems=problems)
+                problems=problems, foxglove_port=args.foxglove)
             runs[condition] = (args.seed, [args.experiment], records)
             steps = int(records['steps'].sum())
             print(f'{condition}: {records.shape[1]} trials, {steps} steps in '

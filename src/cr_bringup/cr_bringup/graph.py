@@ -6,7 +6,8 @@ never disagree on packages, executables, namespaces, parameters or remappings.
 
 The graph: one ``simulator`` (root namespace) and, per robot, ``vision``, ``learner``,
 ``wheels`` and ``ir_link`` in the robot's namespace (/cr1 the sender, /cr2 the receiver);
-optionally the ``recorder``. Every node reads the shared parameter file
+optionally the ``recorder`` and the ``foxglove_bridge`` (the live view; the graph never waits
+for it or its clients). Every node reads the shared parameter file
 (``config/mating.yaml``, ``/**`` wildcards plus per-robot sections); what varies per run
 (seed, trials, mode, macros, checkpoints) is given on top of it.
 
@@ -66,16 +67,21 @@ class NodeSpec:
         return {self.fully_qualified_name: {'ros__parameters': dict(self.params)}}
 
 
-def default_params_file() -> Path:
-    """config/mating.yaml of the installed cr_sim (or of the source tree)."""
+def config_file(name: str) -> Path:
+    """config/``name`` of the installed cr_bringup (or of the source tree)."""
     try:
         from ament_index_python.packages import get_package_share_directory
-        path = Path(get_package_share_directory('cr_bringup')) / 'config' / 'mating.yaml'
+        path = Path(get_package_share_directory('cr_bringup')) / 'config' / name
         if path.exists():
             return path
     except (ImportError, LookupError):
         pass
-    return Path(__file__).resolve().parent.parent / 'config' / 'mating.yaml'
+    return Path(__file__).resolve().parent.parent / 'config' / name
+
+
+def default_params_file() -> Path:
+    """config/mating.yaml: the parameters of every node of the graph."""
+    return config_file('mating.yaml')
 
 
 def step_topics(mode: str = 'lockstep') -> list[str]:
@@ -90,13 +96,15 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                 run_dir: Optional[os.PathLike] = None, resume: bool = False,
                 record: bool = False, record_topics: Sequence[str] = (),
                 run_info: Optional[dict] = None, compute_delay: float = 0.0,
-                observers: int = 0) -> list[NodeSpec]:
+                observers: int = 0, foxglove_port: Optional[int] = None) -> list[NodeSpec]:
     """Every process of one run. ``run_dir`` holds checkpoints (and the bag when recording).
 
     ``record_topics``: the topics to record (exact names; empty = every topic).
     ``observers``: nodes outside the graph (the launcher, a test) that must see every
     ``/trial_event``; the simulator waits for them and the learners, and when recording for
     the recorder's subscriptions to the recorded :func:`step_topics`.
+    ``foxglove_port``: serve the live view to Foxglove on this port of localhost (0 = any
+    free port); None: no bridge.
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
@@ -132,4 +140,7 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                                   per_node[name]))
     if recorder is not None:
         nodes.append(recorder)
+    if foxglove_port is not None:
+        nodes.append(NodeSpec('foxglove_bridge', 'cr_bringup', 'foxglove_bridge', '',
+                              {'port': int(foxglove_port), 'use_sim_time': lockstep}))
     return nodes

@@ -61,13 +61,15 @@ def _launch_nodes(module, **overrides):
     return actions[-1].kwargs['function'](context={})
 
 
-@pytest.mark.parametrize('overrides', [{}, {'seed': '7', 'trials': '20', 'use_macros': 'false'},
-                                       {'mode': 'realtime'}])
-def test_launch_file_starts_the_launchers_processes(launch_module, overrides):
+@pytest.mark.parametrize('overrides, foxglove_port', [
+    ({}, None), ({'seed': '7', 'trials': '20', 'use_macros': 'false'}, None),
+    ({'mode': 'realtime'}, None), ({'foxglove': 'true'}, 8765), ({'foxglove': '9001'}, 9001)])
+def test_launch_file_starts_the_launchers_processes(launch_module, overrides, foxglove_port):
     nodes = _launch_nodes(launch_module, **overrides)
     specs = graph_nodes(seed=int(overrides.get('seed', 0)), trials=int(overrides.get('trials', 0)),
                         mode=overrides.get('mode', 'lockstep'),
-                        use_macros=overrides.get('use_macros', 'true') == 'true')
+                        use_macros=overrides.get('use_macros', 'true') == 'true',
+                        foxglove_port=foxglove_port)
     assert len(nodes) == len(specs)
     for node, spec in zip(nodes, specs):
         kw = node.kwargs
@@ -79,7 +81,7 @@ def test_launch_file_starts_the_launchers_processes(launch_module, overrides):
 
 
 def test_every_package_executable_and_parameter_file_exists(launch_module):
-    for node in _launch_nodes(launch_module):
+    for node in _launch_nodes(launch_module, foxglove='true'):
         assert find_executable(node.kwargs['package'], node.kwargs['executable']).is_file()
         assert Path(node.kwargs['parameters'][0]).is_file()
     assert {ns for ns, _, _ in ROBOTS} == {n.kwargs['namespace'] for n in _launch_nodes(launch_module)

@@ -1,0 +1,212 @@
+"""The live view: the whole lockstep graph with ``foxglove_bridge``, watched over the Foxglove
+WebSocket protocol by two real clients (cr_bringup.foxglove_client, on the websockets
+package): one subscribed to every channel and reading everything, one subscribed to both
+cameras that never reads. Real processes, real DDS, an isolated domain.
+
+The first trial starts only once the reading client has subscribed to every channel (the
+simulator counts the bridge's subscription to /trial_event, made on its behalf, among the
+observers it waits for), so it sees the run from its first step whatever the machine's speed.
+"""
+from __future__ import annotations
+
+import json
+import threading
+from collections import defaultdict
+
+import pytest
+from rclpy.serialization import deserialize_message
+
+from cr_bag.bag import message_definition
+from cr_interfaces.msg import VisualState
+from cr_bag.discovery import import_message_type
+from cr_bringup.experiment import parse_args
+from cr_bringup.foxglove_bridge import DEFAULT_PORT, FoxgloveError, FoxgloveServer
+from cr_bringup.foxglove_client import FoxgloveClient, Message, decoder
+from cr_bringup.foxglove_layout import LAYOUT_FILE, layout_json
+from cr_bringup.graph import ROBOTS, config_file, graph_nodes, step_topics
+from cr_bringup.graph_run import GraphRun
+from cr_learner.config import LearnerConfig
+from cr_sim.trial import TaskConfig, run_trials
+
+SEED = 1
+TRIALS = 10
+BRIDGE = '/foxglove_bridge'
+CAMERAS = [f'{ns}/camera/image_raw' for ns, _, _ in ROBOTS]
+#: Every topic of the graph's steps and trials, and the diagnostics.
+GRAPH_TOPICS = step_topics('lockstep') + ['/diagnostics']
+#: Topics with a message in every step, and the latched books: each must reach the client.
+EVERY_STEP = ['/clock', '/trial_event', '/diagnostics'] + [
+    f'{ns}/{t}' for ns, _, _ in ROBOTS for t in (
+        'camera/image_raw', 'pose', 'vision/blobs', 'vision/state', 'learner/decision',
+        'learner/trial', 'wheels/cmd', 'ir/status')]
+
+
+class Reader(threading.Thread):
+    """Watches every channel of a client until its connection closes, counting the messages
+    and keeping the first ones of each topic."""
+
+    def __init__(self, client: FoxgloveClient):
+        super().__init__(daemon=True)
+        self.client = client
+        self.counts: dict[str, int] = defaultdict(int)
+        self.first: dict[str, list] = defaultdict(list)
+
+    def run(self) -> None:
+        self.client.watch(self.keep)
+
+    def keep(self, msg: Message) -> None:
+        self.counts[msg.topic] += 1
+        if len(self.first[msg.topic]) < 3:
+            self.first[msg.topic].append(msg)
+
+
+@pytest.fixture(scope='module')
+def live(tmp_path_factory):
+    """A lockstep run with the bridge and its two clients; what each side saw."""
+    run_dir = tmp_path_factory.mktemp('live')
+    # observers: GraphRun's own, and the bridge's /trial_event for the reading client
+    run = GraphRun(graph_nodes(seed=SEED, trials=TRIALS, use_macros=True, run_dir=run_dir,
+                               observers=2, foxglove_port=0), run_dir)
+    reader = stalled = None
+    try:
+        run.spin_until(lambda: run.counter(BRIDGE, 'port') > 0, 120, "the bridge's port")
+        url = f'ws://127.0.0.1:{int(run.counter(BRIDGE, "port"))}'
+        stalled = FoxgloveClient(url, max_queue=1)
+        stalled.wait_for_topics(CAMERAS, 120)
+        stalled.subscribe(CAMERAS)                # and it reads nothing more until the end
+        watcher = FoxgloveClient(url)
+        watcher.wait_for_topics(GRAPH_TOPICS, 120)
+        watcher.subscribe(t for t in watcher.topics() if t != '/trial_event')
+        watcher.subscribe(['/trial_event'])       # the last one: the first trial may start
+        reader = Reader(watcher)
+        reader.start()
+        run.wait_finished(timeout=900)
+        run.spin_until(lambda: run.counter(BRIDGE, 'outbox_full') >= 1, 30,
+                       "the bridge's report of the stalled client's dropped frames")
+        run.topics = dict(run.node.get_topic_names_and_types())
+        run.bridge = dict(run.diagnostics[BRIDGE])
+        run.stalled_images = 0            # what it can still read, now that it reads
+        while stalled.receive(timeout=1.0) is not None:
+            run.stalled_images += 1
+    finally:
+        run.codes = run.close(check=False)
+        for client in (stalled, reader and reader.client):
+            if client is not None:
+                client.close()
+        if reader is not None:
+            reader.join(timeout=10)
+    run.reader = reader
+    return run
+
+
+def test_the_run_completes_and_every_node_stops_cleanly(live):
+    assert sorted(live.records) == list(range(TRIALS))
+    assert all(code == 0 for code in live.codes.values()), live.codes
+
+
+def test_every_topic_is_a_channel_with_the_bag_writers_schema(live):
+    channels = live.reader.client.topics()
+    assert set(GRAPH_TOPICS) <= set(live.topics)
+    for topic, (type_name,) in live.topics.items():
+        channel = channels[topic]
+        assert channel['encoding'] == 'cdr' and channel['schemaEncoding'] == 'ros2msg', channel
+        assert channel['schemaName'] == type_name
+        assert channel['schema'] == message_definition(type_name)
+
+
+def test_every_channel_decodes_to_what_was_published(live):
+    channels = live.reader.client.topics()
+    assert set(EVERY_STEP) <= set(live.reader.first), sorted(live.reader.first)
+    for topic, msgs in live.reader.first.items():
+        decode = decoder(channels[topic])
+        msg_type = import_message_type(channels[topic]['schemaName'])
+        for msg in msgs:
+            decoded = decode(msg.data)
+            assert type(decoded).__name__ == msg_type.__name__
+            # the very bytes a ROS subscriber gets: rclpy reads the same message from them
+            ros = deserialize_message(msg.data, msg_type)
+            for name in ros.get_fields_and_field_types():
+                if name == 'header':
+                    assert decoded.header.frame_id == ros.header.frame_id
+                elif isinstance(getattr(ros, name), (bool, int, float, str)):
+                    a, b = getattr(decoded, name), getattr(ros, name)
+                    assert a == b or (a != a and b != b), (topic, name, a, b)   # NaN == NaN
+
+
+def test_images_states_and_decisions_as_the_graph_made_them(live):
+    channels = live.reader.client.topics()
+
+    def first(topic):
+        """The first message the reading client received on ``topic``, decoded."""
+        return decoder(channels[topic])(live.reader.first[topic][0].data)
+    for ns, _, _ in ROBOTS:
+        image = first(f'{ns}/camera/image_raw')
+        assert (image.width, image.height, image.encoding) == (160, 120, 'rgb8')
+        assert len(image.data) == 160 * 120 * 3
+        assert image.header.frame_id == f'{ns.strip("/")}/camera'
+        state = first(f'{ns}/vision/state')
+        assert state.header.frame_id == f'{ns.strip("/")}/camera'
+        assert (state.header.stamp.sec, state.header.stamp.nanosec) == (0, 0)   # step 0
+        assert state.feature in (VisualState.NONE, VisualState.LED, VisualState.FACE)
+        decision = first(f'{ns}/learner/decision')
+        assert (decision.trial, decision.step) == (0, 0)     # the run from its first step
+        assert len(decision.q_values) == 12                  # 9 primitives, 3 options
+    # the log time is the run's sim time: the first step's messages are stamped 0
+    assert live.reader.first['/cr1/learner/decision'][0].log_time < 1_000_000_000
+
+
+def test_a_client_that_never_reads_loses_frames_and_does_not_stall_the_graph(live):
+    steps = sum(int(e.steps) for e in live.ends.values())
+    assert int(live.bridge['outbox_full']) >= 1
+    assert live.bridge['dropping_clients']
+    # what it can still read is what its queue and socket buffers held: fewer frames than
+    # half of those the cameras sent (two per step) while it did not read
+    assert live.stalled_images < steps, (live.stalled_images, steps)
+    assert live.reader.counts['/cr1/camera/image_raw'] > 0
+
+
+def test_trials_equal_the_batch_engine_with_the_bridge_and_its_clients(live):
+    learners = tuple(LearnerConfig(role=role, use_macros=True) for role in ('sender', 'receiver'))
+    batch = run_trials(TaskConfig(vision='rendered'), learners, SEED, [0], TRIALS)[0]
+    assert live.record_array()[0].tobytes() == batch.tobytes()
+
+
+def test_the_launcher_option_and_the_graph():
+    assert parse_args([]).foxglove is None
+    assert parse_args(['--foxglove']).foxglove == DEFAULT_PORT
+    assert parse_args(['--foxglove', '9001', '--trials', '3']).foxglove == 9001
+    bridge = graph_nodes(foxglove_port=9001)[-1]
+    assert (bridge.package, bridge.executable, bridge.namespace) == (
+        'cr_bringup', 'foxglove_bridge', '')
+    assert bridge.params == {'port': 9001, 'use_sim_time': True}
+    assert all(s.executable != 'foxglove_bridge' for s in graph_nodes())
+
+
+def test_a_taken_port_is_one_error():
+    first = FoxgloveServer(port=0)
+    try:
+        with pytest.raises(FoxgloveError, match=f'127.0.0.1:{first.port}'):
+            FoxgloveServer(port=first.port)
+    finally:
+        first.stop()
+
+
+def test_the_layout_file_is_the_layout_and_shows_graph_topics():
+    text = config_file(LAYOUT_FILE).read_text()
+    assert text == layout_json()
+    topics = set()
+
+    def walk(node):
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if key in ('value', 'xValuePath', 'imageTopic', 'topicToRender'):
+                    topics.add(value.split('.')[0])
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+    walk(json.loads(text))
+    graph = set(GRAPH_TOPICS)
+    assert topics and topics <= graph, topics - graph
+    assert set(CAMERAS) | {'/cr1/pose', '/cr2/pose', '/cr1/learner/decision',
+                           '/cr2/learner/decision', '/diagnostics'} <= topics
