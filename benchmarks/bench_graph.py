@@ -3,7 +3,11 @@
 
 * lockstep: control steps per second of the graph and the ratio of sim time to wall time,
   measured between the end of the first trial and the end of the last (start-up excluded);
-  median over ``--repeats`` runs of the same seeded experiment.
+  median over ``--repeats`` runs of the same seeded experiment. Side by side, in turn within
+  each repeat: the graph alone, with the Foxglove bridge (``foxglove_bridge``, no client),
+  and with the bridge and a client watching every channel and reading everything
+  (``python -m cr_bringup.foxglove_client``, a process of its own); ``--no-bridge`` skips
+  the bridge cases.
 * realtime: the latency from a camera frame's stamp to the wheel command it caused, as the
   simulator receives it (p50, p99), and the jitter of each robot's 200 ms command period
   (p99 of |period - 200 ms|), over ``--realtime-seconds`` of wall time.
@@ -14,31 +18,59 @@ Goals (issue 5): lockstep >= 250 steps/s (>= 50x real time); realtime p99 latenc
 """
 import argparse
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
+
+from cr_interfaces.msg import TrialEvent
 
 from cr_bringup.graph import graph_nodes
 from cr_bringup.graph_run import GraphRun
 from cr_common.processes import claim_domain_id
 
 STEP_S = 0.2
+#: The lockstep cases: the graph alone, with the bridge, with the bridge and a client.
+CASES = ('plain', 'bridge', 'client')
+LABELS = {'plain': '', 'bridge': ', Foxglove bridge', 'client': ', bridge + client'}
 
 
-def lockstep_run(trials: int, seed: int, use_macros: bool, run_dir: Path) -> dict:
-    ends = {}
+def lockstep_run(trials: int, seed: int, use_macros: bool, run_dir: Path,
+                 case: str = 'plain') -> dict:
+    """One seeded lockstep run of ``case`` (:data:`CASES`): steps/s between trial ends."""
+    client = case == 'client'
+    # observers: GraphRun's own /trial_event, the one timing the trials below and, with a
+    # client, the bridge's on the client's behalf (the first trial waits for the client)
     run = GraphRun(graph_nodes(seed=seed, trials=trials, use_macros=use_macros, run_dir=run_dir,
-                               observers=1), run_dir,
-                   on_end=lambda msg: ends.setdefault(msg.trial, (time.monotonic(), msg.steps)))
+                               observers=2 + client,
+                               foxglove_port=None if case == 'plain' else 0), run_dir)
+    ends, watcher = {}, None
+
+    def on_event(msg: TrialEvent) -> None:
+        if msg.kind == TrialEvent.END:
+            ends.setdefault(msg.trial, (time.monotonic(), msg.steps))
+    run.node.create_subscription(TrialEvent, '/trial_event', on_event, 1000)
     try:
+        if client:
+            run.spin_until(lambda: run.counter('/foxglove_bridge', 'port') > 0, 120,
+                           "the bridge's port")
+            port = int(run.counter('/foxglove_bridge', 'port'))
+            watcher = subprocess.Popen([sys.executable, '-m', 'cr_bringup.foxglove_client',
+                                        f'ws://127.0.0.1:{port}'], stdout=subprocess.PIPE,
+                                       text=True)
         run.wait_finished(timeout=1800)
+        bridge = dict(run.diagnostics.get('/foxglove_bridge', {}))
     finally:
         run.close()
+        received = watcher.communicate(timeout=60)[0] if watcher is not None else ''
     first, last = min(ends), max(ends)
     steps = sum(ends[t][1] for t in ends if t != first)
     wall = ends[last][0] - ends[first][0]
+    messages = sum(int(line.split(': ')[1].split()[0]) for line in received.splitlines())
     return {'steps': steps, 'wall_s': wall, 'steps_per_s': steps / wall,
-            'sim_per_wall': steps * STEP_S / wall}
+            'sim_per_wall': steps * STEP_S / wall, 'client_messages': messages,
+            'outbox_full': int(bridge.get('outbox_full', 0))}
 
 
 def realtime_run(seconds: float, seed: int, run_dir: Path) -> dict:
@@ -61,22 +93,36 @@ def main() -> None:
     p.add_argument('--repeats', type=int, default=3, help='lockstep runs (3)')
     p.add_argument('--seed', type=int, default=1)
     p.add_argument('--no-macros', action='store_true', help='learn without the options')
+    p.add_argument('--no-bridge', action='store_true', help='skip the Foxglove bridge cases')
     p.add_argument('--realtime-seconds', type=float, default=30.0,
                    help='wall time of the realtime measurement (30; 0 = skip)')
     args = p.parse_args()
     domain, _lock = claim_domain_id()
     print(f'node graph benchmark, ROS_DOMAIN_ID={domain}')
+    cases = CASES[:1] if args.no_bridge else CASES
     with tempfile.TemporaryDirectory() as tmp:
-        runs = []
+        runs = {case: [] for case in cases}
         for k in range(args.repeats):
-            r = lockstep_run(args.trials, args.seed, not args.no_macros, Path(tmp) / f'ls{k}')
-            runs.append(r)
-            print(f'  lockstep run {k + 1}: {r["steps"]} steps in {r["wall_s"]:.1f} s: '
-                  f'{r["steps_per_s"]:.0f} steps/s, {r["sim_per_wall"]:.1f}x real time', flush=True)
-        rate = statistics.median(r['steps_per_s'] for r in runs)
+            for case in cases:
+                r = lockstep_run(args.trials, args.seed, not args.no_macros,
+                                 Path(tmp) / f'ls{k}_{case}', case)
+                runs[case].append(r)
+                extra = (f'; the client received {r["client_messages"]} messages, the bridge '
+                         f'reported {r["outbox_full"]} full client queues'
+                         if case == 'client' else '')
+                print(f'  lockstep run {k + 1}{LABELS[case]}: {r["steps"]} steps in '
+                      f'{r["wall_s"]:.1f} s: {r["steps_per_s"]:.0f} steps/s, '
+                      f'{r["sim_per_wall"]:.1f}x real time{extra}', flush=True)
+        rates = {case: [r['steps_per_s'] for r in rs] for case, rs in runs.items()}
+        rate = statistics.median(rates['plain'])
         print(f'lockstep: median {rate:.0f} steps/s = {rate * STEP_S:.1f}x real time '
-              f'(goal >= 250 steps/s, 50x); spread {min(r["steps_per_s"] for r in runs):.0f}-'
-              f'{max(r["steps_per_s"] for r in runs):.0f}')
+              f'(goal >= 250 steps/s, 50x); spread {min(rates["plain"]):.0f}-'
+              f'{max(rates["plain"]):.0f}')
+        for case in cases[1:]:
+            median = statistics.median(rates[case])
+            print(f'lockstep{LABELS[case]}: median {median:.0f} steps/s '
+                  f'({100 * (median / rate - 1):+.1f} % vs the graph alone); spread '
+                  f'{min(rates[case]):.0f}-{max(rates[case]):.0f}')
         if args.realtime_seconds > 0:
             d = realtime_run(args.realtime_seconds, args.seed, Path(tmp) / 'rt')
             for robot in ('cr1', 'cr2'):
