@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import struct
 import sys
 import time
@@ -32,6 +33,8 @@ SUBPROTOCOL = 'foxglove.sdk.v1'
 #: Opcode of a binary Message Data frame: uint32 subscription id, uint64 log time, payload.
 MESSAGE_DATA = 0x01
 _MESSAGE_HEADER = struct.Struct('<BIQ')
+#: The server's status when it refuses a subscription.
+_UNKNOWN_CHANNEL = re.compile(r'Unknown channel ID: (\d+)')
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,8 @@ class FoxgloveClient:
         self.channels: dict[int, dict] = {}           # id -> advertisement
         self.status: list[dict] = []                  # the server's status messages
         self.subscriptions: dict[int, dict] = {}      # subscription id -> channel
+        self.resubscribed = 0                         # subscriptions asked for again
+        self._last_subscription = 0
         self.closed = False
 
     def topics(self) -> dict[str, dict]:
@@ -103,6 +108,23 @@ class FoxgloveClient:
                 self.channels.pop(channel_id, None)
         elif op == 'status':
             self.status.append(msg)
+            unknown = _UNKNOWN_CHANNEL.fullmatch(msg.get('message', ''))
+            if unknown:
+                self._subscribe_again(int(unknown.group(1)))
+
+    def _subscribe_again(self, channel_id: int) -> None:
+        """The server refused a subscription to a channel it had just advertised: the SDK
+        sends the advertisement before it knows the channel itself. Ask again (once the
+        channel is advertised, the server knows it by now); drop it if it is not."""
+        for subscription, channel in list(self.subscriptions.items()):
+            if channel['id'] != channel_id:
+                continue
+            if channel_id in self.channels:
+                self.resubscribed += 1
+                self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                    {'id': subscription, 'channelId': channel_id}]}))
+            else:
+                del self.subscriptions[subscription]
 
     def wait_for_topics(self, topics: Iterable[str], timeout: float) -> None:
         """Read until every one of ``topics`` is advertised; TimeoutError naming the missing."""
@@ -122,7 +144,8 @@ class FoxgloveClient:
         for topic in topics:
             channel = by_topic[topic]
             if channel['id'] not in watched:
-                subscription = len(self.subscriptions) + 1
+                self._last_subscription += 1
+                subscription = self._last_subscription
                 self.subscriptions[subscription] = channel
                 watched.add(channel['id'])
                 new.append({'id': subscription, 'channelId': channel['id']})

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from collections import defaultdict
 
 import pytest
@@ -60,6 +61,17 @@ class Reader(threading.Thread):
             self.first[msg.topic].append(msg)
 
 
+def first_frames(client: FoxgloveClient, topics, timeout: float) -> None:
+    """Read until a message of each of ``topics`` came: the client's subscriptions stand."""
+    missing = set(topics)
+    deadline = time.monotonic() + timeout
+    while missing:
+        assert time.monotonic() < deadline and not client.closed, f'no message on {missing}'
+        msg = client.receive(timeout=1.0)
+        if msg is not None:
+            missing.discard(msg.topic)
+
+
 @pytest.fixture(scope='module')
 def live(tmp_path_factory):
     """A lockstep run with the bridge and its two clients; what each side saw."""
@@ -73,13 +85,14 @@ def live(tmp_path_factory):
         url = f'ws://127.0.0.1:{int(run.counter(BRIDGE, "port"))}'
         stalled = FoxgloveClient(url, max_queue=1)
         stalled.wait_for_topics(CAMERAS, 120)
-        stalled.subscribe(CAMERAS)                # and it reads nothing more until the end
+        stalled.subscribe(CAMERAS)
         watcher = FoxgloveClient(url)
         watcher.wait_for_topics(GRAPH_TOPICS, 120)
         watcher.subscribe(t for t in watcher.topics() if t != '/trial_event')
         watcher.subscribe(['/trial_event'])       # the last one: the first trial may start
         reader = Reader(watcher)
         reader.start()
+        first_frames(stalled, CAMERAS, 300)       # then it reads nothing more until the end
         run.wait_finished(timeout=900)
         run.spin_until(lambda: run.counter(BRIDGE, 'outbox_full') >= 1, 30,
                        "the bridge's report of the stalled client's dropped frames")
