@@ -62,7 +62,7 @@ def lockstep_run(trials: int, seed: int, use_macros: bool, run_dir: Path,
         run.wait_finished(timeout=1800)
         bridge = dict(run.diagnostics.get('/foxglove_bridge', {}))
     finally:
-        run.close()
+        run.close(check=False)    # the trials are timed: a slow stop does not change them
         received = watcher.communicate(timeout=60)[0] if watcher is not None else ''
     first, last = min(ends), max(ends)
     steps = sum(ends[t][1] for t in ends if t != first)
