@@ -19,17 +19,17 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from cr_bag import bag
+from cr_bag.schema import BagError, split_type_name
 
 
 def import_message_type(type_name: str):
     """The Python class of ``pkg/msg/Type`` (or ``pkg/srv/Type_Event``...)."""
-    pkg, ns, name = bag.split_type_name(type_name)
+    pkg, ns, name = split_type_name(type_name)
     try:
         return getattr(importlib.import_module(f'{pkg}.{ns}'), name)
     except (ImportError, AttributeError):
-        raise bag.BagError(f'message type {type_name} is not installed '
-                           f'(source the workspace that builds {pkg})') from None
+        raise BagError(f'message type {type_name} is not installed '
+                       f'(source the workspace that builds {pkg})') from None
 
 
 def request_qos(offered: Sequence[QoSProfile], depth: int,

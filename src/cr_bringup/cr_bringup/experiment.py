@@ -4,8 +4,9 @@
     python -m cr_bringup.experiment --trials 100 --conditions macros --seed 3
 
 For each condition it starts the simulator and, per robot namespace, vision, learner, wheels
-and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`), and the recorder (unless
-``--no-record``), in an isolated ROS domain (localhost-only discovery, a domain id no other
+and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`; the two ir_links share a
+new key, so their IR frames are authenticated), and the recorder (unless ``--no-record``), in
+an isolated ROS domain (localhost-only discovery, a domain id no other
 run on this machine holds). The recorder writes every topic (or those of
 ``--record-topics``) to the MCAP bag ``<run>/<condition>/bag``; the first trial starts only
 once it has subscribed, so the bag holds every step. An existing bag is never overwritten:
@@ -20,6 +21,11 @@ results in the one schema of ``cr_study.results`` (``trials.csv``, ``summary.jso
 figures), then per condition the bag, the nodes' logs, parameters and checkpoints. The exit
 code is 0 when every node ran and stopped cleanly, 1 when a node failed (its log is printed)
 or a bag exists, 130 on Ctrl-C.
+
+``--fault [TOPIC:]drop=P,delay=S,jitter=S,duplicate=P`` (repeatable) puts message faults on
+every topic a node reads (or on one, ``/cr1/wheels/cmd:drop=0.2``), through a fault proxy
+(:mod:`cr_common.faults`); the lockstep graph retransmits what is lost (``--retransmit-after``)
+and gives the same trials as without faults.
 """
 from __future__ import annotations
 
@@ -31,13 +37,15 @@ from typing import Optional
 
 import numpy as np
 
-from cr_bag.bag import BagReader, bag_files_in, format_summary
+from cr_bag.info import bag_files_in, format_summary
+from cr_bag.reader import open_bag
 from cr_bringup.foxglove_bridge import DEFAULT_PORT
 from cr_bringup.foxglove_layout import LAYOUT_FILE
-from cr_bringup.graph import MODES, config_file, graph_nodes
+from cr_bringup.graph import MODES, config_file, faultable_topics, graph_nodes
 from cr_bringup.graph_run import GraphRun, NodeFailed
+from cr_common.faults import parse_faults
 from cr_common.processes import claim_domain_id
-from cr_sim.trial import TRIAL_DTYPE
+from cr_sim.config import Config, load
 from cr_study import results as results_mod
 from cr_study.batch import CONDITIONS
 
@@ -65,8 +73,10 @@ def check_no_bag(out: Path, conditions) -> None:
 def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   record: bool = False, record_topics=(), progress: bool = True,
                   timeout: float = 0.0, params_file: Optional[Path] = None,
-                  compute_delay: float = 0.0, experiment: int = 0, on_record=None,
-                  problems: Optional[list] = None,
+                  config: Optional[Config] = None, experiment: int = 0, on_record=None,
+                  problems: Optional[list] = None, real_time_factor: float = 1.0,
+                  faults=None, fault_seed: int = 0,
+                  retransmit_after: Optional[float] = None,
                   foxglove_port: Optional[int] = None) -> np.ndarray:
     """Run one condition's graph until ``trials`` trials have ended: its records (1, T).
 
@@ -74,16 +84,19 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     names, empty = all); an existing bag raises BagExists before anything starts. ``timeout``
     (s, 0 = none) bounds the whole run. A node that did not stop cleanly *after* the run
     completed is appended to ``problems`` when it is given (the results stand), else raises
-    NodeFailed. ``foxglove_port``: the live view's port (None: no live view)."""
+    NodeFailed. ``faults``, ``fault_seed``, ``retransmit_after``: as
+    :func:`cr_bringup.graph.graph_nodes`. ``foxglove_port``: the live view's port (None: no live
+    view)."""
     if record:
         check_no_bag(out, [condition])
     run_dir = out / condition
     run_info = {'condition': condition, 'seed': seed, 'experiment': experiment,
                 'trials': trials, 'mode': mode}
     specs = graph_nodes(seed=seed, experiment=experiment, trials=trials, mode=mode,
-                        use_macros=USE_MACROS[condition], run_dir=run_dir, record=record,
-                        record_topics=record_topics, run_info=run_info,
-                        compute_delay=compute_delay, observers=1,
+                        use_macros=USE_MACROS[condition], config=config, run_dir=run_dir,
+                        record=record, record_topics=record_topics, run_info=run_info,
+                        observers=1, real_time_factor=real_time_factor, faults=faults,
+                        fault_seed=fault_seed, retransmit_after=retransmit_after,
                         foxglove_port=foxglove_port)
     bar = _progress_bar(trials, condition, progress)
 
@@ -145,8 +158,14 @@ def parse_args(argv=None):
     p.add_argument('--conditions', nargs='+', choices=list(CONDITIONS),
                    default=list(CONDITIONS), help='which conditions, in order (both)')
     p.add_argument('--mode', choices=MODES, default='lockstep', help='lockstep (default) or realtime')
-    p.add_argument('--compute-delay', type=float, default=0.0,
-                   help='s between a state and its decision in each learner (paper: 0.24)')
+    p.add_argument('--real-time-factor', type=float, default=1.0, metavar='K',
+                   help="realtime: the graph's clock runs K times faster than the wall (1)")
+    p.add_argument('--config', metavar='FILE', default=None,
+                   help='the configuration of the world and the learners (YAML, cr_sim.config)')
+    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                   help='override one configuration value, e.g. --set control.delay=0.24')
+    p.add_argument('--profile', choices=('simulation', 'hardware'), default=None,
+                   help='start from the simulation (default) or the hardware-like values')
     p.add_argument('--out', type=Path, default=None,
                    help='run folder (runs/graph__<conditions>__seed<seed>__<time>)')
     p.add_argument('--no-record', action='store_true',
@@ -159,6 +178,13 @@ def parse_args(argv=None):
     p.add_argument('--timeout', type=float, default=0.0, help='s per condition (0 = none)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--fault', action='append', default=[], metavar='[TOPIC:]SPEC',
+                   help='message faults, e.g. drop=0.05 (every topic a node reads) or '
+                        '/cr1/wheels/cmd:drop=0.2,delay=0.01,jitter=0.01,duplicate=0.05')
+    p.add_argument('--fault-seed', type=_non_negative, default=0,
+                   help='seed of the fault draws (0)')
+    p.add_argument('--retransmit-after', type=float, default=None, metavar='S',
+                   help='s of wall time before an open step is sent again (simulator: 0.5)')
     args = p.parse_args(argv)
     if args.out is None:
         args.out = Path('runs') / results_mod.run_name('graph', args.conditions, args.seed)
@@ -188,6 +214,18 @@ def _non_negative(text):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    sets = ([f'profile={args.profile}'] if args.profile else []) + list(args.set)
+    try:                 # everything checked before anything starts
+        config = load(args.config, sets)
+        faults = parse_faults(args.fault, faultable_topics())
+        if args.retransmit_after is not None and not 0.01 <= args.retransmit_after <= 60.0:
+            raise ValueError(f'--retransmit-after must be in [0.01, 60] s, got '
+                             f'{args.retransmit_after}')
+        graph_nodes(mode=args.mode, config=config, faults=faults,
+                    retransmit_after=args.retransmit_after)
+    except ValueError as err:
+        print(f'experiment: configuration: {err}', file=sys.stderr)
+        return 2
     domain, _lock = claim_domain_id()
     print(f'experiment: {args.trials} {args.mode} trials per condition ({", ".join(args.conditions)}), '
           f'seed {args.seed}, experiment {args.experiment}, ROS_DOMAIN_ID={domain}, '
@@ -213,14 +251,16 @@ def main(argv=None) -> int:
                 condition, args.trials, args.seed, args.mode, args.out, record=record,
                 record_topics=args.record_topics, progress=not args.no_progress,
                 timeout=args.timeout, params_file=args.params_file,
-                compute_delay=args.compute_delay, experiment=args.experiment,
-                problems=problems, foxglove_port=args.foxglove)
+                config=config, experiment=args.experiment, problems=problems,
+                real_time_factor=args.real_time_factor, faults=faults,
+                fault_seed=args.fault_seed, retransmit_after=args.retransmit_after,
+                foxglove_port=args.foxglove)
             runs[condition] = (args.seed, [args.experiment], records)
             steps = int(records['steps'].sum())
             print(f'{condition}: {records.shape[1]} trials, {steps} steps in '
                   f'{time.monotonic() - tc:.1f} s wall', flush=True)
             if record:
-                info = BagReader(bag_dir(args.out, condition)).info()
+                info = open_bag(bag_dir(args.out, condition)).get_metadata()
                 print(f'{condition}: bag {format_summary(info)}', flush=True)
     except NodeFailed as err:
         print(f'experiment: FAILED: {err}', file=sys.stderr)
@@ -230,7 +270,8 @@ def main(argv=None) -> int:
         code = 130
     if runs:
         run = {'kind': 'graph', 'seed': args.seed, 'experiments': [args.experiment],
-               'settings': {k: str(v) for k, v in vars(args).items()}}
+               'settings': {k: str(v) for k, v in vars(args).items()},
+               'config': config.to_dict()}
         summary = results_mod.write_run(str(args.out), runs, run, n_boot=200)
         print_summary(summary)
         print(f'\nwritten: ' + ', '.join(str(p) for p in summary['files'].values()))

@@ -2,7 +2,7 @@
 
 :class:`FoxgloveServer` runs the server of the official Foxglove SDK (``foxglove-sdk``) and
 offers each topic it is given as a channel with the topic's ``ros2msg`` schema -- the text the
-bag writer puts in a bag (:func:`cr_bag.bag.message_definition`) -- and message encoding
+bag writer puts in a bag (:func:`cr_bag.schema.message_definition`) -- and message encoding
 ``cdr``: the Foxglove app decodes the CDR bytes of a ROS 2 message natively, so the bridge
 forwards them as they are, without decoding.
 
@@ -27,7 +27,7 @@ from typing import Callable, Optional
 import foxglove
 from foxglove.websocket import ChannelView, Client, ServerListener
 
-from cr_bag.bag import MESSAGE_ENCODING, SCHEMA_ENCODING
+from cr_bag.schema import MESSAGE_ENCODING, SCHEMA_ENCODING
 
 #: The port Foxglove connects to by default.
 DEFAULT_PORT = 8765

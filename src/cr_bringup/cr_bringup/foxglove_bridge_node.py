@@ -6,8 +6,9 @@ channel with the bag writer's ``ros2msg`` schema and ``cdr`` encoding. It subscr
 only to the topics some client watches (raw subscriptions: the CDR bytes go out as received;
 best effort except for latched topics), and drops them when no client watches them any more.
 A client that reads too slowly, or not at all, loses its oldest messages; the graph never
-waits for it (see the core's doc). The log time of a message is the node's clock at receipt:
-sim time in lockstep (``use_sim_time``), so Foxglove's timeline is the run's.
+waits for it (see the core's doc). The log time of a message is the node's clock at receipt,
+the graph's clock (``use_sim_time``: /clock, in both modes), so Foxglove's timeline is the
+run's.
 
 Parameters:
   port              TCP port (default 8765; 0 = any free port, reported on /diagnostics)
@@ -24,8 +25,8 @@ were dropped) and ``dropping_clients`` (their addresses).
 import logging
 import sys
 
-from cr_bag import bag
 from cr_bag.discovery import TopicDiscovery, import_message_type, request_qos
+from cr_bag.schema import BagError, message_definition
 from cr_bringup.foxglove_bridge import (DEFAULT_BACKLOG, DEFAULT_PORT, FoxgloveError,
                                         FoxgloveServer)
 from cr_common.node import GraphNode, float_param, int_param, param, run
@@ -57,8 +58,8 @@ class FoxgloveBridge(GraphNode):
         """Offer a new topic as a channel (:class:`TopicDiscovery` hands it over)."""
         try:
             msg_type = import_message_type(type_name)
-            definition = bag.message_definition(type_name)
-        except bag.BagError as err:
+            definition = message_definition(type_name)
+        except BagError as err:
             self.get_logger().error(f'not offering {topic}: {err}')
             return False
         self.topics[topic] = (msg_type, request_qos(offered, VIEW_DEPTH, best_effort=True))

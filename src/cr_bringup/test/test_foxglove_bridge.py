@@ -17,17 +17,18 @@ from collections import defaultdict
 import pytest
 from rclpy.serialization import deserialize_message
 
-from cr_bag.bag import message_definition
-from cr_interfaces.msg import VisualState
 from cr_bag.discovery import import_message_type
+from cr_bag.schema import message_definition
 from cr_bringup.experiment import parse_args
 from cr_bringup.foxglove_bridge import DEFAULT_PORT, FoxgloveError, FoxgloveServer
 from cr_bringup.foxglove_client import FoxgloveClient, Message, decoder
 from cr_bringup.foxglove_layout import LAYOUT_FILE, layout_json
 from cr_bringup.graph import ROBOTS, config_file, graph_nodes, step_topics
 from cr_bringup.graph_run import GraphRun
+from cr_interfaces.msg import VisualState
 from cr_learner.config import LearnerConfig
-from cr_sim.trial import TaskConfig, run_trials
+from cr_sim.config import load
+from cr_sim.trial import run_trials
 
 SEED = 1
 TRIALS = 10
@@ -180,7 +181,7 @@ def test_a_client_that_never_reads_loses_frames_and_does_not_stall_the_graph(liv
 
 def test_trials_equal_the_batch_engine_with_the_bridge_and_its_clients(live):
     learners = tuple(LearnerConfig(role=role, use_macros=True) for role in ('sender', 'receiver'))
-    batch = run_trials(TaskConfig(vision='rendered'), learners, SEED, [0], TRIALS)[0]
+    batch = run_trials(load().task('rendered'), learners, SEED, [0], TRIALS)[0]
     assert live.record_array()[0].tobytes() == batch.tobytes()
 
 

@@ -13,32 +13,54 @@ Topics, relative to the robot's namespace (``/cr1`` the sender, ``/cr2`` the rec
 * publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): the counters, every 1 s of
   wall time and at shutdown.
 
-A decision repeated with its stamp (the lockstep simulator sent a step again) starts nothing
-new: the frames this link sent for it are sent again, and its status. Timeouts run on the
-node's clock (sim time with ``use_sim_time``).
+Inputs repeated (the lockstep simulator sent a step again, or the transport duplicated a
+message): a decision or a frame this link has already handled (a frame: the same one, MAC
+and all, of the partner's present session) starts nothing new; what the link published in answer to that input (its frames,
+results and status, in their order, byte for byte) is published again, so a message lost
+anywhere downstream is repaired by the step's retransmission and the handshake is run once.
+Only the answers to that one input: a repeated ACKNOWLEDGE brings the CONFIRM again, not the
+REQUEST, so repeats between two links that relay each other's frames end with the handshake
+(a REQUEST's answer is an ACKNOWLEDGE, whose answer is a CONFIRM, which has none). A decision
+older than the newest one is stale and ignored (a late duplicate would otherwise start a
+handshake of a finished step). Timeouts run on the node's clock (sim time with
+``use_sim_time``).
+
+Frames are authenticated with ``auth_key``, the experiment's key as a hex string (the
+experiment launcher and the launch file give both links a new one per run). The empty key
+(the default, for a link started by hand) means no authentication: anyone who can publish on
+``ir/rx`` can forge frames; the node says so in its log. The session epoch of the frames is
+the wall clock at the start of the process (ns since the Unix epoch), so a restarted link is
+a new, later session its partner accepts.
 
     ros2 run cr_ir_link ir_link --ros-args -r __ns:=/cr1 -p robot_id:=1 -p partner_id:=2 \\
-        -p role:=sender -p payload:="'{\\"alpha\\": 0.125}'"
+        -p role:=sender -p payload:="'{\\"alpha\\": 0.125}'" -p auth_key:="'<64 hex digits>'"
 """
 import sys
-
 import time
 
 from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
 
 from cr_ir_link import protocol
-from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param,
-                                    int_param, ns_stamp, param, run, stamp_ns)
+from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param, int_param,
+                            ns_stamp, param, run, stamp_ns)
+
+#: Steps whose outputs a link keeps to publish again: the newest decision's and those nearest
+#: to it (a frame of the next step may come before its decision).
+KEPT_STEPS = 3
 
 
 def frame_from_msg(msg: IrFrame) -> protocol.Frame:
-    return protocol.Frame(msg.from_id, msg.to_id, msg.sequence, msg.kind, bytes(msg.payload),
-                          msg.checksum, stamp_ns(msg.header.stamp))
+    """The protocol's frame of a message."""
+    return protocol.Frame(msg.from_id, msg.to_id, msg.epoch, msg.peer_epoch, msg.sequence,
+                          msg.kind, bytes(msg.payload), stamp_ns(msg.header.stamp),
+                          bytes(msg.mac))
 
 
 def frame_to_msg(frame: protocol.Frame) -> IrFrame:
-    msg = IrFrame(from_id=frame.from_id, to_id=frame.to_id, sequence=frame.sequence,
-                  kind=frame.kind, payload=list(frame.payload), checksum=frame.checksum)
+    """The message of a (signed) protocol frame."""
+    msg = IrFrame(from_id=frame.from_id, to_id=frame.to_id, epoch=frame.epoch,
+                  peer_epoch=frame.peer_epoch, sequence=frame.sequence, kind=frame.kind,
+                  payload=list(frame.payload), mac=list(frame.mac))
     msg.header.stamp = ns_stamp(frame.stamp_ns)
     return msg
 
@@ -68,54 +90,109 @@ class IrLinkNode(GraphNode):
                               's of the node clock to wait for an answer, in (0.001, 10]')
         payload = param(self, 'payload', '{}', "this robot's learning meta-parameters (a JSON "
                         'string), sent to the partner')
+        auth_key = param(self, 'auth_key', '', "the experiment's key of the IR frames' MAC, hex "
+                         f"(at least {2 * protocol.MIN_KEY_BYTES} digits); '' = no "
+                         'authentication')
         try:
+            # this process's session: a new, later epoch at each start
             self.link = protocol.Handshake(robot_id, partner_id, role, timeout,
-                                           protocol.encode_payload(payload))
+                                           protocol.encode_payload(payload),
+                                           key=protocol.parse_key(auth_key),
+                                           epoch=time.time_ns())
         except ValueError as err:
             raise ParameterError(str(err)) from None
 
         self._tx = self.create_publisher(IrFrame, 'ir/tx', STEP_QUEUE)
         self._result = self.create_publisher(MatingResult, 'mating_result', STEP_QUEUE)
         self._status = self.create_publisher(IrStatus, 'ir/status', STEP_QUEUE)
-        # this process's session: a restarted link starts its counts afresh
-        self.epoch = time.time_ns() & 0xFFFFFFFF
         self.frames_sent = 0
         self.frames_received = 0
-        self.sent_for = (-1, [])      # (attempt stamp, the frames sent for that attempt)
+        self.newest_decision = -1     # stamp of the newest decision handled
+        #: per step stamp, per input handled (its key): the answers published (publisher, msg)
+        self.steps: dict[int, dict[tuple, list]] = {}
+        self._answers = None          # those of the input being handled
+        self.node_counters = {'inputs_repeated': 0, 'decisions_stale': 0}
         self.create_subscription(Decision, 'learner/decision', self._on_decision, STEP_QUEUE)
         self.create_subscription(IrFrame, 'ir/rx', self._on_frame, STEP_QUEUE)
         # checks the deadline of a pending exchange on the node clock; runs only while one is
         self._timeout_timer = self.create_timer(max(timeout / 10.0, 0.001), self._on_timer)
         self._timeout_timer.cancel()
-        self.get_logger().info(f'{role} {robot_id} <-> partner {partner_id}, timeout {timeout} s')
+        self.get_logger().info(f'{role} {robot_id} <-> partner {partner_id}, timeout {timeout} s, '
+                               f'session epoch {self.link.epoch}')
+        if self.link.authenticated:
+            self.get_logger().info('IR frames authenticated: HMAC-SHA256, key id '
+                                   f'{protocol.key_id(self.link.key)}')
+        else:
+            self.get_logger().warn('auth_key is empty: IR frames are NOT authenticated (anyone '
+                                   'who can publish on ir/rx can forge one); for a link used '
+                                   'alone only')
 
     def diagnostic_values(self) -> dict:
-        return dict(sorted(self.link.counters.as_dict().items()))
+        """The link's counters, the repeats and stale decisions, and its session epoch."""
+        counts = {**self.link.counters.as_dict(), **self.node_counters}
+        return {**dict(sorted(counts.items())), 'epoch': self.link.epoch}
 
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds
 
+    def _input(self, key: tuple, stamp: int) -> None:
+        """Begin input ``key`` of the step stamped ``stamp``: what is published in answer to it
+        is kept (only for the steps nearest the newest decision, module doc)."""
+        self._answers = None
+        if stamp < self.newest_decision:       # inputs of older steps are not kept
+            return
+        if stamp not in self.steps:
+            self.steps[stamp] = {}
+            while len(self.steps) > KEPT_STEPS:     # the farthest from the newest decision
+                del self.steps[max(self.steps, key=lambda t: abs(t - self.newest_decision))]
+        self._answers = self.steps.get(stamp, {}).setdefault(key, [])
+
+    def _repeated(self, key: tuple, stamp: int) -> bool:
+        """True when input ``key`` of step ``stamp`` was handled already: its answers are
+        published again (lost ones are repaired; duplicates are ignored downstream)."""
+        answers = self.steps.get(stamp, {}).get(key)
+        if answers is None:
+            return False
+        self.node_counters['inputs_repeated'] += 1
+        for publisher, out in answers:
+            publisher.publish(out)
+        return True
+
+    def _publish(self, publisher, msg, keep: bool = True) -> None:
+        """Publish ``msg``; an answer to a kept input is kept to be sent again."""
+        if keep and self._answers is not None:
+            self._answers.append((publisher, msg))
+        publisher.publish(msg)
+
     def _on_decision(self, msg: Decision):
         stamp = stamp_ns(msg.header.stamp)
-        if msg.attempt and stamp == self.sent_for[0]:
-            # the step sent again: the same frames again, nothing new started
-            for frame in self.sent_for[1]:
-                self._tx.publish(frame_to_msg(frame))
-            self.publish_status(IrStatus.DECISION, stamp, self.sent_for[1])
-        elif msg.attempt:
-            self.sent_for = (stamp, [])
+        if stamp < self.newest_decision:
+            self.node_counters['decisions_stale'] += 1
+            return
+        key = ('decision',)
+        if self._repeated(key, stamp):
+            return
+        self.newest_decision = stamp
+        self._input(key, stamp)
+        if msg.attempt:
             self._handle(self.link.on_attempt(self._now(), stamp), IrStatus.DECISION, stamp)
         else:
             self.publish_status(IrStatus.DECISION, stamp, [])
 
     def _on_frame(self, msg: IrFrame):
-        self.frames_received += 1
+        stamp = stamp_ns(msg.header.stamp)
         rx = (msg.from_id, msg.sequence, msg.kind)
+        key = ('frame', *rx, msg.to_id, msg.epoch, msg.peer_epoch, bytes(msg.mac))
+        partner = self.link.partner        # a copy from an older session is for the protocol
+        if partner is not None and msg.epoch == partner.epoch and self._repeated(key, stamp):
+            return
+        self.frames_received += 1
+        self._input(key, stamp)
         try:
             frame = frame_from_msg(msg)
         except Exception:  # noqa: BLE001 -- bad contents must never stop the node
             self.link.counters.reject('malformed')
-            self.publish_status(IrStatus.FRAME, stamp_ns(msg.header.stamp), [], rx)
+            self.publish_status(IrStatus.FRAME, stamp, [], rx)
             return
         self._handle(self.link.on_frame(frame, self._now()), IrStatus.FRAME, frame.stamp_ns, rx)
 
@@ -123,24 +200,24 @@ class IrLinkNode(GraphNode):
         self._handle(([], self.link.on_time(self._now())), IrStatus.TIMER, self._now())
 
     def publish_status(self, kind: int, stamp: int, sent, rx=(0, 0, 0)) -> None:
-        msg = IrStatus(epoch=self.epoch, input=kind, rx_from=rx[0], rx_sequence=rx[1],
+        """The link's status after an input (kept with the input's answers, module doc)."""
+        msg = IrStatus(epoch=self.link.epoch, input=kind, rx_from=rx[0], rx_sequence=rx[1],
                        rx_kind=rx[2], tx_sequences=[f.sequence for f in sent],
                        tx_kinds=[f.kind for f in sent], frames_sent=self.frames_sent,
                        frames_received=self.frames_received,
                        matings=self.link.counters['matings'],
                        pending=self.link.pending is not None)
         msg.header.stamp = ns_stamp(stamp)
-        self._status.publish(msg)
+        self._publish(self._status, msg, keep=kind != IrStatus.TIMER)
 
     def _handle(self, result, kind: int, stamp: int, rx=(0, 0, 0)):
         frames, outcomes = result
+        keep = kind != IrStatus.TIMER
         for frame in frames:
-            self._tx.publish(frame_to_msg(frame))
+            self._publish(self._tx, frame_to_msg(frame), keep)
             self.frames_sent += 1
-            if frame.stamp_ns == self.sent_for[0]:
-                self.sent_for[1].append(frame)
         for outcome in outcomes:
-            self._result.publish(outcome_to_msg(outcome))
+            self._publish(self._result, outcome_to_msg(outcome), keep)
             if outcome.success:   # rclpy: one severity per logging call site
                 self.get_logger().info(f'handshake {outcome.sequence}: mating')
             else:

@@ -25,12 +25,17 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
   receiver's link reports one in the step. Inputs are taken in a fixed order
   whatever their arrival order, and nothing depends on a wall-clock timeout, so the same seed
   gives the batch engine's trials (vision 'rendered'). A step still open after
-  ``retransmit_after`` s of wall time is sent again (the nodes answer a repeated input with
-  their output for it).
-* :class:`Realtime` (``realtime``): the node's clock. Each robot's camera fires on
-  its own 200 ms timer (the receiver ``camera_phase`` behind), as on the asynchronous
-  hardware; the world moves continuously with the latest wheel command of each robot (it is
-  advanced to the present at every event); IR frames are relayed as they arrive.
+  ``retransmit_after`` s of wall time (then 2x, 3x ... that, at most ``retransmit_max``) is
+  sent again: both images, and every IR frame the channel passed in the step (the nodes
+  answer a repeated input with their outputs for it; a frame emitted again is relayed again
+  when it passed, never drawn twice). Messages are recognised by their step's stamp, so a lost
+  one only costs time and a duplicate is ignored: retransmission affects liveness, never
+  results.
+* :class:`Realtime` (``realtime``): the graph's clock, which the simulator publishes at
+  ``real_time_factor`` x the wall's pace. Each robot's camera fires on its own 200 ms timer
+  (the receiver ``control.receiver_phase`` behind), as on the asynchronous hardware; the world
+  moves continuously with the latest wheel command of each robot (it is advanced to the
+  present at every event); IR frames are relayed as they arrive.
 
     ros2 run cr_sim simulator --ros-args -p seed:=1 -p trials:=300
 """
@@ -56,18 +61,40 @@ from std_msgs.msg import Header
 
 from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                             int_param, ns_stamp, param, run, stamp_ns)
+from cr_common.faults import FAULTY_SUFFIX
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
-from cr_ir_link.geometry import HARDWARE_PROFILE, SIMULATION_PROFILE
-from cr_sim.camera import CameraConfig
+from cr_sim.config import ENTRIES, Config, load
 from cr_sim.simulator import Simulator
-from cr_sim.trial import TaskConfig
-from cr_sim.world import PLACEMENTS, WorldConfig
 
 #: /trial_event: reliable, volatile, deep enough that no observer misses an event.
 EVENT_QUEUE = 1000
 MODES = ('lockstep', 'realtime')
-IR_PROFILES = {'simulation': SIMULATION_PROFILE, 'hardware': HARDWARE_PROFILE}
 ROBOTS = (SENDER, RECEIVER)
+#: The sections of the configuration (cr_sim.config) the simulator is made of; each entry is
+#: a parameter of the same name (``world.arena_size``, ``ir.half_angle``, ...).
+WORLD_SECTIONS = ('world', 'camera', 'calibration', 'ir', 'placement', 'trial')
+
+
+def world_configuration(node) -> Config:
+    """Declare the simulator's entries of the configuration as parameters (their ranges and
+    reasons from cr_sim.config) and validate them together."""
+    values = {}
+    for e in ENTRIES:
+        if e.key.split('.')[0] not in WORLD_SECTIONS and e.key != 'control.receiver_phase':
+            continue
+        text = f'{e.reason} ({e.unit})' if e.unit else e.reason
+        if e.choices:
+            values[e.key] = param(node, e.key, e.default, text, e.choices)
+        elif isinstance(e.default, bool):
+            values[e.key] = param(node, e.key, e.default, text)
+        elif isinstance(e.default, int):
+            values[e.key] = int_param(node, e.key, e.default, e.low, e.high, text)
+        else:
+            values[e.key] = float_param(node, e.key, e.default, e.low, e.high, text)
+    try:
+        return load(data=values)
+    except ValueError as err:
+        raise ParameterError(str(err)) from None
 
 
 class SimulatorNode(GraphNode):
@@ -84,14 +111,17 @@ class SimulatorNode(GraphNode):
         robots = param(self, 'robots', list(NAMESPACES), 'namespaces: sender, receiver')
         if len(robots) != 2 or len(set(robots)) != 2:
             raise ParameterError(f"parameter 'robots' must name two namespaces, got {robots}")
-        max_steps = int_param(self, 'max_steps_per_trial', 5000, 1, 10**9,
-                              'control steps before a trial is ended as truncated')
-        profile = param(self, 'ir_profile', 'simulation', 'IR channel model', tuple(IR_PROFILES))
-        placement = param(self, 'placement', 'uniform', 'placement between trials', PLACEMENTS)
-        noise = float_param(self, 'image_noise', 0.0, 0.0, 255.0, 'std of Gaussian image noise')
-        loss = float_param(self, 'vision_loss', 0.0, 0.0, 1.0, 'probability of a blank frame')
+        config = world_configuration(self)
         self.retransmit_after = float_param(self, 'retransmit_after', 0.5, 0.01, 60.0,
                                             's of wall time before a step is sent again')
+        self.retransmit_max = float_param(self, 'retransmit_max', 5.0, 0.01, 600.0,
+                                          's of wall time between retransmissions, at most')
+        self.declare_parameter('faulty_topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description='topics relayed by a fault proxy: their subscribers read '
+                        f'<topic>{FAULTY_SUFFIX} (cr_common.faults)'))
+        faulty = self.get_parameter_or('faulty_topics', None)
+        self.faulty_topics = {t for t in (faulty.value if faulty is not None else None) or []
+                              if t}
         self.event_subscribers = int_param(
             self, 'trial_event_subscribers', 2, 0, 100,
             'subscribers of /trial_event to wait for before the first trial (the learners, '
@@ -104,18 +134,16 @@ class SimulatorNode(GraphNode):
         recorded = self.get_parameter_or('recorded_topics', None)
         self.recorded_topics = [t for t in (recorded.value if recorded is not None else None)
                                 or [] if t] if self.recorder else []
-        self.camera_phase = float_param(self, 'camera_phase', 0.1, 0.0, 0.199,
-                                        's, realtime: receiver camera lag behind the sender')
-        task = TaskConfig(vision='rendered', max_steps_per_trial=max_steps,
-                          ir=IR_PROFILES[profile], world=WorldConfig(placement=placement),
-                          camera=CameraConfig(noise_std=noise, loss_probability=loss))
+        self.camera_phase = config['control.receiver_phase']
+        task = config.task('rendered')
         self.sim = Simulator(task, seed, experiment, trials)
         self.max_speed = task.world.max_wheel_speed
 
         self.ns = [r.rstrip('/') for r in robots]
         self.frame_ids = [f'{n.strip("/")}/camera' for n in self.ns]
-        self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'ir_relayed': 0,
-                         'ir_dropped': 0, 'stale': 0, 'rejected_command': 0}
+        self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'steps_retransmitted': 0,
+                         'ir_relayed': 0, 'ir_relayed_again': 0, 'ir_dropped': 0, 'stale': 0,
+                         'rejected_command': 0}
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.image_pubs = [self.create_publisher(Image, f'{n}/camera/image_raw', STEP_QUEUE)
                            for n in self.ns]
@@ -149,23 +177,31 @@ class SimulatorNode(GraphNode):
     def graph_ready(self) -> bool:
         if any(not self.recorder_subscribes(t) for t in self.recorded_topics):
             return False
+        subscribers = self.subscribers
         for n in self.ns:
             # vision, wheels, ir_link and learner of each robot: every link of a control step
-            if (self.count_subscribers(f'{n}/camera/image_raw')
-                    < 1 + self.recorded(f'{n}/camera/image_raw')
+            if (subscribers(f'{n}/camera/image_raw') < 1 + self.recorded(f'{n}/camera/image_raw')
                     or self.count_publishers(f'{n}/wheels/cmd') < 1
                     or self.count_publishers(f'{n}/learner/decision') < 1
-                    or self.count_subscribers(f'{n}/learner/decision')
+                    or subscribers(f'{n}/learner/decision')
                     < 2 + self.recorded(f'{n}/learner/decision')    # wheels, ir_link
                     or self.count_publishers(f'{n}/ir/tx') < 1
                     or self.count_publishers(f'{n}/ir/status') < 1
-                    or self.count_subscribers(f'{n}/ir/rx') < 1 + self.recorded(f'{n}/ir/rx')
-                    or self.count_subscribers(f'{n}/mating_result') < 1):
+                    or subscribers(f'{n}/ir/rx') < 1 + self.recorded(f'{n}/ir/rx')
+                    or subscribers(f'{n}/mating_result') < 1):
                 return False
-        if (self.count_subscribers('/trial_event')
+        if (subscribers('/trial_event')
                 < self.event_subscribers + self.recorded('/trial_event')):
             return False
         return all(b is not None for b in self.books)
+
+    def subscribers(self, topic: str) -> int:
+        """Subscribers of ``topic``: when a fault proxy relays it, those of its relayed topic
+        (the proxy and any reader of the original, e.g. the recorder, count once)."""
+        n = self.count_subscribers(topic)
+        if topic in self.faulty_topics:
+            n += self.count_subscribers(topic + FAULTY_SUFFIX) - 1
+        return n
 
     def recorded(self, topic: str) -> int:
         """1 if the recorder subscribes to ``topic`` (it then counts among its subscribers)."""
@@ -326,6 +362,7 @@ class Lockstep:
         self.commands = [None, None]       # the step's wheel command
         self.decided = [False, False]      # its IR link handled the step's decision
         self.seen = [set(), set()]         # frames that came from its IR link (seq, kind)
+        self.passed = [{}, {}]             # of those, the frames the channel passed: msg
         self.sent = [set(), set()]         # frames its IR link says it sent (seq, kind)
         self.relayed = [set(), set()]      # frames relayed to it (from, seq, kind)
         self.handled = [set(), set()]      # frames its IR link says it handled
@@ -352,14 +389,22 @@ class Lockstep:
         self.retransmits = 0
 
     def on_retransmit_tick(self) -> None:
-        if not self.open or time.monotonic() - self.sent_wall < \
-                self.node.retransmit_after * (1 + self.retransmits):
+        node = self.node
+        if not self.open or time.monotonic() - self.sent_wall < min(
+                node.retransmit_after * (1 + self.retransmits), node.retransmit_max):
             return
+        self.sent_wall = time.monotonic()
+        if self.retransmits == 0:
+            node.counters['steps_retransmitted'] += 1
         self.retransmits += 1
-        self.node.counters['retransmits'] += 1
-        self.clock_pub.publish(ClockMsg(clock=self.stamp()))
+        node.counters['retransmits'] += 1
+        # the same images again, and the frames that passed (/clock is published once per
+        # step: a node whose clock lags behind the step loses nothing, module doc)
         for i in ROBOTS:
-            self.node.image_pubs[i].publish(self.views[i])
+            node.image_pubs[i].publish(self.views[i])
+        for i in ROBOTS:
+            for msg in self.passed[i].values():
+                node.rx_pubs[1 - i].publish(msg)
 
     def of_this_step(self, msg) -> bool:
         if self.open and stamp_ns(msg.header.stamp) == self.step_ns:
@@ -379,12 +424,17 @@ class Lockstep:
         """A frame emitted by robot i in this step: the channel passes it or drops it."""
         if not self.of_this_step(msg):
             return
-        if (msg.sequence, msg.kind) in self.seen[i]:
-            return                 # the same frame again (sent again for a repeated step)
-        self.seen[i].add((msg.sequence, msg.kind))
+        key = (msg.sequence, msg.kind)
+        if key in self.seen[i]:    # the same frame again (sent again for a repeated step):
+            if key in self.passed[i]:      # relayed again, the channel drawn once
+                self.node.counters['ir_relayed_again'] += 1
+                self.node.rx_pubs[1 - i].publish(self.passed[i][key])
+            return
+        self.seen[i].add(key)
         passed = self.node.sim.passes(i)
         if passed:
             self.relayed[1 - i].add((msg.from_id, msg.sequence, msg.kind))
+            self.passed[i][key] = msg
         self.node.relay(i, msg, passed)
         self.maybe_advance()
 
@@ -434,21 +484,40 @@ class Lockstep:
 
 
 class Realtime:
-    """The node's clock; asynchronous cameras; the world advanced at every event."""
+    """The graph's clock; asynchronous cameras; the world advanced at every event.
+
+    The simulator publishes ``/clock`` itself, ``real_time_factor`` times faster than the wall
+    (as Gazebo's real-time factor), in steps of ``clock_step`` seconds of sim time; every node of
+    the graph runs with ``use_sim_time``, so every timer, delay and timeout of the graph (the
+    cameras, the computational delay, the IR timeout, the wheels' watchdog) runs on that clock.
+    """
 
     def __init__(self, node: SimulatorNode):
         self.node = node
+        self.factor = float_param(node, 'real_time_factor', 1.0, 0.1, 50.0,
+                                  'realtime: sim seconds per wall second of the graph\'s clock')
+        self.clock_step = float_param(node, 'clock_step', 0.005, 0.001, 0.05,
+                                      'realtime: s of sim time between two /clock messages')
+        self.clock_pub = node.create_publisher(ClockMsg, '/clock', STEP_QUEUE)
+        self.wall_start = time.monotonic_ns()
+        node.create_timer(self.clock_step / self.factor, self.publish_clock, clock=node.wall)
         self.latest = [(0.0, 0.0), (0.0, 0.0)]
         self.timing = [CommandTiming(), CommandTiming()]
         self.cameras = [None, None]
         self.last_ns = None
+        self.trial_start_ns = 0
         self.receiver_matings = None
 
-    def stamp(self):
-        return self.node.get_clock().now().to_msg()
-
     def now_ns(self) -> int:
-        return self.node.get_clock().now().nanoseconds
+        """The graph's time: the simulator makes it, so it reads it from the wall and the
+        factor, not from its own /clock (which reaches it late when the machine is busy)."""
+        return int((time.monotonic_ns() - self.wall_start) * self.factor)
+
+    def publish_clock(self) -> None:
+        self.clock_pub.publish(ClockMsg(clock=ns_stamp(self.now_ns())))
+
+    def stamp(self):
+        return ns_stamp(self.now_ns())
 
     def advance(self) -> None:
         """Move the world from the last event to now with the commands in force."""
@@ -460,11 +529,18 @@ class Realtime:
     def start_trial(self) -> None:
         node = self.node
         self.latest = [(0.0, 0.0), (0.0, 0.0)]
-        self.last_ns = self.now_ns()
+        self.last_ns = self.trial_start_ns = self.now_ns()
+        for timing in self.timing:
+            timing.new_trial()
         self.cameras[SENDER] = node.create_timer(STEP_SECONDS, lambda: self.view(SENDER))
-        self.cameras[RECEIVER] = node.create_timer(STEP_SECONDS, lambda: self.view(RECEIVER),
-                                                   autostart=False)
-        node.create_oneshot(node.camera_phase, self.cameras[RECEIVER].reset)
+        receiver = node.create_timer(STEP_SECONDS, lambda: self.view(RECEIVER), autostart=False)
+        self.cameras[RECEIVER] = receiver
+
+        def first_receiver_frame():       # the receiver's cycle, camera_phase behind
+            if self.cameras[RECEIVER] is receiver:
+                receiver.reset()
+                self.view(RECEIVER)
+        node.create_oneshot(node.camera_phase, first_receiver_frame)
         self.view(SENDER)
 
     def stop_trial(self) -> None:
@@ -494,7 +570,10 @@ class Realtime:
             v = self.node.valid_command(msg)
             if v is None:
                 return
-            self.timing[i].command(self.now_ns(), stamp_ns(msg.header.stamp))
+            stamp = stamp_ns(msg.header.stamp)
+            if self.node.phase == 'running' and stamp >= self.trial_start_ns:
+                # a control period of this trial, not a pause between two
+                self.timing[i].command(self.now_ns(), stamp)
         self.advance()
         self.latest[i] = v
 
@@ -528,6 +607,10 @@ class CommandTiming:
     def __init__(self, keep: int = 20000):
         self.latency_ns = deque(maxlen=keep)
         self.period_ns = deque(maxlen=keep)
+        self.last_ns = None
+
+    def new_trial(self) -> None:
+        """The pause between two trials is not a control period."""
         self.last_ns = None
 
     def command(self, now_ns: int, stamp_ns: int) -> None:
