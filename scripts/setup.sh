@@ -61,7 +61,7 @@ fi
 if [ "$MODE" = wheels ]; then
   REQS=(requirements/ros-jazzy.txt requirements/python.txt requirements/constraints.txt)
 else
-  REQS=(requirements/python.txt)
+  REQS=(requirements/python.txt requirements/ros-jazzy.txt)   # ros-jazzy.txt: its linters' pins
 fi
 want=$( { echo "$MODE $("$PYTHON" --version 2>&1)"; cat "${REQS[@]}" scripts/fix_ros_wheels.py; } | sha256sum | cut -d' ' -f1)
 stamp="$VENV/.cr-setup-stamp"
@@ -90,6 +90,12 @@ else
     if [ -n "$sysnp" ]; then echo "numpy==$sysnp" > "$VENV/.cr-numpy-constraint.txt"; else : > "$VENV/.cr-numpy-constraint.txt"; fi
     "$VENV/bin/python" -m pip install --disable-pip-version-check -q \
       -r "$VENV/.cr-python-reqs.txt" -c "$VENV/.cr-numpy-constraint.txt" colcon-common-extensions
+    # the ament linters of the tests, as wheels only if this ROS 2 does not have them
+    if ! "$VENV/bin/python" -c 'import ament_flake8, ament_pep257' 2>/dev/null; then
+      log "installing ament_flake8 and ament_pep257 (not in $ROS_DISTRO's install)"
+      grep -E '^ros-jazzy-ament-(flake8|pep257)==' requirements/ros-jazzy.txt > "$VENV/.cr-lint-reqs.txt"
+      "$VENV/bin/python" -m pip install --disable-pip-version-check -q -r "$VENV/.cr-lint-reqs.txt"
+    fi
   fi
   echo "$want" > "$stamp"
 fi

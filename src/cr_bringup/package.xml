@@ -27,6 +27,8 @@
   <!-- foxglove-sdk comes from PyPI (requirements/python.txt); rosdep has no key -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
