@@ -1,5 +1,5 @@
-"""pydocstyle (PEP 257) over this package: ament's convention, less the codes the workspace's
-flake8 configuration (cr_common's ament_flake8.ini) also ignores.
+"""pydocstyle over this package: the checks flake8 makes of docstrings with the workspace's
+configuration (cr_common's ament_flake8.ini): the pep257 convention, less the codes it ignores.
 """
 import configparser
 from pathlib import Path
@@ -17,5 +17,6 @@ def test_pep257():
     config = configparser.ConfigParser()
     config.read(Path(get_package_share_directory('cr_common')) / 'config' / 'ament_flake8.ini')
     ignored = [code.strip() for code in config['flake8']['extend-ignore'].split(',')]
-    rc = main(argv=[str(PACKAGE), '--add-ignore', *[c for c in ignored if c.startswith('D')]])
+    rc = main(argv=[str(PACKAGE), '--convention', 'pep257',
+                    '--add-ignore', *[code for code in ignored if code.startswith('D')]])
     assert rc == 0, 'Found code style errors / warnings'
