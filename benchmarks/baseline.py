@@ -8,10 +8,10 @@ with today's virtual environment.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import subprocess
 import tarfile
 import tempfile
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The last revision of the engine before the array core (issue 9): two Python Agent objects,

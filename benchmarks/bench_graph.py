@@ -17,18 +17,17 @@
 Goals (issue 5): lockstep >= 250 steps/s (>= 50x real time); realtime p99 latency <= 10 ms.
 """
 import argparse
+from pathlib import Path
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
-
-from cr_interfaces.msg import TrialEvent
 
 from cr_bringup.graph import graph_nodes
 from cr_bringup.graph_run import GraphRun
 from cr_common.processes import claim_domain_id
+from cr_interfaces.msg import TrialEvent
 
 STEP_S = 0.2
 #: The lockstep cases: the graph alone, with the bridge, with the bridge and a client.

@@ -9,19 +9,18 @@ the last trial, as the observer receives them (start-up and shutdown excluded). 
     python benchmarks/bench_graph_recording.py [--trials 10] [--repeats 3]
 """
 import argparse
+from pathlib import Path
 import statistics
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 
 def one_run(run_dir: Path, trials: int, seed: int, record: bool) -> dict:
-    from cr_interfaces.msg import TrialEvent
-
     from cr_bag.reader import open_bag
     from cr_bringup.graph import graph_nodes
     from cr_bringup.graph_run import GraphRun
+    from cr_interfaces.msg import TrialEvent
 
     # two observers: GraphRun's own /trial_event subscription and the one timing the trials
     run = GraphRun(graph_nodes(seed=seed, trials=trials, run_dir=run_dir, record=record,

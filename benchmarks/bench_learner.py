@@ -27,12 +27,11 @@ for _pkg in ('cr_learner', 'cr_vision'):
     if _path not in sys.path:
         sys.path.insert(0, _path)
 
-import numpy as np
-
+from cr_common.observation import Feature, NOTHING_SEEN, VisualState
 from cr_learner import actions as A
 from cr_learner.agent import Agent
 from cr_learner.config import LearnerConfig
-from cr_common.observation import NOTHING_SEEN, Feature, VisualState
+import numpy as np
 
 CONTROL_PERIOD_S = 0.2
 # How each primitive moves the target in the normalized state (angle, size) for one step.

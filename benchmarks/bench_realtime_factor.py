@@ -19,9 +19,9 @@ The largest such k is the one to run long realtime studies at.
 """
 import argparse
 import json
+from pathlib import Path
 import tempfile
 import time
-from pathlib import Path
 
 from cr_bringup.graph import graph_nodes
 from cr_bringup.graph_run import GraphRun

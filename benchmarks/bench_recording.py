@@ -14,11 +14,11 @@ camera image (rendered by cr_sim.camera at moving poses), its Blobs, VisualState
 import argparse
 import math
 import os
+from pathlib import Path
 import signal
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -28,12 +28,11 @@ ROOT = Path(__file__).resolve().parents[1]
 def step_messages(steps: int):
     """Yield, per step, a list of (topic, message object) of a representative graph step."""
     from builtin_interfaces.msg import Time
+    from cr_interfaces.msg import Blob, Blobs, Decision, TrialEvent, VisualState, WheelVelocities
+    from cr_sim import camera, world
     from geometry_msgs.msg import PoseStamped
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Image
-
-    from cr_interfaces.msg import Blob, Blobs, Decision, TrialEvent, VisualState, WheelVelocities
-    from cr_sim import camera, world
 
     rng = np.random.default_rng(0)
     w = world.World(world.WorldConfig())
@@ -82,10 +81,9 @@ def type_of(msg) -> str:
 
 
 def bench_size(steps: int, tmp: Path) -> dict:
-    from rclpy.serialization import serialize_message
-
-    from cr_bag.schema import StorageOptions, TopicMetadata, qos_profile
+    from cr_bag.schema import qos_profile, StorageOptions, TopicMetadata
     from cr_bag.writer import SequentialWriter
+    from rclpy.serialization import serialize_message
     stream = [[(topic, type_of(m), serialize_message(m)) for topic, m in msgs]
               for msgs in step_messages(steps)]
     raw = sum(len(d) for msgs in stream for _, _, d in msgs)
@@ -105,12 +103,11 @@ def bench_size(steps: int, tmp: Path) -> dict:
 
 
 def bench_recorder(steps: int, tmp: Path) -> dict:
+    from cr_bag.reader import open_bag
+    from cr_common.processes import claim_domain_id, ProcessGroup, ros_args
     import rclpy
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
-
-    from cr_bag.reader import open_bag
-    from cr_common.processes import ProcessGroup, claim_domain_id, ros_args
 
     claim_domain_id()
     stream = list(step_messages(steps))

@@ -9,15 +9,12 @@ import statistics
 import sys
 import timeit
 
-
-import numpy as np
-
 from cr_ir_link.geometry import SIMULATION_PROFILE, transmit
-from cr_sim.camera import (DEFAULT_CAMERA, analytic_blobs, analytic_visual_state,
-                           render)
+from cr_sim.camera import analytic_blobs, analytic_visual_state, DEFAULT_CAMERA, render
 from cr_sim.world import World
 from cr_vision.blobs import extract_blobs
 from cr_vision.visual_state import state_from_blobs
+import numpy as np
 
 TABLE_I = [(0.0, 0.0), (0.075, -0.075), (0.100, 0.200), (0.150, 0.150), (0.200, 0.100),
            (-0.075, 0.075), (-0.100, -0.200), (-0.150, -0.150), (-0.200, -0.100)]

@@ -17,11 +17,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from pathlib import Path
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 from cr_bag.analysis import trial_records
 from cr_bag.reader import open_bag

@@ -19,10 +19,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from pathlib import Path
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 from cr_bringup.graph import graph_nodes
 from cr_bringup.graph_run import GraphRun

@@ -10,10 +10,10 @@ Run with the virtual environment's python:
    ``AMENT_PREFIX_PATH`` and ``PATH`` (and set ``VIRTUAL_ENV``), so that colcon chains the
    venv into ``install/setup.bash``.
 """
+from pathlib import Path
 import re
 import sys
 import sysconfig
-from pathlib import Path
 
 import numpy
 

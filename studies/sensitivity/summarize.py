@@ -10,9 +10,9 @@ the last 100 trials) with both conditions' rewards and actions per mating; with 
 every cell of a factorial in one table.
 """
 import argparse
+from collections import Counter
 import csv
 import json
-from collections import Counter
 from pathlib import Path
 
 CLAIMS = ('C1', 'M1', 'M2', 'M3', 'M4', 'M5', 'N1', 'N2', 'N3', 'N4', 'S1')

@@ -16,10 +16,9 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
-
-from cr_bag.reader import SequentialReader, open_bag
+from cr_bag.reader import open_bag, SequentialReader
 from cr_bag.schema import BagError, StorageFilter
+import numpy as np
 
 TRIAL_EVENT_TOPIC = '/trial_event'
 TRIAL_START = 1        #: cr_interfaces/TrialEvent.START

@@ -36,7 +36,7 @@ def _print_analysis(summary: dict) -> None:
 
 
 def _render(args) -> None:
-    from cr_bag import render   # OpenCV and the world's geometry: only for this command
+    from cr_bag import render  # OpenCV and the world's geometry: only for this command
     if args.png:
         written = render.render_pngs(args.bag, args.png, args.trials)
         print(f'wrote {len(written)} trajectory pictures in {args.png}')

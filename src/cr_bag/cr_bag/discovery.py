@@ -15,11 +15,10 @@ from __future__ import annotations
 import importlib
 from typing import Callable, Optional, Sequence
 
+from cr_bag.schema import BagError, split_type_name
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-from cr_bag.schema import BagError, split_type_name
 
 
 def import_message_type(type_name: str):

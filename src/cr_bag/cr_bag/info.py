@@ -11,17 +11,16 @@
 """
 from __future__ import annotations
 
-import json
-import os
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta, timezone
+import json
+import os
 from pathlib import Path
 from typing import Optional
 
+from cr_bag.schema import (BagError, dump_yaml, json_object, METADATA_FILE, METADATA_VERSION,
+                           parse_qos_profiles, RUN_INFO_KEY, STORAGE_ID, TopicMetadata)
 import yaml
-
-from cr_bag.schema import (METADATA_FILE, METADATA_VERSION, RUN_INFO_KEY, STORAGE_ID, BagError,
-                           TopicMetadata, dump_yaml, json_object, parse_qos_profiles)
 
 
 @dataclass

@@ -20,20 +20,19 @@ from __future__ import annotations
 import io
 import mmap
 import os
-import struct
 from pathlib import Path
+import struct
 from typing import Iterator, Optional, Sequence
 
-import yaml
+from cr_bag.info import BagInfo, Damage, read_metadata_yaml, TopicInformation
+from cr_bag.schema import (BagError, ConverterOptions, MCAP_MAGIC, MESSAGE_ENCODING, METADATA_FILE,
+                           parse_qos_profiles, ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD,
+                           STORAGE_ID, StorageFilter, StorageOptions, TopicMetadata)
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
-from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
-
-from cr_bag.info import BagInfo, Damage, TopicInformation, read_metadata_yaml
-from cr_bag.schema import (MCAP_MAGIC, MESSAGE_ENCODING, METADATA_FILE, ROSBAG2_RECORD,
-                           RUN_INFO_KEY, RUN_RECORD, STORAGE_ID, BagError, ConverterOptions,
-                           StorageFilter, StorageOptions, TopicMetadata, parse_qos_profiles)
+from mcap.stream_reader import breakup_chunk, CRCValidationError, StreamReader
+import yaml
 
 _HEAD = struct.Struct('<BQ')
 _KNOWN = frozenset(int(op) for op in Opcode)

@@ -37,19 +37,18 @@ import re
 import sys
 import time
 
+from cr_bag.discovery import import_message_type, request_qos, TopicDiscovery
+from cr_bag.schema import (BagError, cdr_stamp, DEFAULT_CHUNK_SIZE, duration_dict, header_first,
+                           MESSAGE_ENCODING, qos_profile, run_custom_data, StorageOptions,
+                           TopicMetadata)
+from cr_bag.writer import default_bag_name, SequentialWriter
+from cr_common.node import float_param, int_param, param, run
 import rclpy
-import rclpy.logging
 from rclpy.executors import SingleThreadedExecutor
+import rclpy.logging
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-
-from cr_bag.discovery import TopicDiscovery, import_message_type, request_qos
-from cr_bag.schema import (DEFAULT_CHUNK_SIZE, MESSAGE_ENCODING, BagError, StorageOptions,
-                           TopicMetadata, cdr_stamp, duration_dict, header_first, qos_profile,
-                           run_custom_data)
-from cr_bag.writer import SequentialWriter, default_bag_name
-from cr_common.node import float_param, int_param, param, run
 
 #: Depth of the recorder's subscriptions (history does not affect QoS compatibility).
 RECORD_DEPTH = 1000

@@ -21,23 +21,21 @@ messages per topic, log-time ranges.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from pathlib import Path
 import shutil
 import struct
 import tempfile
-import zlib
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Optional
+import zlib
 
-import yaml
-from mcap.records import Message
-
-from cr_bag.info import BagInfo, bag_files_in
-from cr_bag.reader import BagScan, SequentialReader, bag_paths, check_mcap_file
-from cr_bag.schema import (DEFAULT_CHUNK_SIZE, ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD,
-                           BagError, BagWriteError, StorageOptions, TopicMetadata,
-                           parse_qos_profiles)
+from cr_bag.info import bag_files_in, BagInfo
+from cr_bag.reader import bag_paths, BagScan, check_mcap_file, SequentialReader
+from cr_bag.schema import (BagError, BagWriteError, DEFAULT_CHUNK_SIZE, parse_qos_profiles,
+                           ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD, StorageOptions, TopicMetadata)
 from cr_bag.writer import RESERVE_FILE, SequentialWriter
+from mcap.records import Message
+import yaml
 
 
 @dataclass

@@ -18,22 +18,21 @@ Trials are read one at a time (their images are held only while the trial is dra
 from __future__ import annotations
 
 import bisect
-import math
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
 from typing import Iterator, Optional, Sequence
 
-import cv2
-import numpy as np
-
 from cr_bag.analysis import TRIAL_END, TRIAL_EVENT_TOPIC, TRIAL_START
-from cr_bag.reader import SequentialReader, open_bag
+from cr_bag.reader import open_bag, SequentialReader
 from cr_bag.schema import BagError, StorageFilter
 from cr_common.robots import NAMESPACES, ROLES, STEP_NS
 from cr_ir_link.geometry import IrProfile, port_pose
 from cr_learner.actions import ACTION_NAMES
-from cr_sim.config import ENTRIES, Config, defaults, load
+from cr_sim.config import Config, defaults, ENTRIES, load
 from cr_sim.world import WorldConfig
+import cv2
+import numpy as np
 
 #: The configuration's keys (cr_sim.config), as the simulator declares them as parameters.
 CONFIG_KEYS = frozenset(e.key for e in ENTRIES)

@@ -26,18 +26,17 @@ import re
 import sys
 import time
 
+from cr_bag.discovery import import_message_type
+from cr_bag.reader import open_bag
+from cr_bag.recorder_node import string_list
+from cr_bag.schema import BagError, StorageFilter
+from cr_common.node import float_param, int_param, param, ParameterError
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-
-from cr_bag.discovery import import_message_type
-from cr_bag.reader import open_bag
-from cr_bag.recorder_node import string_list
-from cr_bag.schema import BagError, StorageFilter
-from cr_common.node import ParameterError, float_param, int_param, param
 
 MIN_VOLATILE_DEPTH = 100
 

@@ -21,19 +21,17 @@ chunk). Either way the error (:class:`~cr_bag.schema.BagError`) names the cause 
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
+import time
 from typing import Optional, Sequence
 
+from cr_bag.info import bag_files_in, BagInfo, metadata_yaml, TopicInformation, write_metadata_yaml
+from cr_bag.schema import (BagError, BagExistsError, BagWriteError, ConverterOptions,
+                           DEFAULT_CHUNK_SIZE, dump_yaml, full_type_name, message_definition,
+                           MESSAGE_ENCODING, PROFILE, qos_profiles_yaml, ROS_DISTRO,
+                           ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD, SCHEMA_ENCODING,
+                           StorageOptions, TopicMetadata, type_description_hash)
 from mcap.writer import CompressionType, Writer
-
-from cr_bag.info import (BagInfo, TopicInformation, bag_files_in, metadata_yaml,
-                         write_metadata_yaml)
-from cr_bag.schema import (DEFAULT_CHUNK_SIZE, MESSAGE_ENCODING, PROFILE, ROS_DISTRO,
-                           ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD, SCHEMA_ENCODING, BagError,
-                           BagExistsError, BagWriteError, ConverterOptions, StorageOptions,
-                           TopicMetadata, dump_yaml, full_type_name, message_definition,
-                           qos_profiles_yaml, type_description_hash)
 
 #: Bytes kept free for closing the bag after a full disk, beyond one chunk: the summary (chunk
 #: indexes, schemas), the last metadata record and metadata.yaml.

@@ -3,22 +3,21 @@ written, read back, repaired; and code written against rosbag2_py, run on them."
 import json
 import shutil
 
-import pytest
-import yaml
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
-from rcl_interfaces.msg import Log
-from rclpy.serialization import deserialize_message, serialize_message
-
-import cr_bag as rosbag2_py
-from cr_interfaces.msg import Blob, Blobs, Decision, TrialEvent, VisualState
 from cr_bag import schema
+import cr_bag as rosbag2_py
 from cr_bag.info import format_info
 from cr_bag.reader import open_bag
 from cr_bag.reindex import Reindexer
-from cr_bag.schema import (BagError, BagExistsError, StorageFilter, StorageOptions,
-                           TopicMetadata, qos_profile)
+from cr_bag.schema import (BagError, BagExistsError, qos_profile, StorageFilter, StorageOptions,
+                           TopicMetadata)
 from cr_bag.writer import SequentialWriter
+from cr_interfaces.msg import Blob, Blobs, Decision, TrialEvent, VisualState
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import pytest
+from rcl_interfaces.msg import Log
+from rclpy.serialization import deserialize_message, serialize_message
+import yaml
 
 TYPES = {'/cr1/vision/blobs': Blobs, '/cr1/learner/decision': Decision,
          '/trial_event': TrialEvent}

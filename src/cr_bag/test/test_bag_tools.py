@@ -3,16 +3,15 @@ import csv
 import json
 import subprocess
 
+from cr_bag.analysis import analyze, condition_of, trial_records
+from cr_bag.reader import open_bag
+from cr_bag.schema import qos_profile, run_custom_data, StorageOptions, TopicMetadata
+from cr_bag.writer import SequentialWriter
+from cr_common.processes import find_executable
+from cr_interfaces.msg import TrialBooks, TrialEvent
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
-
-from cr_interfaces.msg import TrialBooks, TrialEvent
-from cr_bag.analysis import analyze, condition_of, trial_records
-from cr_bag.reader import open_bag
-from cr_bag.schema import StorageOptions, TopicMetadata, qos_profile, run_custom_data
-from cr_bag.writer import SequentialWriter
-from cr_common.processes import find_executable
 
 TRIALS = 25
 STEP_NS = 200_000_000

@@ -11,18 +11,17 @@ import sys
 import textwrap
 import time
 
+from cr_bag.reader import open_bag
+from cr_bag.reindex import Reindexer
+from cr_bag.schema import BagError, qos_profile, StorageOptions, TopicMetadata
+from cr_bag.writer import RESERVE_FILE, SequentialWriter
+from cr_common.processes import ProcessGroup, ros_args
 import numpy as np
 import pytest
 import rclpy
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
-
-from cr_bag.reader import open_bag
-from cr_bag.reindex import Reindexer
-from cr_bag.schema import BagError, StorageOptions, TopicMetadata, qos_profile
-from cr_bag.writer import RESERVE_FILE, SequentialWriter
-from cr_common.processes import ProcessGroup, ros_args
 
 DISK_BYTES = 3 * 1024 * 1024
 

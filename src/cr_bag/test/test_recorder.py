@@ -3,18 +3,17 @@ import json
 import signal
 import time
 
-import pytest
-import rclpy
-from rclpy.node import Node
-from rclpy.serialization import deserialize_message
-
-from cr_interfaces.msg import IrFrame, VisualState
 from cr_bag.reader import open_bag
 from cr_bag.reindex import Reindexer
 from cr_bag.schema import BagError, StorageOptions
 from cr_bag.writer import SequentialWriter
 from cr_common.link_check_node import MESSAGE_TYPES, sample_messages
 from cr_common.processes import ProcessGroup, ros_args
+from cr_interfaces.msg import IrFrame, VisualState
+import pytest
+import rclpy
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 pytestmark = pytest.mark.ros
 

@@ -5,16 +5,15 @@ in the record's length field), closed or as a killed writer leaves it.
 """
 import shutil
 
-import pytest
-from mcap.reader import make_reader
-from rclpy.serialization import serialize_message
-from std_msgs.msg import String
-
 from cr_bag import cli
 from cr_bag.reader import open_bag
 from cr_bag.reindex import Reindexer
-from cr_bag.schema import BagError, StorageOptions, TopicMetadata, qos_profile, run_custom_data
+from cr_bag.schema import BagError, qos_profile, run_custom_data, StorageOptions, TopicMetadata
 from cr_bag.writer import SequentialWriter
+from mcap.reader import make_reader
+import pytest
+from rclpy.serialization import serialize_message
+from std_msgs.msg import String
 
 TOPICS = ('/a', '/b')
 T0 = 1_000_000_000_000

@@ -1,18 +1,17 @@
 """cr_bag render: trial videos and trajectory pictures of a bag written for the test."""
 import math
 
-import cv2
-import numpy as np
-import pytest
-from geometry_msgs.msg import PoseStamped
-from rclpy.serialization import serialize_message
-from sensor_msgs.msg import Image
-
 from cr_bag import cli
 from cr_bag.render import FRAME_SIZE, parse_trials
-from cr_bag.schema import StorageOptions, TopicMetadata, qos_profile
+from cr_bag.schema import qos_profile, StorageOptions, TopicMetadata
 from cr_bag.writer import SequentialWriter
 from cr_interfaces.msg import Decision, TrialEvent
+import cv2
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+import pytest
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import Image
 
 STEPS = (4, 6, 5)             #: steps of trials 0, 1, 2
 STEP_NS = 200_000_000

@@ -1,6 +1,10 @@
 """The replay node in its own process: a bag's messages back into the graph, byte for byte."""
 import time
 
+from cr_bag.schema import qos_profile, StorageOptions, TopicMetadata
+from cr_bag.writer import SequentialWriter
+from cr_common.processes import ProcessGroup, ros_args
+from cr_interfaces.msg import VisualState
 import pytest
 import rclpy
 from rclpy.node import Node
@@ -8,11 +12,6 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
-
-from cr_interfaces.msg import VisualState
-from cr_bag.schema import StorageOptions, TopicMetadata, qos_profile
-from cr_bag.writer import SequentialWriter
-from cr_common.processes import ProcessGroup, ros_args
 
 pytestmark = pytest.mark.ros
 

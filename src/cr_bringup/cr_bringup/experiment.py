@@ -30,24 +30,23 @@ and gives the same trials as without faults.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 from typing import Optional
-
-import numpy as np
 
 from cr_bag.info import bag_files_in, format_summary
 from cr_bag.reader import open_bag
 from cr_bringup.foxglove_bridge import DEFAULT_PORT
 from cr_bringup.foxglove_layout import LAYOUT_FILE
-from cr_bringup.graph import MODES, config_file, faultable_topics, graph_nodes
+from cr_bringup.graph import config_file, faultable_topics, graph_nodes, MODES
 from cr_bringup.graph_run import GraphRun, NodeFailed
 from cr_common.faults import parse_faults
 from cr_common.processes import claim_domain_id
 from cr_sim.config import Config, load
 from cr_study import results as results_mod
 from cr_study.batch import CONDITIONS
+import numpy as np
 
 USE_MACROS = {'macros': True, 'no_macros': False}
 

@@ -24,10 +24,9 @@ import re
 import threading
 from typing import Callable, Optional
 
+from cr_bag.schema import MESSAGE_ENCODING, SCHEMA_ENCODING
 import foxglove
 from foxglove.websocket import ChannelView, Client, ServerListener
-
-from cr_bag.schema import MESSAGE_ENCODING, SCHEMA_ENCODING
 
 #: The port Foxglove connects to by default.
 DEFAULT_PORT = 8765

@@ -25,11 +25,10 @@ were dropped) and ``dropping_clients`` (their addresses).
 import logging
 import sys
 
-from cr_bag.discovery import TopicDiscovery, import_message_type, request_qos
+from cr_bag.discovery import import_message_type, request_qos, TopicDiscovery
 from cr_bag.schema import BagError, message_definition
-from cr_bringup.foxglove_bridge import (DEFAULT_BACKLOG, DEFAULT_PORT, FoxgloveError,
-                                        FoxgloveServer)
-from cr_common.node import GraphNode, float_param, int_param, param, run
+from cr_bringup.foxglove_bridge import DEFAULT_BACKLOG, DEFAULT_PORT, FoxgloveError, FoxgloveServer
+from cr_common.node import float_param, GraphNode, int_param, param, run
 
 #: Depth of the bridge's subscriptions: a viewer keeps only the latest messages.
 VIEW_DEPTH = 10

@@ -15,12 +15,12 @@ messages and bytes it received per topic.
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 import json
 import re
 import struct
 import sys
 import time
-from dataclasses import dataclass
 from typing import Callable, Collection, Iterable, Optional
 
 from mcap.records import Schema

@@ -11,9 +11,8 @@ much faster than real time, so the time plots follow the last 10 minutes of sim 
 """
 import json
 
-import foxglove.layouts as fl
-
 from cr_bringup.graph import ROBOTS
+import foxglove.layouts as fl
 
 #: The layout's file name in cr_bringup's config/.
 LAYOUT_FILE = 'foxglove_layout.json'

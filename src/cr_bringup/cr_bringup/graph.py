@@ -29,14 +29,14 @@ and recognises duplicates by their step: the same seed gives the same trials wit
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import json
 import os
-import secrets
-from dataclasses import dataclass, field
 from pathlib import Path
+import secrets
 from typing import Mapping, Optional, Sequence
 
-from cr_common.faults import FAULTY_SUFFIX, FaultSpec
+from cr_common.faults import FaultSpec, FAULTY_SUFFIX
 from cr_common.robots import IR_IDS, NAMESPACES, ROLES
 from cr_sim.config import Config, defaults
 

@@ -8,23 +8,22 @@ rclpy node in a context of its own that follows ``/trial_event`` and ``/diagnost
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
+import time
 from typing import Callable, Optional, Sequence
 
-import numpy as np
-import rclpy
-import yaml
-from cr_interfaces.msg import TrialBooks, TrialEvent
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-
-from cr_bringup.graph import ROBOTS, NodeSpec, default_params_file
+from cr_bringup.graph import default_params_file, NodeSpec, ROBOTS
 from cr_common.node import LATCHED
 from cr_common.processes import ProcessGroup, ros_args
+from cr_interfaces.msg import TrialBooks, TrialEvent
 from cr_sim.trial import TRIAL_DTYPE
 from cr_study.results import trial_record
+from diagnostic_msgs.msg import DiagnosticArray
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+import yaml
 
 
 class NodeFailed(RuntimeError):

@@ -10,14 +10,13 @@ outrank the file's sections. ``graph_nodes`` gives the two ir_links a new key fo
 IR frames at each launch.
 ``foxglove:=true`` (or ``foxglove:=PORT``) adds the live view, as ``experiment --foxglove``.
 """
+from cr_bringup.foxglove_bridge import DEFAULT_PORT
+from cr_bringup.graph import default_params_file, graph_nodes
+from cr_sim.config import load
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
-
-from cr_bringup.foxglove_bridge import DEFAULT_PORT
-from cr_bringup.graph import default_params_file, graph_nodes
-from cr_sim.config import load
 
 ARGUMENTS = (
     ('seed', '0', "the study's seed"),

@@ -8,21 +8,20 @@ fault figures at 1 %, 5 % and 20 % drop are ``benchmarks/determinism.py`` and
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
-
-import pytest
 
 from cr_bag.analysis import trial_records
 from cr_bag.reader import open_bag
 from cr_bringup import experiment
 from cr_bringup.graph import faultable_topics, graph_nodes
 from cr_bringup.graph_run import GraphRun
-from cr_common.faults import FAULTY_SUFFIX, FaultSpec, parse_faults
+from cr_common.faults import FaultSpec, FAULTY_SUFFIX, parse_faults
 from cr_learner.config import LearnerConfig
 from cr_sim.config import load
 from cr_sim.trial import run_trials
+import pytest
 
 SEED = 28          # its first trials are short (the batch engine: 286 steps for 5)
 TRIALS = 5

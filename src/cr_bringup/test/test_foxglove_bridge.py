@@ -9,26 +9,25 @@ observers it waits for), so it sees the run from its first step whatever the mac
 """
 from __future__ import annotations
 
+from collections import defaultdict
 import json
 import threading
 import time
-from collections import defaultdict
-
-import pytest
-from rclpy.serialization import deserialize_message
 
 from cr_bag.discovery import import_message_type
 from cr_bag.schema import message_definition
 from cr_bringup.experiment import parse_args
 from cr_bringup.foxglove_bridge import DEFAULT_PORT, FoxgloveError, FoxgloveServer
-from cr_bringup.foxglove_client import FoxgloveClient, Message, decoder
+from cr_bringup.foxglove_client import decoder, FoxgloveClient, Message
 from cr_bringup.foxglove_layout import LAYOUT_FILE, layout_json
-from cr_bringup.graph import ROBOTS, config_file, graph_nodes, step_topics
+from cr_bringup.graph import config_file, graph_nodes, ROBOTS, step_topics
 from cr_bringup.graph_run import GraphRun
 from cr_interfaces.msg import VisualState
 from cr_learner.config import LearnerConfig
 from cr_sim.config import load
 from cr_sim.trial import run_trials
+import pytest
+from rclpy.serialization import deserialize_message
 
 SEED = 1
 TRIALS = 10

@@ -7,22 +7,21 @@ NaN, forged IR frames) have short runs of their own.
 """
 from __future__ import annotations
 
-import math
-import signal
 from collections import Counter
+import math
 from pathlib import Path
+import signal
 
-import pytest
-
+from cr_bringup.graph import graph_nodes, ROBOTS
+from cr_bringup.graph_run import GraphRun, start_graph
 from cr_interfaces.msg import IrFrame, VisualState
 from cr_ir_link import protocol
 from cr_ir_link.ir_link_node import frame_to_msg
 from cr_learner import checkpoint
 from cr_learner.config import LearnerConfig
-from cr_bringup.graph_run import GraphRun, start_graph
-from cr_bringup.graph import ROBOTS, graph_nodes
 from cr_sim.config import load
 from cr_sim.trial import run_trials
+import pytest
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -6,28 +6,27 @@ The run is the experiment launcher's own (:func:`cr_bringup.experiment.run_condi
 """
 from __future__ import annotations
 
+from collections import defaultdict
 import signal
 import time
-from collections import defaultdict
 
+from cr_bag import cli as bag_tools
+from cr_bag.analysis import trial_records
+from cr_bag.reader import open_bag
+from cr_bag.schema import BagError, StorageFilter
+from cr_bringup.experiment import bag_dir, run_condition
+from cr_bringup.graph import graph_nodes
+from cr_bringup.graph_run import GraphRun, start_graph
+from cr_common.processes import ProcessGroup, ros_args
+from cr_common.robots import STEP_NS
+from cr_interfaces.msg import TrialEvent, VisualState
+from cr_study.results import read_trials
 import cv2
 import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-
-from cr_interfaces.msg import TrialEvent, VisualState
-from cr_bag import cli as bag_tools
-from cr_bag.analysis import trial_records
-from cr_bag.reader import open_bag
-from cr_bag.schema import BagError, StorageFilter
-from cr_study.results import read_trials
-from cr_bringup.experiment import bag_dir, run_condition
-from cr_bringup.graph import graph_nodes
-from cr_bringup.graph_run import GraphRun, start_graph
-from cr_common.processes import ProcessGroup, ros_args
-from cr_common.robots import STEP_NS
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -6,15 +6,14 @@ minimal stand-ins for the four names it imports and records what it asks them fo
 ROS 2 install runs the same file with ``ros2 launch cr_bringup mating.launch.py``.
 """
 import importlib.util
+from pathlib import Path
 import sys
 import types
-from pathlib import Path
 
+from cr_bringup.graph import AUTH_KEY_BYTES, default_params_file, graph_nodes, ROBOTS
+from cr_common.processes import find_executable
 import pytest
 import yaml
-
-from cr_bringup.graph import AUTH_KEY_BYTES, ROBOTS, default_params_file, graph_nodes
-from cr_common.processes import find_executable
 
 LAUNCH_FILE = Path(__file__).resolve().parent.parent / 'launch' / 'mating.launch.py'
 

@@ -16,11 +16,10 @@ from __future__ import annotations
 import importlib
 import sys
 
+from cr_common.faults import FAULTY_SUFFIX, parse_spec
+from cr_common.node import GraphNode, int_param, LATCHED, ParameterError, run, STEP_QUEUE
 from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
-
-from cr_common.faults import FAULTY_SUFFIX, parse_spec
-from cr_common.node import LATCHED, STEP_QUEUE, GraphNode, ParameterError, int_param, run
 
 
 class FaultProxyNode(GraphNode):

@@ -20,11 +20,11 @@ Specifications are text, as on the launcher's command line (``--fault``)::
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
+import math
 from typing import Iterable, Mapping, Sequence
 
-from cr_common.seeding import FAULTS, WORLD, uniform
+from cr_common.seeding import FAULTS, uniform, WORLD
 
 #: What the fault proxy appends to a topic's name for the graph's subscribers to read.
 FAULTY_SUFFIX = '/faulty'

@@ -11,13 +11,12 @@ every type, had its service call answered and seen the partner report the same
 """
 import sys
 
+from cr_common.node import float_param, int_param, LATCHED, param, run
+from cr_interfaces import msg as crm
+from cr_interfaces.srv import ResetTrial
 from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import Bool, Header
-
-from cr_interfaces import msg as crm
-from cr_interfaces.srv import ResetTrial
-from cr_common.node import LATCHED, float_param, int_param, param, run
 
 #: Every message type of cr_interfaces.
 MESSAGE_TYPES = (crm.Blob, crm.Blobs, crm.VisualState, crm.WheelVelocities, crm.Decision,

@@ -13,13 +13,12 @@ paper's "negative angle = target on the left"); the camera sees [-pi/2, pi/2].
 """
 from __future__ import annotations
 
-import math
 from enum import IntEnum
+import math
 from typing import NamedTuple
 
-import numpy as np
-
 from cr_common.jit import jit
+import numpy as np
 
 _TWO_PI = 2.0 * math.pi
 

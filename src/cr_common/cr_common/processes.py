@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import fcntl
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 from typing import IO, Iterable, Mapping, Sequence
 
 

@@ -21,9 +21,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from cr_common.jit import jit
+import numpy as np
 
 #: Owners of streams: the two robots (robot index, docs/architecture.md) and the world.
 SENDER, RECEIVER, WORLD = 0, 1, 2

@@ -1,7 +1,6 @@
 """The message-fault core (cr_common.faults): specifications and the seeded fate of messages."""
+from cr_common.faults import faults_text, FaultSpec, parse_faults, parse_spec
 import pytest
-
-from cr_common.faults import FaultSpec, faults_text, parse_faults, parse_spec
 
 TOPICS = ['/clock', '/cr1/wheels/cmd', '/cr2/wheels/cmd']
 

@@ -4,10 +4,9 @@ Both link_check nodes run as the installed executables in their own processes; e
 the samples of the other field by field against :func:`sample_messages` and calls the other's
 ``reset_trial`` service, and exits 0 only when all of it arrived intact.
 """
-import pytest
-
 from cr_common.link_check_node import MESSAGE_TYPES
 from cr_common.processes import ProcessGroup, ros_args
+import pytest
 
 pytestmark = pytest.mark.ros
 

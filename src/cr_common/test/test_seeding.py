@@ -1,10 +1,9 @@
 """Counter-based streams: Philox4x32-10 against Random123's known answers; draws are pure."""
 import math
 
+from cr_common import seeding
 import numpy as np
 import pytest
-
-from cr_common import seeding
 
 # Random123 kat_vectors, "philox4x32 10": counter (4 words), key (2 words) -> output (4 words)
 KNOWN_ANSWERS = [

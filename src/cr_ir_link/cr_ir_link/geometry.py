@@ -23,15 +23,14 @@ communication attempts"). Poses are (x, y, yaw), m and rad, yaw CCW from +x.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Optional
-
-import numpy as np
 
 from cr_common.jit import jit
 from cr_common.observation import wrap_angle
-from cr_common.seeding import IR_CHANNEL, WORLD, uniform
+from cr_common.seeding import IR_CHANNEL, uniform, WORLD
+import numpy as np
 
 PARAMS_DTYPE = np.dtype([
     ('emit_half_angle', 'f8'), ('accept_half_angle', 'f8'), ('max_range', 'f8'),

@@ -38,11 +38,10 @@ a new, later session its partner accepts.
 import sys
 import time
 
+from cr_common.node import (float_param, GraphNode, int_param, ns_stamp, param, ParameterError,
+                            run, stamp_ns, STEP_QUEUE)
 from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
-
 from cr_ir_link import protocol
-from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param, int_param,
-                            ns_stamp, param, run, stamp_ns)
 
 #: Steps whose outputs a link keeps to publish again: the newest decision's and those nearest
 #: to it (a frame of the next step may come before its decision).

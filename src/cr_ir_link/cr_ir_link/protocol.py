@@ -37,11 +37,11 @@ Refused frames are counted as ``frames_rejected_<reason>`` and never give a mati
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field, replace
 import hashlib
 import hmac
 import json
 import struct
-from dataclasses import dataclass, field, replace
 
 #: Frame kinds, equal to the constants of ``cr_interfaces/msg/IrFrame``.
 REQUEST = 1

@@ -2,12 +2,11 @@
 import dataclasses
 import math
 
+from cr_common import seeding
+from cr_ir_link.geometry import (frame_passes, HARDWARE_PROFILE, in_cone, IrProfile, port_pose,
+                                 SIMULATION_PROFILE, transmit)
 import numpy as np
 import pytest
-
-from cr_common import seeding
-from cr_ir_link.geometry import (HARDWARE_PROFILE, SIMULATION_PROFILE, IrProfile, frame_passes,
-                                 in_cone, port_pose, transmit)
 
 P = SIMULATION_PROFILE
 NO_OFFSET = dataclasses.replace(P, right_offset=0.0)

@@ -9,19 +9,18 @@ import json
 import signal
 import time
 
+from builtin_interfaces.msg import Time
+from cr_common.processes import ProcessGroup
+from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
+from cr_ir_link import protocol
+from cr_ir_link.ir_link_node import frame_from_msg, frame_to_msg
+from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 import rclpy
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
-
-from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
-from cr_ir_link import protocol
-from cr_ir_link.ir_link_node import frame_from_msg, frame_to_msg
-from cr_common.processes import ProcessGroup
 
 pytestmark = pytest.mark.ros
 

@@ -6,11 +6,10 @@ import hmac
 import json
 import struct
 
-import pytest
-
 from cr_ir_link import protocol
-from cr_ir_link.protocol import (ACKNOWLEDGE, CONFIRM, REQUEST, Counters, Frame, Handshake,
-                                 Outcome, sign, verify)
+from cr_ir_link.protocol import (ACKNOWLEDGE, CONFIRM, Counters, Frame, Handshake, Outcome,
+                                 REQUEST, sign, verify)
+import pytest
 
 MS = 1_000_000
 STAMP = 0  # the attempt stamp: the first step (no later than the node clocks of these tests)

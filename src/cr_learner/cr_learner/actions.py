@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import operator
 
-import numpy as np
-
 from cr_common.jit import jit
 from cr_common.observation import Feature
 from cr_common.robots import N_OPTIONS, N_PRIMITIVES
+import numpy as np
 
 #: Table I, in paper order: (right, left) wheel velocities in mm/s.
 TABLE_I_MM_S: tuple[tuple[int, int], ...] = (

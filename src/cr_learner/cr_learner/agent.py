@@ -7,19 +7,18 @@ and returns the :class:`Decision`.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Any
-
-import numpy as np
 
 from cr_common.observation import Feature, VisualState
 from cr_common.robots import N_PRIMITIVES, ROLES
+import numpy as np
 
 from .config import LearnerConfig
 from .rbf import rbf_features
-from .sarsa import (FACE_BINS, PHI_OPTION, PHI_PREV, STATE_DTYPE, LearnerBank, learner_begin_trial,
-                    learner_mated, learner_step)
+from .sarsa import (FACE_BINS, learner_begin_trial, learner_mated, learner_step, LearnerBank,
+                    PHI_OPTION, PHI_PREV, STATE_DTYPE)
 
 _NAN = math.nan
 _NONE, _LED, _FACE = int(Feature.NONE), int(Feature.LED), int(Feature.FACE)

@@ -23,8 +23,8 @@ import hashlib
 import json
 import os
 import tempfile
-import zipfile
 from typing import Optional, Union
+import zipfile
 
 import numpy as np
 

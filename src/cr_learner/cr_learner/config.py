@@ -9,8 +9,8 @@ happens once, never per control step.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
+import math
 from typing import Any, Mapping, Union
 
 from cr_common.robots import N_OPTIONS, N_PRIMITIVES, ROLES

@@ -37,23 +37,21 @@ that file.
 """
 from __future__ import annotations
 
+from collections import deque
 import os
 import sys
-from collections import deque
 
-from rclpy.clock import Clock, ClockType
-
+from cr_common.node import (float_param, GraphNode, int_param, LATCHED, param, ParameterError, run,
+                            stamp_ns, STEP_QUEUE)
+from cr_common.observation import Feature, VisualState
+from cr_common.robots import ROLES
 from cr_interfaces.msg import Decision as DecisionMsg
 from cr_interfaces.msg import MatingResult, TrialBooks, TrialEvent
 from cr_interfaces.msg import VisualState as VisualStateMsg
-
-from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
-                            int_param, param, run, stamp_ns)
-from cr_common.observation import Feature, VisualState
-from cr_common.robots import ROLES
 from cr_learner import checkpoint
 from cr_learner.agent import Agent
-from cr_learner.config import LOSS_REWARD_MODES, POLICIES, SEARCHES, LearnerConfig
+from cr_learner.config import LearnerConfig, LOSS_REWARD_MODES, POLICIES, SEARCHES
+from rclpy.clock import Clock, ClockType
 
 #: LearnerConfig fields exposed as parameters: (name, description).
 _CONFIG_PARAMS = (

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from cr_common.jit import jit
+import numpy as np
 
 
 @jit

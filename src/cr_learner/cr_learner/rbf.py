@@ -18,10 +18,9 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-import numpy as np
-
 from cr_common.jit import jit
 from cr_common.observation import Feature
+import numpy as np
 
 from .config import STATE_TYPES
 

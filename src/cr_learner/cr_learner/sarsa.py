@@ -72,15 +72,14 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-import numpy as np
-
 from cr_common.jit import jit
 from cr_common.observation import Feature
 from cr_common.robots import N_PRIMITIVES
 from cr_common.seeding import SEARCH, SOFTMAX, uniform
+import numpy as np
 
-from .actions import ROTATE_LEFT, ROTATE_RIGHT, is_sending_attempt
-from .config import POLICIES, STATE_TYPES, LearnerConfig
+from .actions import is_sending_attempt, ROTATE_LEFT, ROTATE_RIGHT
+from .config import LearnerConfig, POLICIES, STATE_TYPES
 from .options import can_start, option_ends, option_policy
 from .policy import beta_schedule, boltzmann_select, visit_cell
 from .rbf import q_value, q_values, rbf_features, rbf_table

@@ -13,12 +13,10 @@ with an action outside 0..8 is rejected and counted on ``/diagnostics``.
 """
 import sys
 
+from cr_common.node import float_param, GraphNode, run, STEP_QUEUE
 from cr_interfaces.msg import Decision, WheelVelocities
-from std_msgs.msg import Header
-
 from cr_learner.actions import N_PRIMITIVES, wheel_velocities
-from cr_common.node import STEP_QUEUE, GraphNode, float_param, run
-
+from std_msgs.msg import Header
 
 
 class WheelsNode(GraphNode):

@@ -2,10 +2,9 @@
 import dataclasses
 import math
 
-import pytest
-
 from cr_learner import actions as A
 from cr_learner.config import GRID_3X3, LearnerConfig
+import pytest
 
 
 def test_table_i_in_paper_order_and_si_wheels():

@@ -1,13 +1,12 @@
 """The agent: eqs (3)-(5), (8), task semantics, against hand-computed numbers."""
 import math
 
-import numpy as np
-import pytest
-
+from cr_common.observation import Feature, NOTHING_SEEN, VisualState
 from cr_learner import actions as A
 from cr_learner.agent import Agent, Decision
 from cr_learner.config import LearnerConfig
-from cr_common.observation import NOTHING_SEEN, Feature, VisualState
+import numpy as np
+import pytest
 
 FACE, LED = Feature.FACE, Feature.LED
 ALPHA, GAMMA, LAM = 0.125, 0.95, 0.4

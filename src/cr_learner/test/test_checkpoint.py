@@ -3,14 +3,13 @@ import json
 import math
 import zipfile
 
-import numpy as np
-import pytest
-
+from cr_common.observation import Feature, NOTHING_SEEN, VisualState
 from cr_learner import checkpoint
 from cr_learner.agent import Agent
 from cr_learner.checkpoint import CheckpointError, load, save
 from cr_learner.config import LearnerConfig
-from cr_common.observation import NOTHING_SEEN, Feature, VisualState
+import numpy as np
+import pytest
 
 
 def _stream(seed, n):

@@ -1,13 +1,12 @@
 """Property tests (hypothesis): finite inputs keep weights finite; bad inputs change nothing."""
 import math
 
-import numpy as np
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
+from cr_common.observation import Feature, NOTHING_SEEN, VisualState
 from cr_learner.agent import Agent
 from cr_learner.config import LearnerConfig
-from cr_common.observation import NOTHING_SEEN, Feature, VisualState
+from hypothesis import given, settings
+from hypothesis import strategies as st
+import numpy as np
 
 unit = st.floats(min_value=0.0, max_value=1.0, allow_nan=False, allow_infinity=False)
 visible = st.builds(VisualState, st.sampled_from([Feature.FACE, Feature.LED]), unit, unit)

@@ -1,17 +1,15 @@
 """eqs (1), (2), (6), (7) and the three options, against hand-computed numbers."""
 import math
 
-import numpy as np
-import pytest
-
+from cr_common.observation import Feature
 from cr_learner import actions as A
 from cr_learner.config import LearnerConfig
 from cr_learner.options import can_start, option_ends, option_policy, option_terminates
-from cr_learner.policy import (VisitCounts, beta_schedule, boltzmann_probabilities,
-                               boltzmann_select)
-from cr_learner.rbf import RBFLayout, feature_vector, q_values, state_block
+from cr_learner.policy import beta_schedule, boltzmann_probabilities, boltzmann_select, VisitCounts
+from cr_learner.rbf import feature_vector, q_values, RBFLayout, state_block
 from cr_learner.sarsa import params_record
-from cr_common.observation import Feature
+import numpy as np
+import pytest
 
 LAYOUT = RBFLayout(LearnerConfig().rbf_centres, LearnerConfig().rbf_sigmas)
 

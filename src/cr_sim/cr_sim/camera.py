@@ -48,18 +48,17 @@ Size constant
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 import functools
 import math
-from dataclasses import dataclass
 from typing import NamedTuple, Optional
 
-import numpy as np
-
 from cr_common.jit import jit
-from cr_common.observation import Blob, Feature, VisualState, column_to_bearing, wrap_angle
+from cr_common.observation import Blob, column_to_bearing, Feature, VisualState, wrap_angle
 from cr_common.robots import SIMULATION_A0
 from cr_common.seeding import CAMERA, IMAGE_NOISE, normal, normals, uniform
 from cr_vision.visual_state import paper_state, visual_state
+import numpy as np
 
 _RGB = tuple[int, int, int]
 NONE, LED, FACE = int(Feature.NONE), int(Feature.LED), int(Feature.FACE)

@@ -17,17 +17,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from dataclasses import dataclass
 import hashlib
 import json
 import math
 import sys
-from dataclasses import dataclass
 from typing import Any, Mapping, Optional, Sequence
 
-import yaml
-
 from cr_common.robots import STEP_SECONDS
-from cr_learner.config import CHOICES, RANGES, LearnerConfig
+from cr_learner.config import CHOICES, LearnerConfig, RANGES
+import yaml
 
 PI = math.pi
 
@@ -247,7 +246,7 @@ class Config(Mapping):
     def task(self, vision: str = 'analytic'):
         """The world side of an experiment (``cr_sim.trial.TaskConfig``)."""
         from cr_ir_link.geometry import IrProfile
-        from cr_sim.camera import CameraConfig, calibrated_a0
+        from cr_sim.camera import calibrated_a0, CameraConfig
         from cr_sim.trial import TaskConfig, Timing
         from cr_sim.world import WorldConfig
         v = self._values

@@ -31,14 +31,13 @@ from __future__ import annotations
 import functools
 from typing import Optional
 
-import numpy as np
-from gymnasium import spaces
-from pettingzoo import ParallelEnv
-
-from cr_common.observation import Feature, VisualState, normalized_angle
+from cr_common.observation import Feature, normalized_angle, VisualState
 from cr_common.robots import N_PRIMITIVES, RECEIVER, ROLES, SENDER
-from cr_learner.actions import WHEELS_M_S, is_sending_attempt
+from cr_learner.actions import is_sending_attempt, WHEELS_M_S
 from cr_learner.config import LearnerConfig
+from gymnasium import spaces
+import numpy as np
+from pettingzoo import ParallelEnv
 
 from .simulator import Simulator
 from .trial import TaskConfig

@@ -41,16 +41,21 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
 """
 from __future__ import annotations
 
+from collections import deque
 import math
 import sys
 import time
-from collections import deque
 
-import numpy as np
-
+from cr_common.faults import FAULTY_SUFFIX
+from cr_common.node import (float_param, GraphNode, int_param, LATCHED, ns_stamp, param,
+                            ParameterError, run, stamp_ns, STEP_QUEUE)
+from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
 from cr_interfaces.msg import IrFrame, IrStatus, TrialBooks, TrialEvent, WheelVelocities
 from cr_interfaces.srv import ResetTrial
+from cr_sim.config import Config, ENTRIES, load
+from cr_sim.simulator import Simulator
 from geometry_msgs.msg import PoseStamped
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -58,13 +63,6 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
-
-from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
-                            int_param, ns_stamp, param, run, stamp_ns)
-from cr_common.faults import FAULTY_SUFFIX
-from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
-from cr_sim.config import ENTRIES, Config, load
-from cr_sim.simulator import Simulator
 
 #: /trial_event: reliable, volatile, deep enough that no observer misses an event.
 EVENT_QUEUE = 1000

@@ -14,15 +14,14 @@ from __future__ import annotations
 
 from typing import Optional
 
-import numpy as np
-
-from cr_common.robots import RECEIVER, SENDER
 from cr_common.observation import VisualState
+from cr_common.robots import RECEIVER, SENDER
 from cr_ir_link.geometry import frame_passes
 from cr_sim.camera import observe, render
 from cr_sim.trial import TaskConfig
 from cr_sim.world import World
 from cr_vision.visual_state import visual_state
+import numpy as np
 
 
 class Simulator:

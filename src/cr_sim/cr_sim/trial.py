@@ -37,21 +37,20 @@ OpenCV and hands the state back (:class:`TrialBatch` does both).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Callable, Optional, Sequence
-
-import numpy as np
 
 from cr_common.jit import jit
 from cr_common.robots import N_PRIMITIVES, RECEIVER, SENDER, STEP_SECONDS
-from cr_ir_link.geometry import SIMULATION_PROFILE, IrProfile, frame_passes
+from cr_ir_link.geometry import frame_passes, IrProfile, SIMULATION_PROFILE
 from cr_learner.actions import WHEELS_M_S
 from cr_learner.config import LearnerConfig
-from cr_learner.sarsa import (FACE_BINS, LearnerBank, learner_begin_trial, learner_mated,
-                              learner_step)
+from cr_learner.sarsa import (FACE_BINS, learner_begin_trial, learner_mated, learner_step,
+                              LearnerBank)
 from cr_sim.camera import CameraConfig, observe
-from cr_sim.world import WorldConfig, drive, place
+from cr_sim.world import drive, place, WorldConfig
+import numpy as np
 
 #: Default safety cap on control steps per trial (a trial that reaches it is *truncated*).
 DEFAULT_MAX_STEPS = 5000

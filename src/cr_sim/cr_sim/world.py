@@ -41,17 +41,16 @@ Placement between trials
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import NamedTuple, Optional
-
-import numpy as np
 
 from cr_common.jit import jit
 from cr_common.observation import wrap_angle
 from cr_common.robots import STEP_SECONDS
-from cr_common.seeding import PLACEMENT, WORLD, uniform
+from cr_common.seeding import PLACEMENT, uniform, WORLD
 from cr_learner.actions import WHEELS_M_S
+import numpy as np
 
 PLACEMENTS = ('uniform', 'random_moves', 'none')
 UNIFORM, RANDOM_MOVES, NO_PLACEMENT = range(len(PLACEMENTS))

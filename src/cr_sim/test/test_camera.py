@@ -2,13 +2,12 @@
 import dataclasses
 import math
 
-import numpy as np
-import pytest
-
-from cr_sim.camera import DEFAULT_CAMERA, CameraConfig, analytic_blobs, render
+from cr_common.observation import column_to_bearing, Feature
+from cr_sim.camera import analytic_blobs, CameraConfig, DEFAULT_CAMERA, render
 from cr_sim.world import World
 from cr_vision.blobs import extract_blobs
-from cr_common.observation import Feature, column_to_bearing
+import numpy as np
+import pytest
 
 C = DEFAULT_CAMERA
 

@@ -2,14 +2,13 @@
 same blobs (kind, area, centroid, bearing) and the same state, for every random pose."""
 import math
 
-import numpy as np
-import pytest
-
-from cr_sim.camera import (DEFAULT_CAMERA, analytic_blobs, analytic_visual_state, render)
+from cr_common.observation import Feature
+from cr_sim.camera import analytic_blobs, analytic_visual_state, DEFAULT_CAMERA, render
 from cr_sim.world import World, WorldConfig
 from cr_vision.blobs import extract_blobs
-from cr_common.observation import Feature
 from cr_vision.visual_state import state_from_blobs
+import numpy as np
+import pytest
 
 A0 = DEFAULT_CAMERA.a0
 N = 3000

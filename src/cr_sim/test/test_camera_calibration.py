@@ -1,9 +1,8 @@
 """SIMULATION_A0 is what the calibration gives for the default camera."""
 import math
 
+from cr_sim.camera import analytic_visual_state, calibrate_a0, CameraConfig, SIMULATION_A0
 import numpy as np
-
-from cr_sim.camera import (SIMULATION_A0, CameraConfig, analytic_visual_state, calibrate_a0)
 
 
 def test_recalibration_reproduces_simulation_a0_within_1_percent():

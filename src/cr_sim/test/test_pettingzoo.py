@@ -1,13 +1,12 @@
 """The PettingZoo ParallelEnv of the mating task."""
 import math
 
-import numpy as np
-import pytest
-from pettingzoo.test import parallel_api_test, parallel_seed_test
-
+from cr_common.observation import Feature, NOTHING_SEEN, VisualState
+from cr_sim.pettingzoo_env import encode, MatingEnv, parallel_env
 from cr_sim.trial import TaskConfig
-from cr_sim.pettingzoo_env import MatingEnv, encode, parallel_env
-from cr_common.observation import NOTHING_SEEN, Feature, VisualState
+import numpy as np
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+import pytest
 
 FACING = ((1.0, 1.25, 0.0), (1.5, 1.25, math.pi))
 

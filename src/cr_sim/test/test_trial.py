@@ -2,13 +2,12 @@
 and the same trials alone or in a batch of any size."""
 import math
 
-import numpy as np
-import pytest
-
 from cr_learner import actions as A
 from cr_learner.config import LearnerConfig
-from cr_sim.trial import TaskConfig, Timing, TrialBatch, run_trials
+from cr_sim.trial import run_trials, TaskConfig, Timing, TrialBatch
 from cr_sim.world import WorldConfig
+import numpy as np
+import pytest
 
 FACING = ((1.0, 1.25, 0.0), (1.5, 1.25, math.pi))            # 0.5 m apart, face to face
 TURNED = ((1.0, 1.25, 0.0), (1.5, 1.25, math.pi - 0.7))      # face seen, out of the IR cone

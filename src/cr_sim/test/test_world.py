@@ -1,11 +1,11 @@
 """World physics: kinematics against hand numbers, collisions, placement, validation."""
 import math
 
+from cr_sim.world import World, WorldConfig
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
-from cr_sim.world import World, WorldConfig
 
 TABLE_I = [(0.0, 0.0), (0.075, -0.075), (0.100, 0.200), (0.150, 0.150), (0.200, 0.100),
            (-0.075, 0.075), (-0.100, -0.200), (-0.150, -0.150), (-0.200, -0.100)]

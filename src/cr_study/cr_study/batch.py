@@ -16,20 +16,19 @@ Outputs (:func:`run_batch` with ``out_dir``): the run folder of ``cr_study.resul
 """
 from __future__ import annotations
 
+from concurrent.futures import ProcessPoolExecutor
 import dataclasses
+from dataclasses import dataclass
 import os
 import queue as queue_mod
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
 from typing import Optional
-
-import numpy as np
 
 from cr_common.robots import STEP_SECONDS
 from cr_sim.config import Config, defaults
-from cr_sim.trial import VISION_MODES, TaskConfig, TrialBatch
+from cr_sim.trial import TaskConfig, TrialBatch, VISION_MODES
+import numpy as np
 
 from . import results as results_mod
 

@@ -30,8 +30,8 @@ The hardware claims of the paper are not tested here (they need the hardware-lik
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Callable, Optional, Sequence
 
 import numpy as np

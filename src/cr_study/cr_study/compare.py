@@ -30,10 +30,9 @@ import os
 import sys
 from typing import Optional, Sequence
 
-import numpy as np
-
 from cr_sim.config import Config, load
 from cr_sim.trial import run_trials
+import numpy as np
 
 from .batch import BatchSettings
 from .claims import actions_per_mating, moving_mean
@@ -155,7 +154,7 @@ def _load_run(path: str) -> dict:
 def plot_bands(batch: dict, runs: Sequence[dict], out_dir: str) -> list:
     """``bands_<condition>.png``: the 5-trial moving mean of the reward per trial, sender and
     receiver, the batch's mean and 95 % band (percentiles) and every run."""
-    from .plots import COLOURS, LABELS, _plt
+    from .plots import _plt, COLOURS, LABELS
     plt = _plt()
     paths = []
     for condition, b in batch.items():

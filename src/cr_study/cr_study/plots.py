@@ -28,7 +28,7 @@ import os
 
 import numpy as np
 
-from .claims import (FIG4_WINDOW, HARDWARE_STOP, early_window, end_window, mean_time_axis,
+from .claims import (early_window, end_window, FIG4_WINDOW, HARDWARE_STOP, mean_time_axis,
                      moving_mean, state_distribution, t975)
 
 LABELS = {'macros': 'with macro actions', 'no_macros': 'without macro actions'}

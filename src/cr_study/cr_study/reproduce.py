@@ -17,10 +17,11 @@ import sys
 import tempfile
 from typing import Optional, Sequence
 
-from .batch import CONDITIONS, BatchSettings, run_batch
-from .results import run_name
 from cr_sim.config import load
 from cr_sim.trial import VISION_MODES
+
+from .batch import BatchSettings, CONDITIONS, run_batch
+from .results import run_name
 
 
 def _non_negative(text: str) -> int:

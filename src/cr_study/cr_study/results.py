@@ -32,9 +32,8 @@ import platform
 import time
 from typing import Mapping, Optional, Sequence
 
-import numpy as np
-
 from cr_sim.trial import TRIAL_DTYPE
+import numpy as np
 
 from . import claims as claims_mod
 from .claims import ConditionData

@@ -43,29 +43,28 @@ from __future__ import annotations
 
 import argparse
 import ast
+from concurrent.futures import ProcessPoolExecutor
 import csv
 import dataclasses
+from dataclasses import dataclass
 import hashlib
 import itertools
 import json
 import os
+from pathlib import Path
 import queue as queue_mod
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Optional, Sequence
-
-import numpy as np
-import yaml
 
 from cr_common.robots import STEP_SECONDS
 from cr_sim.config import Config, load
+import numpy as np
+import yaml
 
 from . import claims as claims_mod
 from . import results as results_mod
-from .batch import CONDITIONS, BatchSettings, chunks, run_chunk, warm_up
+from .batch import BatchSettings, chunks, CONDITIONS, run_chunk, warm_up
 
 #: The packages whose code makes a cell's records; of these, the modules the batch engine
 #: imports are the code version (:func:`code_version`).

@@ -14,16 +14,15 @@ import time
 
 def main() -> int:
     t0 = time.perf_counter()
-    import numpy as np
-
-    from cr_common.observation import NOTHING_SEEN, Feature, VisualState
+    from cr_common.observation import Feature, NOTHING_SEEN, VisualState
     from cr_ir_link.geometry import HARDWARE_PROFILE, in_cone, transmit
     from cr_learner.agent import Agent
     from cr_learner.config import LearnerConfig
     from cr_sim.simulator import Simulator
-    from cr_sim.trial import TaskConfig, Timing, run_trials
+    from cr_sim.trial import run_trials, TaskConfig, Timing
     from cr_vision.blobs import extract_blobs
     from cr_vision.visual_state import state_from_blobs
+    import numpy as np
 
     learners = (LearnerConfig(role='sender'), LearnerConfig(role='receiver'))
     for task in (TaskConfig(max_steps_per_trial=50),

@@ -2,11 +2,10 @@
 of another configuration does not; the files and exit codes."""
 import json
 
-import pytest
-
 from cr_sim.config import load
 from cr_study.batch import BatchSettings, run_batch
 from cr_study.compare import BAND_STATISTICS, main
+import pytest
 
 CONFIG = load(sets=['trial.max_steps=600'])
 

@@ -1,13 +1,11 @@
 """The batch engine: determinism, independence of workers, chunks and order; its run folder."""
 import json
 
+from cr_sim.config import load
+from cr_study.batch import BatchSettings, chunks, run_batch, run_chunk, run_experiments
+from cr_study.results import read_trials, TRIAL_COLUMNS
 import numpy as np
 import pytest
-
-from cr_study.batch import BatchSettings, chunks, run_batch, run_chunk, run_experiments
-from cr_study.results import TRIAL_COLUMNS, read_trials
-
-from cr_sim.config import load
 
 SMALL = dict(runs=3, trials=4, config=load(sets=['trial.max_steps=1500']))
 

@@ -1,12 +1,11 @@
 """Claims table: verdict rules and operational tests on synthetic data."""
 import math
 
+from cr_study.claims import (ConditionData, DOES_NOT, evaluate, first_crossing, format_table,
+                             INCONCLUSIVE, Measurement, moving_mean, REPRODUCES, t975, t_interval,
+                             verdict)
 import numpy as np
 import pytest
-
-from cr_study.claims import (DOES_NOT, INCONCLUSIVE, REPRODUCES, ConditionData, Measurement,
-                           evaluate, first_crossing, format_table, moving_mean, t975,
-                           t_interval, verdict)
 
 
 def synth(name, E=20, T=300, learns=True, seed=0, peak=True):

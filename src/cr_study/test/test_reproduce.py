@@ -4,9 +4,8 @@ import os
 import subprocess
 import sys
 
-import pytest
-
 from cr_study.reproduce import build_parser, main
+import pytest
 
 
 def test_defaults_reproduce_the_paper():

@@ -3,10 +3,9 @@ skip finished cells."""
 import csv
 import json
 
-import pytest
-
 from cr_sim.config import load
 from cr_study.sweep import main, read_spec, run_sweep
+import pytest
 
 SPEC = """runs: 3
 trials: 20

@@ -14,14 +14,13 @@ simulated camera's floor, walls and robot bodies are ignored.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
+from cr_common.observation import Blob, column_to_bearing, Feature, VisualState
+from cr_vision.visual_state import state_from_blobs
 import cv2
 import numpy as np
-
-from cr_common.observation import Blob, Feature, VisualState, column_to_bearing
-from cr_vision.visual_state import state_from_blobs
 
 
 @dataclass(frozen=True)

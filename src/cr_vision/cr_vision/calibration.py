@@ -18,10 +18,9 @@ from __future__ import annotations
 import math
 from typing import Iterable, NamedTuple, Sequence
 
-import numpy as np
-
-from cr_vision.blobs import DEFAULT_BLOB_CONFIG, BlobConfig, extract_blobs
 from cr_common.observation import Blob, Feature
+from cr_vision.blobs import BlobConfig, DEFAULT_BLOB_CONFIG, extract_blobs
+import numpy as np
 
 #: The partner distance (m) that maps to REFERENCE_SIZE: the IR range (docs/paper.md).
 REFERENCE_DISTANCE = 0.9

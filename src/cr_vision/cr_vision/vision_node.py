@@ -13,15 +13,13 @@ An image of the wrong encoding, shape or camera frame (``header.frame_id`` other
 import math
 import sys
 
-import numpy as np
+from cr_common.node import float_param, GraphNode, param, run, STEP_QUEUE
 from cr_interfaces.msg import Blob as BlobMsg
 from cr_interfaces.msg import Blobs, VisualState
-from sensor_msgs.msg import Image
-
 from cr_vision.blobs import BlobConfig, extract_blobs
-from cr_common.node import STEP_QUEUE, GraphNode, float_param, param, run
 from cr_vision.visual_state import state_from_blobs
-
+import numpy as np
+from sensor_msgs.msg import Image
 
 
 class VisionNode(GraphNode):

@@ -20,10 +20,9 @@ from __future__ import annotations
 import math
 from typing import Iterable
 
-import numpy as np
-
 from cr_common.jit import jit
-from cr_common.observation import NOTHING_SEEN, Blob, Feature, VisualState, normalized_angle
+from cr_common.observation import Blob, Feature, normalized_angle, NOTHING_SEEN, VisualState
+import numpy as np
 
 NONE, LED, FACE = int(Feature.NONE), int(Feature.LED), int(Feature.FACE)
 

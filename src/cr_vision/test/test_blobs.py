@@ -1,11 +1,10 @@
 """OpenCV extraction on synthetic images with known blobs."""
 import math
 
+from cr_common.observation import column_to_bearing, Feature
+from cr_vision.blobs import BlobConfig, extract_blobs, feature_masks, visual_state_of_image
 import numpy as np
 import pytest
-
-from cr_vision.blobs import BlobConfig, extract_blobs, feature_masks, visual_state_of_image
-from cr_common.observation import Feature, column_to_bearing
 
 RED, GREEN, GREY = (220, 30, 30), (40, 220, 60), (128, 128, 128)
 

@@ -1,13 +1,12 @@
 """A0 calibration from images at known distances (synthetic, OpenCV-only)."""
 import math
 
-import numpy as np
-import pytest
-
+from cr_common.observation import Feature
 from cr_vision.calibration import (a0_from_reference_area, calibrate_a0, calibrate_a0_from_areas,
                                    fit_power_law)
-from cr_common.observation import Feature
 from cr_vision.visual_state import normalized_size
+import numpy as np
+import pytest
 
 
 def test_power_law_fit_exact():

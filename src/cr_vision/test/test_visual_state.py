@@ -1,10 +1,10 @@
 """The paper's visual state: priority face > LED > nothing, normalization, camera model."""
 import math
 
+from cr_common.observation import (bearing_to_column, Blob, column_to_bearing, Feature,
+                                   normalized_angle, NOTHING_SEEN)
+from cr_vision.visual_state import normalized_size, paper_state, state_from_blobs, visual_state
 import pytest
-
-from cr_common.observation import (NOTHING_SEEN, Blob, Feature, bearing_to_column, column_to_bearing, normalized_angle)
-from cr_vision.visual_state import normalized_size, state_from_blobs, visual_state, paper_state
 
 
 def blob(feature, bearing, area):
@@ -57,7 +57,9 @@ def test_camera_model_roundtrip():
 
 
 def test_visual_state_module_is_opencv_free():
-    import ast, pathlib
+    import ast
+    import pathlib
+
     import cr_vision.visual_state as vs
     tree = ast.parse(pathlib.Path(vs.__file__).read_text())
     names = {a.name for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))
