@@ -178,7 +178,8 @@ def _parameter_value(value):
 
 def read_trials(reader: SequentialReader) -> tuple[list[TrialSpan], Config]:
     """The trials of a bag (from its START events) and the simulator's configuration (its
-    parameters on ``/parameter_events``, cr_sim.config): the arena and the IR cones."""
+    parameters on ``/parameter_events``, cr_sim.config): the arena and the IR cones.
+    """
     spans: dict[int, TrialSpan] = {}
     values = {}
     reader.set_filter(StorageFilter(topics=[TRIAL_EVENT_TOPIC, '/parameter_events']))
@@ -301,7 +302,8 @@ class Arena:
 
     def cones(self, img: np.ndarray, poses: Sequence, attempts: Sequence[bool]) -> None:
         """Both IR cones, translucent (stronger while the robot attempts to mate), clipped to
-        the arena."""
+        the arena.
+        """
         (x0, y0), (x1, y1) = self.px(0, self.size), self.px(self.size, 0)
         for robot, pose in enumerate(poses):
             if pose is None:

@@ -1,5 +1,6 @@
 """The bag core (cr_bag.schema, writer, reader, info, reindex): rosbag2-compatible MCAP bags
-written, read back, repaired; and code written against rosbag2_py, run on them."""
+written, read back, repaired; and code written against rosbag2_py, run on them.
+"""
 import json
 import shutil
 

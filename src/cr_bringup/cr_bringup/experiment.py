@@ -85,7 +85,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     completed is appended to ``problems`` when it is given (the results stand), else raises
     NodeFailed. ``faults``, ``fault_seed``, ``retransmit_after``: as
     :func:`cr_bringup.graph.graph_nodes`. ``foxglove_port``: the live view's port (None: no live
-    view)."""
+    view).
+    """
     if record:
         check_no_bag(out, [condition])
     run_dir = out / condition

@@ -72,7 +72,8 @@ class FoxgloveClient:
 
     def receive(self, timeout: Optional[float] = None) -> Optional[Message]:
         """The next message (advertisements and status on the way are taken in); None when
-        none came within ``timeout`` s, or once the connection is closed (:attr:`closed`)."""
+        none came within ``timeout`` s, or once the connection is closed (:attr:`closed`).
+        """
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             left = None if deadline is None else max(0.0, deadline - time.monotonic())
@@ -115,7 +116,8 @@ class FoxgloveClient:
     def _subscribe_again(self, channel_id: int) -> None:
         """The server refused a subscription to a channel it had just advertised: the SDK
         sends the advertisement before it knows the channel itself. Ask again (once the
-        channel is advertised, the server knows it by now); drop it if it is not."""
+        channel is advertised, the server knows it by now); drop it if it is not.
+        """
         for subscription, channel in list(self.subscriptions.items()):
             if channel['id'] != channel_id:
                 continue
@@ -156,7 +158,8 @@ class FoxgloveClient:
               topics: Optional[Collection[str]] = None,
               until: Callable[[], bool] = lambda: False) -> None:
         """Subscribe to ``topics`` (default: every channel, also those advertised later) and
-        hand each message to ``on_message``, until the connection closes or ``until()``."""
+        hand each message to ``on_message``, until the connection closes or ``until()``.
+        """
         advertised = -1
         while not self.closed and not until():
             if len(self.channels) != advertised:       # new channels: watch them too
@@ -178,7 +181,8 @@ class FoxgloveClient:
 
 def decoder(channel: dict) -> Callable[[bytes], object]:
     """Decodes the CDR messages of an advertised ``ros2msg`` channel (mcap_ros2, as Foxglove
-    decodes them: from the advertised schema text alone)."""
+    decodes them: from the advertised schema text alone).
+    """
     if channel['encoding'] != 'cdr' or channel['schemaEncoding'] != 'ros2msg':
         raise ValueError(f'{channel["topic"]}: not a ros2msg/cdr channel: {channel}')
     schema = Schema(id=channel['id'], name=channel['schemaName'], encoding='ros2msg',

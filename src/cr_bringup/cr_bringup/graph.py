@@ -71,7 +71,8 @@ LATCHED_TOPICS = ('learner/trial',)
 def topic_readers() -> dict[str, tuple[str, tuple[str, ...]]]:
     """Every topic a node of the graph reads from another: its type and its readers (the
     names of :class:`NodeSpec`). ``/clock`` is read by every robot node (the simulator
-    publishes it, and in realtime mode reads its own)."""
+    publishes it, and in realtime mode reads its own).
+    """
     robot_nodes = [f'{ns.strip("/")}/{name}' for ns, _, _ in ROBOTS for name, _, _ in ROBOT_NODES]
     readers = {'/clock': ('rosgraph_msgs/msg/Clock', tuple(robot_nodes)),
                '/trial_event': ('cr_interfaces/msg/TrialEvent',
@@ -141,7 +142,8 @@ def new_auth_key() -> str:
 
 def step_topics(mode: str = 'lockstep') -> list[str]:
     """Every topic whose messages make up the steps and trials of a run (``/clock`` only in
-    lockstep mode): a recording must hold each of their messages."""
+    lockstep mode): a recording must hold each of their messages.
+    """
     return (['/clock'] if mode == 'lockstep' else []) + ['/trial_event'] + [
         f'{ns}/{topic}' for ns, _, _ in ROBOTS for topic in ROBOT_STEP_TOPICS]
 

@@ -33,7 +33,8 @@ class NodeFailed(RuntimeError):
 def start_graph(group: ProcessGroup, specs: Sequence[NodeSpec], run_dir: Path,
                 params_file: Optional[Path] = None) -> None:
     """Start every process of ``specs``: the shared parameter file, then the run's own (in
-    ``<run_dir>/params``, readable by the owner only: the ir_links' hold the run's IR key)."""
+    ``<run_dir>/params``, readable by the owner only: the ir_links' hold the run's IR key).
+    """
     params_file = params_file or default_params_file()
     for spec in specs:
         overrides = Path(run_dir) / 'params' / f'{spec.name.replace("/", "_")}.yaml'

@@ -86,7 +86,8 @@ def test_the_launcher_refuses_bad_faults_before_anything_starts(capsys):
 def test_consecutive_recorded_runs_and_a_run_under_cpu_stress_equal_the_batch_engine(
         tmp_path, expected):
     """Two runs in a row, then one with a busy process on every core: the same records as
-    followed, as in each bag, and as the batch engine's."""
+    followed, as in each bag, and as the batch engine's.
+    """
     for k in range(2):
         run = recorded_run(tmp_path / f'run{k}')
         assert all(c == 0 for c in run.codes.values()), run.codes
@@ -109,7 +110,8 @@ def test_consecutive_recorded_runs_and_a_run_under_cpu_stress_equal_the_batch_en
 @pytest.mark.slow
 def test_message_faults_on_every_topic_cost_time_not_trials(tmp_path, expected):
     """Drops, duplicates and reordering on every topic a node reads: the trials complete,
-    steps are retransmitted, and the records are the batch engine's."""
+    steps are retransmitted, and the records are the batch engine's.
+    """
     trials = 4
     run = recorded_run(tmp_path, trials, parse_faults([FAULTS], faultable_topics()))
     assert all(c == 0 for c in run.codes.values()), run.codes

@@ -44,7 +44,8 @@ EVERY_STEP = ['/clock', '/trial_event', '/diagnostics'] + [
 
 class Reader(threading.Thread):
     """Watches every channel of a client until its connection closes, counting the messages
-    and keeping the first ones of each topic."""
+    and keeping the first ones of each topic.
+    """
 
     def __init__(self, client: FoxgloveClient):
         super().__init__(daemon=True)

@@ -139,7 +139,8 @@ def test_learner_killed_and_restarted_resumes_from_its_checkpoint(tmp_path):
 def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
     """NaN states, and IR frames forged without the run's key -- fresh sequence numbers, the
     MAC anyone can compute (as a CRC was), the 2**32-1 REQUEST that once blocked every later
-    mating -- are refused and counted; the run goes on mating."""
+    mating -- are refused and counted; the run goes on mating.
+    """
     run = graph_run(tmp_path, trials=4)
     try:
         run.spin_until(lambda: (run.counter('/cr1/learner', 'steps') > 0 or len(run.ends) >= 1)
@@ -203,7 +204,8 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
 
 def test_realtime_graph_runs_asynchronously_and_mates(tmp_path):
     """Wall clock, each robot's camera on its own 200 ms timer 100 ms apart, the hardware-like
-    profile (stochastic IR over a wider cone, the 240 ms computational delay)."""
+    profile (stochastic IR over a wider cone, the 240 ms computational delay).
+    """
     run = GraphRun(graph_nodes(seed=SEED, trials=2, mode='realtime', use_macros=True,
                                config=load(sets=['profile=hardware']),
                                run_dir=tmp_path, observers=1), tmp_path)

@@ -63,7 +63,8 @@ class FaultSpec:
 
     def deliveries(self, seed: int, topic_index: int, n: int) -> list[float]:
         """The delays (s) of the copies of message ``n`` of topic ``topic_index`` that are
-        delivered: [] when it is dropped, one delay, or two when it is duplicated."""
+        delivered: [] when it is dropped, one delay, or two when it is duplicated.
+        """
         def u(d):
             return uniform(seed, 0, WORLD, FAULTS, n, topic_index * _DRAWS + d)
         if self.drop and u(0) < self.drop:
@@ -96,7 +97,8 @@ def parse_spec(text: str) -> FaultSpec:
 def parse_faults(items: Iterable[str], topics: Sequence[str]) -> dict[str, FaultSpec]:
     """The faults of each of ``topics`` from ``[TOPIC:]SPEC`` items (module doc): an item
     without a topic applies to every topic, one with a topic to that topic only (later items
-    win). Only active faults are returned; ValueError on an unknown topic or a bad spec."""
+    win). Only active faults are returned; ValueError on an unknown topic or a bad spec.
+    """
     every: FaultSpec | None = None
     per_topic: dict[str, FaultSpec] = {}
     for item in items:

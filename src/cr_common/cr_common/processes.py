@@ -99,7 +99,8 @@ def claim_domain_id(first: int = 1, last: int = 100, lock_dir: str = '/tmp') -> 
 
 def _die_with_parent() -> None:
     """In the child, before exec: get SIGTERM when the parent dies (Linux), so a launcher that
-    is killed outright leaves no orphan nodes."""
+    is killed outright leaves no orphan nodes.
+    """
     try:
         import ctypes
         ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG

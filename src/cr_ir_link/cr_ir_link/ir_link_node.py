@@ -136,7 +136,8 @@ class IrLinkNode(GraphNode):
 
     def _input(self, key: tuple, stamp: int) -> None:
         """Begin input ``key`` of the step stamped ``stamp``: what is published in answer to it
-        is kept (only for the steps nearest the newest decision, module doc)."""
+        is kept (only for the steps nearest the newest decision, module doc).
+        """
         self._answers = None
         if stamp < self.newest_decision:       # inputs of older steps are not kept
             return
@@ -148,7 +149,8 @@ class IrLinkNode(GraphNode):
 
     def _repeated(self, key: tuple, stamp: int) -> bool:
         """True when input ``key`` of step ``stamp`` was handled already: its answers are
-        published again (lost ones are repaired; duplicates are ignored downstream)."""
+        published again (lost ones are repaired; duplicates are ignored downstream).
+        """
         answers = self.steps.get(stamp, {}).get(key)
         if answers is None:
             return False

@@ -97,7 +97,8 @@ class Frame:
 
     def signed_bytes(self) -> bytes:
         """What the MAC covers: every field but the MAC (``struct.error`` when a field is out
-        of the range of its wire type)."""
+        of the range of its wire type).
+        """
         return HEADER_PACKING.pack(self.from_id, self.to_id, self.epoch, self.peer_epoch,
                                    self.sequence, self.kind, self.stamp_ns) + bytes(self.payload)
 
@@ -186,7 +187,8 @@ class Counters:
 @dataclass
 class _Exchange:
     """One handshake in progress: its sequence, attempt stamp and deadline, and what the
-    partner sent so far (its payload; the session epoch of its frame: the answers' peer)."""
+    partner sent so far (its payload; the session epoch of its frame: the answers' peer).
+    """
     sequence: int
     stamp_ns: int
     deadline_ns: int
@@ -197,7 +199,8 @@ class _Exchange:
 @dataclass
 class _Session:
     """The replay window of one session of the partner: its epoch and, per kind, the last
-    sequence accepted in it."""
+    sequence accepted in it.
+    """
     epoch: int
     last: dict = field(default_factory=lambda: dict.fromkeys(KIND_NAMES, 0))
 

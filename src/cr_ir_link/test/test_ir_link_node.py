@@ -40,7 +40,8 @@ def compact(value) -> bytes:
 
 def start_pair(group, tmp_path, **params):
     """Sender /cr1 (id 1) and receiver /cr2 (id 2), configured by a parameter file (with the
-    key ``KEY`` unless ``auth_key`` is given); the file's path."""
+    key ``KEY`` unless ``auth_key`` is given); the file's path.
+    """
     params.setdefault('auth_key', KEY.hex())
     config = {}
     for ns, robot_id, partner_id, role in (('/cr1', 1, 2, 'sender'), ('/cr2', 2, 1, 'receiver')):
@@ -198,7 +199,8 @@ def test_a_repeated_step_repairs_a_lost_frame_and_runs_the_handshake_once(tmp_pa
     """The receiver's ACKNOWLEDGE is lost once; the step's decision sent again makes the
     sender send its REQUEST again, the receiver answers the repeated REQUEST with its
     ACKNOWLEDGE again (nothing new started): one handshake, one mating each. A decision older
-    than the newest is stale and starts nothing."""
+    than the newest is stale and starts nothing.
+    """
     add, spin_until = ros
     lost = []
 
@@ -235,7 +237,8 @@ def test_a_repeated_frame_is_answered_once_with_its_own_answers(tmp_path, ros):
     channel that relays every frame: the sender sends its CONFIRM again (not its REQUEST), the
     receiver, given that CONFIRM again, has no frame to answer it with. One repeat each, two
     frames more in all, and no handshake more (answering a repeat with every frame of the step
-    made the two links repeat each other's frames without end)."""
+    made the two links repeat each other's frames without end).
+    """
     add, spin_until = ros
     with ProcessGroup(tmp_path) as group:
         start_pair(group, tmp_path, timeout=2.0)
@@ -422,7 +425,8 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
 def restart(group, channel, spin_until, ns, path):
     """SIGKILL the ir_link in ``ns`` and start it again alone; once every DDS endpoint of the
     new process is known (its predecessor's may linger until their lease ends) and its first
-    diagnostics have come: its new session epoch."""
+    diagnostics have come: its new session epoch.
+    """
     old_epoch = channel.counters(f'{ns}/ir_link')['epoch']
     old = channel.endpoints(ns)
     group.kill(ns, signal.SIGKILL)
@@ -438,7 +442,8 @@ def restart(group, channel, spin_until, ns, path):
 
 def test_a_link_restarted_alone_mates_at_once_and_its_earlier_frames_are_refused(tmp_path, ros):
     """Kill either link and start it again, its partner left running: the next handshake
-    mates; the frames of the killed process, played again, are refused as stale."""
+    mates; the frames of the killed process, played again, are refused as stale.
+    """
     add, spin_until = ros
     with ProcessGroup(tmp_path) as group:
         path = start_pair(group, tmp_path, timeout=2.0)

@@ -1,5 +1,6 @@
 """The ROS-free IR handshake core: request, acknowledge, confirm between sender 1 and receiver 2,
-authenticated with the experiment's key, one replay window per session epoch of the partner."""
+authenticated with the experiment's key, one replay window per session epoch of the partner.
+"""
 import dataclasses
 import hashlib
 import hmac
@@ -255,7 +256,8 @@ def test_sender_rejects_and_counts(f, reason):
 
 def test_forged_frames_with_fresh_sequences_never_mate_and_are_counted():
     """Frames made without the key -- fresh sequences, any epoch, the empty key's MAC -- are
-    refused as forged and change nothing: the real handshake after them mates."""
+    refused as forged and change nothing: the real handshake after them mates.
+    """
     s, r = pair()
     forgeries = [frame(1, 2, seq, REQUEST, epoch=epoch, key=key)
                  for seq, epoch, key in ((100, SENDER_EPOCH, OTHER_KEY), (101, 2**64 - 1, b''),
@@ -275,7 +277,8 @@ def test_forged_frames_with_fresh_sequences_never_mate_and_are_counted():
 
 def test_the_max_sequence_request_attack_no_longer_blocks_matings():
     """Before: one REQUEST with sequence 2**32-1 and a valid CRC made every later REQUEST of
-    the sender 'replayed'. Without the key it is refused as forged; every later attempt mates."""
+    the sender 'replayed'. Without the key it is refused as forged; every later attempt mates.
+    """
     s, r = pair()
     attack = frame(1, 2, MAX_U32, REQUEST, key=OTHER_KEY)
     assert relay(r, [attack], 0) == ([], [])
@@ -287,7 +290,8 @@ def test_the_max_sequence_request_attack_no_longer_blocks_matings():
 def test_without_a_key_frames_are_not_authenticated():
     """The empty key: two such links mate, a corrupt frame is still refused, but anyone can
     forge a frame (so the max-sequence REQUEST blocks the sender's session, until it
-    restarts); links with and without a key refuse each other's frames."""
+    restarts); links with and without a key refuse each other's frames.
+    """
     s, r = sender(key=b''), receiver(key=b'')
     assert mated(s, r, 0)
     corrupt = dataclasses.replace(frame(1, 2, 2, REQUEST, key=b''), sequence=3)
@@ -337,7 +341,8 @@ def test_a_replayed_request_does_not_hijack_a_pending_exchange():
 def test_a_restarted_sender_is_accepted_and_its_earlier_life_is_not():
     """The sender restarts alone (new, later epoch; its sequences start at 1 again): the
     receiver takes it as a new session at once; frames of the earlier session are stale, and
-    the receiver's answers to that session can't complete an exchange of the new one."""
+    the receiver's answers to that session can't complete an exchange of the new one.
+    """
     s, r = pair()
     assert mated(s, r, 0) and mated(s, r, 200 * MS, 200 * MS)
     (old_request, old_ack, old_confirm), _, _ = handshake(s, r, 400 * MS, 400 * MS)
@@ -381,7 +386,8 @@ def test_a_restarted_receiver_is_accepted_and_its_earlier_life_is_not():
 
 def test_a_restart_in_mid_exchange():
     """The receiver restarts between its ACK and the CONFIRM: that exchange cannot mate (the
-    new receiver never heard the REQUEST); the next one does."""
+    new receiver never heard the REQUEST); the next one does.
+    """
     s, r = pair()
     request, _ = s.on_attempt(0, STAMP)
     ack, _ = relay(r, request, 0)

@@ -132,7 +132,8 @@ class Agent:
 
     def books(self) -> dict:
         """The trial's books so far: reward, losses, learning and search steps, attempts,
-        and the (5, 5) face-visible state cells of Fig 4 [angle bin, size bin]."""
+        and the (5, 5) face-visible state cells of Fig 4 [angle bin, size bin].
+        """
         s = self._S[0]
         return {'reward': float(s['trial_reward']), 'losses': int(s['trial_losses']),
                 'learning_steps': int(s['trial_learning_steps']),

@@ -192,7 +192,8 @@ class LearnerNode(GraphNode):
     # -- trials ----------------------------------------------------------------------------
     def on_mating_result(self, msg: MatingResult) -> None:
         """A success is the +1 of the mating: learned once per trial, after the decision of
-        the step of the attempt (the receiver's IR link may answer before that decision)."""
+        the step of the attempt (the receiver's IR link may answer before that decision).
+        """
         stamp = stamp_ns(msg.header.stamp)
         if not msg.success or self.mated or self.pending_mating is not None \
                 or stamp <= self.trial_began_after:
@@ -209,7 +210,8 @@ class LearnerNode(GraphNode):
 
     def on_trial_event(self, msg: TrialEvent) -> None:
         """The simulator's trial numbering is the one that counts: a learner that missed
-        trials (it was restarted from an older checkpoint) catches up."""
+        trials (it was restarted from an older checkpoint) catches up.
+        """
         if msg.trial < self.trial:
             if msg.kind == TrialEvent.END and msg.trial == self.books_msg.trial:
                 self.counters['books_repeated'] += 1
@@ -249,7 +251,8 @@ class LearnerNode(GraphNode):
 
     def repeat_books(self) -> None:
         """Wall-clock liveness only: the latest books again while the next trial has not
-        begun for this learner (they may have been lost on the way)."""
+        begun for this learner (they may have been lost on the way).
+        """
         if self.waiting:
             self.counters['books_repeated'] += 1
             self.trial_pub.publish(self.books_msg)

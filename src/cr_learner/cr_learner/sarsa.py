@@ -412,7 +412,8 @@ def learner_mated(S, P, theta, traces, phis, n):
 @jit
 def learner_begin_trial(S, traces, n):
     """Start a trial: traces, option and pending transition reset, books cleared; the weights
-    and the visit counts are kept."""
+    and the visit counts are kept.
+    """
     s = S[n]
     s.n_trials += 1
     _clear_episode(s, traces[n], True)

@@ -156,7 +156,8 @@ class CameraConfig:
 
     def record(self, a0: Optional[float] = None) -> np.void:
         """The compiled functions' parameters (a record of :data:`PARAMS_DTYPE`); ``a0``
-        defaults to ``self.a0``, or the calibration when that is None."""
+        defaults to ``self.a0``, or the calibration when that is None.
+        """
         r = np.zeros(1, dtype=PARAMS_DTYPE)[0]
         for name in PARAMS_DTYPE.names[:-5]:
             r[name] = getattr(self, name)
@@ -243,7 +244,8 @@ def partner_boxes(poses, o, c, boxes, want):
 @jit
 def perturb_boxes(boxes, found, centre, shift, scale):
     """The nuisances: every box seen in direction +``shift`` and at 1/``scale`` the distance
-    (angles scaled by ``scale`` about the partner's centre bearing and the horizon)."""
+    (angles scaled by ``scale`` about the partner's centre bearing and the horizon).
+    """
     if found == 0 or (shift == 0.0 and scale == 1.0):
         return
     for row in range(3):
@@ -258,7 +260,8 @@ def perturb_boxes(boxes, found, centre, shift, scale):
 def pixel_box(boxes, row, c):
     """Pixel ranges [c0, c1) x [r0, r1) whose centres lie in a box: columns with
     b_lo <= bearing < b_hi, rows with e_lo < elevation <= e_hi. Empty when c1 <= c0 or
-    r1 <= r0."""
+    r1 <= r0.
+    """
     c0 = max(0, int(math.ceil(boxes[row, 0] * c.ku + c.cu)))
     c1 = min(c.width, int(math.ceil(boxes[row, 1] * c.ku + c.cu)))
     r0 = max(0, int(math.ceil(c.cv - boxes[row, 3] * c.kv)))
@@ -284,7 +287,8 @@ def view_nuisances(c, seed, experiment, robot, frame):
 def view_blobs(poses, o, c, shift, scale, boxes, blobs, want):
     """The blobs robot ``o`` sees of the features in ``want`` (face, then LED) as rows
     (feature, bearing, area, cx, cy) of ``blobs`` (2, 5), as OpenCV finds them in
-    :func:`render`'s image; returns their number."""
+    :func:`render`'s image; returns their number.
+    """
     found, centre = partner_boxes(poses, o, c, boxes, want)
     perturb_boxes(boxes, found, centre, shift, scale)
     n = 0
@@ -306,7 +310,8 @@ def view_blobs(poses, o, c, shift, scale, boxes, blobs, want):
 def observe(poses, o, c, seed, experiment, frame, boxes, blobs, features):
     """Robot ``o``'s visual state at ``frame`` without an image: (feature, angle, size,
     bearing, area) of :func:`cr_vision.visual_state.paper_state` of :func:`view_blobs` -- the
-    LED is looked at only when no face is seen (the state would not use it)."""
+    LED is looked at only when no face is seen (the state would not use it).
+    """
     lost, shift, scale = view_nuisances(c, seed, experiment, o, frame)
     n = 0
     if not lost:
@@ -360,7 +365,8 @@ def analytic_visual_state(world_or_poses, observer: int, config: CameraConfig = 
                           a0: Optional[float] = None, seed: int = 0, experiment: int = 0,
                           frame: int = 0) -> VisualState:
     """:func:`observe` from Python: ``state_from_blobs(analytic_blobs(...), a0)`` in one call;
-    ``a0`` defaults to ``config.a0``."""
+    ``a0`` defaults to ``config.a0``.
+    """
     if a0 is not None and not a0 > 0.0:
         raise ValueError(f'a0 must be > 0, got {a0!r}')
     return visual_state(*observe(_poses(world_or_poses), _observer(observer), config.record(a0),
@@ -414,7 +420,8 @@ def _render_tables(cfg: CameraConfig) -> _RenderTables:
 def render(world_or_poses, observer: int, config: CameraConfig = DEFAULT_CAMERA,
            seed: int = 0, experiment: int = 0, frame: int = 0) -> np.ndarray:
     """The RGB uint8 image (height, width, 3) robot ``observer`` sees at ``frame`` (module
-    doc); the nuisances are drawn at (seed, experiment, observer, frame)."""
+    doc); the nuisances are drawn at (seed, experiment, observer, frame).
+    """
     import cv2  # here, not at the top: the analytic path stays OpenCV-free
 
     cfg = config
@@ -474,7 +481,8 @@ CALIBRATION_PHASES = 5
 def calibration_views(config: CameraConfig = DEFAULT_CAMERA,
                       distances=CALIBRATION_DISTANCES, phases: int = CALIBRATION_PHASES):
     """Poses (observer 0) and distances of the calibration images: partner head-on at each
-    distance, observer yaw shifted by ``k / phases`` of a pixel (k = 0..phases-1)."""
+    distance, observer yaw shifted by ``k / phases`` of a pixel (k = 0..phases-1).
+    """
     L = config.arena_size
     pix = config.horizontal_fov / config.width
     out = []
@@ -489,7 +497,8 @@ def calibrate_a0(config: CameraConfig = DEFAULT_CAMERA, distances=CALIBRATION_DI
                  phases: int = CALIBRATION_PHASES, reference_distance: float = 0.9,
                  reference_size: float = 0.6) -> float:
     """A0 for ``config``: render the partner's face head-on at known distances, extract the
-    blobs with OpenCV and fit (:func:`cr_vision.calibration.calibrate_a0`). Noise-free."""
+    blobs with OpenCV and fit (:func:`cr_vision.calibration.calibrate_a0`). Noise-free.
+    """
     import dataclasses
 
     from cr_vision.calibration import calibrate_a0 as fit
@@ -505,7 +514,8 @@ def calibrate_a0(config: CameraConfig = DEFAULT_CAMERA, distances=CALIBRATION_DI
 @functools.lru_cache(maxsize=64)
 def calibrated_a0(config: CameraConfig, reference_distance: float = 0.9) -> float:
     """:func:`calibrate_a0` of ``config`` (s = 0.6 at ``reference_distance``), computed once
-    per configuration."""
+    per configuration.
+    """
     return float(calibrate_a0(config, reference_distance=reference_distance))
 
 

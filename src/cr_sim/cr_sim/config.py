@@ -286,7 +286,8 @@ class Config(Mapping):
     def graph_parameters(self, mode: str) -> dict:
         """ROS parameters of the node graph: {'simulator': {...}, 'learner': [sender, receiver],
         'vision': {...}}. ValueError for what ``mode`` cannot run (the lockstep graph steps in
-        whole control steps and has no phases)."""
+        whole control steps and has no phases).
+        """
         v = self._values
         delay = v['control.delay']
         if mode == 'lockstep':

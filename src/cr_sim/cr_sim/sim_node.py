@@ -75,7 +75,8 @@ WORLD_SECTIONS = ('world', 'camera', 'calibration', 'ir', 'placement', 'trial')
 
 def world_configuration(node) -> Config:
     """Declare the simulator's entries of the configuration as parameters (their ranges and
-    reasons from cr_sim.config) and validate them together."""
+    reasons from cr_sim.config) and validate them together.
+    """
     values = {}
     for e in ENTRIES:
         if e.key.split('.')[0] not in WORLD_SECTIONS and e.key != 'control.receiver_phase':
@@ -195,7 +196,8 @@ class SimulatorNode(GraphNode):
 
     def subscribers(self, topic: str) -> int:
         """Subscribers of ``topic``: when a fault proxy relays it, those of its relayed topic
-        (the proxy and any reader of the original, e.g. the recorder, count once)."""
+        (the proxy and any reader of the original, e.g. the recorder, count once).
+        """
         n = self.count_subscribers(topic)
         if topic in self.faulty_topics:
             n += self.count_subscribers(topic + FAULTY_SUFFIX) - 1
@@ -211,7 +213,8 @@ class SimulatorNode(GraphNode):
 
     def on_tick(self) -> None:
         """Wall-clock housekeeping: the start, and the END of a trial sent again while a
-        learner's books of it are missing (a learner restarted, or the END was lost)."""
+        learner's books of it are missing (a learner restarted, or the END was lost).
+        """
         if self.phase == 'starting':
             if self.graph_ready():
                 self.get_logger().info(
@@ -334,7 +337,8 @@ class SimulatorNode(GraphNode):
 
     def on_shutdown(self) -> None:
         """Before the process ends, wait (bounded) until every subscriber acknowledged the
-        last trial events (the recorder too); then the final counters."""
+        last trial events (the recorder too); then the final counters.
+        """
         self.event_pub.wait_for_all_acked(Duration(seconds=5.0))
         super().on_shutdown()
 
@@ -455,7 +459,8 @@ class Lockstep:
     def ir_quiet(self) -> bool:
         """Each link has handled the step's decision, every frame it sent has come to the
         channel, every frame relayed to it has been handled (frames nobody relayed -- forged
-        ones -- do not hold the step up)."""
+        ones -- do not hold the step up).
+        """
         return all(self.decided[i] and self.sent[i] <= self.seen[i]
                    and self.relayed[i] <= self.handled[i] for i in ROBOTS)
 
@@ -508,7 +513,8 @@ class Realtime:
 
     def now_ns(self) -> int:
         """The graph's time: the simulator makes it, so it reads it from the wall and the
-        factor, not from its own /clock (which reaches it late when the machine is busy)."""
+        factor, not from its own /clock (which reaches it late when the machine is busy).
+        """
         return int((time.monotonic_ns() - self.wall_start) * self.factor)
 
     def publish_clock(self) -> None:
@@ -600,7 +606,8 @@ class Realtime:
 
 class CommandTiming:
     """Realtime: how long a camera frame takes to become a wheel command, and how regular the
-    commands are (the 200 ms control period of a robot as the world sees it)."""
+    commands are (the 200 ms control period of a robot as the world sees it).
+    """
 
     def __init__(self, keep: int = 20000):
         self.latency_ns = deque(maxlen=keep)

@@ -47,7 +47,8 @@ class Simulator:
     # -- trials -------------------------------------------------------------------------------
     def begin_trial(self, poses=None) -> None:
         """Start the next trial: the robots placed (as the trial procedure places them for this
-        trial index), or at ``poses`` (2 x 3) when given."""
+        trial index), or at ``poses`` (2 x 3) when given.
+        """
         self.trial += 1
         self.trial_steps = 0
         if poses is not None:
@@ -85,7 +86,8 @@ class Simulator:
 
     def passes(self, tx: int, step: Optional[int] = None) -> bool:
         """Does a frame from robot ``tx`` reach the other robot at control step ``step`` (by
-        default the step in progress: the last sender frame)?"""
+        default the step in progress: the last sender frame)?
+        """
         if tx not in (SENDER, RECEIVER):
             raise ValueError(f'tx must be {SENDER} or {RECEIVER}, got {tx!r}')
         return bool(frame_passes(self.world.array, tx, self.ir, self.seed, self.experiment,

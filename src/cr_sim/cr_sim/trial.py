@@ -217,7 +217,8 @@ def _next_event(e):
 def _advance_one(E, S, P, theta, traces, visits, phis, q, rbf, results, k, wp, cams, irp, tp,
                  wheels, boxes, blobs, features, budget):
     """Run experiment ``k`` for up to ``budget`` sender frames (or until it must wait for a
-    rendered frame, or is done); returns the number of trials it finished."""
+    rendered frame, or is done); returns the number of trials it finished.
+    """
     e = E[k]
     finished = 0
     frames = 0
@@ -297,7 +298,8 @@ def _advance_one(E, S, P, theta, traces, visits, phis, q, rbf, results, k, wp, c
 def advance(E, S, P, theta, traces, visits, phis, q, rbf, results, wp, cams, irp, tp, wheels,
             budget):
     """Run every experiment that is not done for up to ``budget`` sender frames each; returns
-    the number of trials finished. Finished experiments cost one test each (masked)."""
+    the number of trials finished. Finished experiments cost one test each (masked).
+    """
     boxes = np.zeros((3, 4))
     blobs = np.zeros((2, 5))
     features = np.zeros(2, dtype=np.int64)
@@ -365,7 +367,8 @@ class TrialBatch:
     def run(self, on_trials: Optional[Callable[[int], None]] = None,
             budget: int = 2000) -> np.ndarray:
         """Step until every experiment has run its trials; ``on_trials(n)`` is told how many
-        trials ended after each batch of at most ``budget`` frames per experiment."""
+        trials ended after each batch of at most ``budget`` frames per experiment.
+        """
         while not self.done:
             if self.task.vision == 'rendered':
                 self._render_waiting()

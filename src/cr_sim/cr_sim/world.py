@@ -68,7 +68,8 @@ PARAMS_DTYPE = np.dtype([
 @dataclass(frozen=True)
 class WorldConfig:
     """Parameters of the arena and the bodies (SI units). Out-of-range values raise
-    ValueError naming the parameter."""
+    ValueError naming the parameter.
+    """
 
     arena_size: float = 2.5            #: side L of the walled square, m (ours)
     body_radius: float = 0.11          #: disc radius r of a CR body, m (the CR is 22 cm long)

@@ -1,5 +1,6 @@
 """The analytic vision path against rendering + OpenCV extraction: one geometry, so the
-same blobs (kind, area, centroid, bearing) and the same state, for every random pose."""
+same blobs (kind, area, centroid, bearing) and the same state, for every random pose.
+"""
 import math
 
 from cr_common.observation import Feature

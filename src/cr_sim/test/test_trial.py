@@ -1,5 +1,6 @@
 """The trial procedure for K experiments: attempts, the IR check, books, truncation, timing,
-and the same trials alone or in a batch of any size."""
+and the same trials alone or in a batch of any size.
+"""
 import math
 
 from cr_learner import actions as A
@@ -17,7 +18,8 @@ LEARNERS = (LearnerConfig(role='sender'), LearnerConfig(role='receiver'))
 def forced(action_sender, action_receiver, task=TaskConfig(), trials=1, poses=FACING,
            use_macros=False):
     """A batch of one experiment whose learners (almost surely) always choose the given
-    primitives, starting from ``poses``."""
+    primitives, starting from ``poses``.
+    """
     learners = tuple(LearnerConfig(role=r, use_macros=use_macros) for r in ('sender', 'receiver'))
     b = TrialBatch(task, learners, 7, [0], trials)
     b.bank.theta[0, :, action_sender] = 50.0

@@ -107,7 +107,8 @@ def init_worker(progress_queue):
 def run_chunk(condition: str, experiments: list[int], settings: BatchSettings,
               on_trials=None) -> tuple[str, list[int], np.ndarray, float]:
     """One task: the experiments of one condition as one TrialBatch; (condition, experiments,
-    records (len(experiments), trials), wall seconds)."""
+    records (len(experiments), trials), wall seconds).
+    """
     t0 = time.perf_counter()
     if on_trials is None and _PROGRESS is not None:
         on_trials = _PROGRESS.put
@@ -124,13 +125,15 @@ def run_task(args):
 
 def warm_up(settings: BatchSettings) -> None:
     """Load (or compile, the first time on a machine) the compiled kernels in this process, so
-    that forked workers start with them."""
+    that forked workers start with them.
+    """
     run_chunk(settings.conditions[0], [0], dataclasses.replace(settings, trials=1))
 
 
 def run_experiments(settings: BatchSettings, progress: bool = True) -> dict:
     """Every experiment of every condition: ``{condition: records (E, T)}``, experiments in
-    order."""
+    order.
+    """
     tasks = chunks(settings)
     total = len(settings.conditions) * settings.runs * settings.trials
     bar = _bar(total, progress)

@@ -105,7 +105,8 @@ class ConditionData:
 
     def face_distributions(self, trials: slice) -> tuple[np.ndarray, np.ndarray]:
         """Per experiment, its normalized face-visit distribution over ``trials`` (E, 5, 5)
-        and whether it has any visit there (E,); computed once per window."""
+        and whether it has any visit there (E,); computed once per window.
+        """
         cache = self.__dict__.setdefault('_face_cache', {})
         key = (trials.start, trials.stop, trials.step)
         if key not in cache:
@@ -119,7 +120,8 @@ class ConditionData:
         """The same condition restricted to experiments ``idx`` (bootstrap resampling).
 
         A view: each array is taken from this one the first time a statistic reads it, so a
-        resample costs only what its statistic uses."""
+        resample costs only what its statistic uses.
+        """
         return _Resampled(self, np.asarray(idx))
 
 
@@ -168,7 +170,8 @@ def first_crossing(curve: np.ndarray, threshold: float) -> float:
 
 def state_distribution(d: ConditionData, trials: slice) -> np.ndarray:
     """(5, 5) mean over experiments of each experiment's normalized face-visit distribution
-    over ``trials`` (experiments without any face visit in the window are left out)."""
+    over ``trials`` (experiments without any face visit in the window are left out).
+    """
     dist, ok = d.face_distributions(trials)
     if not ok.any():
         return np.full((5, 5), math.nan)
@@ -377,7 +380,8 @@ def _window(d: ConditionData, first: int, last: int) -> slice:
 
 def _learned_trial(d: ConditionData) -> float:
     """First trial at which the 5-trial moving mean of the mean sender reward reaches 90 % of
-    its final level (the mean over the last 50 trials): "reaches a relatively stable level"."""
+    its final level (the mean over the last 50 trials): "reaches a relatively stable level".
+    """
     curve = moving_mean(d.reward.mean(axis=0), 5)
     final = float(d.reward[:, max(0, d.trials - 50):].mean())
     return first_crossing(curve, 0.9 * final) if final > 0 else math.inf

@@ -101,7 +101,8 @@ def bands(batch: dict, runs: Sequence[dict]) -> list:
 
     ``batch`` and each of ``runs``: {condition: ConditionData} (a run: one experiment per
     condition, or several). Rows: condition, statistic, description, run, trials, value,
-    band_low, band_high, inside."""
+    band_low, band_high, inside.
+    """
     rows = []
     for condition, b in batch.items():
         for k, run in enumerate(runs):
@@ -153,7 +154,8 @@ def _load_run(path: str) -> dict:
 
 def plot_bands(batch: dict, runs: Sequence[dict], out_dir: str) -> list:
     """``bands_<condition>.png``: the 5-trial moving mean of the reward per trial, sender and
-    receiver, the batch's mean and 95 % band (percentiles) and every run."""
+    receiver, the batch's mean and 95 % band (percentiles) and every run.
+    """
     from .plots import _plt, COLOURS, LABELS
     plt = _plt()
     paths = []

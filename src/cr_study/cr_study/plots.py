@@ -85,7 +85,8 @@ def fig4_states(data: dict, path: str, windows: dict = None,
                 title: str = f'Fig. 4 analogue: sender, face visible (first / last {FIG4_WINDOW} '
                              'trials)') -> str:
     """Face-visible state distributions; ``windows`` maps a condition to its two trial
-    windows (slices; default the first and the last 20 trials)."""
+    windows (slices; default the first and the last 20 trials).
+    """
     plt = _plt()
     windows = windows or {}
     order = [(n, w) for n in ('no_macros', 'macros') if n in data for w in ('early', 'end')]
@@ -160,7 +161,8 @@ def actions_per_mating(data: dict, path: str) -> str:
 
 def fig5_hardware(data: dict, path: str) -> str:
     """Fig. 5 analogue: reward per trial as a moving average over 5 trials, sender and
-    receiver, over learning time; without macros up to the paper's trial 83 and beyond."""
+    receiver, over learning time; without macros up to the paper's trial 83 and beyond.
+    """
     plt = _plt()
     fig, axes = plt.subplots(1, len(data), figsize=(6 * len(data), 4.2), squeeze=False)
     for ax, (name, d) in zip(axes.flat, data.items()):
@@ -187,7 +189,8 @@ def fig5_hardware(data: dict, path: str) -> str:
 
 def write_all(data: dict, out_dir: str, profile: str = 'simulation') -> list[str]:
     """Write the figures into ``out_dir`` (with the hardware ones for the hardware-like
-    profile); returns their paths."""
+    profile); returns their paths.
+    """
     os.makedirs(out_dir, exist_ok=True)
     paths = [fig3_reward(data, os.path.join(out_dir, 'fig3_reward.png')),
              fig4_states(data, os.path.join(out_dir, 'fig4_states.png')),

@@ -82,7 +82,8 @@ def trial_record(end, books: Sequence, cumulative: list) -> np.void:
     """The record of one trial from the simulator's END event (``trial``, ``steps``,
     ``truncated``) and both learners' books (``reward``, ``losses``, ``learning_steps``,
     ``search_steps``, ``attempts``, ``face``): the graph's messages, live or from a bag.
-    ``cumulative`` holds each robot's learning time so far and is updated."""
+    ``cumulative`` holds each robot's learning time so far and is updated.
+    """
     from cr_common.robots import STEP_SECONDS
     rec = np.zeros(1, dtype=TRIAL_DTYPE)[0]
     rec['trial'] = int(end.trial)

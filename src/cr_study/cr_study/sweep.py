@@ -114,7 +114,8 @@ ENGINE_MODULES = ('cr_study.batch', 'cr_sim.trial', 'cr_vision.blobs', 'cr_visio
 
 def _imported_modules(name: str) -> set:
     """The modules of :data:`RESULT_PACKAGES` that module ``name`` imports anywhere in its
-    code (also inside functions), read from its source: whatever has been imported so far."""
+    code (also inside functions), read from its source: whatever has been imported so far.
+    """
     import importlib.util
     spec = importlib.util.find_spec(name)
     package = name if spec.submodule_search_locations else name.rpartition('.')[0]
@@ -146,7 +147,8 @@ def code_version() -> str:
     not the table's statistics, :data:`TABLE_MODULES`), and compared by their syntax trees
     without docstrings or comments: a change of wording keeps the finished cells, a change of
     code reruns them. The same sources give the same version whatever else has been
-    imported."""
+    imported.
+    """
     import importlib.util
     todo, seen = list(ENGINE_MODULES), set()
     while todo:

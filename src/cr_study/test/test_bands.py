@@ -1,5 +1,6 @@
 """compare --bands: a run of the same configuration agrees with the batch's 95 % bands; a run
-of another configuration does not; the files and exit codes."""
+of another configuration does not; the files and exit codes.
+"""
 import json
 
 from cr_sim.config import load

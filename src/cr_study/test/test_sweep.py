@@ -1,5 +1,6 @@
 """The sweep: cells validated before anything runs, local and Ray give the same table, reruns
-skip finished cells."""
+skip finished cells.
+"""
 import csv
 import json
 

@@ -95,7 +95,8 @@ def blobs_of_mask(mask: np.ndarray, feature: Feature,
 def _blobs_in_window(mask: np.ndarray, x0: int, y0: int, width: int, feature: Feature,
                      config: BlobConfig) -> list[Blob]:
     """:func:`blobs_of_mask` of an image of ``width`` columns that is zero outside the window
-    ``mask`` whose top-left pixel is (x0, y0)."""
+    ``mask`` whose top-left pixel is (x0, y0).
+    """
     x, y, w, h = cv2.boundingRect(mask)  # of the non-zero pixels: label only that window
     if w == 0 or h == 0:
         return []
