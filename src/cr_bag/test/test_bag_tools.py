@@ -61,8 +61,8 @@ def synthetic_run(path, trials=TRIALS, run_info=None):
                            attempts=int(robot == 1), face=face.tolist())
             put(f'/cr{robot}/learner/trial', b, t + 2 + robot)
             books.append(b)
-        expected.append(dict(trial=k, steps=n, truncated=truncated, books=books,
-                             face=face.reshape(5, 5)))
+        expected.append({'trial': k, 'steps': n, 'truncated': truncated, 'books': books,
+                         'face': face.reshape(5, 5)})
     # a trial that never ended is left out
     put('/trial_event', stamp(TrialEvent(kind=TrialEvent.START, trial=trials), t), t + 5)
     w.close()

@@ -30,7 +30,7 @@ def test_uniform_is_a_pure_function_of_its_address():
 
 @pytest.mark.parametrize('change', ['seed', 'experiment', 'owner', 'purpose', 'i', 'j'])
 def test_every_part_of_the_address_selects_another_stream(change):
-    base = dict(seed=1, experiment=2, owner=0, purpose=seeding.SOFTMAX, i=5, j=0)
+    base = {'seed': 1, 'experiment': 2, 'owner': 0, 'purpose': seeding.SOFTMAX, 'i': 5, 'j': 0}
     other = dict(base, **{change: base[change] + 1})
     draws = [seeding.uniform(**base), seeding.uniform(**other)]
     assert draws[0] != draws[1]

@@ -126,8 +126,8 @@ def test_bad_inputs():
         port_pose((0.0, 0.0))
     with pytest.raises(ValueError):
         port_pose('abc')
-    for kw in (dict(emit_half_angle=0.0), dict(accept_half_angle=4.0), dict(max_range=-1.0),
-               dict(success_probability=1.5), dict(right_offset=math.inf)):
+    for kw in ({'emit_half_angle': 0.0}, {'accept_half_angle': 4.0}, {'max_range': -1.0},
+               {'success_probability': 1.5}, {'right_offset': math.inf}):
         with pytest.raises(ValueError, match=next(iter(kw))):
             IrProfile(**kw)
 

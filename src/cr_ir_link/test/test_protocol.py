@@ -426,15 +426,16 @@ def test_payload_encoding():
 
 
 @pytest.mark.parametrize('kwargs, name', [
-    (dict(robot_id=0), 'robot_id'), (dict(robot_id=256), 'robot_id'),
-    (dict(robot_id=1.0), 'robot_id'), (dict(partner_id=0), 'partner_id'),
-    (dict(partner_id=1), 'partner_id'), (dict(role='leader'), 'role'),
-    (dict(timeout_s=0.001), 'timeout'), (dict(timeout_s=10.5), 'timeout'),
-    (dict(timeout_s=0.0), 'timeout'), (dict(key=bytes(15)), 'auth_key'),
-    (dict(key='00' * 32), 'auth_key'), (dict(epoch=0), 'epoch'), (dict(epoch=2**64), 'epoch'),
+    ({'robot_id': 0}, 'robot_id'), ({'robot_id': 256}, 'robot_id'),
+    ({'robot_id': 1.0}, 'robot_id'), ({'partner_id': 0}, 'partner_id'),
+    ({'partner_id': 1}, 'partner_id'), ({'role': 'leader'}, 'role'),
+    ({'timeout_s': 0.001}, 'timeout'), ({'timeout_s': 10.5}, 'timeout'),
+    ({'timeout_s': 0.0}, 'timeout'), ({'key': bytes(15)}, 'auth_key'),
+    ({'key': '00' * 32}, 'auth_key'), ({'epoch': 0}, 'epoch'), ({'epoch': 2**64}, 'epoch'),
 ])
 def test_invalid_configuration_names_the_parameter(kwargs, name):
-    config = dict(robot_id=1, partner_id=2, role='sender', timeout_s=0.1, key=KEY, epoch=1)
+    config = {'robot_id': 1, 'partner_id': 2, 'role': 'sender', 'timeout_s': 0.1, 'key': KEY,
+              'epoch': 1}
     with pytest.raises(ValueError, match=name):
         Handshake(**(config | kwargs))
     Handshake(1, 2, 'sender', 10.0, key=b'', epoch=2**64 - 1)  # the bounds

@@ -176,10 +176,10 @@ def test_bad_inputs():
         render(np.zeros((3, 3)), 0, C)
     with pytest.raises(ValueError):
         render(poses_facing(0.9), 2, C)
-    for kw in (dict(width=1), dict(horizontal_fov=0.0), dict(loss_probability=1.5),
-               dict(noise_std=-1.0), dict(face_top=0.2), dict(camera_height=0.05),
-               dict(bearing_noise_std=-0.1), dict(scale_noise_std=math.nan),
-               dict(a0=-1.0), dict(face_rgb=(300, 0, 0))):
+    for kw in ({'width': 1}, {'horizontal_fov': 0.0}, {'loss_probability': 1.5},
+               {'noise_std': -1.0}, {'face_top': 0.2}, {'camera_height': 0.05},
+               {'bearing_noise_std': -0.1}, {'scale_noise_std': math.nan},
+               {'a0': -1.0}, {'face_rgb': (300, 0, 0)}):
         with pytest.raises(ValueError, match=next(iter(kw)).split('_')[0]):
             CameraConfig(**kw)
 

@@ -125,16 +125,16 @@ def test_asynchronous_robots_run_and_differ_from_the_synchronous_ones():
     assert async_['mated'].sum() >= 5
 
 
-@pytest.mark.parametrize('kw', [dict(vision='x'), dict(max_steps_per_trial=0),
-                                dict(a0=(1.0, -1.0)),
-                                dict(world=WorldConfig(arena_size=3.0))])
+@pytest.mark.parametrize('kw', [{'vision': 'x'}, {'max_steps_per_trial': 0},
+                                {'a0': (1.0, -1.0)},
+                                {'world': WorldConfig(arena_size=3.0)}])
 def test_bad_task_config(kw):
     with pytest.raises(ValueError):
         TaskConfig(**kw)
 
 
-@pytest.mark.parametrize('kw', [dict(period=0.0), dict(phase=(0.0, 0.2)),
-                                dict(delay=(-1.0, 0.0)), dict(delay=(2.0, 0.0))])
+@pytest.mark.parametrize('kw', [{'period': 0.0}, {'phase': (0.0, 0.2)},
+                                {'delay': (-1.0, 0.0)}, {'delay': (2.0, 0.0)}])
 def test_bad_timing(kw):
     with pytest.raises(ValueError):
         Timing(**kw)

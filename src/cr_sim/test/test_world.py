@@ -172,11 +172,12 @@ def test_no_placement_keeps_the_poses():
     assert w.pose(0) == (1.0, 1.0, 0.5)
 
 
-@pytest.mark.parametrize('kw', [dict(arena_size=0.0), dict(arena_size=float('nan')),
-                                dict(body_radius=-1.0), dict(wheel_base=0.0), dict(max_wheel_speed=-0.2),
-                                dict(arena_size=0.3), dict(placement='teleport'),
-                                dict(placement_moves=-1), dict(max_wheel_speed=0.0),
-                                dict(max_substep_distance=0.0), dict(placement_clearance=-1.0)])
+@pytest.mark.parametrize('kw', [{'arena_size': 0.0}, {'arena_size': float('nan')},
+                                {'body_radius': -1.0}, {'wheel_base': 0.0},
+                                {'max_wheel_speed': -0.2},
+                                {'arena_size': 0.3}, {'placement': 'teleport'},
+                                {'placement_moves': -1}, {'max_wheel_speed': 0.0},
+                                {'max_substep_distance': 0.0}, {'placement_clearance': -1.0}])
 def test_config_validation(kw):
     name = next(iter(kw))
     with pytest.raises(ValueError, match=name.split('_')[0]):

@@ -513,14 +513,14 @@ def evaluate(data: dict, n_boot: int = 2000, seed: int = 12345,
 
     def row(c: Claim, cond: str, m: Optional[Measurement]):
         if m is None:
-            rows.append(dict(key=c.key, condition=cond, paper=c.paper, test=c.test,
-                             target=_target_text(c), value=None, ci_low=None, ci_high=None,
-                             unit=c.unit, verdict='not run', note='condition not run'))
+            rows.append({'key': c.key, 'condition': cond, 'paper': c.paper, 'test': c.test,
+                         'target': _target_text(c), 'value': None, 'ci_low': None, 'ci_high': None,
+                         'unit': c.unit, 'verdict': 'not run', 'note': 'condition not run'})
             return
         v = verdict(c.kind, c.target, m, getattr(m, 'peak_bin', None))
-        rows.append(dict(key=c.key, condition=cond, paper=c.paper, test=c.test,
-                         target=_target_text(c), value=_num(m.value), ci_low=_num(m.low),
-                         ci_high=_num(m.high), unit=c.unit, verdict=v, note=m.note))
+        rows.append({'key': c.key, 'condition': cond, 'paper': c.paper, 'test': c.test,
+                     'target': _target_text(c), 'value': _num(m.value), 'ci_low': _num(m.low),
+                     'ci_high': _num(m.high), 'unit': c.unit, 'verdict': v, 'note': m.note})
 
     hardware = profile == 'hardware'
     for c in HARDWARE_CLAIMS if hardware else CLAIMS:

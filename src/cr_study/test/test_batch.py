@@ -7,7 +7,7 @@ from cr_study.results import read_trials, TRIAL_COLUMNS
 import numpy as np
 import pytest
 
-SMALL = dict(runs=3, trials=4, config=load(sets=['trial.max_steps=1500']))
+SMALL = {'runs': 3, 'trials': 4, 'config': load(sets=['trial.max_steps=1500'])}
 
 
 @pytest.fixture(scope='module')
@@ -92,17 +92,17 @@ def test_truncated_trials_are_counted_not_hidden():
 
 
 def test_bad_settings():
-    for kw in (dict(runs=0), dict(trials=0), dict(workers=-1), dict(conditions=('x',)),
-               dict(vision='x'), dict(base_seed=-1), dict(conditions=()), dict(chunk=-1),
-               dict(config={'learner.alpha': 7.0})):
+    for kw in ({'runs': 0}, {'trials': 0}, {'workers': -1}, {'conditions': ('x',)},
+               {'vision': 'x'}, {'base_seed': -1}, {'conditions': ()}, {'chunk': -1},
+               {'config': {'learner.alpha': 7.0}}):
         with pytest.raises(ValueError):
             BatchSettings(**kw)
 
 
 def test_rendered_and_analytic_vision_give_the_same_records():
     """One camera geometry: the rendered image and OpenCV find exactly the analytic blobs."""
-    s = dict(runs=1, trials=3, workers=1, conditions=('macros',),
-             config=load(sets=['trial.max_steps=800']))
+    s = {'runs': 1, 'trials': 3, 'workers': 1, 'conditions': ('macros',),
+         'config': load(sets=['trial.max_steps=800'])}
     analytic = run_experiments(BatchSettings(**s), progress=False)['macros']
     rendered = run_experiments(BatchSettings(vision='rendered', **s), progress=False)['macros']
     assert analytic.tobytes() == rendered.tobytes()

@@ -83,8 +83,8 @@ def test_bad_images_raise(bad):
         extract_blobs(bad)
 
 
-@pytest.mark.parametrize('kw', [dict(red_hue_high=200), dict(min_saturation=-1), dict(min_area=0),
-                                dict(fov=0.0), dict(green_hue_low=90)])
+@pytest.mark.parametrize('kw', [{'red_hue_high': 200}, {'min_saturation': -1}, {'min_area': 0},
+                                {'fov': 0.0}, {'green_hue_low': 90}])
 def test_config_validation(kw):
     with pytest.raises(ValueError):
         BlobConfig(**kw)
