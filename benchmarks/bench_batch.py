@@ -29,7 +29,6 @@ import argparse
 import json
 import os
 from pathlib import Path
-import re
 import shutil
 import statistics
 import subprocess
@@ -41,7 +40,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-import baseline  # noqa: E402
+import baseline  # noqa: E402,I100 (benchmarks/ is on sys.path from the line above)
 
 STEP_SECONDS = 0.2
 
@@ -106,7 +105,9 @@ def learner_node_step() -> float:
 
 
 def numpy_ceiling(k: int, steps: int = 2000) -> float:
-    """us per batch step of a vectorized numpy learner step over k learners (lower bound)."""
+    """Microseconds per batch step of a vectorized numpy learner step over k learners (a lower
+    bound).
+    """
     rng = np.random.default_rng(0)
     centres = np.array([(a, s) for a in (0, 0.5, 1) for s in (0, 0.5, 1)])
     neg = -1.0 / (2 * 0.25 ** 2)

@@ -125,8 +125,10 @@ def main() -> None:
         if args.realtime_seconds > 0:
             d = realtime_run(args.realtime_seconds, args.seed, Path(tmp) / 'rt')
             for robot in ('cr1', 'cr2'):
-                print(f'realtime {robot}: frame->wheel latency p50 {d.get(robot + "_latency_p50_ms")} ms, '
-                      f'p99 {d.get(robot + "_latency_p99_ms")} ms (goal p99 <= 10 ms); period mean '
+                print(f'realtime {robot}: frame->wheel latency p50 '
+                      f'{d.get(robot + "_latency_p50_ms")} ms, '
+                      f'p99 {d.get(robot + "_latency_p99_ms")} ms (goal p99 <= 10 ms); '
+                      'period mean '
                       f'{d.get(robot + "_period_mean_ms")} ms, jitter p99 '
                       f'{d.get(robot + "_period_jitter_p99_ms")} ms over '
                       f'{d.get(robot + "_commands")} commands')

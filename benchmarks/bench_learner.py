@@ -11,21 +11,14 @@ Prints, per configuration, the median cost of one step in microseconds and as a 
 the 200 ms control period, with the spread over the repeats (min, max, interquartile range),
 both in wall-clock and in process CPU time (less sensitive to other load on the machine).
 
-    .venv/bin/python benchmarks/bench_learner.py [--steps N] [--repeats R]
+    source install/setup.bash
+    python benchmarks/bench_learner.py [--steps N] [--repeats R]
 """
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
-import sys
 import time
-
-_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-for _pkg in ('cr_learner', 'cr_vision'):
-    _path = os.path.join(_ROOT, 'src', _pkg)
-    if _path not in sys.path:
-        sys.path.insert(0, _path)
 
 from cr_common.observation import Feature, NOTHING_SEEN, VisualState
 from cr_learner import actions as A
@@ -125,7 +118,8 @@ def main() -> None:
             wall, cpu, options, searching = replay(config, stream, seed=r)
             walls.append(wall * 1e6)
             cpus.append(cpu * 1e6)
-        print(f'{name}: {100 * options / n:.0f}% option steps, {100 * searching / n:.0f}% search steps')
+        print(f'{name}: {100 * options / n:.0f}% option steps, '
+              f'{100 * searching / n:.0f}% search steps')
         print(f'  Agent.step wall {_summary(walls)}')
         print(f'  Agent.step cpu  {_summary(cpus)}')
 

@@ -15,7 +15,8 @@ p99 stay within ``--budget-ms`` (10 ms, the realtime goal at 1x: 5 % of a contro
 The largest such k is the one to run long realtime studies at.
 
     source install/setup.bash
-    python benchmarks/bench_realtime_factor.py [--factors 1 2 4 8] [--seconds 40] [--profile hardware]
+    python benchmarks/bench_realtime_factor.py [--factors 1 2 4 8] [--seconds 40] \
+        [--profile hardware]
 """
 import argparse
 import json

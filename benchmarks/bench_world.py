@@ -4,9 +4,7 @@ Run: .venv/bin/python benchmarks/bench_world.py [--repeats N]
 """
 import argparse
 import math
-import os
 import statistics
-import sys
 import timeit
 
 from cr_ir_link.geometry import SIMULATION_PROFILE, transmit
@@ -47,11 +45,13 @@ def main():
         ('World.step (both robots)', step, 20000),
         ('render (one robot, 160x120)', lambda: render(near, 0, DEFAULT_CAMERA), 300),
         ('extract_blobs', lambda: extract_blobs(img), 300),
-        ('extract_blobs + state_from_blobs', lambda: state_from_blobs(extract_blobs(img), a0), 300),
+        ('extract_blobs + state_from_blobs',
+         lambda: state_from_blobs(extract_blobs(img), a0), 300),
         ('render + extract + state', lambda: state_from_blobs(
             extract_blobs(render(near, 0, DEFAULT_CAMERA)), a0), 300),
         ('analytic_blobs (World)', lambda: analytic_blobs(near, 0, DEFAULT_CAMERA), 20000),
-        ('analytic_blobs (ndarray poses)', lambda: analytic_blobs(poses, 0, DEFAULT_CAMERA), 20000),
+        ('analytic_blobs (ndarray poses)',
+         lambda: analytic_blobs(poses, 0, DEFAULT_CAMERA), 20000),
         ('analytic_blobs + state_from_blobs', lambda: state_from_blobs(
             analytic_blobs(near, 0, DEFAULT_CAMERA), a0), 20000),
         ('analytic_visual_state (fused)', lambda: analytic_visual_state(near, 0, DEFAULT_CAMERA),

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Determinism of the lockstep graph: consecutive same-seed recorded runs, some under CPU stress.
+r"""Determinism of the lockstep graph: consecutive same-seed recorded runs, some under CPU stress.
 
 Runs the whole graph ``--runs`` times in a row with the same seed (``--trials`` trials each,
 recorded to MCAP), then ``--stressed`` times more with a busy process (a spin loop) on every
@@ -9,7 +9,7 @@ from the bag -- must be byte-identical to each other and to the batch engine's
 (``cr_sim.trial.run_trials``) for the same seed.
 
     source install/setup.bash
-    python benchmarks/determinism.py --runs 10 --stressed 5 --trials 12 \\
+    python benchmarks/determinism.py --runs 10 --stressed 5 --trials 12 \
         --out benchmarks/results/determinism.json
 """
 from __future__ import annotations

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Message faults on every topic of the lockstep graph: trials completed, retransmissions, and
+r"""Message faults on every topic of the lockstep graph: trials completed, retransmissions, and
 the same trials as without faults.
 
 For each drop probability of ``--drops`` (0 first, the reference, in the same run), the whole
@@ -11,7 +11,7 @@ messages dropped by the proxy, wall time, and whether the trial records are byte
 to the batch engine's (hence to the fault-free run).
 
     source install/setup.bash
-    python benchmarks/faults.py --drops 0 0.01 0.05 0.2 --trials 10 \\
+    python benchmarks/faults.py --drops 0 0.01 0.05 0.2 --trials 10 \
         --out benchmarks/results/faults.json
 """
 from __future__ import annotations

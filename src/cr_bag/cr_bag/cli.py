@@ -48,7 +48,7 @@ def _render(args) -> None:
 
 
 def _trial_range(text):
-    """argparse type of --trials: (A, B)."""
+    """The argparse type of --trials: (A, B)."""
     from cr_bag.render import parse_trials
     try:
         return parse_trials(text)

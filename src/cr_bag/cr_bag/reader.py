@@ -272,7 +272,7 @@ class BagScan:
 
 # -- the reader -----------------------------------------------------------------------------
 def check_mcap_file(path: Path, complete: bool) -> None:
-    """BagError unless ``path`` starts (and, if ``complete``, ends) like an MCAP file."""
+    """Raise BagError unless ``path`` starts (and, if ``complete``, ends) like an MCAP file."""
     try:
         size = path.stat().st_size
         with open(path, 'rb') as f:
@@ -337,7 +337,7 @@ class SequentialReader:
         self.path: Optional[Path] = None
 
     # -- rosbag2_py's API --------------------------------------------------------------------
-    def open(self, storage_options: StorageOptions,
+    def open(self, storage_options: StorageOptions,  # noqa: A003 (rosbag2_py's name)
              converter_options: Optional[ConverterOptions] = None) -> None:
         """Open a bag directory (or one .mcap file) for reading from its first message."""
         path = storage_options.check()

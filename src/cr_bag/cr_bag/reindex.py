@@ -170,7 +170,7 @@ class Reindexer:
 
     @staticmethod
     def _verify(new: Path, written: tuple[int, int, dict]) -> None:
-        """BagError unless the new bag reads back, strictly, exactly as written."""
+        """Raise BagError unless the new bag reads back, strictly, exactly as written."""
         reader = SequentialReader()
         reader.open(StorageOptions(str(new)))
         count, crc, per_topic = 0, 0, {}

@@ -11,8 +11,9 @@ draws one picture per trial instead: its whole trajectory, start (hollow) to end
 What it reads: ``/trial_event`` (START and END: the steps of trial n are the stamps in
 [START, END)), ``/cr1/pose`` and ``/cr2/pose`` (PoseStamped, frame ``map``),
 ``<robot>/camera/image_raw`` (rgb8), ``<robot>/learner/decision`` (Decision) and the
-simulator's configuration (its ``ir.*`` parameters) from ``/parameter_events``. Messages are placed by their header
-stamps; each frame shows the last image and decision of each robot at or before its stamp.
+simulator's configuration (its ``ir.*`` parameters) from ``/parameter_events``. Messages are
+placed by their header stamps; each frame shows the last image and decision of each robot at
+or before its stamp.
 Trials are read one at a time (their images are held only while the trial is drawn).
 """
 from __future__ import annotations

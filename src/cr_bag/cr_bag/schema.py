@@ -105,9 +105,9 @@ class TopicMetadata:
     ``id`` is the topic's MCAP channel id (given by the writer; ignored by create_topic).
     """
 
-    id: int
+    id: int  # noqa: A003 (rosbag2_py's TopicMetadata field)
     name: str
-    type: str
+    type: str  # noqa: A003 (rosbag2_py's TopicMetadata field)
     serialization_format: str
     offered_qos_profiles: list = field(default_factory=list)
     type_description_hash: str = ''

@@ -130,7 +130,7 @@ class SequentialWriter:
         self.closed = True
 
     # -- rosbag2_py's API --------------------------------------------------------------------
-    def open(self, storage_options: StorageOptions,
+    def open(self, storage_options: StorageOptions,  # noqa: A003 (rosbag2_py's name)
              converter_options: Optional[ConverterOptions] = None) -> None:
         """Create the bag directory's MCAP file; BagExistsError if it holds a bag already."""
         path = storage_options.check()

@@ -4,8 +4,8 @@ written, read back, repaired; and code written against rosbag2_py, run on them.
 import json
 import shutil
 
-from cr_bag import schema
 import cr_bag as rosbag2_py
+from cr_bag import schema
 from cr_bag.info import format_info
 from cr_bag.reader import open_bag
 from cr_bag.reindex import Reindexer
@@ -223,7 +223,7 @@ def test_info_matches_what_was_written(tmp_path):
     info = open_bag(tmp_path / 'run').get_metadata()
     assert info.closed and info.message_count == 30 and info.chunk_compression == 'zstd'
     assert {t.topic_metadata.name: t.message_count for t in info.topics_with_message_count} \
-        == {t: 10 for t in TYPES}
+        == dict.fromkeys(TYPES, 10)
     text = format_info(info)
     assert 'Storage id:          mcap' in text and 'Messages:            30' in text
     assert 'Topic: /trial_event' in text and 'cr_interfaces/msg/TrialEvent' in text

@@ -20,7 +20,7 @@ T0 = 1_000_000_000_000
 
 
 def write_bag(path, n=1200):
-    """n messages of ~300 bytes on two topics, log times T0 + i (ms): ~100 chunks of 4 KiB."""
+    """``n`` messages of ~300 bytes on two topics, log times T0 + i (ms): ~100 chunks of 4 KiB."""
     w = SequentialWriter(chunk_size=4096)
     w.open(StorageOptions(str(path), custom_data=run_custom_data({'seed': 3})))
     for topic in TOPICS:

@@ -157,7 +157,8 @@ def parse_args(argv=None):
                    help='the experiment of the study: (seed, experiment) address the draws (0)')
     p.add_argument('--conditions', nargs='+', choices=list(CONDITIONS),
                    default=list(CONDITIONS), help='which conditions, in order (both)')
-    p.add_argument('--mode', choices=MODES, default='lockstep', help='lockstep (default) or realtime')
+    p.add_argument('--mode', choices=MODES, default='lockstep',
+                   help='lockstep (default) or realtime')
     p.add_argument('--real-time-factor', type=float, default=1.0, metavar='K',
                    help="realtime: the graph's clock runs K times faster than the wall (1)")
     p.add_argument('--config', metavar='FILE', default=None,
@@ -227,7 +228,8 @@ def main(argv=None) -> int:
         print(f'experiment: configuration: {err}', file=sys.stderr)
         return 2
     domain, _lock = claim_domain_id()
-    print(f'experiment: {args.trials} {args.mode} trials per condition ({", ".join(args.conditions)}), '
+    print(f'experiment: {args.trials} {args.mode} trials per condition '
+          f'({", ".join(args.conditions)}), '
           f'seed {args.seed}, experiment {args.experiment}, ROS_DOMAIN_ID={domain}, '
           f'output {args.out}', flush=True)
     if args.foxglove is not None:
@@ -274,7 +276,7 @@ def main(argv=None) -> int:
                'config': config.to_dict()}
         summary = results_mod.write_run(str(args.out), runs, run, n_boot=200)
         print_summary(summary)
-        print(f'\nwritten: ' + ', '.join(str(p) for p in summary['files'].values()))
+        print('\nwritten: ' + ', '.join(str(p) for p in summary['files'].values()))
     if problems and code == 0:
         print(f'experiment: {len(problems)} node(s) did not stop cleanly (see above): exit 1',
               file=sys.stderr)

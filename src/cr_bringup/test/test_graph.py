@@ -52,7 +52,7 @@ def macros_run(tmp_path_factory):
     run = graph_run(tmp_path_factory.mktemp('macros'), trials=100)
     try:
         expected = {('/', 'simulator')} | {(ns, name) for ns, _, _ in ROBOTS
-                                            for name in ('vision', 'learner', 'wheels', 'ir_link')}
+                                           for name in ('vision', 'learner', 'wheels', 'ir_link')}
 
         def graph_seen():
             run.nodes = {(ns, name) for name, ns in run.node.get_node_names_and_namespaces()}
@@ -137,9 +137,9 @@ def test_learner_killed_and_restarted_resumes_from_its_checkpoint(tmp_path):
 
 
 def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
-    """NaN states, and IR frames forged without the run's key -- fresh sequence numbers, the
-    MAC anyone can compute (as a CRC was), the 2**32-1 REQUEST that once blocked every later
-    mating -- are refused and counted; the run goes on mating.
+    """Visual states with NaN, and IR frames forged without the run's key -- fresh sequence
+    numbers, the MAC anyone can compute (as a CRC was), the 2**32-1 REQUEST that once blocked
+    every later mating -- are refused and counted; the run goes on mating.
     """
     run = graph_run(tmp_path, trials=4)
     try:

@@ -35,7 +35,8 @@ class _LaunchConfiguration:
 
 @pytest.fixture
 def launch_module(monkeypatch):
-    fake = {'launch': types.ModuleType('launch'), 'launch.actions': types.ModuleType('launch.actions'),
+    fake = {'launch': types.ModuleType('launch'),
+            'launch.actions': types.ModuleType('launch.actions'),
             'launch.substitutions': types.ModuleType('launch.substitutions'),
             'launch_ros': types.ModuleType('launch_ros'),
             'launch_ros.actions': types.ModuleType('launch_ros.actions')}
@@ -91,7 +92,8 @@ def test_every_package_executable_and_parameter_file_exists(launch_module):
     for node in _launch_nodes(launch_module, foxglove='true'):
         assert find_executable(node.kwargs['package'], node.kwargs['executable']).is_file()
         assert Path(node.kwargs['parameters'][0]).is_file()
-    assert {ns for ns, _, _ in ROBOTS} == {n.kwargs['namespace'] for n in _launch_nodes(launch_module)
+    assert {ns for ns, _, _ in ROBOTS} == {n.kwargs['namespace']
+                                           for n in _launch_nodes(launch_module)
                                            if n.kwargs['namespace']}
 
 

@@ -1,4 +1,4 @@
-"""fault_proxy: relays topics of the graph with message faults (:mod:`cr_common.faults`).
+r"""fault_proxy: relays topics of the graph with message faults (:mod:`cr_common.faults`).
 
 For each topic ``T`` of ``topics`` (its type in ``types``, its faults in ``faults``, one
 ``key=value,...`` text each, as :func:`cr_common.faults.parse_spec` reads), the node subscribes
@@ -8,7 +8,7 @@ dropped, delayed or duplicated as the topic's faults draw (seeded by ``seed``). 
 the per-step QoS (reliable, volatile, ``STEP_QUEUE``). Delays run on wall time. Counters per
 topic (``<topic>_relayed``, ``_dropped``, ``_duplicated``) go to ``/diagnostics``.
 
-    ros2 run cr_common fault_proxy --ros-args -p topics:="['/cr1/wheels/cmd']" \\
+    ros2 run cr_common fault_proxy --ros-args -p topics:="['/cr1/wheels/cmd']" \
         -p types:="['cr_interfaces/msg/WheelVelocities']" -p faults:="['drop=0.1']"
 """
 from __future__ import annotations

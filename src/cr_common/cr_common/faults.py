@@ -57,7 +57,7 @@ class FaultSpec:
         return any(getattr(self, f.name) for f in fields(self))
 
     def text(self) -> str:
-        """The specification as text (:func:`parse_spec` reads it back)."""
+        """The specification as text, which :func:`parse_spec` reads back."""
         return ','.join(f'{f.name}={getattr(self, f.name):g}' for f in fields(self)
                         if getattr(self, f.name))
 

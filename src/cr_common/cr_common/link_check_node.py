@@ -35,12 +35,13 @@ def sample_messages(robot_id: int) -> dict:
     samples = {
         crm.Blob: blob,
         crm.Blobs: crm.Blobs(header=header(), blobs=[blob, crm.Blob(kind=crm.Blob.LED, bearing=0.1,
-                                                                      area=12.0, centroid_x=1.0,
-                                                                      centroid_y=2.0)]),
+                                                                    area=12.0, centroid_x=1.0,
+                                                                    centroid_y=2.0)]),
         crm.VisualState: crm.VisualState(header=header(), feature=crm.VisualState.FACE,
                                          angle=0.5 - 0.01 * k, size=0.42, bearing=-0.25 * k,
                                          area=100.0 + k),
-        crm.WheelVelocities: crm.WheelVelocities(header=header(), right=0.075 * k, left=-0.075 * k),
+        crm.WheelVelocities: crm.WheelVelocities(header=header(), right=0.075 * k,
+                                                 left=-0.075 * k),
         crm.Decision: crm.Decision(header=header(), trial=3, step=17 + robot_id, action=5,
                                    option=crm.Decision.ROTATE_TO_TARGET, searching=False,
                                    learning=True, attempt=robot_id == 1, beta=1.05,
@@ -60,7 +61,8 @@ def sample_messages(robot_id: int) -> dict:
         crm.TrialEvent: crm.TrialEvent(header=header(), kind=crm.TrialEvent.END, trial=3,
                                        steps=40 + robot_id, truncated=False),
         crm.TrialBooks: crm.TrialBooks(header=header(), trial=3, next_trial=4, mated=True,
-                                       reward=1.0 - k, losses=robot_id, learning_steps=20 + robot_id,
+                                       reward=1.0 - k, losses=robot_id,
+                                       learning_steps=20 + robot_id,
                                        search_steps=robot_id, attempts=2,
                                        face=[robot_id * i % 7 for i in range(25)]),
     }
@@ -107,7 +109,8 @@ class LinkCheck(Node):
         if msg == self.expected[msg_type]:
             self.verified.add(msg_type)
         else:
-            self.failures.append(f'{msg_type.__name__}: got {msg}, expected {self.expected[msg_type]}')
+            self.failures.append(
+                f'{msg_type.__name__}: got {msg}, expected {self.expected[msg_type]}')
 
     def _on_reset(self, request, response):
         response.success = request.reason == f'link check from robot {3 - self.robot_id}'
@@ -151,7 +154,8 @@ class LinkCheck(Node):
         for pub in (*self._sample_publishers, self._verified_pub):
             pub.wait_for_all_acked(Duration(seconds=5.0))
         self.get_logger().info(
-            f'verified {len(self.verified)} message types and the reset_trial service of the partner')
+            f'verified {len(self.verified)} message types and the reset_trial service of the '
+            'partner')
 
 
 def main(args=None):

@@ -70,7 +70,8 @@ def _block(seed, experiment, owner, purpose, i, j):
     s = np.uint64(seed)
     ii = np.uint64(i)
     return philox4x32(ii & _MASK, ((ii >> _S32) << _S20) | np.uint64(j),
-                      np.uint64(experiment) & _MASK, (np.uint64(owner) << _S8) | np.uint64(purpose),
+                      np.uint64(experiment) & _MASK,
+                      (np.uint64(owner) << _S8) | np.uint64(purpose),
                       s & _MASK, s >> _S32)
 
 
@@ -105,7 +106,7 @@ def normals(seed, experiment, owner, purpose, i, out):
 
 
 def check_key(seed: int, experiment: int) -> None:
-    """ValueError unless ``seed`` and ``experiment`` fit the counter layout."""
+    """Raise ValueError unless ``seed`` and ``experiment`` fit the counter layout."""
     for name, value, top in (('seed', seed, 2 ** 63 - 1), ('experiment', experiment, 2 ** 32 - 1)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
                 or not 0 <= value <= top:

@@ -8,7 +8,8 @@ import pytest
 # Random123 kat_vectors, "philox4x32 10": counter (4 words), key (2 words) -> output (4 words)
 KNOWN_ANSWERS = [
     ((0, 0, 0, 0), (0, 0), (0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8)),
-    ((0xffffffff,) * 4, (0xffffffff, 0xffffffff), (0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd)),
+    ((0xffffffff,) * 4, (0xffffffff, 0xffffffff),
+     (0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd)),
     ((0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344), (0xa4093822, 0x299f31d0),
      (0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1)),
 ]
@@ -22,7 +23,8 @@ def test_philox4x32_10_known_answers(counter, key, expected):
 
 def test_uniform_is_a_pure_function_of_its_address():
     a = [seeding.uniform(7, 3, seeding.SENDER, seeding.SOFTMAX, i, 0) for i in range(1000)]
-    b = [seeding.uniform(7, 3, seeding.SENDER, seeding.SOFTMAX, i, 0) for i in reversed(range(1000))]
+    b = [seeding.uniform(7, 3, seeding.SENDER, seeding.SOFTMAX, i, 0)
+         for i in reversed(range(1000))]
     assert a == b[::-1]
     assert all(0.0 <= u < 1.0 for u in a)
     assert abs(np.mean(a) - 0.5) < 0.03 and abs(np.var(a) - 1 / 12) < 0.01

@@ -56,7 +56,8 @@ class IrProfile:
                 raise ValueError(f'{name} must be in (0, pi], got {v!r}')
         if not (math.isfinite(self.max_range) and self.max_range > 0.0):
             raise ValueError(f'max_range must be finite and > 0, got {self.max_range!r}')
-        if not (math.isfinite(self.success_probability) and 0.0 <= self.success_probability <= 1.0):
+        if not (math.isfinite(self.success_probability)
+                and 0.0 <= self.success_probability <= 1.0):
             raise ValueError(f'success_probability must be in [0, 1], got '
                              f'{self.success_probability!r}')
         for name in ('forward_offset', 'right_offset'):

@@ -1,4 +1,4 @@
-"""ir_link: one robot's side of the IR handshake (:mod:`cr_ir_link.protocol`) on the graph.
+r"""ir_link: one robot's side of the IR handshake (:mod:`cr_ir_link.protocol`) on the graph.
 
 Topics, relative to the robot's namespace (``/cr1`` the sender, ``/cr2`` the receiver):
 
@@ -15,9 +15,10 @@ Topics, relative to the robot's namespace (``/cr1`` the sender, ``/cr2`` the rec
 
 Inputs repeated (the lockstep simulator sent a step again, or the transport duplicated a
 message): a decision or a frame this link has already handled (a frame: the same one, MAC
-and all, of the partner's present session) starts nothing new; what the link published in answer to that input (its frames,
-results and status, in their order, byte for byte) is published again, so a message lost
-anywhere downstream is repaired by the step's retransmission and the handshake is run once.
+and all, of the partner's present session) starts nothing new; what the link published in
+answer to that input (its frames, results and status, in their order, byte for byte) is
+published again, so a message lost anywhere downstream is repaired by the step's
+retransmission and the handshake is run once.
 Only the answers to that one input: a repeated ACKNOWLEDGE brings the CONFIRM again, not the
 REQUEST, so repeats between two links that relay each other's frames end with the handshake
 (a REQUEST's answer is an ACKNOWLEDGE, whose answer is a CONFIRM, which has none). A decision
@@ -32,8 +33,8 @@ experiment launcher and the launch file give both links a new one per run). The 
 the wall clock at the start of the process (ns since the Unix epoch), so a restarted link is
 a new, later session its partner accepts.
 
-    ros2 run cr_ir_link ir_link --ros-args -r __ns:=/cr1 -p robot_id:=1 -p partner_id:=2 \\
-        -p role:=sender -p payload:="'{\\"alpha\\": 0.125}'" -p auth_key:="'<64 hex digits>'"
+    ros2 run cr_ir_link ir_link --ros-args -r __ns:=/cr1 -p robot_id:=1 -p partner_id:=2 \
+        -p role:=sender -p payload:="'{\"alpha\": 0.125}'" -p auth_key:="'<64 hex digits>'"
 """
 import sys
 import time
@@ -83,7 +84,7 @@ class IrLinkNode(GraphNode):
                              'id of this robot (1 = sender, 2 = receiver)')
         partner_id = int_param(self, 'partner_id', 2, 1, 255,
                                'id of the partner robot, not robot_id')
-        role = param(self, 'role', protocol.SENDER, 'this robot\'s side of the handshake',
+        role = param(self, 'role', protocol.SENDER, "this robot's side of the handshake",
                      protocol.ROLES)
         timeout = float_param(self, 'timeout', 0.1, 0.001, 10.0,
                               's of the node clock to wait for an answer, in (0.001, 10]')

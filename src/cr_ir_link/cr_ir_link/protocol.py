@@ -85,6 +85,7 @@ EVENTS = ('handshakes_started', 'matings', 'timeouts', 'superseded', 'attempts_i
 @dataclass(frozen=True)
 class Frame:
     """One IR frame, as on ``cr_interfaces/msg/IrFrame``; ``stamp_ns`` is its header stamp."""
+
     from_id: int
     to_id: int
     epoch: int          #: the transmitter's session epoch
@@ -139,6 +140,7 @@ def key_id(key: bytes) -> str:
 @dataclass
 class Outcome:
     """The end of one handshake, as published on ``cr_interfaces/msg/MatingResult``."""
+
     sequence: int
     success: bool
     partner_id: int
@@ -189,6 +191,7 @@ class _Exchange:
     """One handshake in progress: its sequence, attempt stamp and deadline, and what the
     partner sent so far (its payload; the session epoch of its frame: the answers' peer).
     """
+
     sequence: int
     stamp_ns: int
     deadline_ns: int
@@ -201,12 +204,13 @@ class _Session:
     """The replay window of one session of the partner: its epoch and, per kind, the last
     sequence accepted in it.
     """
+
     epoch: int
     last: dict = field(default_factory=lambda: dict.fromkeys(KIND_NAMES, 0))
 
 
 def validate_config(robot_id, partner_id, role, timeout_s, key, epoch) -> None:
-    """ValueError naming the first invalid parameter."""
+    """Raise ValueError naming the first invalid parameter."""
     for name, value in (('robot_id', robot_id), ('partner_id', partner_id)):
         if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 255:
             raise ValueError(f"parameter '{name}' must be an integer in 1..255, got {value!r}")
@@ -249,7 +253,7 @@ class Handshake:
 
     @property
     def authenticated(self) -> bool:
-        """Frames are authenticated (the link has a key)."""
+        """Frames are authenticated: the link has a key."""
         return bool(self.key)
 
     @property

@@ -24,7 +24,8 @@ from std_msgs.msg import Header
 
 pytestmark = pytest.mark.ros
 
-PAYLOADS = {'/cr1': {'alpha': 0.125, 'role': 'sender'}, '/cr2': {'alpha': 0.25, 'role': 'receiver'}}
+PAYLOADS = {'/cr1': {'alpha': 0.125, 'role': 'sender'},
+            '/cr2': {'alpha': 0.25, 'role': 'receiver'}}
 STAMP = Time(sec=42, nanosec=200_000_000)
 STAMP_NS = 42_200_000_000
 NODES = ('/cr1/ir_link', '/cr2/ir_link')
@@ -70,7 +71,8 @@ class Channel(Node):
         self.results = {'/cr1': [], '/cr2': []}
         self.diagnostics = {}                     # status name -> last DiagnosticStatus
         self.diagnostic_stamps = {}
-        self.rx = {ns: self.create_publisher(IrFrame, f'{ns}/ir/rx', 10) for ns in ('/cr1', '/cr2')}
+        self.rx = {ns: self.create_publisher(IrFrame, f'{ns}/ir/rx', 10)
+                   for ns in ('/cr1', '/cr2')}
         self.tx = [self.create_subscription(IrFrame, f'{ns}/ir/tx',
                                             lambda m, ns=ns: self._relay(ns, m), 10)
                    for ns in ('/cr1', '/cr2')]
@@ -513,7 +515,7 @@ def test_shutdown_exits_0_with_final_diagnostics(tmp_path, ros, sig):
 
 
 @pytest.mark.parametrize('override, name', [
-    ('robot_id:=0', 'robot_id'), ('robot_id:=256', 'robot_id'), ("robot_id:=one", 'robot_id'),
+    ('robot_id:=0', 'robot_id'), ('robot_id:=256', 'robot_id'), ('robot_id:=one', 'robot_id'),
     ('partner_id:=1', 'partner_id'), ('role:=leader', 'role'), ('timeout:=0.001', 'timeout'),
     ('timeout:=10.5', 'timeout'), ("payload:='{not json'", 'payload'),
     ('auth_key:=not-hex', 'auth_key'), ('auth_key:=abcdef', 'auth_key'),

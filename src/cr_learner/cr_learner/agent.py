@@ -106,7 +106,7 @@ class Agent:
 
     @property
     def record(self) -> np.void:
-        """The learner's record (``cr_learner.sarsa.STATE_DTYPE``): books, counters, decision."""
+        """The learner's record, a ``cr_learner.sarsa.STATE_DTYPE``: books, counters, decision."""
         return self._S[0]
 
     @property
@@ -192,7 +192,9 @@ class Agent:
                 'visits': self._visits[0].copy(), 'record': record}
 
     def set_state(self, state: dict[str, Any]) -> None:
-        """Install a state from :meth:`get_state`; ValueError (nothing changed) if it does not fit."""
+        """Install a state from :meth:`get_state`; ValueError (nothing changed) if it does not
+        fit.
+        """
         def array(name: str, like: np.ndarray) -> np.ndarray:
             value = np.asarray(state[name])
             if value.shape != like.shape or value.dtype != like.dtype or (
@@ -230,7 +232,7 @@ class Agent:
 
 
 def _check_record(s: np.void, config: LearnerConfig) -> None:
-    """ValueError unless a learner record is consistent with ``config``."""
+    """Raise ValueError unless a learner record is consistent with ``config``."""
     n_actions = config.n_actions
     n_blocks = config.n_features // len(config.rbf_centres)
 

@@ -77,8 +77,8 @@ class LearnerNode(GraphNode):
 
     def __init__(self):
         super().__init__('learner')
-        role = param(self, 'role', 'sender', 'the robot\'s role in the mating', ROLES)
-        seed = int_param(self, 'seed', 0, 0, 2**62, 'the study\'s seed (draw addresses)')
+        role = param(self, 'role', 'sender', "the robot's role in the mating", ROLES)
+        seed = int_param(self, 'seed', 0, 0, 2**62, "the study's seed (draw addresses)")
         experiment = int_param(self, 'experiment', 0, 0, 2**32 - 1,
                                'the experiment of the study (draw addresses)')
         defaults = LearnerConfig()
@@ -92,7 +92,7 @@ class LearnerNode(GraphNode):
         except ValueError as err:
             name = str(err).split()[0]        # LearnerConfig names the field first
             raise ParameterError(f"parameter '{name}': {err}") from None
-        self.checkpoint_path = param(self, 'checkpoint', '', 'checkpoint file (\'\' = none)')
+        self.checkpoint_path = param(self, 'checkpoint', '', "checkpoint file ('' = none)")
         self.checkpoint_every = int_param(self, 'checkpoint_every', 500, 1, 10**9,
                                           'control steps between checkpoints')
         resume = param(self, 'resume', False, 'continue from the checkpoint file when it exists')

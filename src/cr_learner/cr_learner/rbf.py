@@ -49,7 +49,8 @@ def rbf_table(centres: Sequence[tuple[float, float]], sigmas: Sequence[float]) -
 
 @jit
 def rbf_features(angle, size, rbf, out):
-    """eq. (2): phi(i, s) = exp(-|s - c_i|^2 / (2 sigma_i^2)) / sum_j exp(-|s - c_j|^2 / (2 sigma_j^2)).
+    """eq. (2): phi(i, s) = exp(-|s - c_i|^2 / (2 sigma_i^2))
+    / sum_j exp(-|s - c_j|^2 / (2 sigma_j^2)).
 
     Fills ``out`` (C,) with the block at state s = (angle, size); the entries sum to 1.
     """

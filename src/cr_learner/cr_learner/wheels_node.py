@@ -1,4 +1,5 @@
-"""wheels: the learner's decision -> wheel velocities (m/s) per Table I, with limits and a watchdog.
+"""wheels: the learner's decision -> wheel velocities (m/s) per Table I, with limits and a
+watchdog.
 
 Subscribes ``learner/decision`` (cr_interfaces/Decision); publishes ``wheels/cmd``
 (cr_interfaces/WheelVelocities, stamped with the decision's stamp). The mapping is
@@ -24,7 +25,7 @@ class WheelsNode(GraphNode):
     def __init__(self):
         super().__init__('wheels')
         self.max_speed = float_param(self, 'max_wheel_speed', 0.25, 0.0, 2.0,
-                                     'm/s, limit of each wheel\'s speed')
+                                     "m/s, limit of each wheel's speed")
         timeout = float_param(self, 'watchdog_timeout', 1.0, 0.01, 60.0,
                               's without a decision before the robot is stopped')
         self.counters = {'commands': 0, 'watchdog_stops': 0, 'clipped': 0, 'rejected_action': 0}
@@ -50,7 +51,8 @@ class WheelsNode(GraphNode):
     def on_watchdog(self) -> None:
         self.counters['watchdog_stops'] += 1
         self.cmd_pub.publish(WheelVelocities(
-            header=Header(stamp=self.get_clock().now().to_msg()), right=0.0, left=0.0, watchdog=True))
+            header=Header(stamp=self.get_clock().now().to_msg()), right=0.0, left=0.0,
+            watchdog=True))
 
 
 def main(args=None):

@@ -25,7 +25,8 @@ def test_wheel_velocities_refuses_non_primitives(bad):
 
 def test_defaults_are_table_ii_and_notes():
     c = LearnerConfig()
-    assert (c.alpha, c.gamma, c.lam, c.c_beta, c.beta_max, c.k_beta) == (0.125, 0.95, 0.4, 0.05, 100.0, 5)
+    assert ((c.alpha, c.gamma, c.lam, c.c_beta, c.beta_max, c.k_beta)
+            == (0.125, 0.95, 0.4, 0.05, 100.0, 5))
     assert c.n_features == 18 and c.rbf_centres == GRID_3X3 and c.rbf_sigma == 0.25
     assert c.option_timeout == 5 and c.use_macros and c.n_actions == 12
     assert LearnerConfig(use_macros=False).n_actions == 9
@@ -38,7 +39,8 @@ def test_defaults_are_table_ii_and_notes():
     ('alpha', 0.0), ('alpha', 1.5), ('alpha', math.nan), ('gamma', -0.1), ('gamma', 1.01),
     ('lam', 2.0), ('lam', math.inf), ('c_beta', -1.0), ('beta_max', 0.5), ('k_beta', 0),
     ('k_beta', 2.5), ('k_beta', True), ('rbf_centres', ()), ('rbf_centres', ((0.5, 1.5),)),
-    ('rbf_centres', ((0.5,),)), ('rbf_sigma', 0.0), ('rbf_sigma', -1.0), ('rbf_sigma', (0.25, 0.25)),
+    ('rbf_centres', ((0.5,),)), ('rbf_sigma', 0.0), ('rbf_sigma', -1.0),
+    ('rbf_sigma', (0.25, 0.25)),
     ('option_timeout', 0), ('option_timeout', 1.0), ('use_macros', 1), ('role', 'both'),
     ('send_angle_limit', 0.0), ('send_angle_limit', 2.0), ('rotate_target_half_angle', -0.1),
     ('move_back_target', 1.1), ('move_forward_target', -0.01), ('alpha', '0.1'),

@@ -14,7 +14,7 @@ GRID = [(a, s) for a in (0.0, 0.5, 1.0) for s in (0.0, 0.5, 1.0)]
 
 
 def phi(angle, size):
-    """eq (2) written out: sigma = 0.25, so exp(-d^2 / (2 * 0.0625)) = exp(-8 d^2)."""
+    """Eq. (2) written out: sigma = 0.25, so exp(-d^2 / (2 * 0.0625)) = exp(-8 d^2)."""
     g = np.array([math.exp(-8.0 * ((angle - ca) ** 2 + (size - cs) ** 2)) for ca, cs in GRID])
     return g / g.sum()
 

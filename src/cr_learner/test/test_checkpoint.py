@@ -162,6 +162,7 @@ def test_other_version_format_config_or_shape_are_refused(saved, tmp_path):
         load(bad)
     # a consistent digest but the wrong shape
     theta = np.zeros((18, 9))
+
     def fix_digest(m):
         arrays = {'theta': theta, 'traces': np.zeros((18, 9)),
                   'visits': np.zeros((2, 5, 5), dtype=np.int64)}

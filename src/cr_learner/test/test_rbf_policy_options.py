@@ -100,7 +100,8 @@ def test_options_policies_and_termination():
     p = params_record(LearnerConfig(), 0, 0, 0)
     rotate, back, forward = A.ROTATE_TO_TARGET, A.MOVE_BACK, A.MOVE_FORWARD
     assert (rotate, back, forward) == (9, 10, 11)
-    assert all(can_start(o, a, s) for o in (rotate, back, forward) for a in (0, 0.5, 1) for s in (0, 1))
+    assert all(can_start(o, a, s)
+               for o in (rotate, back, forward) for a in (0, 0.5, 1) for s in (0, 1))
     assert option_policy(rotate, 0.2, 0.5) == A.ROTATE_LEFT
     assert option_policy(rotate, 0.8, 0.5) == A.ROTATE_RIGHT
     assert [option_terminates(rotate, a, 0.5, p) for a in (0.39, 0.4, 0.5, 0.6, 0.61)] == \
@@ -108,7 +109,9 @@ def test_options_policies_and_termination():
     assert option_policy(back, 0.5, 0.1) == A.STRAIGHT_BACK
     assert [option_terminates(back, 0.5, s, p) for s in (0.3, 0.35, 0.36)] == [False, False, True]
     assert option_policy(forward, 0.5, 0.9) == A.STRAIGHT_AHEAD
-    assert [option_terminates(forward, 0.5, s, p) for s in (0.59, 0.6, 0.7)] == [True, False, False]
+    assert ([option_terminates(forward, 0.5, s, p) for s in (0.59, 0.6, 0.7)]
+            == [True, False, False])
     # timeout: 5 steps end the option whatever the state
     assert [option_ends(back, k, 0.5, 0.1, p) for k in (1, 4, 5, 6)] == [False, False, True, True]
-    assert option_ends(rotate, 2, 0.0, 0.0, params_record(LearnerConfig(option_timeout=2), 0, 0, 0))
+    assert option_ends(rotate, 2, 0.0, 0.0,
+                       params_record(LearnerConfig(option_timeout=2), 0, 0, 0))

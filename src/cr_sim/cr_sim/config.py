@@ -124,7 +124,7 @@ ENTRIES: tuple[Entry, ...] = (
                  'targets 0.35..0.6 bracket it'),
     # -- the IR link ---------------------------------------------------------------------------
     Entry('ir.half_angle', PI / 9, '[-pi/9, pi/9] in the simulator (Fig. 2)', PI / 36, PI / 2,
-          unit='rad', reason='each port must lie within this of the other port\'s axis'),
+          unit='rad', reason="each port must lie within this of the other port's axis"),
     Entry('ir.range', 0.9, 'approximately 900 mm (sec. V-B)', 0.3, 2.0, unit='m',
           reason="port to port, the paper's value"),
     Entry('ir.forward_offset', 0.10, 'the IR port is located in front of the CR', 0.0, 0.2,

@@ -114,10 +114,10 @@ class MatingEnv(ParallelEnv):
             forward = self._sim.passes(SENDER)
             backward = self._sim.passes(RECEIVER) if forward else None
             mated = bool(forward and backward)
-        rewards = {ag: 0.0 for ag in AGENTS}
+        rewards = dict.fromkeys(AGENTS, 0.0)
         truncated = False
         if mated:
-            rewards = {ag: 1.0 for ag in AGENTS}
+            rewards = dict.fromkeys(AGENTS, 1.0)
         else:
             self._sim.drive(WHEELS_M_S[[int(a) for a in chosen]], 0.2)
             truncated = self._sim.at_step_cap

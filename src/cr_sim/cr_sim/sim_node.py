@@ -498,7 +498,7 @@ class Realtime:
     def __init__(self, node: SimulatorNode):
         self.node = node
         self.factor = float_param(node, 'real_time_factor', 1.0, 0.1, 50.0,
-                                  'realtime: sim seconds per wall second of the graph\'s clock')
+                                  "realtime: sim seconds per wall second of the graph's clock")
         self.clock_step = float_param(node, 'clock_step', 0.005, 0.001, 0.05,
                                       'realtime: s of sim time between two /clock messages')
         self.clock_pub = node.create_publisher(ClockMsg, '/clock', STEP_QUEUE)

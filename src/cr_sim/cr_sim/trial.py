@@ -42,7 +42,7 @@ import math
 from typing import Callable, Optional, Sequence
 
 from cr_common.jit import jit
-from cr_common.robots import N_PRIMITIVES, RECEIVER, SENDER, STEP_SECONDS
+from cr_common.robots import RECEIVER, SENDER, STEP_SECONDS
 from cr_ir_link.geometry import frame_passes, IrProfile, SIMULATION_PROFILE
 from cr_learner.actions import WHEELS_M_S
 from cr_learner.config import LearnerConfig

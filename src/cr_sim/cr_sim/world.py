@@ -43,7 +43,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 from cr_common.jit import jit
 from cr_common.observation import wrap_angle
@@ -251,7 +251,7 @@ class StepResult(NamedTuple):
     robots: bool             #: the robots touched each other (their motion stopped)
 
     @property
-    def any(self) -> bool:
+    def touched(self) -> bool:
         return self.robots or self.wall[0] or self.wall[1]
 
 
@@ -277,7 +277,9 @@ class World:
 
     @property
     def poses(self) -> np.ndarray:
-        """A fresh (2, 3) float array of the poses (x, y, yaw); assigning it calls set_poses."""
+        """A fresh (2, 3) float array of the poses, rows (x, y, yaw); assigning it calls
+        set_poses.
+        """
         return self._poses.copy()
 
     @poses.setter
@@ -319,8 +321,8 @@ class World:
 
     def reset(self, seed: int = 0, experiment: int = 0, trial: int = 0) -> np.ndarray:
         """Place the robots for ``trial`` of experiment (seed, experiment); the new poses."""
-        if not place(self._poses, self.params, WHEELS_M_S, STEP_SECONDS, int(seed), int(experiment),
-                     int(trial), self._commands):
+        if not place(self._poses, self.params, WHEELS_M_S, STEP_SECONDS, int(seed),
+                     int(experiment), int(trial), self._commands):
             raise RuntimeError('no non-overlapping placement found; arena too small?')
         return self.poses
 
@@ -345,4 +347,3 @@ class World:
         self._commands[...] = c
         self.steps += 1
         return _RESULTS[drive(self._poses, self._commands, float(dt), self.params)]
-

@@ -1,5 +1,4 @@
 """Camera rendering: geometry of what a robot sees, occlusion, nuisances, validation."""
-import dataclasses
 import math
 
 from cr_common.observation import column_to_bearing, Feature
@@ -53,7 +52,7 @@ def test_bearing_linear_in_column():
     for bearing in np.linspace(-1.4, 1.4, 15):
         th = -bearing  # world direction for an observer with yaw 0
         p = np.array(((1.25, 1.25, 0.0), (1.25 + 0.8 * math.cos(th), 1.25 + 0.8 * math.sin(th),
-                                           th + math.pi)))
+                                          th + math.pi)))
         led = by_kind(extract_blobs(render(p, 0, C)))[Feature.LED]
         assert led.bearing == pytest.approx(bearing, abs=0.5 * math.pi / C.width + 1e-9)
 

@@ -9,7 +9,6 @@ from cr_sim.world import World, WorldConfig
 from cr_vision.blobs import extract_blobs
 from cr_vision.visual_state import state_from_blobs
 import numpy as np
-import pytest
 
 A0 = DEFAULT_CAMERA.a0
 N = 3000
@@ -42,7 +41,7 @@ def _close(a, b):
 
 def test_analytic_equals_rendered_over_random_poses():
     rng = np.random.default_rng(2024)
-    kinds = {f: 0 for f in Feature}
+    kinds = dict.fromkeys(Feature, 0)
     for p in random_near_poses(rng, N):
         for o in (0, 1):
             rendered = extract_blobs(render(p, o, DEFAULT_CAMERA))

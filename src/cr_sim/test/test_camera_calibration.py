@@ -13,6 +13,7 @@ def test_recalibration_reproduces_simulation_a0_within_1_percent():
 
 def test_calibrated_size_at_reference_distances():
     cfg = CameraConfig()
+
     def size(d):
         # average over sub-pixel phases (single images quantize)
         vals = [analytic_visual_state(np.array(((1.0, 1.25, k * 0.004), (1.0 + d, 1.25, math.pi))),

@@ -16,7 +16,9 @@ def test_parallel_api():
 
 
 def test_parallel_seed_test():
-    """PettingZoo's own seed test: the same seed gives the same episodes (no NaN in infos)."""
+    """The seed test of PettingZoo itself: the same seed gives the same episodes (no NaN in
+    infos).
+    """
     parallel_seed_test(lambda: MatingEnv(TaskConfig(max_steps_per_trial=200)), num_cycles=300)
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 from concurrent.futures import ProcessPoolExecutor
 import dataclasses
 from dataclasses import dataclass
-import os
 import queue as queue_mod
 import sys
 import time
@@ -187,7 +186,7 @@ class BatchResult:
 
     @property
     def data(self) -> dict:
-        """condition -> cr_study.claims.ConditionData."""
+        """The data of each condition: condition -> cr_study.claims.ConditionData."""
         return {c: results_mod.condition_data(c, self.settings.experiments(), r)
                 for c, r in self.records.items()}
 

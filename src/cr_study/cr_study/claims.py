@@ -1,4 +1,5 @@
-"""The paper's simulation claims beside what our batch runs measure (docs/paper.md, "The claims we test").
+"""The paper's simulation claims beside what our batch runs measure (docs/paper.md, "The
+claims we test").
 
 Every claim has an explicit operational test on the per-trial results of E independent
 experiments of T trials (sender values unless stated, as in the paper's Fig. 3 and 4), a 95 %

@@ -16,7 +16,8 @@ run's first T trials, the batch gives its 95 % band (2.5th-97.5th percentile ove
 experiments' first T trials); the run agrees where it falls inside. The 5-trial moving mean
 of the reward is also compared trial by trial (the share of trials inside the batch's
 per-trial band; a run agrees with 80 % or more). A statistic *agrees* when most runs fall
-inside its band (each run falls outside by chance 5 % of the time). Exit 0 when every statistic agrees, 1 otherwise.
+inside its band (each run falls outside by chance 5 % of the time). Exit 0 when every
+statistic agrees, 1 otherwise.
 ``--out`` writes ``bands.csv`` (a row per condition x statistic x run), ``bands.json`` and
 ``bands_<condition>.png`` (the Fig. 5 analogue: the batch band and every run).
 """
@@ -97,7 +98,7 @@ def _cut(d, trials: int):
 
 
 def bands(batch: dict, runs: Sequence[dict]) -> list:
-    """Rows comparing each run with the batch's 95 % bands (see the module docstring).
+    """Rows comparing each run with the batch's 95 % bands, as the module docstring describes.
 
     ``batch`` and each of ``runs``: {condition: ConditionData} (a run: one experiment per
     condition, or several). Rows: condition, statistic, description, run, trials, value,
@@ -212,7 +213,7 @@ def main_bands(batch_dir: str, run_dirs: Sequence[str], out: Optional[str]) -> i
               f'[{mine[0]["band_low"]:.3g}, {mine[0]["band_high"]:.3g}]')
     agree = all(2 * inside > n for inside, n in verdicts.values())
     print('compare: every statistic agrees with the batch engine' if agree else
-          'compare: some statistics fall outside the batch\'s bands: ' + ', '.join(
+          "compare: some statistics fall outside the batch's bands: " + ', '.join(
               f'{c}/{s}' for (c, s), (i, n) in verdicts.items() if 2 * i <= n))
     if out:
         os.makedirs(out, exist_ok=True)
@@ -259,7 +260,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 code = 1
             else:
                 print(f'compare: {condition}, seed {seed}, experiment {experiment}: all '
-                      f'{len(rows)} trials identical to the batch engine\'s')
+                      f"{len(rows)} trials identical to the batch engine's")
     return code
 
 

@@ -67,7 +67,7 @@ def fig3_reward(data: dict, path: str, cut: float = -3.0, title: str = '') -> st
     lows = [float(np.nanmin(d.reward.mean(axis=0))) for d in data.values() if d.trials]
     if lows and min(lows) < cut:
         ax.set_ylim(cut, 1.3)
-        ax.text(0.01, 0.02, f'cut at {cut:g} like the paper\'s Fig. 3; lowest mean reward '
+        ax.text(0.01, 0.02, f"cut at {cut:g} like the paper's Fig. 3; lowest mean reward "
                 f'{min(lows):.1f}', transform=ax.transAxes, fontsize=8, color='grey')
     ax.set_xlabel('learning time of the sender (s), mean over experiments at each trial')
     ax.set_ylabel('reward per trial (sender)')

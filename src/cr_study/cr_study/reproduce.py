@@ -61,14 +61,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--runs', type=_positive, default=50,
                    help='independent experiments per condition (default 50, as the paper)')
     p.add_argument('--trials', type=_positive, default=300,
-                   help='trials per experiment (default 300, as the paper\'s figures)')
+                   help="trials per experiment (default 300, as the paper's figures)")
     p.add_argument('--out', default=None,
                    help='the run folder, created if missing (default '
                         'runs/batch__<conditions>__seed<seed>__<time>)')
     p.add_argument('--workers', type=_non_negative, default=2,
                    help='worker processes (default 2; 0 or 1 = in this process)')
     p.add_argument('--seed', type=_non_negative, default=0,
-                   help='the study\'s seed: experiment e draws from the streams of (seed, e) '
+                   help="the study's seed: experiment e draws from the streams of (seed, e) "
                         '(default 0)')
     p.add_argument('--vision', choices=VISION_MODES, default='analytic',
                    help='analytic blobs (fast, default) or rendered images + OpenCV')
@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
                    default=[list(CONDITIONS)], metavar='COND',
                    help='macros and/or no_macros, comma or space separated (default both)')
     p.add_argument('--max-steps', type=_positive, default=None,
-                   help='safety cap of control steps per trial (the configuration\'s '
+                   help="safety cap of control steps per trial (the configuration's "
                         'trial.max_steps, default 5000); truncated trials are counted and '
                         'reported')
     p.add_argument('--config', metavar='FILE', default=None,

@@ -45,7 +45,6 @@ import argparse
 import ast
 from concurrent.futures import ProcessPoolExecutor
 import csv
-import dataclasses
 from dataclasses import dataclass
 import hashlib
 import itertools

@@ -72,8 +72,8 @@ def test_statistics_helpers():
 
 
 def test_paper_like_data_reproduces_every_claim():
-    data = {'macros': synth('macros', learns=True), 'no_macros': synth('no_macros', learns=False,
-                                                                     seed=1, peak=False)}
+    data = {'macros': synth('macros', learns=True),
+            'no_macros': synth('no_macros', learns=False, seed=1, peak=False)}
     rows = by_key(evaluate(data, n_boot=300))
     for key in ('M1', 'M2', 'M3', 'M4', 'M5'):
         assert rows[(key, 'macros')]['verdict'] == REPRODUCES, rows[(key, 'macros')]

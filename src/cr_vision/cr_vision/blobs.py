@@ -4,8 +4,9 @@ The pipeline is the classic one of the Cyber Rodent vision: convert to HSV, thre
 colour features (red face, green LED), label the connected components of each mask
 (``cv2.connectedComponentsWithStats``, 8-connectivity) and report each component of at least
 ``min_area`` pixels with its area, centroid and bearing. The bearing of a blob is that of its
-centroid column under the panoramic camera model (:func:`~cr_common.observation.column_to_bearing`):
-bearing is linear in column over the horizontal field of view ``fov``.
+centroid column under the panoramic camera model
+(:func:`~cr_common.observation.column_to_bearing`): bearing is linear in column over the
+horizontal field of view ``fov``.
 
 Thresholds use OpenCV's HSV ranges: H in [0, 180), S and V in [0, 255]. Red wraps around
 H = 0, so the face mask is the union of [0, red_hue_high] and [red_hue_low_wrap, 180).

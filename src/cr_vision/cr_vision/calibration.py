@@ -1,4 +1,5 @@
-"""Calibration of the size mapping constant A0 of one robot (section III; docs/paper.md, reading 2).
+"""Calibration of the size mapping constant A0 of one robot (section III; docs/paper.md,
+reading 2).
 
 "The relation between the blob size and the distance to the colour feature is non-linear and
 is mapped to the normalized interval using an exponential function approximator tuned for

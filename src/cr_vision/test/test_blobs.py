@@ -21,11 +21,11 @@ def test_known_rectangles():
     img[10:13, 100:104] = GREEN  # 3 x 4 = 12 px, centroid (101.5, 11)
     blobs = extract_blobs(img)
     assert [b.feature for b in blobs] == [Feature.FACE, Feature.LED]
-    f, l = blobs
+    f, led = blobs
     assert (f.area, f.cx, f.cy) == (200.0, 29.5, 54.5)
-    assert (l.area, l.cx, l.cy) == (12.0, 101.5, 11.0)
+    assert (led.area, led.cx, led.cy) == (12.0, 101.5, 11.0)
     assert f.bearing == pytest.approx(column_to_bearing(29.5, 160, math.pi)) and f.bearing < 0
-    assert l.bearing > 0
+    assert led.bearing > 0
 
 
 def test_several_components_largest_first_and_min_area():

@@ -52,7 +52,8 @@ def test_bad_a0():
 
 def test_camera_model_roundtrip():
     for c in (0.0, 10.3, 79.5, 159.0):
-        assert bearing_to_column(column_to_bearing(c, 160, math.pi), 160, math.pi) == pytest.approx(c)
+        bearing = column_to_bearing(c, 160, math.pi)
+        assert bearing_to_column(bearing, 160, math.pi) == pytest.approx(c)
     assert column_to_bearing(0.0, 160) < 0 < column_to_bearing(159.0, 160)
 
 
@@ -62,6 +63,7 @@ def test_visual_state_module_is_opencv_free():
 
     import cr_vision.visual_state as vs
     tree = ast.parse(pathlib.Path(vs.__file__).read_text())
-    names = {a.name for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))
-             for a in n.names} | {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    names = ({a.name for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))
+              for a in n.names}
+             | {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)})
     assert 'cv2' not in names
