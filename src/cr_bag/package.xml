@@ -17,12 +17,16 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-pip</exec_depend>
 
   <!-- mcap and mcap-ros2-support come from PyPI (requirements/python.txt); rosdep has no key -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>cr_interfaces</test_depend>
   <test_depend>rcl_interfaces</test_depend>
   <test_depend>std_msgs</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <test_depend>sensor_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

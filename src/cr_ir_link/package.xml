@@ -7,7 +7,6 @@
   <maintainer email="cyber-rodent@users.noreply.github.com">Cyber Rodent ROS 2 developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
   <exec_depend>cr_common</exec_depend>
   <exec_depend>cr_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
@@ -17,6 +16,7 @@
   <test_depend>diagnostic_msgs</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
   <test_depend>std_msgs</test_depend>
+  <test_depend>rclpy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -20,6 +20,9 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
+  <exec_depend>python3-gymnasium-pip</exec_depend>
+  <exec_depend>python3-pettingzoo-pip</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <!-- pettingzoo and gymnasium come from PyPI (requirements/python.txt); rosdep has no key -->
   <test_depend>python3-pytest</test_depend>

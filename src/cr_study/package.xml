@@ -13,6 +13,10 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>cr_ir_link</exec_depend>
+  <exec_depend>cr_vision</exec_depend>
+  <exec_depend>python3-ray-pip</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -20,6 +20,8 @@ setup(
     entry_points={
         'console_scripts': [
             'reproduce = cr_study.reproduce:main',
+            'sweep = cr_study.sweep:main',
+            'compare = cr_study.compare:main',
         ],
     },
 )

@@ -7,7 +7,6 @@
   <maintainer email="cyber-rodent@users.noreply.github.com">Cyber Rodent ROS 2 developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
   <exec_depend>cr_common</exec_depend>
   <exec_depend>cr_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
