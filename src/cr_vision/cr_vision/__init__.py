@@ -1,0 +1,1 @@
+"""Vision: OpenCV blob extraction and the paper's visual state."""
