@@ -1,0 +1,3 @@
+"""Bringup of the mating task: the graph described once, the launcher, launch files, parameters,
+the live view.
+"""
