@@ -298,26 +298,35 @@ class BagWriter:
     """Writes one bag directory: ``<dir>/<dir name>_0.mcap`` and, on close, ``metadata.yaml``.
 
     Refuses (:class:`BagExistsError`) when the directory already holds a bag file; an empty
-    existing directory is fine. Messages are CDR bytes; times are ns since the epoch (or of
-    sim time). :meth:`flush` ends the current chunk and hands it to the OS, so a crash loses
-    only the chunk in progress.
+    existing directory is fine. With ``append``, a bag there is continued instead: its
+    unfinished files are sealed and this writer adds the next file ``<dir name>_<n>.mcap``;
+    ``metadata.yaml`` then lists every file (:mod:`cr_bag.segments`). Messages are CDR bytes;
+    times are ns since the epoch (or of sim time). :meth:`flush` ends the current chunk and
+    hands it to the OS, so a crash loses only the chunk in progress.
     """
 
     def __init__(self, path: str | os.PathLike, chunk_size: int = DEFAULT_CHUNK_SIZE,
                  compression: str = 'zstd', run_info: Optional[Mapping] = None,
                  custom_data: Optional[Mapping[str, str]] = None,
-                 ros_distro: Optional[str] = None, prefixes: Optional[Sequence[str]] = None):
+                 ros_distro: Optional[str] = None, prefixes: Optional[Sequence[str]] = None,
+                 append: bool = False):
         self.path = Path(path)
         existing = bag_files_in(self.path)
-        if existing:
+        if existing and not append:
             raise BagExistsError(f'{self.path} already holds a bag ({existing[0].name}); '
                                  f'refusing to overwrite it')
+        #: the earlier files of a continued bag (cr_bag.segments.Continuation), else None
+        self.previous = None
+        if existing:
+            from cr_bag.segments import Continuation
+            self.previous = Continuation.of(self.path)
         if self.path.exists() and not self.path.is_dir():
             raise BagExistsError(f'{self.path} exists and is not a directory')
         if compression not in ('zstd', 'lz4', ''):
             raise BagError(f'compression must be zstd, lz4 or empty, got {compression!r}')
         self.path.mkdir(parents=True, exist_ok=True)
-        self.file_name = f'{self.path.name}_0.mcap'
+        index = self.previous.next_index if self.previous is not None else 0
+        self.file_name = f'{self.path.name}_{index}.mcap'
         self.prefixes = prefixes
         self.ros_distro = ros_distro or os.environ.get('ROS_DISTRO') or ROS_DISTRO
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
@@ -394,9 +403,10 @@ class BagWriter:
     def metadata(self) -> dict:
         """The bag's metadata as rosbag2 writes it (the body of metadata.yaml)."""
         start = self.start_time or 0
-        return _metadata_dict(self.file_name, self.topics.values(), start,
+        meta = _metadata_dict(self.file_name, self.topics.values(), start,
                               self.end_time or start, self.message_count, self.custom_data,
                               self.ros_distro)
+        return meta if self.previous is None else self.previous.merge(meta)
 
     def close(self) -> dict:
         """Write the summary and metadata.yaml; the bag is then complete. Idempotent."""

@@ -6,8 +6,10 @@ ROS-free (no rclpy): used by the experiment launcher, the tests and ``scripts/ro
   ``AMENT_PREFIX_PATH``, the way ``ros2 run`` does.
 * :func:`ros_args` builds the ``--ros-args`` part of a command line.
 * :class:`ProcessGroup` starts processes (each in its own session, output to a log file, and
-  told to end with its parent), reports one that died, and stops them all: SIGINT, then
-  SIGTERM, then SIGKILL.
+  told to end with its parent), reports one that died, starts it again (:meth:`restart`, the
+  supervisor's respawn), and stops them all: SIGINT, then SIGTERM, then SIGKILL.
+* :func:`exit_cause` says why a process ended, in one line: its exit code or signal, and the
+  last error its log shows (``No space left on device``, an invalid parameter...).
 * :func:`claim_domain_id` picks a ``ROS_DOMAIN_ID`` that no other run on this machine holds
   (a lock file per id), and sets localhost-only discovery, so two runs never see each other.
 
@@ -116,19 +118,37 @@ class ProcessGroup:
         self.env = dict(os.environ if env is None else env)
         self.processes: dict[str, subprocess.Popen] = {}
         self._logs: dict[str, IO] = {}
+        self.commands: dict[str, list[str]] = {}
+        self.restarts: dict[str, int] = {}
+        self._log_start: dict[str, int] = {}
 
     def start(self, name: str, package: str, executable: str,
               args: Sequence[str] = ()) -> subprocess.Popen:
         """Start ``package``'s ``executable`` with ``args``; its output goes to ``<name>.log``."""
         if name in self.processes:
             raise ValueError(f'a process named {name!r} is already in the group')
-        command = [str(find_executable(package, executable)), *args]
-        log = open(self.log_dir / f'{name.replace("/", "_")}.log', 'ab')
+        return self._spawn(name, [str(find_executable(package, executable)), *args])
+
+    def _spawn(self, name: str, command: list[str]) -> subprocess.Popen:
+        log = open(self.log_path(name), 'ab')
         self._logs[name] = log
+        self._log_start[name] = log.tell()
+        self.commands[name] = list(command)
         self.processes[name] = subprocess.Popen(
             command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env=self.env, start_new_session=True, preexec_fn=_die_with_parent)
         return self.processes[name]
+
+    def restart(self, name: str, args: Sequence[str] | None = None) -> subprocess.Popen:
+        """Start the ended process ``name`` again (its command, or its executable with ``args``);
+        its output goes on in the same log. Counted in :attr:`restarts`."""
+        proc = self.processes[name]
+        if proc.poll() is None:
+            raise ValueError(f'{name} is still running')
+        command = self.commands[name] if args is None else [self.commands[name][0], *args]
+        self._logs.pop(name).close()
+        self.restarts[name] = self.restarts.get(name, 0) + 1
+        return self._spawn(name, command)
 
     def log_path(self, name: str) -> Path:
         return self.log_dir / f'{name.replace("/", "_")}.log'
@@ -139,6 +159,13 @@ class ProcessGroup:
         if log is not None and not log.closed:
             log.flush()
         return self.log_path(name).read_text(errors='replace')
+
+    def last_run_log(self, name: str) -> str:
+        """What the process wrote since it was last (re)started."""
+        self.log_text(name)    # flushed
+        with open(self.log_path(name), 'rb') as f:
+            f.seek(self._log_start.get(name, 0))
+            return f.read().decode(errors='replace')
 
     def exited(self) -> dict[str, int]:
         """Exit codes of the processes that have ended, by name."""
@@ -157,6 +184,7 @@ class ProcessGroup:
     def forget(self, name: str) -> None:
         """Drop an ended process from the group, so its name can be started again."""
         self.processes.pop(name)
+        self.commands.pop(name, None)
         self._logs.pop(name).close()
 
     def stop(self, timeout: float = 10.0) -> dict[str, int]:
@@ -183,6 +211,30 @@ class ProcessGroup:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+#: Lines of a log that say why a process failed, most telling first.
+_CAUSE_PATTERNS = ('No space left on device', '[FATAL]', 'error:', 'Error:', 'Errno',
+                   'Traceback', '[ERROR]')
+
+
+def exit_cause(name: str, code: int, log: str = '') -> str:
+    """One line on why process ``name`` ended with ``code`` (negative: killed by a signal),
+    with the most telling line of its ``log``: ``simulator exited with code -9 (SIGKILL)``,
+    ``recorder exited with code 1: ... No space left on device``."""
+    text = f'{name} exited with code {code}'
+    if code < 0:
+        try:
+            text += f' ({signal.Signals(-code).name})'
+        except ValueError:
+            pass
+    lines = [ln.strip() for ln in log.splitlines() if ln.strip()]
+    for pattern in _CAUSE_PATTERNS:
+        hits = [ln for ln in lines if pattern in ln]
+        if hits:
+            line = hits[-1] if pattern != 'Traceback' else lines[-1]
+            return f'{text}: {line[:300]}'
+    return text
 
 
 def main(argv: Sequence[str] | None = None) -> int:
