@@ -10,6 +10,11 @@ of them offer it, as rosbag2 does). Their offered profiles go into the bag.
 Parameters:
   output           bag directory (default ``bags/rosbag2_<date-time>``); an existing bag is
                    never overwritten: the node exits 1 with one line saying so
+  append           continue the bag in ``output`` instead (a recorder started again after it
+                   died): its unfinished file is sealed, the next file is written, and
+                   metadata.yaml lists them all (cr_bag.segments)
+  flush_topics     topics after each message of which the chunk in progress is written, so a
+                   crash never loses one of them (e.g. ``/trial_event``: every ended trial)
   topics, exclude  string lists (see above)
   run_info         JSON text of the run's parameters and seed: MCAP metadata record
                    ``cr_run`` and ``custom_data.run_info`` of metadata.yaml
@@ -111,6 +116,10 @@ class Recorder(Node):
             description='regexes (full match) of topics not to record'))
         self.declare_parameter('run_info', '', ParameterDescriptor(
             description='JSON object: the run parameters and seed, stored in the bag'))
+        self.declare_parameter('append', False, ParameterDescriptor(
+            description='continue the bag in output (a new file of the same bag)'))
+        self.declare_parameter('flush_topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description='topics after each message of which the chunk is written'))
         self.declare_parameter('chunk_size', bag.DEFAULT_CHUNK_SIZE, ParameterDescriptor(
             description='bytes of messages per compressed chunk',
             integer_range=[IntegerRange(from_value=1024, to_value=1 << 30)]))
@@ -134,8 +143,15 @@ class Recorder(Node):
         except ValueError as err:
             raise bag.BagError(f'run_info is not JSON: {err}') from None
         self.sim_time = self.get_parameter('use_sim_time').value
+        self.flush_topics = set(string_list(self, 'flush_topics'))
         self.writer = bag.BagWriter(output, chunk_size=self.get_parameter('chunk_size').value,
-                                    run_info=run_info)
+                                    run_info=run_info,
+                                    append=self.get_parameter('append').value)
+        if self.writer.previous is not None:
+            self.get_logger().info(
+                f'continuing the bag: {len(self.writer.previous.files)} earlier file(s)'
+                + (f', sealed {", ".join(self.writer.previous.sealed)}'
+                   if self.writer.previous.sealed else ''))
         self._subscriptions_by_topic = {}
         self._skipped = set()
         self.get_logger().info(f'recording to {self.writer.path} '
@@ -190,6 +206,8 @@ class Recorder(Node):
         else:
             log_time = self.get_clock().now().nanoseconds
         self.writer.write(topic, data, log_time, publish_time)
+        if topic in self.flush_topics:
+            self.writer.flush()
 
     def drain(self) -> None:
         """Write the messages the subscriptions hold but have not handed over yet."""

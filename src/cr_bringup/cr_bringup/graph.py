@@ -93,7 +93,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                 record: bool = False, record_topics: Sequence[str] = (),
                 run_info: Optional[dict] = None, observers: int = 0,
                 real_time_factor: float = 1.0) -> list[NodeSpec]:
-    """Every process of one run. ``run_dir`` holds checkpoints (and the bag when recording).
+    """Every process of one run. ``run_dir`` holds checkpoints, the simulator's state (what a
+    restarted learner or simulator goes on from) and the bag when recording.
 
     ``config``: the run's validated configuration (default: the defaults); ValueError when the
     mode cannot run it (Config.graph_parameters). ``record_topics``: the topics to record
@@ -112,9 +113,12 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     if record:
         if run_dir is None:
             raise ValueError('recording needs a run_dir (the bag is written there)')
+        # every trial event and learner's books on disk at once: a recorder killed outright
+        # loses at most the trial in progress
         recorder = NodeSpec('recorder', 'cr_bag', 'recorder', '', {
             'output': str(Path(run_dir) / 'bag'),
             'run_info': json.dumps(run_info or {}, sort_keys=True), 'use_sim_time': False,
+            'flush_topics': ['/trial_event'] + [f'{ns}/learner/trial' for ns, _, _ in ROBOTS],
             **({'topics': list(record_topics)} if record_topics else {})})
     # every node runs on the graph's clock, which the simulator publishes (lockstep: one step
     # at a time; realtime: real_time_factor x the wall)
@@ -123,6 +127,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                  'use_sim_time': not lockstep, **parameters['simulator']}
     if not lockstep:
         simulator['real_time_factor'] = real_time_factor
+    if run_dir is not None:
+        simulator['state_file'] = str(Path(run_dir) / 'simulator_state.json')
     recorded = [t for t in step_topics(mode) if not record_topics or t in record_topics]
     if recorder is not None and recorded:
         simulator.update(recorder=recorder.fully_qualified_name, recorded_topics=recorded)
@@ -131,8 +137,9 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
             ROBOTS, config.learners(use_macros), parameters['learner']):
         learner = {'seed': seed, 'experiment': experiment, 'role': role,
                    'use_macros': use_macros, 'resume': resume, **learner_params}
-        if run_dir is not None:
+        if run_dir is not None:   # the start of each trial (a restarted learner begins it again)
             learner['checkpoint'] = str(Path(run_dir) / f'{ns.strip("/")}_learner.npz')
+            learner['checkpoint_every'] = 0
         # the IR payload: this robot's learning meta-parameters (toward embodied evolution)
         payload = json.dumps(learner_config.to_dict(), sort_keys=True, separators=(',', ':'))
         ir = {'robot_id': robot_id, 'partner_id': 3 - robot_id, 'role': role,

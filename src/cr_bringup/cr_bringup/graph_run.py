@@ -4,9 +4,31 @@ benchmarks' single way to start a graph, follow its trials and stop it.
 :class:`GraphRun` starts every process of a list of :class:`cr_bringup.graph.NodeSpec` (the
 shared parameter file, then the run's own parameters keyed by each node's name), and owns an
 rclpy node in a context of its own that follows ``/trial_event`` and ``/diagnostics``.
+
+Supervision (``max_restarts`` > 0), as launch's ``respawn``: a node that dies is started
+again, at most ``max_restarts`` times each, and the graph goes on with the trial it was in:
+
+1. the simulator is held (``/simulator/hold``: no further step) -- unless it is the one that
+   died;
+2. the node is started again with ``resume:=true`` (a learner from its checkpoint, the start of
+   the trial in progress; the simulator from its state file; the recorder with ``append``: the
+   next file of the same bag). On main's IR protocol a restarted link's first sequence numbers
+   would be refused as replayed by its partner, so the partner link is restarted with it
+   (:data:`RESTART_TOGETHER`);
+3. once the new process has an endpoint (of its own, not the dead one's, which DDS still lists
+   for a while) on each step topic the node had, the simulator is released: the trial that was
+   stopped is placed again from its start (cr_sim.sim_node), the learners back where they were
+   at its START -- the trial runs as it would have, and is counted (:attr:`replaced`).
+
+A node that cannot start (exit code 2: its parameters are refused), that failed for want of
+disk space, or that died more than ``max_restarts`` times fails the run: :class:`NodeFailed`,
+whose message names the cause (``cr_common.processes.exit_cause``).
 """
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Callable, Optional, Sequence
@@ -19,15 +41,37 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from cr_bringup.graph import ROBOTS, NodeSpec, default_params_file
+from std_srvs.srv import SetBool
+
+from cr_bringup.graph import ROBOTS, NodeSpec, default_params_file, step_topics
 from cr_common.node import LATCHED
-from cr_common.processes import ProcessGroup, ros_args
+from cr_common.processes import ProcessGroup, exit_cause, ros_args
 from cr_sim.trial import TRIAL_DTYPE
 from cr_study.results import trial_record
 
 
 class NodeFailed(RuntimeError):
-    """A node of the graph exited while the run needed it, or did not stop cleanly."""
+    """A node of the graph exited while the run needed it, or did not stop cleanly.
+
+    ``cause``: one line (``simulator exited with code -9 (SIGKILL)``); the message adds the
+    tail of the node's log."""
+
+    def __init__(self, message: str, cause: str = ''):
+        super().__init__(message)
+        self.cause = cause or message.split('\n')[0]
+
+
+class TimedOut(NodeFailed):
+    """The run did not end within its timeout."""
+
+
+#: Nodes of one robot that are started again together (module doc, step 2): main's IR
+#: protocol refuses a restarted link's sequence numbers as replayed.
+RESTART_TOGETHER = ('ir_link',)
+#: What a log line says when a node failed for want of disk space (never restarted).
+NO_SPACE = 'No space left on device'
+#: s a restarted node has to come up (its endpoints seen) before the run fails.
+READY_TIMEOUT = 120.0
 
 
 def start_graph(group: ProcessGroup, specs: Sequence[NodeSpec], run_dir: Path,
@@ -48,8 +92,14 @@ class GraphRun:
 
     def __init__(self, specs: Sequence[NodeSpec], run_dir: Path,
                  params_file: Optional[Path] = None,
-                 on_record: Optional[Callable[[np.void], None]] = None):
+                 on_record: Optional[Callable[[np.void], None]] = None,
+                 max_restarts: int = 0):
         self.specs = list(specs)
+        self.by_name = {spec.name: spec for spec in self.specs}
+        self.max_restarts = int(max_restarts)
+        #: every restart: node, its exit code, the cause, the trial in progress
+        self.restarts: list[dict] = []
+        self.starts: dict[int, int] = {}     # START events per trial
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.on_record = on_record
@@ -68,11 +118,26 @@ class GraphRun:
             self.node.create_subscription(TrialBooks, f'{ns}/learner/trial',
                                           lambda m, i=i: self._on_books(i, m), LATCHED)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
+        self.hold_client = self.node.create_client(SetBool, '/simulator/hold')
         self.group = ProcessGroup(self.run_dir / 'logs')
         self.started = time.monotonic()
-        start_graph(self.group, self.specs, self.run_dir, params_file)
+        self._topics: dict[str, set] = {}       # per node: the step topics it has endpoints on
+        self._learned: set[int] = set()
+        self._step_topics = set(step_topics('lockstep')) | set(step_topics('realtime'))
+        try:
+            start_graph(self.group, self.specs, self.run_dir, params_file)
+        except BaseException:
+            self.close(check=False)
+            raise
+
+    @property
+    def replaced(self) -> int:
+        """Trials placed again (begun again from their start after a node was restarted)."""
+        return sum(n - 1 for n in self.starts.values() if n > 1)
 
     def _on_event(self, msg: TrialEvent) -> None:
+        if msg.kind == TrialEvent.START:
+            self.starts[msg.trial] = self.starts.get(msg.trial, 0) + 1
         if msg.kind == TrialEvent.END and msg.trial not in self.ends:
             self.ends[msg.trial] = msg
             self._complete()
@@ -109,21 +174,162 @@ class GraphRun:
         return {n: c for n, c in self.group.exited().items() if n != 'simulator' or c != 0}
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
-        """Spin the observer until ``predicate()``; NodeFailed when a node dies or on timeout."""
+        """Spin the observer until ``predicate()``. A node that dies is started again
+        (supervision, module doc) or raises NodeFailed; TimedOut after ``timeout`` s."""
         deadline = time.monotonic() + timeout if timeout else None
         while not predicate():
             failed = self.failed()
             if failed:
-                name, code = next(iter(failed.items()))
-                raise NodeFailed(f'{name} exited with code {code} during the run; its log:\n'
-                                 + self.group.log_text(name)[-3000:])
+                self.recover(failed, deadline)
+                continue
             if deadline is not None and time.monotonic() > deadline:
-                raise NodeFailed(f'timed out after {timeout:.0f} s waiting for {what}')
+                raise TimedOut(f'timed out after {timeout:.0f} s waiting for {what}')
             self.executor.spin_once(timeout_sec=0.05)
+            if len(self.starts) not in self._learned and len(self.starts) <= 3:
+                self._learned.add(len(self.starts))
+                self._learn_topics()
+
+    # -- supervision -------------------------------------------------------------------------
+    def _node_of(self, name: str) -> tuple[str, str]:
+        spec = self.by_name[name]
+        return spec.node_name, spec.namespace or '/'
+
+    def _all_endpoints(self) -> dict[tuple[str, str], dict[tuple[str, str], set]]:
+        """Every node's endpoints on the step topics, by (node name, namespace):
+        (topic, 'pub'|'sub') -> endpoint GIDs."""
+        out: dict = {}
+        for topic in self._step_topics:
+            for kind, infos in (('pub', self.node.get_publishers_info_by_topic(topic)),
+                                ('sub', self.node.get_subscriptions_info_by_topic(topic))):
+                for info in infos:
+                    node = out.setdefault((info.node_name, info.node_namespace), {})
+                    node.setdefault((topic, kind), set()).add(bytes(info.endpoint_gid))
+        return out
+
+    def _endpoints(self, name: str) -> dict[tuple[str, str], set]:
+        """The endpoints of node ``name`` on the step topics (see :meth:`_all_endpoints`)."""
+        return self._all_endpoints().get(self._node_of(name), {})
+
+    def _learn_topics(self) -> None:
+        """In the first trials: which step topics each node has endpoints on."""
+        every = self._all_endpoints()
+        for name in self.by_name:
+            self._topics.setdefault(name, set()).update(every.get(self._node_of(name), {}))
+
+    def _hold(self, on: bool, timeout: float = 10.0) -> bool:
+        """Hold or release the simulator (False when it does not answer)."""
+        if 'simulator' in self.group.exited() or not self.hold_client.service_is_ready():
+            return False
+        future = self.hold_client.call_async(SetBool.Request(data=on))
+        end = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+        return future.done()
+
+    def restartable(self, name: str, code: int, log: str) -> bool:
+        return (self.max_restarts > 0 and code != 2 and NO_SPACE not in log
+                and sum(r['node'] == name for r in self.restarts) < self.max_restarts)
+
+    def _failure(self, name: str, code: int) -> NodeFailed:
+        log = self.group.last_run_log(name)
+        cause = exit_cause(name, code, log)
+        return NodeFailed(f'{cause}\n(during the run; the end of its log:)\n{log[-3000:]}', cause)
+
+    def recover(self, failed: dict[str, int], deadline: Optional[float] = None) -> None:
+        """Start the dead nodes again and let the graph go on (module doc); NodeFailed when
+        one of them may not be restarted or does not come up."""
+        held = False
+        dead: dict[str, dict] = {}          # name -> the endpoints its dead processes had
+        pending = dict(failed)
+        while pending:
+            now = set()
+            for name, code in pending.items():
+                if name in now:
+                    continue
+                log = self.group.last_run_log(name)
+                if not self.restartable(name, code, log):
+                    if held:
+                        self._hold(False)
+                    raise self._failure(name, code)
+                cause = exit_cause(name, code, log)
+                trial = max(self.starts) if self.starts else -1
+                self.restarts.append({'node': name, 'code': code, 'cause': cause,
+                                      'trial': trial,
+                                      'at_s': round(time.monotonic() - self.started, 1)})
+                print(f'graph: {cause}; starting it again (trial {trial}, restart '
+                      f'{sum(r["node"] == name for r in self.restarts)} of at most '
+                      f'{self.max_restarts})', file=sys.stderr, flush=True)
+                if not held and name != 'simulator':
+                    held = self._hold(True)
+                together = [name]
+                spec = self.by_name[name]
+                if spec.node_name in RESTART_TOGETHER:
+                    together += [s.name for s in self.specs if s.node_name == spec.node_name
+                                 and s.name != name and s.name not in now]
+                for n in together:
+                    for key, gids in self._endpoints(n).items():
+                        dead.setdefault(n, {}).setdefault(key, set()).update(gids)
+                    dead.setdefault(n, {})
+                    self._stop_one(n)
+                    self._restart(n)
+                    now.add(n)
+            # until every restarted node is up (its own endpoints on its topics), or one dies
+            end = time.monotonic() + READY_TIMEOUT
+            pending = {}
+            while not pending and not all(self._ready(n, g) for n, g in dead.items()):
+                pending = self.failed()
+                if time.monotonic() > end or (deadline is not None
+                                              and time.monotonic() > deadline):
+                    names = [n for n, g in dead.items() if not self._ready(n, g)]
+                    if held:
+                        self._hold(False)
+                    raise NodeFailed(f'{", ".join(names)} did not come up again within '
+                                     f'{READY_TIMEOUT:.0f} s of being restarted')
+                self.executor.spin_once(timeout_sec=0.05)
+        settle = time.monotonic() + 0.5     # let the publishers match the new subscriptions
+        while time.monotonic() < settle:
+            self.executor.spin_once(timeout_sec=0.05)
+        if held:
+            self._hold(False)
+
+    def _ready(self, name: str, dead_gids: dict) -> bool:
+        """The restarted node has an endpoint of its own on each step topic it had."""
+        if name == 'simulator':
+            return True         # it waits for the graph itself
+        wanted = self._topics.get(name) or set(dead_gids)
+        now = self._endpoints(name)
+        if not wanted:      # died before its topics were known: any endpoint of its own
+            return any(gids - dead_gids.get(key, set()) for key, gids in now.items())
+        return all(now.get(key, set()) - dead_gids.get(key, set()) for key in wanted)
+
+    def _stop_one(self, name: str) -> None:
+        """Stop one live node (SIGINT, then SIGKILL) before it is started again."""
+        proc = self.group.processes[name]
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(10.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+    def _restart(self, name: str) -> None:
+        """Start ``name`` again with ``resume:=true`` (``append`` for the recorder)."""
+        spec = self.by_name[name]
+        extra = {'append': True} if spec.executable == 'recorder' else {'resume': True}
+        if spec.executable not in ('recorder', 'learner', 'simulator'):
+            extra = {}
+        path = self.run_dir / 'params' / f'{name.replace("/", "_")}.restart.yaml'
+        path.write_text(yaml.safe_dump({spec.fully_qualified_name: {'ros__parameters': extra}}))
+        args = self.group.commands[name][1:]
+        if extra and str(path) not in args:
+            args = [*args, '--params-file', str(path)]
+        self.group.restart(name, args)
 
     def wait_finished(self, timeout: float = 0.0) -> None:
         """Until the simulator has run its trials and exited 0 (``timeout`` 0: no limit)."""
-        self.spin_until(lambda: 'simulator' in self.group.exited(), timeout, 'the run to end')
+        self.spin_until(lambda: self.group.exited().get('simulator') == 0, timeout,
+                        'the run to end')
         end = time.monotonic() + 5.0       # the last trial's records and diagnostics
         while time.monotonic() < end and len(self.records) < len(self.ends):
             self.executor.spin_once(timeout_sec=0.05)
@@ -138,11 +344,14 @@ class GraphRun:
     def close(self, check: bool = True) -> dict[str, int]:
         """Stop every process (SIGINT, SIGTERM, SIGKILL); NodeFailed if one did not exit 0."""
         codes = self.group.stop()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
+        if self.context.ok():
+            self.node.destroy_node()
+            rclpy.shutdown(context=self.context)
         bad = {n: c for n, c in codes.items() if c != 0}
         if check and bad:
             name = next(iter(bad))
-            raise NodeFailed(f'{name} did not stop cleanly (exit {bad[name]}); its log:\n'
-                             + self.group.log_text(name)[-3000:])
+            log = self.group.last_run_log(name)
+            cause = exit_cause(name, bad[name], log)
+            raise NodeFailed(f'{name} did not stop cleanly ({cause}); the end of its log:\n'
+                             + log[-3000:], f'{name} did not stop cleanly ({cause})')
         return codes

@@ -9,7 +9,8 @@ exactly these members:
 * ``meta``   a 0-d unicode string holding JSON: format name and version, the LearnerConfig,
   seed and experiment (the address of the learner's random draws), the learner's record
   (``cr_learner.sarsa.STATE_DTYPE``: the transition and option in progress, the search, the
-  counters of its draws, the trial's books), and a SHA-256 digest of the arrays.
+  counters of its draws, the trial's books), a SHA-256 digest of the arrays, and ``extra``:
+  what the node keeps with the agent (the learner node: the books of the last ended trial).
 
 The file is written to a temporary file in the same directory and moved into place with
 ``os.replace``, so a crash never leaves a half-written checkpoint under the final name. Any
@@ -52,13 +53,13 @@ def _digest(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-def save(agent: Agent, path: PathLike) -> None:
-    """Write ``agent``'s whole state to ``path`` atomically."""
+def save(agent: Agent, path: PathLike, extra: Optional[dict] = None) -> None:
+    """Write ``agent``'s whole state (and the JSON-able ``extra``) to ``path`` atomically."""
     state = agent.get_state()
     arrays = {name: np.ascontiguousarray(state.pop(name), dtype=_DTYPES[name]) for name in _ARRAYS}
     meta = {'format': FORMAT, 'version': VERSION, 'config': agent.config.to_dict(),
             'seed': agent.seed, 'experiment': agent.experiment, 'digest': _digest(arrays),
-            'state': state}
+            'state': state, 'extra': dict(extra or {})}
     text = json.dumps(meta, allow_nan=False, sort_keys=True)
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
@@ -130,3 +131,14 @@ def load(path: PathLike, config: Optional[LearnerConfig] = None) -> Agent:
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f'{path}: state does not fit the config: {exc}') from exc
     return agent
+
+
+def load_extra(path: PathLike) -> dict:
+    """The ``extra`` a checkpoint was saved with ({} if none); CheckpointError if unreadable."""
+    try:
+        with np.load(os.fspath(path), allow_pickle=False) as archive:
+            meta = json.loads(str(archive['meta']))
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        raise CheckpointError(f'{path}: not a readable checkpoint: {exc}') from exc
+    extra = meta.get('extra') if isinstance(meta, dict) else None
+    return extra if isinstance(extra, dict) else {}

@@ -26,9 +26,17 @@ k - delay_steps (stop before the first), as the batch engine's trial procedure d
 
 Bad input (a NaN or out-of-range value in a state, an unknown feature, a state from another
 robot's camera) is rejected before it reaches the agent and counted on ``/diagnostics``; the
-weights never see it. The learner state is checkpointed every ``checkpoint_every`` steps and
-at the end of every trial to ``checkpoint`` (when set), and ``resume:=true`` continues from
-that file.
+weights never see it. The learner state is checkpointed every ``checkpoint_every`` steps (0:
+never within a trial) and at the end of every trial to ``checkpoint`` (when set), and
+``resume:=true`` continues from that file. The checkpoint of a trial's end is the learner at
+the start of the next trial, with the books of the ended one; it is written before those books
+are published, so a learner started again from it publishes them again (the simulator and the
+launcher may not have them yet) and is exactly where it was when its trial began.
+
+A second START of the trial in progress means the simulator placed the robots again for the
+same trial (a node of the graph died and was started again): the learner goes back to its
+state at the trial's first START -- weights, traces, visits, draws and books -- so the trial
+runs again as it would have (``replaced`` on /diagnostics).
 
     ros2 run cr_learner learner --ros-args -r __ns:=/cr1 -p role:=sender -p seed:=1
 """
@@ -43,7 +51,7 @@ from cr_interfaces.msg import MatingResult, TrialBooks, TrialEvent
 from cr_interfaces.msg import VisualState as VisualStateMsg
 
 from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
-                            int_param, param, run, stamp_ns)
+                            int_param, ns_stamp, param, run, stamp_ns)
 from cr_common.observation import Feature, VisualState
 from cr_common.robots import ROLES
 from cr_learner import checkpoint
@@ -90,8 +98,9 @@ class LearnerNode(GraphNode):
             name = str(err).split()[0]        # LearnerConfig names the field first
             raise ParameterError(f"parameter '{name}': {err}") from None
         self.checkpoint_path = param(self, 'checkpoint', '', 'checkpoint file (\'\' = none)')
-        self.checkpoint_every = int_param(self, 'checkpoint_every', 500, 1, 10**9,
-                                          'control steps between checkpoints')
+        self.checkpoint_every = int_param(self, 'checkpoint_every', 500, 0, 10**9,
+                                          'control steps between checkpoints within a trial '
+                                          '(0 = only at the end of each trial)')
         resume = param(self, 'resume', False, 'continue from the checkpoint file when it exists')
         self.compute_delay = float_param(self, 'compute_delay', 0.0, 0.0, 10.0,
                                          's between a state and its decision (Table II: 0.24)')
@@ -102,8 +111,10 @@ class LearnerNode(GraphNode):
                       "expected header.frame_id of the states ('' = <namespace>/camera)")
         self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
 
+        last_books = None
         if resume and self.checkpoint_path and os.path.exists(self.checkpoint_path):
             self.agent = checkpoint.load(self.checkpoint_path)
+            last_books = checkpoint.load_extra(self.checkpoint_path).get('books')
             if self.agent.config != config or (self.agent.seed, self.agent.experiment) != (
                     seed, experiment):
                 raise ParameterError(f'checkpoint {self.checkpoint_path} was made with another '
@@ -115,7 +126,7 @@ class LearnerNode(GraphNode):
             self.agent.begin_trial()          # trial 0
 
         self.counters = {'steps': 0, 'matings': 0, 'retransmitted': 0, 'stale': 0,
-                         'rejected_state': 0, 'rejected_frame': 0}
+                         'rejected_state': 0, 'rejected_frame': 0, 'replaced': 0}
         self.trial = self.agent.n_trials - 1   # the trial this agent is in
         self.mated = False          # learned from a mating since its trial began
         self.pending_mating = None  # the attempt stamp of a success not yet learned from
@@ -123,13 +134,18 @@ class LearnerNode(GraphNode):
         self.trial_began_after = -1   # the last stamp of the previous trial
         self.last_decision = None
         self.delayed = deque()        # lockstep delay: decisions chosen, not yet executed
+        self.at_trial_start = self.agent.get_state()   # to begin the trial again from
+        self.last_books = last_books  # the books of the last ended trial (in checkpoints)
 
         self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
         self.trial_pub = self.create_publisher(TrialBooks, 'learner/trial', LATCHED)
         self.create_subscription(VisualStateMsg, 'vision/state', self.on_state, STEP_QUEUE)
         self.create_subscription(MatingResult, 'mating_result', self.on_mating_result, STEP_QUEUE)
         self.create_subscription(TrialEvent, '/trial_event', self.on_trial_event, 100)
-        self.trial_pub.publish(TrialBooks(trial=self.trial - 1, next_trial=self.trial))
+        if last_books is not None and last_books.get('next_trial') == self.trial:
+            self.trial_pub.publish(books_msg(last_books))   # the ended trial's books, again
+        else:
+            self.trial_pub.publish(TrialBooks(trial=-1, next_trial=self.trial))
 
     # -- control step ----------------------------------------------------------------------
     def on_state(self, msg: VisualStateMsg) -> None:
@@ -175,7 +191,8 @@ class LearnerNode(GraphNode):
             self.decision_pub.publish(self.last_decision)
         if self.pending_mating is not None and self.pending_mating <= t:
             self.learn_mating()
-        if self.checkpoint_path and self.agent.n_steps % self.checkpoint_every == 0:
+        if self.checkpoint_path and self.checkpoint_every and \
+                self.agent.n_steps % self.checkpoint_every == 0:
             self.save_checkpoint()
 
     # -- trials ----------------------------------------------------------------------------
@@ -206,39 +223,67 @@ class LearnerNode(GraphNode):
                 self.agent.begin_trial()
                 self.trial = msg.trial
                 self.trial_began_after = self.last_stamp
+                self.at_trial_start = self.agent.get_state()
+            elif self.agent.n_steps != self.at_trial_start['record']['n_steps']:
+                self.begin_trial_again()
             return
         self.trial = msg.trial
         if not msg.truncated and not self.mated:
             self.learn_mating()
         self.finish_trial(msg.trial)
 
+    def begin_trial_again(self) -> None:
+        """The trial in progress placed again (module doc): back to the state at its START."""
+        self.agent.set_state(self.at_trial_start)
+        self.counters['replaced'] += 1
+        self.mated = False
+        self.pending_mating = None
+        self.trial_began_after = self.last_stamp   # results of the aborted run are old
+        self.last_decision = None
+        self.delayed.clear()
+        self.get_logger().warn(f'trial {self.trial} begins again from its start')
+
     def finish_trial(self, trial: int) -> None:
-        """Publish the books of ``trial`` and begin the next one."""
+        """Checkpoint, then publish the books of ``trial``; begin the next one."""
         books = self.agent.books()
         self.pending_mating = None
-        msg = TrialBooks(trial=trial, next_trial=trial + 1, mated=self.mated,
-                         reward=books['reward'], losses=books['losses'],
-                         learning_steps=books['learning_steps'],
-                         search_steps=books['search_steps'], attempts=books['attempts'],
-                         face=[int(v) for v in books['face'].ravel()])
-        msg.header.stamp = self.get_clock().now().to_msg()
+        fields = {'trial': trial, 'next_trial': trial + 1, 'mated': self.mated,
+                  'reward': books['reward'], 'losses': books['losses'],
+                  'learning_steps': books['learning_steps'],
+                  'search_steps': books['search_steps'], 'attempts': books['attempts'],
+                  'face': [int(v) for v in books['face'].ravel()],
+                  'stamp_ns': self.get_clock().now().nanoseconds}
         self.mated = False
         self.agent.begin_trial()
         self.trial = trial + 1
         self.trial_began_after = self.last_stamp
         self.delayed.clear()
-        self.trial_pub.publish(msg)
+        self.at_trial_start = self.agent.get_state()
+        self.last_books = fields
         if self.checkpoint_path:
             self.save_checkpoint()
+        self.trial_pub.publish(books_msg(fields))
 
     # -- housekeeping ----------------------------------------------------------------------
     def save_checkpoint(self) -> None:
-        checkpoint.save(self.agent, self.checkpoint_path)
+        """The agent now, with the books of the last ended trial (:func:`books_msg`)."""
+        checkpoint.save(self.agent, self.checkpoint_path,
+                        extra={'books': self.last_books} if self.last_books else None)
 
     def on_shutdown(self) -> None:
-        if self.checkpoint_path:
+        # with checkpoint_every 0 the checkpoint stays the start of the trial in progress:
+        # started again, the learner begins that trial again with the simulator
+        if self.checkpoint_path and self.checkpoint_every:
             self.save_checkpoint()
         super().on_shutdown()
+
+
+def books_msg(fields: dict) -> TrialBooks:
+    """The TrialBooks message of a trial's books as :meth:`LearnerNode.finish_trial` keeps
+    them (in the checkpoint too)."""
+    msg = TrialBooks(**{k: v for k, v in fields.items() if k != 'stamp_ns'})
+    msg.header.stamp = ns_stamp(int(fields['stamp_ns']))
+    return msg
 
 
 def _descriptor(text):

@@ -14,6 +14,18 @@ starts once every link of a step is up, ``trial_event_subscribers`` nodes listen
 ``recorder`` node is named, once it has subscribed to every topic of ``recorded_topics``.
 ``~/reset_trial`` (cr_interfaces/ResetTrial) aborts the running trial.
 
+Supervision (a node of the graph died and is started again; cr_bringup.graph_run): ``~/hold``
+(std_srvs/SetBool) ``true`` stops the trial in progress at once (no further step); ``false``
+lets the graph go on, and a trial that was stopped is *placed again*: a second START of the
+same trial, the robots placed as at its start, the same draws (the step and frame indices it
+began with), sim time going on forward; the learners go back to their state at its first START
+(cr_learner.learner_node), so the trial runs as it would have. Each is counted
+(``replaced`` on /diagnostics). With ``state_file`` set, the simulator writes where it is (the
+trial, its draw indices, sim time) at every START and END; started again with
+``resume:=true`` it goes on from there: a trial in progress is placed again, an ended one's END
+is sent again (until both learners' books are in), and sim time starts past anything the dead
+simulator could have stamped (the trial's start + ``trial.max_steps`` + 2 steps).
+
 Two modes (parameter ``mode``), two small classes over the same shell, the node's
 ``timekeeper``:
 
@@ -37,7 +49,9 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
 """
 from __future__ import annotations
 
+import json
 import math
+import os
 import sys
 import time
 from collections import deque
@@ -54,6 +68,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from std_srvs.srv import SetBool
 
 from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                             int_param, ns_stamp, param, run, stamp_ns)
@@ -121,6 +136,9 @@ class SimulatorNode(GraphNode):
         recorded = self.get_parameter_or('recorded_topics', None)
         self.recorded_topics = [t for t in (recorded.value if recorded is not None else None)
                                 or [] if t] if self.recorder else []
+        self.state_file = param(self, 'state_file', '',
+                                "where the simulator writes where it is ('' = nowhere)")
+        resume = param(self, 'resume', False, 'go on from state_file when it exists')
         self.camera_phase = config['control.receiver_phase']
         task = config.task('rendered')
         self.sim = Simulator(task, seed, experiment, trials)
@@ -129,7 +147,7 @@ class SimulatorNode(GraphNode):
         self.ns = [r.rstrip('/') for r in robots]
         self.frame_ids = [f'{n.strip("/")}/camera' for n in self.ns]
         self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'ir_relayed': 0,
-                         'ir_dropped': 0, 'stale': 0, 'rejected_command': 0}
+                         'ir_dropped': 0, 'stale': 0, 'rejected_command': 0, 'replaced': 0}
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.image_pubs = [self.create_publisher(Image, f'{n}/camera/image_raw', STEP_QUEUE)
                            for n in self.ns]
@@ -149,8 +167,11 @@ class SimulatorNode(GraphNode):
             self.create_subscription(TrialBooks, f'{n}/learner/trial',
                                      lambda m, i=i: self.on_books(i, m), LATCHED)
         self.create_service(ResetTrial, '~/reset_trial', self.on_reset_trial)
+        self.create_service(SetBool, '~/hold', self.on_hold)
 
-        self.phase = 'starting'    # starting -> running <-> between_trials -> finished
+        # starting -> running <-> between_trials -> finished; running -> held -> running
+        self.phase = 'starting'
+        self.held = False
         self.done = False
         self.exit_code = 0
         self.ended_trial = -1
@@ -158,6 +179,14 @@ class SimulatorNode(GraphNode):
         self.create_timer(0.05, self.on_tick, clock=self.wall)
         #: how time advances: Lockstep or Realtime (module doc)
         self.timekeeper = (Lockstep if self.mode == 'lockstep' else Realtime)(self)
+        self.resumed = None
+        if resume and self.state_file and os.path.exists(self.state_file):
+            with open(self.state_file) as f:
+                self.resumed = json.load(f)
+            self.counters['replaced'] = int(self.resumed.get('replaced', 0))
+            self.timekeeper.set_clock(int(self.resumed['clock_ns'])
+                                      + (self.sim.max_steps + 2) * STEP_NS)
+            self.get_logger().info(f'resuming from {self.state_file}: {self.resumed}')
 
     # -- start-up: wait until both robots' nodes are there -----------------------------------
     def graph_ready(self) -> bool:
@@ -190,14 +219,23 @@ class SimulatorNode(GraphNode):
                    for e in self.get_subscriptions_info_by_topic(topic))
 
     def on_tick(self) -> None:
-        """Wall-clock housekeeping: the start, and the END of a trial sent again while a
-        learner's books of it are missing (a learner restarted, or the END was lost)."""
+        """Wall-clock housekeeping: the start, a trial placed again after a hold, and the END
+        of a trial sent again while a learner's books of it are missing (a learner restarted,
+        or the END was lost)."""
+        if self.held:
+            return
         if self.phase == 'starting':
             if self.graph_ready():
                 self.get_logger().info(
                     f'graph ready after {time.monotonic() - self.started_wall:.1f} s; '
                     f'{self.mode} mode, {self.sim.trials or "unlimited"} trials')
-                self.begin_trial()
+                if self.resumed is not None:
+                    self.resume()
+                else:
+                    self.begin_trial()
+        elif self.phase == 'interrupted':
+            if self.graph_ready():
+                self.replace_trial('the graph went on after a hold')
         elif self.phase == 'between_trials':
             waited = time.monotonic() - self.end_sent_wall
             if waited > self.retransmit_after * (1 + self.end_retransmits):
@@ -209,10 +247,77 @@ class SimulatorNode(GraphNode):
     # -- trials ------------------------------------------------------------------------------
     def begin_trial(self) -> None:
         self.sim.begin_trial()
+        self.start_running()
+
+    def start_running(self) -> None:
+        """Announce the trial the simulator is at (START) and run it."""
+        self.save_state('running', **self.sim.counters())
         self.event_pub.publish(TrialEvent(header=self.header(), kind=TrialEvent.START,
                                           trial=self.sim.trial))
         self.phase = 'running'
         self.start_trial()
+
+    def replace_trial(self, why: str) -> None:
+        """Begin the trial in progress again from its start (module doc), counted."""
+        self.counters['replaced'] += 1
+        self.get_logger().warn(f'trial {self.sim.trial} placed again: {why}')
+        self.sim.replace_trial()
+        self.timekeeper.replace()
+        self.start_running()
+
+    def resume(self) -> None:
+        """Go on from the state a simulator before this one wrote (module doc)."""
+        state, self.resumed = self.resumed, None
+        if state['phase'] == 'running':
+            self.sim.restore(state['trial'], state['step'], state['frames'])
+            self.timekeeper.replace()
+            self.counters['replaced'] += 1
+            self.get_logger().warn(f'trial {self.sim.trial} placed again: the simulator was '
+                                   'started again')
+            self.start_running()
+            return
+        self.sim.restore(state['trial'], state['step'], state['frames'], begin=False)
+        self.counters['trials'] = int(state.get('trials', state['trial'] + 1))
+        self.ended_trial = self.sim.trial
+        self.end_event = TrialEvent(header=self.header(), kind=TrialEvent.END,
+                                    trial=self.sim.trial, steps=int(state['steps']),
+                                    truncated=bool(state['truncated']))
+        self.phase = 'between_trials'
+        self.event_pub.publish(self.end_event)
+        self.end_sent_wall = time.monotonic()
+        self.end_retransmits = 0
+        self.maybe_begin_next_trial()
+
+    def on_hold(self, request, response):
+        """``true``: stop the trial in progress and begin no step or trial; ``false``: go on
+        (a stopped trial is placed again once the graph is ready)."""
+        if request.data and not self.held:
+            self.held = True
+            if self.phase == 'running':
+                self.stop_trial()
+                self.phase = 'interrupted'
+            self.get_logger().warn(f'held ({self.phase}, trial {self.sim.trial})')
+        elif not request.data and self.held:
+            self.held = False
+            self.get_logger().info(f'released ({self.phase}, trial {self.sim.trial})')
+            if self.phase == 'between_trials':
+                self.maybe_begin_next_trial()
+        response.success = True
+        response.message = f'{self.phase}, trial {self.sim.trial}'
+        return response
+
+    def save_state(self, phase: str, **values) -> None:
+        """Write where the simulator is to ``state_file`` (atomically; a process killed
+        outright leaves the last one whole)."""
+        if not self.state_file:
+            return
+        state = {'phase': phase, 'clock_ns': self.timekeeper.clock_ns(),
+                 'trials': self.counters['trials'], 'replaced': self.counters['replaced'],
+                 **values}
+        tmp = f'{self.state_file}.tmp'
+        with open(tmp, 'w') as f:
+            json.dump(state, f)
+        os.replace(tmp, self.state_file)
 
     def end_trial(self, truncated: bool) -> None:
         self.counters['trials'] += 1
@@ -220,6 +325,8 @@ class SimulatorNode(GraphNode):
         trial, steps = self.sim.trial, self.sim.trial_steps
         self.end_event = TrialEvent(header=self.header(), kind=TrialEvent.END, trial=trial,
                                     steps=steps, truncated=truncated)
+        self.save_state('between_trials', trial=trial, step=self.sim.step,
+                        frames=list(self.sim.frames), steps=steps, truncated=truncated)
         self.event_pub.publish(self.end_event)
         self.end_sent_wall = time.monotonic()
         self.end_retransmits = 0
@@ -233,6 +340,8 @@ class SimulatorNode(GraphNode):
         self.maybe_begin_next_trial()
 
     def maybe_begin_next_trial(self) -> None:
+        if self.held:
+            return
         if self.sim.finished:
             if all(b is not None and b.next_trial > self.ended_trial for b in self.books):
                 self.phase = 'finished'
@@ -348,6 +457,19 @@ class Lockstep:
     def stamp(self):
         return ns_stamp(self.step_ns)
 
+    def clock_ns(self) -> int:
+        return self.step_ns
+
+    def set_clock(self, ns: int) -> None:
+        self.step_ns = int(ns)
+
+    def replace(self) -> None:
+        """Before a trial is placed again: a new stamp for its first step, and the receiver's
+        matings so far are not this trial's."""
+        self.open = False
+        self.step_ns += STEP_NS
+        self.matings_before = self.matings
+
     def start_trial(self) -> None:
         self.start_step()
 
@@ -403,9 +525,12 @@ class Lockstep:
 
     def on_ir_status(self, i: int, msg: IrStatus) -> None:
         if msg.epoch != self.epochs[i]:
-            self.epochs[i] = msg.epoch          # a (re)started IR link counts from 0
+            # a restarted IR link counts from 0; one seen for the first time (this simulator
+            # was started again) has counted matings before
+            first = self.epochs[i] is None
+            self.epochs[i] = msg.epoch
             if i == RECEIVER:
-                self.matings_before = self.matings = 0
+                self.matings_before = self.matings = msg.matings if first else 0
         if i == RECEIVER:
             self.matings = max(self.matings, msg.matings)
         if not self.of_this_step(msg):
@@ -473,6 +598,15 @@ class Realtime:
     def publish_clock(self) -> None:
         sim_ns = int((time.monotonic_ns() - self.wall_start) * self.factor)
         self.clock_pub.publish(ClockMsg(clock=ns_stamp(sim_ns)))
+
+    def clock_ns(self) -> int:
+        return int((time.monotonic_ns() - self.wall_start) * self.factor)
+
+    def set_clock(self, ns: int) -> None:
+        self.wall_start = time.monotonic_ns() - int(ns / self.factor)
+
+    def replace(self) -> None:
+        self.stop_trial()
 
     def stamp(self):
         return self.node.get_clock().now().to_msg()
@@ -599,3 +733,4 @@ def main(args=None):
 
 if __name__ == '__main__':
     sys.exit(main())
+

@@ -43,6 +43,7 @@ class Simulator:
         self.trial_steps = 0       #: sender frames of the trial in progress
         self.step = 0              #: sender frames since the start (the IR channel's index)
         self.frames = [0, 0]       #: each robot's frames since the start (its camera's index)
+        self._at_trial_start = (0, [0, 0])
         self._scratch = (np.zeros((3, 4)), np.zeros((2, 5)), np.zeros(2, dtype=np.int64))
 
     # -- trials -------------------------------------------------------------------------------
@@ -51,10 +52,32 @@ class Simulator:
         trial index), or at ``poses`` (2 x 3) when given."""
         self.trial += 1
         self.trial_steps = 0
+        self._at_trial_start = (self.step, list(self.frames))
         if poses is not None:
             self.world.set_poses(poses)
         else:
             self.world.reset(self.seed, self.experiment, self.trial)
+
+    def counters(self) -> dict:
+        """Where the draws are: the trial in progress and, at its start, the step and frame
+        indices (what :meth:`restore` takes)."""
+        step, frames = self._at_trial_start
+        return {'trial': self.trial, 'step': step, 'frames': list(frames)}
+
+    def restore(self, trial: int, step: int, frames, begin: bool = True) -> None:
+        """Be at the start of ``trial`` with the draw indices it began with (``begin``: the
+        robots placed as the trial places them), or just after it ended with these indices
+        (a simulator started again)."""
+        self.step, self.frames = int(step), [int(f) for f in frames]
+        self.trial = int(trial) - (1 if begin else 0)
+        if begin:
+            self.begin_trial()
+
+    def replace_trial(self) -> None:
+        """Abort the trial in progress and begin it again from its start: the same placement
+        and the same draws (the step and frame indices it began with)."""
+        step, frames = self._at_trial_start
+        self.restore(self.trial, step, frames)
 
     @property
     def at_step_cap(self) -> bool:
