@@ -325,6 +325,9 @@ class BagWriter:
         if compression not in ('zstd', 'lz4', ''):
             raise BagError(f'compression must be zstd, lz4 or empty, got {compression!r}')
         self.path.mkdir(parents=True, exist_ok=True)
+        from cr_bag.segments import free_reserve, make_reserve
+        self._free_reserve = free_reserve
+        make_reserve(self.path)    # room to close the bag, should the disk run full
         index = self.previous.next_index if self.previous is not None else 0
         self.file_name = f'{self.path.name}_{index}.mcap'
         self.prefixes = prefixes
@@ -412,6 +415,7 @@ class BagWriter:
         """Write the summary and metadata.yaml; the bag is then complete. Idempotent."""
         if self.closed:
             return self.metadata()
+        self._free_reserve(self.path)
         meta = self.metadata()
         self._mcap.flush()  # the last chunk first: the metadata record follows the data
         self._mcap.add_metadata('rosbag2', {'serialized_metadata': _dump(meta)})

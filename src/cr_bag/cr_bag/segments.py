@@ -16,6 +16,9 @@ of a split bag)::
   there, and its ``metadata.yaml`` lists the earlier files too.
 * :func:`close_bag` closes a bag whose recorder cannot go on (a full disk, no restart): every
   file sealed, ``metadata.yaml`` written. The bag is then closed and readable.
+* A writer keeps :data:`RESERVE_BYTES` of disk in a hidden file of the bag directory
+  (:func:`make_reserve`) and gives it back when the bag is closed (:func:`free_reserve`), so
+  a bag can still be closed -- footer and ``metadata.yaml`` -- after the disk ran full.
 
 ROS-free, like :mod:`cr_bag.bag`.
 """
@@ -33,6 +36,30 @@ _OP_FOOTER = 0x02
 _OP_DATA_END = 0x0F
 _RECORD = struct.Struct('<BQ')             # opcode, content length
 _MAGIC = bag.MCAP_MAGIC
+
+
+#: The hidden file of disk space kept for closing the bag, and its size.
+RESERVE_NAME = '.cr_bag_reserve'
+RESERVE_BYTES = 256 * 1024
+
+
+def make_reserve(path: str | os.PathLike) -> bool:
+    """Keep :data:`RESERVE_BYTES` of disk in the bag directory (False when there is no room)."""
+    reserve = Path(path) / RESERVE_NAME
+    try:
+        with open(reserve, 'wb') as f:
+            f.write(b'\0' * RESERVE_BYTES)      # real blocks, not a sparse file
+            f.flush()
+            os.fsync(f.fileno())
+        return True
+    except OSError:
+        reserve.unlink(missing_ok=True)
+        return False
+
+
+def free_reserve(path: str | os.PathLike) -> None:
+    """Give the reserved disk back (before the bag is closed)."""
+    (Path(path) / RESERVE_NAME).unlink(missing_ok=True)
 
 
 def file_index(path: Path) -> int:
@@ -107,6 +134,7 @@ class Continuation:
         """Seal every unfinished file of the bag at ``path`` and read what the files hold. A
         ``metadata.yaml`` found there is removed (the next close writes it anew)."""
         path = Path(path)
+        free_reserve(path)
         cont = cls(path)
         meta_path = path / bag.METADATA_FILE
         closed = meta_path.is_file()

@@ -13,15 +13,42 @@ the launcher refuses before it starts anything. It follows ``/trial_event`` and 
 books with a progress bar, and when the simulator has run the trials it stops every process
 (SIGINT, then SIGTERM, then SIGKILL: no orphans). Ctrl-C stops them the same way.
 
+Supervision (``--max-restarts``, default 5 per node; 0 = none): a node that dies is started
+again and the graph goes on with the trial it was in, placed again from its start
+(:mod:`cr_bringup.graph_run`): learners from their checkpoint, the simulator from its state
+file, the recorder in the next file of the same bag. Restarts and trials placed again are
+printed and kept in ``summary.json`` (``supervision``).
+
+Every stop keeps every finished trial. Ctrl-C (SIGINT), SIGTERM (``timeout``, systemd), a
+node that fails for good, ``--timeout`` and a full disk all stop every node the same way
+(SIGINT, then SIGTERM, then SIGKILL; further signals meanwhile are ignored, so the stop is
+never cut short), leave the bag closed and readable (a bag whose recorder died is sealed:
+``cr_bag.segments.close_bag``) and write the results of the finished trials; a failure names
+its cause in one line (``simulator exited with code -9 (SIGKILL)``, ``... No space left on
+device``), also in ``summary.json`` (``stop``).
+
 The run folder (``--out``, default ``runs/graph__<conditions>__seed<seed>__<time>``) holds the
 results in the one schema of ``cr_study.results`` (``trials.csv``, ``summary.json``, the
-figures), then per condition the bag, the nodes' logs, parameters and checkpoints. The exit
-code is 0 when every node ran and stopped cleanly, 1 when a node failed (its log is printed)
-or a bag exists, 130 on Ctrl-C.
+figures), then per condition the bag, the nodes' logs, parameters and checkpoints.
+
+Exit codes:
+
+===  =====================================================================================
+0    every trial ran and every node stopped cleanly (restarted nodes included)
+1    a node failed and could not be restarted (or did not stop cleanly), or a bag exists
+2    the configuration or the command line is refused (nothing was started)
+3    ``--timeout`` reached
+4    a full disk (``No space left on device``)
+130  SIGINT (Ctrl-C)
+143  SIGTERM
+===  =====================================================================================
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
+import signal
 import sys
 import time
 from pathlib import Path
@@ -29,19 +56,86 @@ from typing import Optional
 
 import numpy as np
 
-from cr_bag.bag import BagReader, bag_files_in, format_summary
+from cr_bag.bag import BagError, BagReader, bag_files_in, format_summary
+from cr_bag.segments import close_bag
 from cr_bringup.graph import MODES, graph_nodes
-from cr_bringup.graph_run import GraphRun, NodeFailed
+from cr_bringup.graph_run import NO_SPACE, GraphRun, NodeFailed, TimedOut
 from cr_common.processes import claim_domain_id
 from cr_sim.config import Config, load
 from cr_study import results as results_mod
+from cr_sim.trial import TRIAL_DTYPE
 from cr_study.batch import CONDITIONS
 
 USE_MACROS = {'macros': True, 'no_macros': False}
+#: Exit codes (module doc), by the kind of stop.
+EXIT = {'completed': 0, 'node_failed': 1, 'configuration': 2, 'timeout': 3, 'no_space': 4,
+        'SIGINT': 130, 'SIGTERM': 143}
 
 
 class BagExists(RuntimeError):
     """A condition's bag directory already holds a bag."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM reached the launcher (``signum``)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class RunStopped(RuntimeError):
+    """A condition's run ended before all its trials: ``kind`` (a key of :data:`EXIT`),
+    ``cause`` (one line) and the ``records`` (1, T) of the trials that did finish."""
+
+    def __init__(self, kind: str, cause: str, records: np.ndarray, detail: str = ''):
+        super().__init__(cause)
+        self.kind, self.cause, self.records, self.detail = kind, cause, records, detail
+
+
+class StopSignals:
+    """SIGINT and SIGTERM as :class:`Interrupted`, once: a later signal (also one that comes
+    while :meth:`deferred` holds) is only noted, so stopping the nodes is never cut short."""
+
+    def __init__(self):
+        self.signum = None
+        self._raising = True
+        self._previous = {}
+
+    def install(self) -> 'StopSignals':
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def uninstall(self) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    def _on_signal(self, signum, frame):
+        if self.signum is None:
+            self.signum = signum
+            if self._raising:
+                raise Interrupted(signum)
+        print(f'experiment: {signal.Signals(signum).name}: stopping the nodes already',
+              file=sys.stderr, flush=True)
+
+    @contextlib.contextmanager
+    def deferred(self):
+        """A signal within is noted, not raised (the caller checks :attr:`signum` after)."""
+        raising, self._raising = self._raising, False
+        try:
+            yield
+        finally:
+            self._raising = raising
+
+    def check(self) -> None:
+        """Raise Interrupted if a signal was noted."""
+        if self.signum is not None:
+            raise Interrupted(self.signum)
+
+
+#: The launcher's stop signals (run_condition defers them while it stops the nodes).
+STOP = StopSignals()
 
 
 def bag_dir(out: Path, condition: str) -> Path:
@@ -62,14 +156,18 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   record: bool = False, record_topics=(), progress: bool = True,
                   timeout: float = 0.0, params_file: Optional[Path] = None,
                   config: Optional[Config] = None, experiment: int = 0, on_record=None,
-                  problems: Optional[list] = None, real_time_factor: float = 1.0) -> np.ndarray:
+                  problems: Optional[list] = None, real_time_factor: float = 1.0,
+                  max_restarts: int = 0, report: Optional[dict] = None) -> np.ndarray:
     """Run one condition's graph until ``trials`` trials have ended: its records (1, T).
 
-    NodeFailed if a node fails. ``record``: to :func:`bag_dir` (``record_topics``: exact
-    names, empty = all); an existing bag raises BagExists before anything starts. ``timeout``
-    (s, 0 = none) bounds the whole run. A node that did not stop cleanly *after* the run
-    completed is appended to ``problems`` when it is given (the results stand), else raises
-    NodeFailed."""
+    ``record``: to :func:`bag_dir` (``record_topics``: exact names, empty = all); an existing
+    bag raises BagExists before anything starts. ``timeout`` (s, 0 = none) bounds the whole
+    run. ``max_restarts``: per node (supervision, cr_bringup.graph_run). Any stop before the
+    end -- a node that failed for good, the timeout, SIGINT/SIGTERM (:class:`Interrupted`,
+    with :data:`STOP` installed) -- stops every node, closes the bag and raises
+    :class:`RunStopped` with the finished trials. A node that did not stop cleanly *after*
+    the run completed is appended to ``problems`` when it is given (the results stand), else
+    raises NodeFailed. ``report`` gets the restarts, the trials placed again and the bag."""
     if record:
         check_no_bag(out, [condition])
     run_dir = out / condition
@@ -88,22 +186,59 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
         if on_record is not None:
             on_record(record)
 
-    run = GraphRun(specs, run_dir, params_file, on_record=on_trial)
-    finished = False
+    run = None
+    stop = None
     try:
+        STOP.check()
+        run = GraphRun(specs, run_dir, params_file, on_record=on_trial,
+                       max_restarts=max_restarts)
         run.wait_finished(timeout)
-        finished = True
+    except TimedOut as err:
+        stop = ('timeout', err.cause, '')
+    except NodeFailed as err:
+        stop = ('no_space' if NO_SPACE in str(err) else 'node_failed', err.cause, str(err))
+    except Interrupted as err:
+        stop = (signal.Signals(err.signum).name, f'{signal.Signals(err.signum).name} '
+                f'received', '')
     finally:
-        bar.close()
-        try:
-            run.close(check=finished)
-        except NodeFailed as err:
-            if problems is None:
-                raise
-            problems.append(f'{condition}: {err}')
-            print(f'experiment: WARNING: {condition}: the run completed, but {err}',
-                  file=sys.stderr)
-    return run.record_array()
+        with STOP.deferred():
+            bar.close()
+            if run is not None:
+                try:
+                    run.close(check=stop is None)
+                except NodeFailed as err:
+                    if problems is None:
+                        raise
+                    problems.append(f'{condition}: {err.cause}')
+                    print(f'experiment: WARNING: {condition}: the run completed, but '
+                          f'{err.cause}', file=sys.stderr)
+            if record:
+                bag_note = _close_bag(bag_dir(out, condition))
+                if report is not None:
+                    report['bag'] = bag_note
+    records = run.record_array() if run is not None else np.zeros((1, 0), TRIAL_DTYPE)
+    if report is not None and run is not None:
+        report.update(restarts=list(run.restarts), replaced=run.replaced,
+                      trials_finished=int(records.shape[1]))
+    if stop is not None:
+        raise RunStopped(stop[0], stop[1], records, stop[2])
+    if records.shape[1] < trials:
+        raise RunStopped('node_failed', f'the simulator ended after {records.shape[1]} of '
+                         f'{trials} trials', records)
+    return records
+
+
+def _close_bag(path: Path) -> str:
+    """Close a bag whose recorder died (seal it, write metadata.yaml); what happened."""
+    if not bag_files_in(path) or (path / 'metadata.yaml').is_file():
+        return 'closed' if bag_files_in(path) else 'none'
+    try:
+        close_bag(path)
+        return 'sealed after its recorder died'
+    except (OSError, BagError) as err:
+        print(f'experiment: the bag {path} could not be closed: {err}; '
+              f'`cr_bag reindex {path}` recovers it', file=sys.stderr)
+        return f'not closed: {err}'
 
 
 def _progress_bar(total: int, condition: str, enabled: bool):
@@ -154,6 +289,8 @@ def parse_args(argv=None):
     p.add_argument('--record-topics', nargs='+', default=[], metavar='TOPIC',
                    help='topics to record (exact names; default: every topic)')
     p.add_argument('--timeout', type=float, default=0.0, help='s per condition (0 = none)')
+    p.add_argument('--max-restarts', type=_non_negative, default=5, metavar='N',
+                   help='a node that dies is started again, at most N times (5; 0 = never)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     args = p.parse_args(argv)
@@ -184,7 +321,7 @@ def main(argv=None) -> int:
         graph_nodes(mode=args.mode, config=config)
     except ValueError as err:
         print(f'experiment: configuration: {err}', file=sys.stderr)
-        return 2
+        return EXIT['configuration']
     domain, _lock = claim_domain_id()
     print(f'experiment: {args.trials} {args.mode} trials per condition ({", ".join(args.conditions)}), '
           f'seed {args.seed}, experiment {args.experiment}, ROS_DOMAIN_ID={domain}, '
@@ -195,45 +332,104 @@ def main(argv=None) -> int:
             check_no_bag(args.out, args.conditions)
         except BagExists as err:
             print(f'experiment: {err}', file=sys.stderr)
-            return 1
+            return EXIT['node_failed']
+    STOP.install()
+    try:
+        return _run(args, config, record)
+    finally:
+        STOP.uninstall()
+
+
+def _run(args, config: Config, record: bool) -> int:
     runs: dict[str, tuple] = {}
     problems: list[str] = []
-    code = 0
+    supervision: dict[str, dict] = {}
+    stopped = None
     t0 = time.monotonic()
-    try:
-        for condition in args.conditions:
-            tc = time.monotonic()
+    for condition in args.conditions:
+        if STOP.signum is not None:
+            name = signal.Signals(STOP.signum).name
+            stopped = RunStopped(name, f'{name} received', np.zeros((1, 0), TRIAL_DTYPE))
+            break
+        tc = time.monotonic()
+        report: dict = {}
+        supervision[condition] = report
+        try:
             records = run_condition(
                 condition, args.trials, args.seed, args.mode, args.out, record=record,
                 record_topics=args.record_topics, progress=not args.no_progress,
                 timeout=args.timeout, params_file=args.params_file,
                 config=config, experiment=args.experiment, problems=problems,
-                real_time_factor=args.real_time_factor)
+                real_time_factor=args.real_time_factor, max_restarts=args.max_restarts,
+                report=report)
+        except RunStopped as err:
+            stopped, records = err, err.records
+        if records.shape[1]:
             runs[condition] = (args.seed, [args.experiment], records)
+        with STOP.deferred():
             steps = int(records['steps'].sum())
-            print(f'{condition}: {records.shape[1]} trials, {steps} steps in '
+            print(f'{condition}: {records.shape[1]} of {args.trials} trials, {steps} steps in '
                   f'{time.monotonic() - tc:.1f} s wall', flush=True)
-            if record:
-                info = BagReader(bag_dir(args.out, condition)).info()
-                print(f'{condition}: bag {format_summary(info)}', flush=True)
-    except NodeFailed as err:
-        print(f'experiment: FAILED: {err}', file=sys.stderr)
-        code = 1
-    except KeyboardInterrupt:
-        print('experiment: interrupted; every node was stopped', file=sys.stderr)
-        code = 130
+            if report.get('restarts'):
+                print(f'{condition}: {len(report["restarts"])} node restart(s) ('
+                      + ', '.join(f'{r["node"]} in trial {r["trial"]}' for r in report['restarts'])
+                      + f'), {report["replaced"]} trial(s) placed again', flush=True)
+            if record and report.get('bag') not in (None, 'none'):
+                try:
+                    info = BagReader(bag_dir(args.out, condition)).info()
+                    print(f'{condition}: bag {format_summary(info)}', flush=True)
+                except BagError as err:
+                    print(f'{condition}: bag unreadable: {err}', file=sys.stderr)
+        if stopped is not None:
+            break
+    with STOP.deferred():
+        code = _report(args, config, runs, supervision, stopped, problems)
+        print(f'total {time.monotonic() - t0:.1f} s')
+    return code
+
+
+def _report(args, config, runs, supervision, stopped, problems) -> int:
+    """Write the results of the finished trials; print why the run stopped; the exit code."""
+    code = EXIT['completed']
+    stop = {'kind': 'completed', 'cause': ''}
+    if stopped is not None:
+        code = EXIT[stopped.kind]
+        stop = {'kind': stopped.kind, 'cause': stopped.cause}
+        if stopped.kind in ('SIGINT', 'SIGTERM'):
+            print(f'experiment: interrupted ({stopped.cause}); every node was stopped',
+                  file=sys.stderr)
+        else:
+            print(f'experiment: FAILED: {stopped.cause}', file=sys.stderr)
+            detail = stopped.detail.split('\n', 1)[1:] if stopped.detail else []
+            if detail and detail[0].strip():
+                print(detail[0], file=sys.stderr)
     if runs:
         run = {'kind': 'graph', 'seed': args.seed, 'experiments': [args.experiment],
                'settings': {k: str(v) for k, v in vars(args).items()},
                'config': config.to_dict()}
-        summary = results_mod.write_run(str(args.out), runs, run, n_boot=200)
-        print_summary(summary)
-        print(f'\nwritten: ' + ', '.join(str(p) for p in summary['files'].values()))
+        extra = {'stop': stop, 'supervision': supervision}
+        summary = None
+        for plots in (True, False):        # a full disk: the tables without the figures
+            try:
+                summary = results_mod.write_run(str(args.out), runs, run, n_boot=200,
+                                                extra=extra, plots=plots)
+                break
+            except OSError as err:
+                print(f'experiment: the results could not be written to {args.out}'
+                      f'{"" if plots else " (without figures)"}: {err}', file=sys.stderr)
+                failure = err
+        if summary is not None:
+            print_summary(summary)
+            print('\nwritten: ' + ', '.join(str(p) for p in summary['files'].values()))
+        else:
+            code = code or EXIT['no_space' if failure.errno == errno.ENOSPC
+                                else 'node_failed']
+    elif stopped is not None:
+        print('experiment: no trial finished; nothing to write', file=sys.stderr)
     if problems and code == 0:
         print(f'experiment: {len(problems)} node(s) did not stop cleanly (see above): exit 1',
               file=sys.stderr)
-        code = 1
-    print(f'total {time.monotonic() - t0:.1f} s')
+        code = EXIT['node_failed']
     return code
 
 
