@@ -204,6 +204,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
         with STOP.deferred():
             bar.close()
             if run is not None:
+                if stop is not None:
+                    run.drain()
                 try:
                     run.close(check=stop is None)
                 except NodeFailed as err:
@@ -364,8 +366,7 @@ def _run(args, config: Config, record: bool) -> int:
                 report=report)
         except RunStopped as err:
             stopped, records = err, err.records
-        if records.shape[1]:
-            runs[condition] = (args.seed, [args.experiment], records)
+        runs[condition] = (args.seed, [args.experiment], records)   # also none finished
         with STOP.deferred():
             steps = int(records['steps'].sum())
             print(f'{condition}: {records.shape[1]} of {args.trials} trials, {steps} steps in '

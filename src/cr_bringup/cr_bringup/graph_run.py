@@ -26,6 +26,7 @@ whose message names the cause (``cr_common.processes.exit_cause``).
 """
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -72,6 +73,8 @@ RESTART_TOGETHER = ('ir_link',)
 NO_SPACE = 'No space left on device'
 #: s a restarted node has to come up (its endpoints seen) before the run fails.
 READY_TIMEOUT = 120.0
+#: Bytes free below which the run folder counts as full.
+FULL_BELOW = 64 * 1024
 
 
 def start_graph(group: ProcessGroup, specs: Sequence[NodeSpec], run_dir: Path,
@@ -228,11 +231,23 @@ class GraphRun:
 
     def restartable(self, name: str, code: int, log: str) -> bool:
         return (self.max_restarts > 0 and code != 2 and NO_SPACE not in log
+                and not self.disk_full()
                 and sum(r['node'] == name for r in self.restarts) < self.max_restarts)
+
+    def disk_full(self) -> bool:
+        """The run folder's file system has no room left (a node's log may then say nothing:
+        it could not be written either)."""
+        try:
+            st = os.statvfs(self.run_dir)
+        except OSError:
+            return False
+        return st.f_bavail * st.f_frsize < FULL_BELOW
 
     def _failure(self, name: str, code: int) -> NodeFailed:
         log = self.group.last_run_log(name)
         cause = exit_cause(name, code, log)
+        if NO_SPACE not in cause and self.disk_full():
+            cause += f': {NO_SPACE} (the file system of {self.run_dir} is full)'
         return NodeFailed(f'{cause}\n(during the run; the end of its log:)\n{log[-3000:]}', cause)
 
     def recover(self, failed: dict[str, int], deadline: Optional[float] = None) -> None:
@@ -271,7 +286,13 @@ class GraphRun:
                         dead.setdefault(n, {}).setdefault(key, set()).update(gids)
                     dead.setdefault(n, {})
                     self._stop_one(n)
-                    self._restart(n)
+                    try:
+                        self._restart(n)
+                    except OSError as err:
+                        if held:
+                            self._hold(False)
+                        cause = f'{cause}, and it could not be started again: {err}'
+                        raise NodeFailed(cause, cause) from None
                     now.add(n)
             # until every restarted node is up (its own endpoints on its topics), or one dies
             end = time.monotonic() + READY_TIMEOUT
@@ -335,6 +356,13 @@ class GraphRun:
             self.executor.spin_once(timeout_sec=0.05)
         end = time.monotonic() + 0.5
         while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def drain(self, seconds: float = 2.0) -> None:
+        """Spin until every ended trial's records are in (the books follow the END), or for
+        ``seconds``: what a run that is being stopped still finished."""
+        end = time.monotonic() + seconds
+        while self.context.ok() and time.monotonic() < end and len(self.records) < len(self.ends):
             self.executor.spin_once(timeout_sec=0.05)
 
     def counter(self, node: str, key: str) -> float:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -213,9 +214,10 @@ class ProcessGroup:
         self.stop()
 
 
-#: Lines of a log that say why a process failed, most telling first.
-_CAUSE_PATTERNS = ('No space left on device', '[FATAL]', 'error:', 'Error:', 'Errno',
-                   'Traceback', '[ERROR]')
+#: What a log line that says why a process failed holds, most telling first.
+_CAUSE_PATTERNS = (re.compile(r'No space left on device'), re.compile(r'\[FATAL\]'),
+                   re.compile(r'^[A-Za-z_.]*(Error|Exception)\b.*:'), re.compile(r'error:'),
+                   re.compile(r'\[ERROR\]'))
 
 
 def exit_cause(name: str, code: int, log: str = '') -> str:
@@ -230,10 +232,9 @@ def exit_cause(name: str, code: int, log: str = '') -> str:
             pass
     lines = [ln.strip() for ln in log.splitlines() if ln.strip()]
     for pattern in _CAUSE_PATTERNS:
-        hits = [ln for ln in lines if pattern in ln]
+        hits = [ln for ln in lines if pattern.search(ln)]
         if hits:
-            line = hits[-1] if pattern != 'Traceback' else lines[-1]
-            return f'{text}: {line[:300]}'
+            return f'{text}: {hits[-1][:300]}'
     return text
 
 

@@ -172,7 +172,8 @@ def condition_stats(d: ConditionData) -> dict:
             d, slice(max(0, d.trials - 100), d.trials))),
         'actions_per_mating_second_half': ci(claims_mod.actions_per_mating(
             d, slice(d.trials // 2, d.trials))),
-        'total_learning_time_s': ci(d.cum_learning_time[:, -1]),
+        'total_learning_time_s': ci(d.cum_learning_time[:, -1] if d.trials
+                                    else np.full(d.runs, np.nan)),
         # [angle bin][size bin], angle bins from -pi/2; None where no data
         'state_distribution_early': _grid(claims_mod.state_distribution(
             d, claims_mod.early_window(d))),

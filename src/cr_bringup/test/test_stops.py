@@ -1,0 +1,210 @@
+"""Every way the experiment launcher stops keeps every finished trial (real processes).
+
+Six launchers run at once, each in a ROS domain of its own (cr_common.processes), each stopped
+another way: SIGTERM (what ``timeout`` and systemd send) after two trials, SIGINT and
+``--timeout`` in the start-up, a simulator that refuses its parameters, a simulator killed
+outright with supervision off after two trials, and a full disk (a small tmpfs mounted as the
+run folder). Each must leave a closed, readable bag, a
+``trials.csv`` holding the trials the bag holds, a ``summary.json`` saying why the run stopped,
+the exit code of the module doc, and no node process behind.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from cr_bag import bag
+from cr_bag.cli import trial_records
+from cr_bringup.experiment import EXIT
+from cr_bringup.graph import default_params_file
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SEED = 9          #: short first trials (53, 16, 44 steps)
+#: tmpfs size of the full-disk run: the bag fills it after a few trials
+DISK = '800k'
+
+
+def processes_of(out: Path) -> dict[int, str]:
+    """pid -> command line of every process whose command line names ``out`` (the nodes)."""
+    found = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:
+            continue
+        if str(out) in cmdline and 'cr_bringup.experiment' not in cmdline:
+            found[int(entry.name)] = cmdline
+    return found
+
+
+def bag_trials(path: Path) -> list:
+    try:
+        return [int(r['trial']) for r in trial_records(bag.BagReader(path))]
+    except (bag.BagError, OSError):
+        return []
+
+
+class Launch:
+    """One launcher process, and the stop it gets when its simulator has begun ``after``
+    trials (both learners' books of the one before are in: the launcher has that trial)."""
+
+    def __init__(self, kind: str, out: Path, *extra: str, stop=None, after: int = 1,
+                 trials: int = 30):
+        self.kind, self.out, self.stop, self.after = kind, out, stop, after
+        self.stopped = False
+        self.log = out.parent / f'{kind}.log'
+        args = [sys.executable, '-m', 'cr_bringup.experiment', '--trials', str(trials),
+                '--seed', str(SEED), '--conditions', 'macros', '--out', str(out),
+                '--no-progress', *extra]
+        self.proc = subprocess.Popen(args, stdout=open(self.log, 'wb'),
+                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+
+    def due(self) -> bool:
+        if self.after == 0:
+            return (self.out / 'macros' / 'logs' / 'simulator.log').exists()
+        try:
+            text = (self.out / 'macros' / 'logs' / 'simulator.log').read_text(errors='replace')
+        except OSError:
+            return False
+        return f'trial {self.after - 1}: ' in text
+
+    def poll(self) -> bool:
+        """Act when it is time; True once the launcher has exited."""
+        if self.proc.poll() is not None:
+            return True
+        if self.stop is not None and not self.stopped and self.due():
+            self.stopped = True
+            self.stop(self)
+        return False
+
+    def result(self) -> dict:
+        code = self.proc.wait()
+        text = self.log.read_text(errors='replace')
+        rows = []
+        if (self.out / 'trials.csv').exists():
+            with open(self.out / 'trials.csv', newline='') as f:
+                rows = [int(r['trial']) for r in csv.DictReader(f)]
+        summary = {}
+        if (self.out / 'summary.json').exists():
+            summary = json.loads((self.out / 'summary.json').read_text())
+        path = self.out / 'macros' / 'bag'
+        return {'code': code, 'log': text, 'rows': rows, 'summary': summary,
+                'bag': path, 'bag_trials': bag_trials(path),
+                'orphans': processes_of(self.out)}
+
+
+def signal_launcher(sig):
+    return lambda launch: launch.proc.send_signal(sig)
+
+
+def kill_simulator(launch):
+    for pid, cmdline in processes_of(launch.out).items():
+        if '/cr_sim/simulator' in cmdline:
+            os.kill(pid, signal.SIGKILL)
+
+
+@pytest.fixture(scope='module')
+def stops(tmp_path_factory):
+    """The six runs, three of them to a finished trial and three stopped in their start-up."""
+    root = tmp_path_factory.mktemp('stops')
+    bad = yaml.safe_load(default_params_file().read_text())
+    bad['/simulator']['ros__parameters']['retransmit_after'] = 1000.0   # range 0.01..60
+    (root / 'bad.yaml').write_text(yaml.safe_dump(bad))
+    disk = root / 'disk'
+    disk.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={DISK}', 'tmpfs',
+                              str(disk)], capture_output=True).returncode == 0
+    launches = [
+        Launch('refused', root / 'refused', '--params-file', str(root / 'bad.yaml')),
+        Launch('sigint', root / 'sigint', stop=signal_launcher(signal.SIGINT), after=0),
+        Launch('timeout', root / 'timeout', '--timeout', '3'),
+        Launch('sigterm', root / 'sigterm', stop=signal_launcher(signal.SIGTERM), after=2),
+        Launch('killed', root / 'killed', '--max-restarts', '0', stop=kill_simulator,
+               after=2),
+    ]
+    if mounted:
+        launches.append(Launch('full_disk', disk / 'run', trials=300))
+    try:
+        end = time.monotonic() + 1200
+        while not all(launch.poll() for launch in launches) and time.monotonic() < end:
+            time.sleep(0.2)
+        results = {launch.kind: launch.result() for launch in launches}
+    finally:
+        for launch in launches:
+            if launch.proc.poll() is None:
+                launch.proc.kill()
+        if mounted:
+            subprocess.run(['umount', '-l', str(disk)])
+    return results
+
+
+def check_kept(result, kind: str, code: int) -> None:
+    """The exit code, no orphans, a closed bag, and the finished trials in trials.csv."""
+    assert result['code'] == code, result['log'][-3000:]
+    assert not result['orphans'], result['orphans']
+    if bag.bag_files_in(result['bag']):      # (a run stopped in its start-up may have none)
+        assert bag.BagReader(result['bag']).closed, result['log'][-3000:]
+    assert result['summary']['stop']['kind'] == kind
+    # trials.csv holds the trials the bag holds (the launcher may have seen one less)
+    assert result['rows'] == list(range(len(result['rows'])))
+    assert result['rows'] == result['bag_trials'][:len(result['rows'])]
+    assert len(result['bag_trials']) - len(result['rows']) <= 1
+
+
+def test_sigterm_stops_every_node_and_keeps_the_finished_trials(stops):
+    result = stops['sigterm']
+    check_kept(result, 'SIGTERM', EXIT['SIGTERM'])
+    assert len(result['rows']) >= 1, 'the signal came after a trial had finished'
+    assert 'interrupted (SIGTERM received)' in result['log']
+
+
+def test_sigint_in_the_start_up_stops_every_node(stops):
+    result = stops['sigint']
+    check_kept(result, 'SIGINT', EXIT['SIGINT'])
+    assert 'interrupted (SIGINT received)' in result['log']
+
+
+def test_a_simulator_killed_outright_is_named_and_the_finished_trials_kept(stops):
+    result = stops['killed']
+    check_kept(result, 'node_failed', EXIT['node_failed'])
+    assert result['rows']
+    assert 'FAILED: simulator exited with code -9 (SIGKILL)' in result['log']
+    assert 'the run completed' not in result['log']
+
+
+def test_a_simulator_that_refuses_its_parameters_fails_the_run(stops):
+    result = stops['refused']
+    assert result['code'] == EXIT['node_failed'], result['log'][-3000:]
+    assert not result['orphans']
+    assert "FAILED: simulator exited with code 2: [FATAL] invalid parameter 'retransmit_after'" \
+        in result['log']
+    assert 'the run completed' not in result['log']
+    assert result['rows'] == [] and result['summary']['stop']['kind'] == 'node_failed'
+
+
+def test_the_timeout_stops_the_run_and_keeps_the_finished_trials(stops):
+    result = stops['timeout']
+    check_kept(result, 'timeout', EXIT['timeout'])
+    assert 'FAILED: timed out after 3 s' in result['log']
+
+
+def test_a_full_disk_is_named_and_the_finished_trials_kept(stops):
+    if 'full_disk' not in stops:
+        pytest.skip('cannot mount a tmpfs here (needs root)')
+    result = stops['full_disk']
+    check_kept(result, 'no_space', EXIT['no_space'])
+    assert 'No space left on device' in result['summary']['stop']['cause']
+    assert 'FAILED: ' in result['log'] and 'No space left on device' in result['log']
+    assert result['rows'], 'the disk ran full after a trial had finished'
