@@ -10,94 +10,60 @@ of a split bag)::
 * :func:`seal_file` ends, in place, an MCAP file whose writer died: the file is cut after its
   last complete record and ended with a DataEnd record and a footer without a summary section
   (readers then scan it, as the MCAP spec allows). Nothing is copied, so a full disk only
-  needs room for the footer, after the cut-off bytes are freed.
-* :class:`Continuation` is what the files already in a bag directory hold (each unfinished one
-  sealed first): :class:`cr_bag.bag.BagWriter` with ``append=True`` starts the next file from
-  there, and its ``metadata.yaml`` lists the earlier files too.
-* :func:`close_bag` closes a bag whose recorder cannot go on (a full disk, no restart): every
+  needs room for the footer, after the cut-off bytes and the dead writer's reserve
+  (:data:`cr_bag.schema.RESERVE_FILE`) are freed.
+* :func:`continue_bag` is what :class:`cr_bag.writer.SequentialWriter` with ``append`` starts
+  from: every unfinished file sealed, and a :class:`~cr_bag.info.BagInfo` of what the files
+  already there hold (one :class:`~cr_bag.info.FileInformation` each); :func:`merge` adds the
+  new file's info to it, for the whole bag's metadata.
+* :func:`close_bag` closes a bag whose recorder cannot go on (killed with no restart): every
   file sealed, ``metadata.yaml`` written. The bag is then closed and readable.
-* A writer keeps :data:`RESERVE_BYTES` of disk in a hidden file of the bag directory
-  (:func:`make_reserve`) and gives it back when the bag is closed (:func:`free_reserve`), so
-  a bag can still be closed -- footer and ``metadata.yaml`` -- after the disk ran full.
 
-ROS-free, like :mod:`cr_bag.bag`.
+ROS-free, like the rest of :mod:`cr_bag`.
 """
 from __future__ import annotations
 
 import os
-import re
 import struct
-from dataclasses import dataclass, field
 from pathlib import Path
 
-from cr_bag import bag
+from cr_bag.info import (BagInfo, FileInformation, TopicInformation, file_index, mcap_files,
+                         read_metadata_yaml, write_metadata_yaml)
+from cr_bag.reader import open_bag
+from cr_bag.schema import MCAP_MAGIC, METADATA_FILE, RESERVE_FILE, BagError, TopicMetadata
 
 _OP_FOOTER = 0x02
 _OP_DATA_END = 0x0F
 _RECORD = struct.Struct('<BQ')             # opcode, content length
-_MAGIC = bag.MCAP_MAGIC
-
-
-#: The hidden file of disk space kept for closing the bag, and its size.
-RESERVE_NAME = '.cr_bag_reserve'
-RESERVE_BYTES = 256 * 1024
-
-
-def make_reserve(path: str | os.PathLike) -> bool:
-    """Keep :data:`RESERVE_BYTES` of disk in the bag directory (False when there is no room)."""
-    reserve = Path(path) / RESERVE_NAME
-    try:
-        with open(reserve, 'wb') as f:
-            f.write(b'\0' * RESERVE_BYTES)      # real blocks, not a sparse file
-            f.flush()
-            os.fsync(f.fileno())
-        return True
-    except OSError:
-        reserve.unlink(missing_ok=True)
-        return False
-
-
-def free_reserve(path: str | os.PathLike) -> None:
-    """Give the reserved disk back (before the bag is closed)."""
-    (Path(path) / RESERVE_NAME).unlink(missing_ok=True)
-
-
-def file_index(path: Path) -> int:
-    """The index of a bag file ``<name>_<index>.mcap`` (-1 when it has none)."""
-    m = re.search(r'_(\d+)\.mcap$', Path(path).name)
-    return int(m.group(1)) if m else -1
-
-
-def bag_files(path: Path) -> list[Path]:
-    """The ``.mcap`` files of a bag directory, in the order they were written."""
-    return sorted(Path(path).glob('*.mcap'), key=lambda f: (file_index(f), f.name))
+_FOOTER_CONTENT = 20                       # summary start, summary offset start, summary CRC
 
 
 def is_complete(path: Path) -> bool:
     """The file ends with an MCAP footer and the closing magic."""
     size = path.stat().st_size
-    if size < 2 * len(_MAGIC) + _RECORD.size + 20:
+    tail = len(MCAP_MAGIC) + _RECORD.size + _FOOTER_CONTENT
+    if size < len(MCAP_MAGIC) + tail:
         return False
     with open(path, 'rb') as f:
-        f.seek(size - len(_MAGIC) - _RECORD.size - 20)
+        f.seek(size - tail)
         opcode, length = _RECORD.unpack(f.read(_RECORD.size))
-        f.seek(size - len(_MAGIC))
-        return opcode == _OP_FOOTER and length == 20 and f.read() == _MAGIC
+        f.seek(size - len(MCAP_MAGIC))
+        return opcode == _OP_FOOTER and length == _FOOTER_CONTENT and f.read() == MCAP_MAGIC
 
 
 def seal_file(path: str | os.PathLike) -> bool:
     """End an unfinished MCAP file in place (module doc); False when it was complete already.
 
-    Raises :class:`cr_bag.bag.BagError` when the file is not MCAP, OSError when it cannot be
-    written (the error names the file)."""
+    Raises :class:`~cr_bag.schema.BagError` when the file is not MCAP, OSError when it cannot
+    be written."""
     path = Path(path)
     if is_complete(path):
         return False
     size = path.stat().st_size
     with open(path, 'r+b') as f:
-        if f.read(len(_MAGIC)) != _MAGIC:
-            raise bag.BagError(f'{path} is not an MCAP file')
-        end = offset = len(_MAGIC)
+        if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise BagError(f'{path} is not an MCAP file')
+        end = offset = len(MCAP_MAGIC)
         while offset + _RECORD.size <= size:
             f.seek(offset)
             opcode, length = _RECORD.unpack(f.read(_RECORD.size))
@@ -108,129 +74,114 @@ def seal_file(path: str | os.PathLike) -> bool:
         f.truncate(end)
         f.seek(end)
         f.write(_RECORD.pack(_OP_DATA_END, 4) + struct.pack('<I', 0)
-                + _RECORD.pack(_OP_FOOTER, 20) + struct.pack('<QQI', 0, 0, 0) + _MAGIC)
+                + _RECORD.pack(_OP_FOOTER, _FOOTER_CONTENT) + struct.pack('<QQI', 0, 0, 0)
+                + MCAP_MAGIC)
         f.flush()
         os.fsync(f.fileno())
     return True
 
 
-@dataclass
-class Continuation:
-    """What the files already in a bag directory hold (module doc)."""
-
-    path: Path
-    files: list = field(default_factory=list)      #: metadata ``files`` entries, in order
-    topics: dict = field(default_factory=dict)     #: name -> bag.TopicInfo with counts
-    sealed: list = field(default_factory=list)     #: files this made complete
-    custom_data: dict = field(default_factory=dict)
-    ros_distro: str = ''
-
-    @property
-    def next_index(self) -> int:
-        return max([file_index(Path(e['path'])) for e in self.files] + [-1]) + 1
-
-    @classmethod
-    def of(cls, path: str | os.PathLike) -> 'Continuation':
-        """Seal every unfinished file of the bag at ``path`` and read what the files hold. A
-        ``metadata.yaml`` found there is removed (the next close writes it anew)."""
-        path = Path(path)
-        free_reserve(path)
-        cont = cls(path)
-        meta_path = path / bag.METADATA_FILE
-        closed = meta_path.is_file()
-        if closed:
-            meta = bag._read_metadata_yaml(meta_path)
-            named = [path / p for p in meta['relative_file_paths']]
-            if all(f.is_file() and is_complete(f) for f in named) and meta.get('files'):
-                cont._take_metadata(meta)
-            else:
-                closed = False
-        if not closed:
-            for f in bag_files(path):
-                if seal_file(f):
-                    cont.sealed.append(f.name)
-                cont._add_file(f)
-        if meta_path.exists():
-            meta_path.unlink()
-        return cont
-
-    def _take_metadata(self, meta: dict) -> None:
-        self.files = [dict(e) for e in meta['files']]
-        self.custom_data = {str(k): str(v) for k, v in (meta.get('custom_data') or {}).items()}
-        self.ros_distro = str(meta.get('ros_distro', ''))
-        for entry in meta.get('topics_with_message_count') or []:
-            tm = entry['topic_metadata']
-            qos = tm.get('offered_qos_profiles') or []
-            if isinstance(qos, str):
-                qos = bag.parse_qos_profiles(qos)
-            self.topics[tm['name']] = bag.TopicInfo(
-                tm['name'], tm['type'], tm.get('serialization_format', bag.MESSAGE_ENCODING),
-                list(qos), tm.get('type_description_hash', ''), int(entry.get('message_count', 0)))
-
-    def _add_file(self, f: Path) -> None:
-        info = bag.BagReader(f).scan_info()
-        for t in info.topics:
-            known = self.topics.get(t.name)
-            if known is None:
-                self.topics[t.name] = t
-            else:
-                known.message_count += t.message_count
-        for k, v in info.custom_data.items():
-            self.custom_data.setdefault(k, v)
-        self.ros_distro = self.ros_distro or info.ros_distro
-        self.files.append({'path': f.name,
-                           'starting_time': {'nanoseconds_since_epoch': info.starting_time},
-                           'duration': {'nanoseconds': info.duration},
-                           'message_count': info.message_count})
-
-    def merge(self, meta: dict | None = None) -> dict:
-        """The metadata of the whole bag: these files, then the one ``meta`` is the metadata
-        of (a writer's, :func:`cr_bag.bag.BagWriter.metadata`), if given."""
-        topics = {n: bag.TopicInfo(t.name, t.type, t.serialization_format,
-                                   list(t.offered_qos_profiles), t.type_description_hash,
-                                   t.message_count) for n, t in self.topics.items()}
-        files = [dict(e) for e in self.files]
-        custom, distro = dict(self.custom_data), self.ros_distro
-        if meta is not None:
-            for entry in meta['topics_with_message_count']:
-                tm, count = entry['topic_metadata'], int(entry['message_count'])
-                if tm['name'] in topics:
-                    topics[tm['name']].message_count += count
-                else:
-                    topics[tm['name']] = bag.TopicInfo(
-                        tm['name'], tm['type'], tm['serialization_format'],
-                        list(tm['offered_qos_profiles']), tm['type_description_hash'], count)
-            files += [dict(e) for e in meta['files']]
-            custom.update(meta['custom_data'])
-            distro = meta['ros_distro'] or distro
-        counted = [e for e in files if int(e['message_count'])]
-        starts = [int(e['starting_time']['nanoseconds_since_epoch']) for e in counted]
-        ends = [s + int(e['duration']['nanoseconds']) for s, e in zip(starts, counted)]
-        start = min(starts) if starts else 0
-        merged = bag._metadata_dict(files[0]['path'] if files else '', topics.values(), start,
-                                    max(ends) if ends else start,
-                                    sum(int(e['message_count']) for e in files), custom,
-                                    distro or bag.ROS_DISTRO)
-        merged['relative_file_paths'] = [e['path'] for e in files]
-        merged['files'] = files
-        return merged
-
-    def metadata(self) -> dict:
-        """The metadata of the bag as its files are now."""
-        return self.merge()
+def _empty(path: Path) -> BagInfo:
+    return BagInfo(path, [], 0, 0, 0, 0, [])
 
 
-def close_bag(path: str | os.PathLike) -> dict:
-    """Close the bag at ``path`` whose writer is gone (module doc); returns its metadata.
+def _read_files(path: Path, files) -> BagInfo:
+    """The info of a bag's files, each read whole (a file that has no metadata.yaml)."""
+    info = _empty(path)
+    for f in files:
+        info = merge(info, open_bag(f).get_metadata())
+    return info
 
-    A bag already closed is left as it is. Raises BagError when there is no bag there."""
+
+def continue_bag(path: str | os.PathLike) -> tuple[BagInfo, list[str]]:
+    """Make the bag at ``path`` ready for its next file (module doc): what its files hold, and
+    the names of the files this sealed. Its ``metadata.yaml`` is removed (the bag is not
+    closed while the next file is written; its writer's close lists every file)."""
     path = Path(path)
-    if (path / bag.METADATA_FILE).is_file():
-        return bag.BagReader(path).metadata
-    if not bag_files(path):
-        raise bag.BagError(f'{path} is not a bag: no .mcap file in it')
-    meta = Continuation.of(path).metadata()
-    tmp = path / (bag.METADATA_FILE + '.tmp')
-    tmp.write_text(bag._dump({'rosbag2_bagfile_information': meta}))
-    os.replace(tmp, path / bag.METADATA_FILE)
-    return meta
+    (path / RESERVE_FILE).unlink(missing_ok=True)     # the dead writer's, if it left one
+    meta_path = path / METADATA_FILE
+    info, sealed = None, []
+    if meta_path.is_file():
+        try:
+            info = read_metadata_yaml(meta_path)
+        except BagError:
+            info = None
+        if info is not None:
+            named = [path / p for p in info.relative_file_paths]
+            if not all(f.is_file() and is_complete(f) for f in named) or \
+                    {f.name for f in mcap_files(path)} != {f.name for f in named}:
+                info = None         # metadata.yaml does not tell the files as they are
+            elif not named:
+                info = _empty(path)
+            elif len(named) > 1 and len(info.files) != len(named):
+                info = _read_files(path, named)
+            else:
+                info.files = info.files or [FileInformation(
+                    named[0].name, info.start_ns, info.duration_ns, info.message_count)]
+    if info is None:
+        files = []
+        for f in mcap_files(path):
+            if f.stat().st_size < len(MCAP_MAGIC):    # died before its first bytes: empty
+                f.unlink()
+                continue
+            files.append(f)
+        for f in files:
+            if seal_file(f):
+                sealed.append(f.name)
+        info = _read_files(path, files)
+    info.path = path
+    info.bag_size = sum((path / f.path).stat().st_size for f in info.files)
+    meta_path.unlink(missing_ok=True)
+    return info, sealed
+
+
+def next_file_index(info: BagInfo) -> int:
+    """The index of the file that follows the files of ``info``."""
+    return max([file_index(f.path) for f in info.files] + [-1]) + 1
+
+
+def merge(previous: BagInfo, current: BagInfo) -> BagInfo:
+    """The info of the whole bag: the files of ``previous``, then the one of ``current`` (a
+    writer's info of its own file)."""
+    topics: dict[str, TopicInformation] = {}
+    for t in (*previous.topics_with_message_count, *current.topics_with_message_count):
+        known = topics.get(t.topic_metadata.name)
+        if known is None:
+            m = t.topic_metadata
+            topics[m.name] = TopicInformation(TopicMetadata(
+                len(topics) + 1, m.name, m.type, m.serialization_format,
+                list(m.offered_qos_profiles), m.type_description_hash), t.message_count)
+        else:
+            known.message_count += t.message_count
+    own = current.files or [FileInformation(p, current.start_ns, current.duration_ns,
+                                            current.message_count)
+                            for p in current.relative_file_paths]
+    files = [*previous.files, *own]
+    counted = [f for f in files if f.message_count]
+    start = min((f.start_ns for f in counted), default=0)
+    end = max((f.start_ns + f.duration_ns for f in counted), default=start)
+    custom = {**previous.custom_data, **current.custom_data}
+    return BagInfo(
+        path=current.path, relative_file_paths=[f.path for f in files],
+        bag_size=previous.bag_size + current.bag_size, start_ns=start, duration_ns=end - start,
+        message_count=sum(f.message_count for f in files),
+        topics_with_message_count=list(topics.values()), custom_data=custom,
+        ros_distro=current.ros_distro or previous.ros_distro,
+        chunk_compression=current.chunk_compression or previous.chunk_compression,
+        chunks=previous.chunks + current.chunks, closed=current.closed, files=files)
+
+
+def close_bag(path: str | os.PathLike) -> BagInfo:
+    """Close the bag at ``path`` whose writer is gone (module doc); its info.
+
+    A bag already closed is left as it is. BagError when there is no bag there; OSError when
+    it cannot be written."""
+    path = Path(path)
+    if (path / METADATA_FILE).is_file():
+        return open_bag(path).get_metadata()
+    if not mcap_files(path):
+        raise BagError(f'{path} is not a bag: no .mcap file in it')
+    info, _ = continue_bag(path)
+    info.closed = True
+    write_metadata_yaml(info)
+    return info

@@ -4,8 +4,9 @@
     python -m cr_bringup.experiment --trials 100 --conditions macros --seed 3
 
 For each condition it starts the simulator and, per robot namespace, vision, learner, wheels
-and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`), and the recorder (unless
-``--no-record``), in an isolated ROS domain (localhost-only discovery, a domain id no other
+and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`; the two ir_links share a
+new key, so their IR frames are authenticated), and the recorder (unless ``--no-record``), in
+an isolated ROS domain (localhost-only discovery, a domain id no other
 run on this machine holds). The recorder writes every topic (or those of
 ``--record-topics``) to the MCAP bag ``<run>/<condition>/bag``; the first trial starts only
 once it has subscribed, so the bag holds every step. An existing bag is never overwritten:
@@ -51,12 +52,15 @@ import errno
 import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
-from cr_bag.bag import BagError, BagReader, bag_files_in, format_summary
+from cr_bag.info import bag_files_in, format_summary
+from cr_bag.reader import open_bag
+from cr_bag.schema import BagError
 from cr_bag.segments import close_bag
 from cr_bringup.graph import MODES, graph_nodes
 from cr_bringup.graph_run import NO_SPACE, GraphRun, NodeFailed, TimedOut
@@ -94,8 +98,11 @@ class RunStopped(RuntimeError):
 
 
 class StopSignals:
-    """SIGINT and SIGTERM as :class:`Interrupted`, once: a later signal (also one that comes
-    while :meth:`deferred` holds) is only noted, so stopping the nodes is never cut short."""
+    """SIGINT and SIGTERM, noted by the handler and raised as :class:`Interrupted` by
+    :meth:`check`, which the graph's spin loops call (GraphRun ``interrupt``): an exception
+    raised in the handler itself could land anywhere -- in a logging lock's at-fork hook it
+    is only printed and lost. Only the first signal counts; a later one (or one while
+    :meth:`deferred` holds) is only noted, so stopping the nodes is never cut short."""
 
     def __init__(self):
         self.signum = None
@@ -114,8 +121,7 @@ class StopSignals:
     def _on_signal(self, signum, frame):
         if self.signum is None:
             self.signum = signum
-            if self._raising:
-                raise Interrupted(signum)
+            return
         print(f'experiment: {signal.Signals(signum).name}: stopping the nodes already',
               file=sys.stderr, flush=True)
 
@@ -129,8 +135,8 @@ class StopSignals:
             self._raising = raising
 
     def check(self) -> None:
-        """Raise Interrupted if a signal was noted."""
-        if self.signum is not None:
+        """Raise Interrupted if a signal was noted (not while :meth:`deferred` holds)."""
+        if self.signum is not None and self._raising:
             raise Interrupted(self.signum)
 
 
@@ -191,7 +197,7 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     try:
         STOP.check()
         run = GraphRun(specs, run_dir, params_file, on_record=on_trial,
-                       max_restarts=max_restarts)
+                       max_restarts=max_restarts, interrupt=STOP.check)
         run.wait_finished(timeout)
     except TimedOut as err:
         stop = ('timeout', err.cause, '')
@@ -377,7 +383,7 @@ def _run(args, config: Config, record: bool) -> int:
                       + f'), {report["replaced"]} trial(s) placed again', flush=True)
             if record and report.get('bag') not in (None, 'none'):
                 try:
-                    info = BagReader(bag_dir(args.out, condition)).info()
+                    info = open_bag(bag_dir(args.out, condition)).get_metadata()
                     print(f'{condition}: bag {format_summary(info)}', flush=True)
                 except BagError as err:
                     print(f'{condition}: bag unreadable: {err}', file=sys.stderr)
@@ -412,8 +418,11 @@ def _report(args, config, runs, supervision, stopped, problems) -> int:
         summary = None
         for plots in (True, False):        # a full disk: the tables without the figures
             try:
-                summary = results_mod.write_run(str(args.out), runs, run, n_boot=200,
-                                                extra=extra, plots=plots)
+                with warnings.catch_warnings():    # statistics of no trial: NaN, not noise
+                    if not any(r[2].shape[1] for r in runs.values()):
+                        warnings.simplefilter('ignore', RuntimeWarning)
+                    summary = results_mod.write_run(str(args.out), runs, run, n_boot=200,
+                                                    extra=extra, plots=plots)
                 break
             except OSError as err:
                 print(f'experiment: the results could not be written to {args.out}'

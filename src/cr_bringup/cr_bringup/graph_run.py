@@ -12,9 +12,8 @@ again, at most ``max_restarts`` times each, and the graph goes on with the trial
    died;
 2. the node is started again with ``resume:=true`` (a learner from its checkpoint, the start of
    the trial in progress; the simulator from its state file; the recorder with ``append``: the
-   next file of the same bag). On main's IR protocol a restarted link's first sequence numbers
-   would be refused as replayed by its partner, so the partner link is restarted with it
-   (:data:`RESTART_TOGETHER`);
+   next file of the same bag; an ir_link alone: its new session epoch makes its partner accept
+   its frames, cr_ir_link.protocol);
 3. once the new process has an endpoint (of its own, not the dead one's, which DDS still lists
    for a while) on each step topic the node had, the simulator is released: the trial that was
    stopped is placed again from its start (cr_sim.sim_node), the learners back where they were
@@ -27,8 +26,6 @@ whose message names the cause (``cr_common.processes.exit_cause``).
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -41,7 +38,6 @@ from cr_interfaces.msg import TrialBooks, TrialEvent
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-
 from std_srvs.srv import SetBool
 
 from cr_bringup.graph import ROBOTS, NodeSpec, default_params_file, step_topics
@@ -66,9 +62,6 @@ class TimedOut(NodeFailed):
     """The run did not end within its timeout."""
 
 
-#: Nodes of one robot that are started again together (module doc, step 2): main's IR
-#: protocol refuses a restarted link's sequence numbers as replayed.
-RESTART_TOGETHER = ('ir_link',)
 #: What a log line says when a node failed for want of disk space (never restarted).
 NO_SPACE = 'No space left on device'
 #: s a restarted node has to come up (its endpoints seen) before the run fails.
@@ -79,12 +72,16 @@ FULL_BELOW = 64 * 1024
 
 def start_graph(group: ProcessGroup, specs: Sequence[NodeSpec], run_dir: Path,
                 params_file: Optional[Path] = None) -> None:
-    """Start every process of ``specs``: the shared parameter file, then the run's own."""
+    """Start every process of ``specs``: the shared parameter file, then the run's own (in
+    ``<run_dir>/params``, readable by the owner only: the ir_links' hold the run's IR key)."""
     params_file = params_file or default_params_file()
     for spec in specs:
         overrides = Path(run_dir) / 'params' / f'{spec.name.replace("/", "_")}.yaml'
         overrides.parent.mkdir(parents=True, exist_ok=True)
-        overrides.write_text(yaml.safe_dump(spec.params_yaml()))
+        fd = os.open(overrides, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        os.fchmod(fd, 0o600)     # also when the file was there before
+        with os.fdopen(fd, 'w') as out:
+            out.write(yaml.safe_dump(spec.params_yaml()))
         group.start(spec.name, spec.package, spec.executable, ros_args(
             namespace=spec.namespace or None, params_files=[params_file, overrides],
             remaps=spec.remaps))
@@ -96,8 +93,11 @@ class GraphRun:
     def __init__(self, specs: Sequence[NodeSpec], run_dir: Path,
                  params_file: Optional[Path] = None,
                  on_record: Optional[Callable[[np.void], None]] = None,
-                 max_restarts: int = 0):
+                 max_restarts: int = 0, interrupt: Optional[Callable[[], None]] = None):
         self.specs = list(specs)
+        #: called at every turn of the loops that wait on the graph; raises to stop waiting
+        #: (the launcher's SIGINT/SIGTERM)
+        self.interrupt = interrupt
         self.by_name = {spec.name: spec for spec in self.specs}
         self.max_restarts = int(max_restarts)
         #: every restart: node, its exit code, the cause, the trial in progress
@@ -181,6 +181,8 @@ class GraphRun:
         (supervision, module doc) or raises NodeFailed; TimedOut after ``timeout`` s."""
         deadline = time.monotonic() + timeout if timeout else None
         while not predicate():
+            if self.interrupt is not None:
+                self.interrupt()
             failed = self.failed()
             if failed:
                 self.recover(failed, deadline)
@@ -257,10 +259,7 @@ class GraphRun:
         dead: dict[str, dict] = {}          # name -> the endpoints its dead processes had
         pending = dict(failed)
         while pending:
-            now = set()
             for name, code in pending.items():
-                if name in now:
-                    continue
                 log = self.group.last_run_log(name)
                 if not self.restartable(name, code, log):
                     if held:
@@ -276,28 +275,22 @@ class GraphRun:
                       f'{self.max_restarts})', file=sys.stderr, flush=True)
                 if not held and name != 'simulator':
                     held = self._hold(True)
-                together = [name]
-                spec = self.by_name[name]
-                if spec.node_name in RESTART_TOGETHER:
-                    together += [s.name for s in self.specs if s.node_name == spec.node_name
-                                 and s.name != name and s.name not in now]
-                for n in together:
-                    for key, gids in self._endpoints(n).items():
-                        dead.setdefault(n, {}).setdefault(key, set()).update(gids)
-                    dead.setdefault(n, {})
-                    self._stop_one(n)
-                    try:
-                        self._restart(n)
-                    except OSError as err:
-                        if held:
-                            self._hold(False)
-                        cause = f'{cause}, and it could not be started again: {err}'
-                        raise NodeFailed(cause, cause) from None
-                    now.add(n)
+                for key, gids in self._endpoints(name).items():
+                    dead.setdefault(name, {}).setdefault(key, set()).update(gids)
+                dead.setdefault(name, {})
+                try:
+                    self._restart(name)
+                except OSError as err:
+                    if held:
+                        self._hold(False)
+                    cause = f'{cause}, and it could not be started again: {err}'
+                    raise NodeFailed(cause, cause) from None
             # until every restarted node is up (its own endpoints on its topics), or one dies
             end = time.monotonic() + READY_TIMEOUT
             pending = {}
             while not pending and not all(self._ready(n, g) for n, g in dead.items()):
+                if self.interrupt is not None:
+                    self.interrupt()
                 pending = self.failed()
                 if time.monotonic() > end or (deadline is not None
                                               and time.monotonic() > deadline):
@@ -322,17 +315,6 @@ class GraphRun:
         if not wanted:      # died before its topics were known: any endpoint of its own
             return any(gids - dead_gids.get(key, set()) for key, gids in now.items())
         return all(now.get(key, set()) - dead_gids.get(key, set()) for key in wanted)
-
-    def _stop_one(self, name: str) -> None:
-        """Stop one live node (SIGINT, then SIGKILL) before it is started again."""
-        proc = self.group.processes[name]
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(10.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
 
     def _restart(self, name: str) -> None:
         """Start ``name`` again with ``resume:=true`` (``append`` for the recorder)."""

@@ -22,16 +22,19 @@ from pathlib import Path
 import pytest
 import yaml
 
-from cr_bag import bag
-from cr_bag.cli import trial_records
+from cr_bag.analysis import trial_records
+from cr_bag.info import bag_files_in
+from cr_bag.reader import open_bag
+from cr_bag.schema import BagError
 from cr_bringup.experiment import EXIT
 from cr_bringup.graph import default_params_file
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 SEED = 9          #: short first trials (53, 16, 44 steps)
-#: tmpfs size of the full-disk run: the bag fills it after a few trials
-DISK = '800k'
+#: tmpfs size of the full-disk run: the recorder's reserve (cr_bag.writer: a chunk + 1 MiB),
+#: the logs and checkpoints, and a few trials of the bag (~110 kB each) fill it
+DISK = '4m'
 
 
 def processes_of(out: Path) -> dict[int, str]:
@@ -51,8 +54,8 @@ def processes_of(out: Path) -> dict[int, str]:
 
 def bag_trials(path: Path) -> list:
     try:
-        return [int(r['trial']) for r in trial_records(bag.BagReader(path))]
-    except (bag.BagError, OSError):
+        return [int(r['trial']) for r in trial_records(open_bag(path))]
+    except (BagError, OSError):
         return []
 
 
@@ -61,10 +64,10 @@ class Launch:
     trials (both learners' books of the one before are in: the launcher has that trial)."""
 
     def __init__(self, kind: str, out: Path, *extra: str, stop=None, after: int = 1,
-                 trials: int = 30):
+                 trials: int = 30, log_dir: Path | None = None):
         self.kind, self.out, self.stop, self.after = kind, out, stop, after
         self.stopped = False
-        self.log = out.parent / f'{kind}.log'
+        self.log = (log_dir or out.parent) / f'{kind}.log'
         args = [sys.executable, '-m', 'cr_bringup.experiment', '--trials', str(trials),
                 '--seed', str(SEED), '--conditions', 'macros', '--out', str(out),
                 '--no-progress', *extra]
@@ -135,11 +138,11 @@ def stops(tmp_path_factory):
                after=2),
     ]
     if mounted:
-        launches.append(Launch('full_disk', disk / 'run', trials=300))
+        launches.append(Launch('full_disk', disk / 'run', trials=300, log_dir=root))
     try:
         end = time.monotonic() + 1200
-        while not all(launch.poll() for launch in launches) and time.monotonic() < end:
-            time.sleep(0.2)
+        while not all([launch.poll() for launch in launches]) and time.monotonic() < end:
+            time.sleep(0.2)      # (a list: every launcher is looked at each time)
         results = {launch.kind: launch.result() for launch in launches}
     finally:
         for launch in launches:
@@ -154,13 +157,15 @@ def check_kept(result, kind: str, code: int) -> None:
     """The exit code, no orphans, a closed bag, and the finished trials in trials.csv."""
     assert result['code'] == code, result['log'][-3000:]
     assert not result['orphans'], result['orphans']
-    if bag.bag_files_in(result['bag']):      # (a run stopped in its start-up may have none)
-        assert bag.BagReader(result['bag']).closed, result['log'][-3000:]
+    if bag_files_in(result['bag']):      # (a run stopped in its start-up may have none)
+        assert open_bag(result['bag']).closed, result['log'][-3000:]
     assert result['summary']['stop']['kind'] == kind
-    # trials.csv holds the trials the bag holds (the launcher may have seen one less)
-    assert result['rows'] == list(range(len(result['rows'])))
-    assert result['rows'] == result['bag_trials'][:len(result['rows'])]
-    assert len(result['bag_trials']) - len(result['rows']) <= 1
+    # trials.csv holds the trials the bag holds (the launcher may have seen one less; after
+    # the recorder stopped on a full disk, it may have more)
+    rows, in_bag = result['rows'], result['bag_trials']
+    assert rows == list(range(len(rows)))
+    assert rows[:len(in_bag)] == in_bag[:len(rows)]
+    assert len(in_bag) - len(rows) <= 1
 
 
 def test_sigterm_stops_every_node_and_keeps_the_finished_trials(stops):

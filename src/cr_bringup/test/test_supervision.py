@@ -15,8 +15,8 @@ import time
 
 import pytest
 
-from cr_bag import bag
-from cr_bag.cli import trial_records
+from cr_bag.analysis import trial_records
+from cr_bag.reader import open_bag
 from cr_bringup.graph import graph_nodes
 from cr_bringup.graph_run import GraphRun
 from cr_learner.config import LearnerConfig
@@ -71,8 +71,8 @@ def test_the_trials_before_the_simulator_died_are_the_batch_engines(supervised):
 
 
 def test_the_bag_is_continued_in_a_second_file_and_holds_every_trial(supervised):
-    reader = bag.BagReader(supervised['bag'])
+    reader = open_bag(supervised['bag'])
     assert reader.closed
-    assert reader.metadata['relative_file_paths'] == ['bag_0.mcap', 'bag_1.mcap']
+    assert reader.get_metadata().relative_file_paths == ['bag_0.mcap', 'bag_1.mcap']
     records = trial_records(reader)
     assert records.tobytes() == supervised['run'].record_array()[0].tobytes()
