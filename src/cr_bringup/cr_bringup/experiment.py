@@ -34,15 +34,11 @@ figures), then per condition the bag, the nodes' logs, parameters and checkpoint
 
 Exit codes:
 
-===  =====================================================================================
-0    every trial ran and every node stopped cleanly (restarted nodes included)
-1    a node failed and could not be restarted (or did not stop cleanly), or a bag exists
-2    the configuration or the command line is refused (nothing was started)
-3    ``--timeout`` reached
-4    a full disk (``No space left on device``)
-130  SIGINT (Ctrl-C)
-143  SIGTERM
-===  =====================================================================================
+===  ==============================================================================
+``--fault [TOPIC:]drop=P,delay=S,jitter=S,duplicate=P`` (repeatable) puts message faults on
+every topic a node reads (or on one, ``/cr1/wheels/cmd:drop=0.2``), through a fault proxy
+(:mod:`cr_common.faults`); the lockstep graph retransmits what is lost (``--retransmit-after``)
+and gives the same trials as without faults.
 """
 from __future__ import annotations
 
@@ -62,8 +58,9 @@ from cr_bag.info import bag_files_in, format_summary
 from cr_bag.reader import open_bag
 from cr_bag.schema import BagError
 from cr_bag.segments import close_bag
-from cr_bringup.graph import MODES, graph_nodes
+from cr_bringup.graph import MODES, faultable_topics, graph_nodes
 from cr_bringup.graph_run import NO_SPACE, GraphRun, NodeFailed, TimedOut
+from cr_common.faults import parse_faults
 from cr_common.processes import claim_domain_id
 from cr_sim.config import Config, load
 from cr_study import results as results_mod
@@ -163,7 +160,9 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   timeout: float = 0.0, params_file: Optional[Path] = None,
                   config: Optional[Config] = None, experiment: int = 0, on_record=None,
                   problems: Optional[list] = None, real_time_factor: float = 1.0,
-                  max_restarts: int = 0, report: Optional[dict] = None) -> np.ndarray:
+                  max_restarts: int = 0, report: Optional[dict] = None,
+                  faults=None, fault_seed: int = 0,
+                  retransmit_after: Optional[float] = None) -> np.ndarray:
     """Run one condition's graph until ``trials`` trials have ended: its records (1, T).
 
     ``record``: to :func:`bag_dir` (``record_topics``: exact names, empty = all); an existing
@@ -173,7 +172,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     with :data:`STOP` installed) -- stops every node, closes the bag and raises
     :class:`RunStopped` with the finished trials. A node that did not stop cleanly *after*
     the run completed is appended to ``problems`` when it is given (the results stand), else
-    raises NodeFailed. ``report`` gets the restarts, the trials placed again and the bag."""
+    raises NodeFailed. ``report`` gets the restarts, the trials placed again and the bag.
+    ``faults``, ``fault_seed``, ``retransmit_after``: as :func:`cr_bringup.graph.graph_nodes`."""
     if record:
         check_no_bag(out, [condition])
     run_dir = out / condition
@@ -182,7 +182,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     specs = graph_nodes(seed=seed, experiment=experiment, trials=trials, mode=mode,
                         use_macros=USE_MACROS[condition], config=config, run_dir=run_dir,
                         record=record, record_topics=record_topics, run_info=run_info,
-                        observers=1, real_time_factor=real_time_factor)
+                        observers=1, real_time_factor=real_time_factor, faults=faults,
+                        fault_seed=fault_seed, retransmit_after=retransmit_after)
     bar = _progress_bar(trials, condition, progress)
 
     def on_trial(record):
@@ -301,6 +302,13 @@ def parse_args(argv=None):
                    help='a node that dies is started again, at most N times (5; 0 = never)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--fault', action='append', default=[], metavar='[TOPIC:]SPEC',
+                   help='message faults, e.g. drop=0.05 (every topic a node reads) or '
+                        '/cr1/wheels/cmd:drop=0.2,delay=0.01,jitter=0.01,duplicate=0.05')
+    p.add_argument('--fault-seed', type=_non_negative, default=0,
+                   help='seed of the fault draws (0)')
+    p.add_argument('--retransmit-after', type=float, default=None, metavar='S',
+                   help='s of wall time before an open step is sent again (simulator: 0.5)')
     args = p.parse_args(argv)
     if args.out is None:
         args.out = Path('runs') / results_mod.run_name('graph', args.conditions, args.seed)
@@ -326,7 +334,12 @@ def main(argv=None) -> int:
     sets = ([f'profile={args.profile}'] if args.profile else []) + list(args.set)
     try:                 # everything checked before anything starts
         config = load(args.config, sets)
-        graph_nodes(mode=args.mode, config=config)
+        faults = parse_faults(args.fault, faultable_topics())
+        if args.retransmit_after is not None and not 0.01 <= args.retransmit_after <= 60.0:
+            raise ValueError(f'--retransmit-after must be in [0.01, 60] s, got '
+                             f'{args.retransmit_after}')
+        graph_nodes(mode=args.mode, config=config, faults=faults,
+                    retransmit_after=args.retransmit_after)
     except ValueError as err:
         print(f'experiment: configuration: {err}', file=sys.stderr)
         return EXIT['configuration']
@@ -343,12 +356,12 @@ def main(argv=None) -> int:
             return EXIT['node_failed']
     STOP.install()
     try:
-        return _run(args, config, record)
+        return _run(args, config, record, faults)
     finally:
         STOP.uninstall()
 
 
-def _run(args, config: Config, record: bool) -> int:
+def _run(args, config: Config, record: bool, faults) -> int:
     runs: dict[str, tuple] = {}
     problems: list[str] = []
     supervision: dict[str, dict] = {}
@@ -369,7 +382,8 @@ def _run(args, config: Config, record: bool) -> int:
                 timeout=args.timeout, params_file=args.params_file,
                 config=config, experiment=args.experiment, problems=problems,
                 real_time_factor=args.real_time_factor, max_restarts=args.max_restarts,
-                report=report)
+                report=report, faults=faults, fault_seed=args.fault_seed,
+                retransmit_after=args.retransmit_after)
         except RunStopped as err:
             stopped, records = err, err.records
         runs[condition] = (args.seed, [args.experiment], records)   # also none finished
