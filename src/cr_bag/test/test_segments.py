@@ -32,7 +32,7 @@ def open_writer(path, append=True) -> SequentialWriter:
 def die_writing(path, first: int, n: int, flushed: int) -> None:
     """A writer process that writes n events, ends a chunk after ``flushed`` of them, and is
     killed (os._exit) with the rest in its chunk in progress (and its reserve left behind)."""
-    code = f'''
+    code = f"""
 import os
 from cr_bag.schema import StorageOptions, TopicMetadata
 from cr_bag.writer import SequentialWriter
@@ -46,7 +46,7 @@ for i in range({first}, {first + n}):
     if i == {first + flushed - 1}:
         w.flush()
 os._exit(0)
-'''
+"""
     subprocess.run([sys.executable, '-c', code], check=True)
 
 

@@ -102,7 +102,9 @@ class GraphRun:
         self.max_restarts = int(max_restarts)
         #: every restart: node, its exit code, the cause, the trial in progress
         self.restarts: list[dict] = []
-        self.starts: dict[int, int] = {}     # START events per trial
+        #: the stamps of each trial's STARTs (one per placement; a START sent again has its
+        #: placement's stamp)
+        self.starts: dict[int, set] = {}
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.on_record = on_record
@@ -136,11 +138,12 @@ class GraphRun:
     @property
     def replaced(self) -> int:
         """Trials placed again (begun again from their start after a node was restarted)."""
-        return sum(n - 1 for n in self.starts.values() if n > 1)
+        return sum(len(stamps) - 1 for stamps in self.starts.values())
 
     def _on_event(self, msg: TrialEvent) -> None:
         if msg.kind == TrialEvent.START:
-            self.starts[msg.trial] = self.starts.get(msg.trial, 0) + 1
+            self.starts.setdefault(msg.trial, set()).add(
+                (msg.header.stamp.sec, msg.header.stamp.nanosec))
         if msg.kind == TrialEvent.END and msg.trial not in self.ends:
             self.ends[msg.trial] = msg
             self._complete()

@@ -1,12 +1,13 @@
 """Supervision (cr_bringup.graph_run): a node that dies is started again and the run goes on.
 
-One recorded lockstep run; in four of its trials one node is killed outright (SIGKILL): a
-learner, the recorder, the simulator, an IR link. Each comes back (the learner from its
-checkpoint, the recorder in the next file of the bag, the simulator from its state file, the
-link with its partner), the trial it broke is placed again, and the run ends with all its
-trials, every node stopping cleanly and a closed bag holding them all. Up to the simulator's
-restart the trials are the batch engine's, bit for bit (a learner's or the recorder's death
-changes nothing); the campaign over every node type is ``benchmarks/bench_supervision.py``.
+One recorded lockstep run; in six of its trials one node is killed outright (SIGKILL): a
+learner, the recorder, the simulator, an IR link, a vision node, a wheels node -- one of each
+type. Each comes back (the learner from its checkpoint, the recorder in the next file of the
+bag, the simulator from its state file, the IR link in a new session its partner accepts),
+the trial it broke is placed again, and the run ends with all its trials, every node stopping
+cleanly and a closed bag holding them all. Every trial is the batch engine's, bit for bit: a
+trial placed again runs as it would have. The campaign -- every node type killed three times
+at random moments, through the launcher -- is ``benchmarks/bench_supervision.py``.
 """
 from __future__ import annotations
 
@@ -26,9 +27,10 @@ from cr_sim.trial import run_trials
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 SEED = 9
-TRIALS = 9
+TRIALS = 13
 #: (trial, node): the node killed shortly after that trial began
-KILLS = ((1, 'cr1/learner'), (3, 'recorder'), (5, 'simulator'), (7, 'cr2/ir_link'))
+KILLS = ((1, 'cr1/learner'), (3, 'recorder'), (5, 'simulator'), (7, 'cr2/ir_link'),
+         (9, 'cr1/vision'), (11, 'cr2/wheels'))
 
 
 @pytest.fixture(scope='module')
@@ -62,12 +64,11 @@ def test_every_killed_node_is_restarted_and_the_run_completes(supervised):
     assert all(code == 0 for code in supervised['codes'].values()), supervised['codes']
 
 
-def test_the_trials_before_the_simulator_died_are_the_batch_engines(supervised):
+def test_every_trial_is_the_batch_engines(supervised):
     learners = tuple(LearnerConfig(role=role, use_macros=True) for role in ('sender', 'receiver'))
     batch = run_trials(load().task('rendered'), learners, SEED, [0], TRIALS)[0]
     graph = supervised['run'].record_array()[0]
-    before = next(trial for trial, name in supervised['killed'] if name == 'simulator')
-    assert graph[:before].tobytes() == batch[:before].tobytes()
+    assert [t for t in range(TRIALS) if graph[t].tobytes() != batch[t].tobytes()] == []
 
 
 def test_the_bag_is_continued_in_a_second_file_and_holds_every_trial(supervised):

@@ -36,10 +36,15 @@ the start of the next trial, with the books of the ended one; it is written befo
 are published, so a learner started again from it publishes them again (the simulator and the
 launcher may not have them yet) and is exactly where it was when its trial began.
 
-A second START of the trial in progress means the simulator placed the robots again for the
-same trial (a node of the graph died and was started again): the learner goes back to its
-state at the trial's first START -- weights, traces, visits, draws and books -- so the trial
-runs again as it would have (``replaced`` on /diagnostics).
+A START of the trial in progress stamped later than a state the learner already took in it
+means the simulator placed the robots again for the same trial (a node of the graph died and
+was started again): the learner goes back to its state at the trial's start -- weights,
+traces, visits, draws and books -- and ignores what is older than that START, so the trial runs
+again as it would have (``replaced`` on /diagnostics). Every START of the trial in progress is
+answered with the latest books stamped as the START: the simulator runs a trial placed again
+only once both learners have answered (cr_sim.sim_node), so no state of the new run can reach
+a learner before it has gone back (the first START of a trial, which the trial's first states
+may overtake, never sends a learner back: those states are not older than it).
 
     ros2 run cr_learner learner --ros-args -r __ns:=/cr1 -p role:=sender -p seed:=1
 """
@@ -144,6 +149,7 @@ class LearnerNode(GraphNode):
         self.last_decision = None
         self.delayed = deque()        # lockstep delay: decisions chosen, not yet executed
         self.at_trial_start = self.agent.get_state()   # to begin the trial again from
+        self.first_stamp = None       # of the first state taken in the trial in progress
         self.last_books = last_books  # the books of the last ended trial (in checkpoints)
 
         self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
@@ -184,6 +190,8 @@ class LearnerNode(GraphNode):
             return
         self.counters['steps'] += 1
         self.last_stamp = t
+        if self.first_stamp is None:
+            self.first_stamp = t
         self.waiting = False
         self.last_decision = DecisionMsg(
             header=msg.header, trial=max(0, self.trial), step=self.agent.n_steps - 1,
@@ -236,28 +244,35 @@ class LearnerNode(GraphNode):
                 self.trial_pub.publish(self.books_msg)   # the books were lost: again
             return            # an END sent again for a trial already finished
         if msg.kind == TrialEvent.START:
+            start = stamp_ns(msg.header.stamp)
             if msg.trial > self.trial:
                 self.agent.begin_trial()
                 self.trial = msg.trial
                 self.trial_began_after = self.last_stamp
                 self.at_trial_start = self.agent.get_state()
-            elif self.agent.n_steps != self.at_trial_start['record']['n_steps']:
-                self.begin_trial_again()
+                self.first_stamp = None
+            elif self.first_stamp is not None and self.first_stamp < start:
+                self.begin_trial_again(start)
+            self.books_msg.header.stamp = msg.header.stamp    # the answer (module doc)
+            self.trial_pub.publish(self.books_msg)
             return
         self.trial = msg.trial
         if not msg.truncated and not self.mated:
             self.learn_mating()
         self.finish_trial(msg.trial)
 
-    def begin_trial_again(self) -> None:
-        """The trial in progress placed again (module doc): back to the state at its START."""
+    def begin_trial_again(self, start: int) -> None:
+        """The trial in progress placed again at sim time ``start`` (module doc): back to the
+        state at its START; states and matings older than ``start`` are the stopped run's."""
         self.agent.set_state(self.at_trial_start)
         self.counters['replaced'] += 1
         self.mated = False
         self.pending_mating = None
-        self.trial_began_after = self.last_stamp   # results of the aborted run are old
+        self.trial_began_after = self.last_stamp = start - 1
+        self.first_stamp = None
         self.last_decision = None
         self.delayed.clear()
+        self.waiting = True
         self.get_logger().warn(f'trial {self.trial} begins again from its start')
 
     def finish_trial(self, trial: int) -> None:
@@ -276,6 +291,7 @@ class LearnerNode(GraphNode):
         self.trial_began_after = self.last_stamp
         self.delayed.clear()
         self.at_trial_start = self.agent.get_state()
+        self.first_stamp = None
         self.last_books = fields
         self.books_msg = books_message(fields)
         self.waiting = True

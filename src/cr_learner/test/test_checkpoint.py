@@ -197,3 +197,19 @@ def test_pickled_members_are_refused(saved, tmp_path):
 def test_missing_file_is_file_not_found(tmp_path):
     with pytest.raises(FileNotFoundError):
         load(tmp_path / 'nope.ckpt')
+
+
+def test_extra_is_kept_and_the_state_at_a_trial_start_is_restored(tmp_path):
+    """What the learner node keeps with a checkpoint (the last books), and going back to the
+    state at a trial's start (a trial placed again) continues as the first time did."""
+    agent, rest = _agent_in(lambda a: a.n_trials >= 2)
+    path = tmp_path / 'learner.ckpt'
+    books = {'trial': 4, 'next_trial': 5, 'reward': 1.0, 'face': [0] * 25}
+    save(agent, path, extra={'books': books})
+    assert checkpoint.load_extra(path) == {'books': books}
+    save(agent, path)
+    assert checkpoint.load_extra(path) == {}
+    start = agent.get_state()
+    first = _run(agent, rest[:200])
+    agent.set_state(start)
+    assert _run(agent, rest[:200]) == first

@@ -17,9 +17,12 @@ starts once every link of a step is up, ``trial_event_subscribers`` nodes listen
 Supervision (a node of the graph died and is started again; cr_bringup.graph_run): ``~/hold``
 (std_srvs/SetBool) ``true`` stops the trial in progress at once (no further step); ``false``
 lets the graph go on, and a trial that was stopped is *placed again*: a second START of the
-same trial, the robots placed as at its start, the same draws (the step and frame indices it
-began with), sim time going on forward; the learners go back to their state at its first START
-(cr_learner.learner_node), so the trial runs as it would have. Each is counted
+same trial, stamped later than any step of the stopped run, the robots placed as at its start,
+the same draws (the step and frame indices it began with). Its first step is sent only once
+each learner's books answer that START (their stamp is its stamp; the START is sent again
+while one is missing): a learner that has taken steps of the stopped run has then gone back to
+its state at the trial's first START (cr_learner.learner_node), so the trial runs as it would
+have, whatever the order in which the START and the states arrive. Each is counted
 (``replaced`` on /diagnostics). With ``state_file`` set, the simulator writes where it is (the
 trial, its draw indices, sim time) at every START and END; started again with
 ``resume:=true`` it goes on from there: a trial in progress is placed again, an ended one's END
@@ -183,7 +186,8 @@ class SimulatorNode(GraphNode):
         self.create_service(ResetTrial, '~/reset_trial', self.on_reset_trial)
         self.create_service(SetBool, '~/hold', self.on_hold)
 
-        # starting -> running <-> between_trials -> finished; running -> held -> running
+        # starting -> running <-> between_trials -> finished; held: running -> interrupted
+        # -> placing (START sent again, until both learners answer) -> running
         self.phase = 'starting'
         self.held = False
         self.done = False
@@ -258,6 +262,13 @@ class SimulatorNode(GraphNode):
         elif self.phase == 'interrupted':
             if self.graph_ready():
                 self.replace_trial('the graph went on after a hold')
+        elif self.phase == 'placing':
+            waited = time.monotonic() - self.start_sent_wall
+            if waited > self.retransmit_after * (1 + self.start_retransmits):
+                self.start_retransmits += 1
+                self.counters['retransmits'] += 1
+                self.event_pub.publish(self.start_event)
+            self.maybe_run_placed()
         elif self.phase == 'between_trials':
             waited = time.monotonic() - self.end_sent_wall
             if waited > self.retransmit_after * (1 + self.end_retransmits):
@@ -271,13 +282,31 @@ class SimulatorNode(GraphNode):
         self.sim.begin_trial()
         self.start_running()
 
-    def start_running(self) -> None:
-        """Announce the trial the simulator is at (START) and run it."""
+    def start_running(self, again: bool = False) -> None:
+        """Announce the trial the simulator is at (START) and run it; placed ``again``, only
+        once both learners have answered its START (module doc)."""
         self.save_state('running', **self.sim.counters())
-        self.event_pub.publish(TrialEvent(header=self.header(), kind=TrialEvent.START,
-                                          trial=self.sim.trial))
-        self.phase = 'running'
-        self.start_trial()
+        self.start_event = TrialEvent(header=self.header(), kind=TrialEvent.START,
+                                      trial=self.sim.trial)
+        self.event_pub.publish(self.start_event)
+        if not again:
+            self.phase = 'running'
+            self.start_trial()
+            return
+        self.phase = 'placing'
+        self.start_sent_wall = time.monotonic()
+        self.start_retransmits = 0
+        self.maybe_run_placed()
+
+    def maybe_run_placed(self) -> None:
+        """Run the trial placed again once each learner's books answer its START (their
+        stamp is the START's: the learner has gone back to the trial's start)."""
+        start = stamp_ns(self.start_event.header.stamp)
+        if self.phase == 'placing' and not self.held and all(
+                b is not None and b.next_trial == self.sim.trial
+                and stamp_ns(b.header.stamp) >= start for b in self.books):
+            self.phase = 'running'
+            self.start_trial()
 
     def replace_trial(self, why: str) -> None:
         """Begin the trial in progress again from its start (module doc), counted."""
@@ -285,7 +314,7 @@ class SimulatorNode(GraphNode):
         self.get_logger().warn(f'trial {self.sim.trial} placed again: {why}')
         self.sim.replace_trial()
         self.timekeeper.replace()
-        self.start_running()
+        self.start_running(again=True)
 
     def resume(self) -> None:
         """Go on from the state a simulator before this one wrote (module doc)."""
@@ -296,7 +325,7 @@ class SimulatorNode(GraphNode):
             self.counters['replaced'] += 1
             self.get_logger().warn(f'trial {self.sim.trial} placed again: the simulator was '
                                    'started again')
-            self.start_running()
+            self.start_running(again=True)
             return
         self.sim.restore(state['trial'], state['step'], state['frames'], begin=False)
         self.counters['trials'] = int(state.get('trials', state['trial'] + 1))
@@ -324,6 +353,8 @@ class SimulatorNode(GraphNode):
             self.get_logger().info(f'released ({self.phase}, trial {self.sim.trial})')
             if self.phase == 'between_trials':
                 self.maybe_begin_next_trial()
+            elif self.phase == 'placing':
+                self.maybe_run_placed()
         response.success = True
         response.message = f'{self.phase}, trial {self.sim.trial}'
         return response
@@ -379,6 +410,8 @@ class SimulatorNode(GraphNode):
             self.books[i] = msg
         if self.phase == 'between_trials':
             self.maybe_begin_next_trial()
+        elif self.phase == 'placing':
+            self.maybe_run_placed()
 
     def on_reset_trial(self, request, response):
         if self.phase != 'running':
@@ -770,4 +803,3 @@ def main(args=None):
 
 if __name__ == '__main__':
     sys.exit(main())
-
