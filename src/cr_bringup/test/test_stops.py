@@ -1,8 +1,8 @@
 """Every way the experiment launcher stops keeps every finished trial (real processes).
 
 Six launchers run at once, each in a ROS domain of its own (cr_common.processes), each stopped
-another way: SIGTERM (what ``timeout`` and systemd send) after two trials, SIGINT and
-``--timeout`` in the start-up, a simulator that refuses its parameters, a simulator killed
+another way: SIGTERM (what ``timeout`` and systemd send) after two trials, SIGINT in the
+start-up, ``--timeout`` after 30 s, a simulator that refuses its parameters, a simulator killed
 outright with supervision off after two trials, and a full disk (a small tmpfs mounted as the
 run folder). Each must leave a closed, readable bag, a
 ``trials.csv`` holding the trials the bag holds, a ``summary.json`` saying why the run stopped,
@@ -34,7 +34,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 SEED = 9          #: short first trials (53, 16, 44 steps)
 #: tmpfs size of the full-disk run: the recorder's reserve (cr_bag.writer: a chunk + 1 MiB),
 #: the logs and checkpoints, and a few trials of the bag (~110 kB each) fill it
-DISK = '4m'
+DISK = '3m'
 
 
 def processes_of(out: Path) -> dict[int, str]:
@@ -103,8 +103,14 @@ class Launch:
         if (self.out / 'summary.json').exists():
             summary = json.loads((self.out / 'summary.json').read_text())
         path = self.out / 'macros' / 'bag'
+        closed = None         # no bag (a run stopped in its start-up may have none)
+        if bag_files_in(path):
+            try:
+                closed = open_bag(path).closed
+            except BagError:
+                closed = False
         return {'code': code, 'log': text, 'rows': rows, 'summary': summary,
-                'bag': path, 'bag_trials': bag_trials(path),
+                'bag': path, 'bag_trials': bag_trials(path), 'closed': closed,
                 'orphans': processes_of(self.out)}
 
 
@@ -132,7 +138,8 @@ def stops(tmp_path_factory):
     launches = [
         Launch('refused', root / 'refused', '--params-file', str(root / 'bad.yaml')),
         Launch('sigint', root / 'sigint', stop=signal_launcher(signal.SIGINT), after=0),
-        Launch('timeout', root / 'timeout', '--timeout', '3'),
+        # 300 trials take minutes even alone on a fast machine: the timeout comes first
+        Launch('timeout', root / 'timeout', '--timeout', '30', trials=300),
         Launch('sigterm', root / 'sigterm', stop=signal_launcher(signal.SIGTERM), after=2),
         Launch('killed', root / 'killed', '--max-restarts', '0', stop=kill_simulator,
                after=2),
@@ -144,6 +151,11 @@ def stops(tmp_path_factory):
         while not all([launch.poll() for launch in launches]) and time.monotonic() < end:
             time.sleep(0.2)      # (a list: every launcher is looked at each time)
         results = {launch.kind: launch.result() for launch in launches}
+        (root / 'stops.json').write_text(json.dumps({   # the figures, for a report
+            kind: {'exit_code': r['code'], 'bag_closed': r['closed'],
+                   'trials_csv_rows': len(r['rows']), 'bag_trials': len(r['bag_trials']),
+                   'stop': r['summary'].get('stop'), 'orphans': len(r['orphans'])}
+            for kind, r in results.items()}, indent=1))
     finally:
         for launch in launches:
             if launch.proc.poll() is None:
@@ -157,8 +169,8 @@ def check_kept(result, kind: str, code: int) -> None:
     """The exit code, no orphans, a closed bag, and the finished trials in trials.csv."""
     assert result['code'] == code, result['log'][-3000:]
     assert not result['orphans'], result['orphans']
-    if bag_files_in(result['bag']):      # (a run stopped in its start-up may have none)
-        assert open_bag(result['bag']).closed, result['log'][-3000:]
+    assert result['closed'] in (True, None), result['log'][-3000:]
+    assert result['closed'] or not result['rows'], 'finished trials and no closed bag'
     assert result['summary']['stop']['kind'] == kind
     # trials.csv holds the trials the bag holds (the launcher may have seen one less; after
     # the recorder stopped on a full disk, it may have more)
@@ -202,7 +214,7 @@ def test_a_simulator_that_refuses_its_parameters_fails_the_run(stops):
 def test_the_timeout_stops_the_run_and_keeps_the_finished_trials(stops):
     result = stops['timeout']
     check_kept(result, 'timeout', EXIT['timeout'])
-    assert 'FAILED: timed out after 3 s' in result['log']
+    assert 'FAILED: timed out after 30 s' in result['log']
 
 
 def test_a_full_disk_is_named_and_the_finished_trials_kept(stops):
