@@ -13,6 +13,8 @@ once it has subscribed, so the bag holds every step. An existing bag is never ov
 the launcher refuses before it starts anything. It follows ``/trial_event`` and both learners'
 books with a progress bar, and when the simulator has run the trials it stops every process
 (SIGINT, then SIGTERM, then SIGKILL: no orphans). Ctrl-C stops them the same way.
+``--foxglove [PORT]`` adds the live view: a Foxglove WebSocket server on localhost (port 8765
+by default) to connect the Foxglove app to, with the layout ``config/foxglove_layout.json``.
 
 Supervision (``--max-restarts``, default 5 per node; 0 = none): a node that dies is started
 again and the graph goes on with the trial it was in, placed again from its start
@@ -32,13 +34,22 @@ The run folder (``--out``, default ``runs/graph__<conditions>__seed<seed>__<time
 results in the one schema of ``cr_study.results`` (``trials.csv``, ``summary.json``, the
 figures), then per condition the bag, the nodes' logs, parameters and checkpoints.
 
-Exit codes:
-
-===  ==============================================================================
 ``--fault [TOPIC:]drop=P,delay=S,jitter=S,duplicate=P`` (repeatable) puts message faults on
 every topic a node reads (or on one, ``/cr1/wheels/cmd:drop=0.2``), through a fault proxy
 (:mod:`cr_common.faults`); the lockstep graph retransmits what is lost (``--retransmit-after``)
 and gives the same trials as without faults.
+
+Exit codes:
+
+===  =====================================================================================
+0    every trial ran and every node stopped cleanly (restarted nodes included)
+1    a node failed and could not be restarted (or did not stop cleanly), or a bag exists
+2    the configuration or the command line is refused (nothing was started)
+3    ``--timeout`` reached
+4    a full disk (``No space left on device``)
+130  SIGINT (Ctrl-C)
+143  SIGTERM
+===  =====================================================================================
 """
 from __future__ import annotations
 
@@ -58,7 +69,9 @@ from cr_bag.info import bag_files_in, format_summary
 from cr_bag.reader import open_bag
 from cr_bag.schema import BagError
 from cr_bag.segments import close_bag
-from cr_bringup.graph import MODES, faultable_topics, graph_nodes
+from cr_bringup.foxglove_bridge import DEFAULT_PORT
+from cr_bringup.foxglove_layout import LAYOUT_FILE
+from cr_bringup.graph import MODES, config_file, faultable_topics, graph_nodes
 from cr_bringup.graph_run import NO_SPACE, GraphRun, NodeFailed, TimedOut
 from cr_common.faults import parse_faults
 from cr_common.processes import claim_domain_id
@@ -162,7 +175,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   problems: Optional[list] = None, real_time_factor: float = 1.0,
                   max_restarts: int = 0, report: Optional[dict] = None,
                   faults=None, fault_seed: int = 0,
-                  retransmit_after: Optional[float] = None) -> np.ndarray:
+                  retransmit_after: Optional[float] = None,
+                  foxglove_port: Optional[int] = None) -> np.ndarray:
     """Run one condition's graph until ``trials`` trials have ended: its records (1, T).
 
     ``record``: to :func:`bag_dir` (``record_topics``: exact names, empty = all); an existing
@@ -173,7 +187,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     :class:`RunStopped` with the finished trials. A node that did not stop cleanly *after*
     the run completed is appended to ``problems`` when it is given (the results stand), else
     raises NodeFailed. ``report`` gets the restarts, the trials placed again and the bag.
-    ``faults``, ``fault_seed``, ``retransmit_after``: as :func:`cr_bringup.graph.graph_nodes`."""
+    ``faults``, ``fault_seed``, ``retransmit_after``: as :func:`cr_bringup.graph.graph_nodes`.
+    ``foxglove_port``: the live view's port (None: no live view)."""
     if record:
         check_no_bag(out, [condition])
     run_dir = out / condition
@@ -183,7 +198,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                         use_macros=USE_MACROS[condition], config=config, run_dir=run_dir,
                         record=record, record_topics=record_topics, run_info=run_info,
                         observers=1, real_time_factor=real_time_factor, faults=faults,
-                        fault_seed=fault_seed, retransmit_after=retransmit_after)
+                        fault_seed=fault_seed, retransmit_after=retransmit_after,
+                        foxglove_port=foxglove_port)
     bar = _progress_bar(trials, condition, progress)
 
     def on_trial(record):
@@ -297,6 +313,9 @@ def parse_args(argv=None):
                    help='do not record (default: each condition to <out>/<condition>/bag)')
     p.add_argument('--record-topics', nargs='+', default=[], metavar='TOPIC',
                    help='topics to record (exact names; default: every topic)')
+    p.add_argument('--foxglove', type=_port, nargs='?', const=DEFAULT_PORT, default=None,
+                   metavar='PORT', help='serve the live view to Foxglove on this port of '
+                   f'localhost ({DEFAULT_PORT} when no port is given)')
     p.add_argument('--timeout', type=float, default=0.0, help='s per condition (0 = none)')
     p.add_argument('--max-restarts', type=_non_negative, default=5, metavar='N',
                    help='a node that dies is started again, at most N times (5; 0 = never)')
@@ -319,6 +338,13 @@ def _positive(text):
     v = int(text)
     if v < 1:
         raise argparse.ArgumentTypeError(f'must be >= 1, got {v}')
+    return v
+
+
+def _port(text):
+    v = int(text)
+    if not 1 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f'must be a TCP port (1-65535), got {v}')
     return v
 
 
@@ -347,6 +373,9 @@ def main(argv=None) -> int:
     print(f'experiment: {args.trials} {args.mode} trials per condition ({", ".join(args.conditions)}), '
           f'seed {args.seed}, experiment {args.experiment}, ROS_DOMAIN_ID={domain}, '
           f'output {args.out}', flush=True)
+    if args.foxglove is not None:
+        print(f'experiment: live view: open Foxglove, connect to ws://localhost:{args.foxglove} '
+              f'and load the layout {config_file(LAYOUT_FILE)}', flush=True)
     record = not args.no_record
     if record:
         try:
@@ -383,7 +412,7 @@ def _run(args, config: Config, record: bool, faults) -> int:
                 config=config, experiment=args.experiment, problems=problems,
                 real_time_factor=args.real_time_factor, max_restarts=args.max_restarts,
                 report=report, faults=faults, fault_seed=args.fault_seed,
-                retransmit_after=args.retransmit_after)
+                retransmit_after=args.retransmit_after, foxglove_port=args.foxglove)
         except RunStopped as err:
             stopped, records = err, err.records
         runs[condition] = (args.seed, [args.experiment], records)   # also none finished

@@ -6,7 +6,8 @@ never disagree on packages, executables, namespaces, parameters or remappings.
 
 The graph: one ``simulator`` (root namespace) and, per robot, ``vision``, ``learner``,
 ``wheels`` and ``ir_link`` in the robot's namespace (/cr1 the sender, /cr2 the receiver);
-optionally the ``recorder``. Every node reads the shared parameter file
+optionally the ``recorder`` and the ``foxglove_bridge`` (the live view; the graph never waits
+for it or its clients). Every node reads the shared parameter file
 (``config/mating.yaml``: the graph's plumbing, ``/**`` wildcards plus per-robot sections); on
 top of it each node gets what the run's configuration (``cr_sim.config``: the world, the
 cameras, the IR channel, the learners) and the run itself (seed, experiment, trials, mode,
@@ -116,16 +117,21 @@ class NodeSpec:
         return {self.fully_qualified_name: {'ros__parameters': dict(self.params)}}
 
 
-def default_params_file() -> Path:
-    """config/mating.yaml of the installed cr_sim (or of the source tree)."""
+def config_file(name: str) -> Path:
+    """config/``name`` of the installed cr_bringup (or of the source tree)."""
     try:
         from ament_index_python.packages import get_package_share_directory
-        path = Path(get_package_share_directory('cr_bringup')) / 'config' / 'mating.yaml'
+        path = Path(get_package_share_directory('cr_bringup')) / 'config' / name
         if path.exists():
             return path
     except (ImportError, LookupError):
         pass
-    return Path(__file__).resolve().parent.parent / 'config' / 'mating.yaml'
+    return Path(__file__).resolve().parent.parent / 'config' / name
+
+
+def default_params_file() -> Path:
+    """config/mating.yaml: the parameters of every node of the graph."""
+    return config_file('mating.yaml')
 
 
 def new_auth_key() -> str:
@@ -147,7 +153,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                 run_info: Optional[dict] = None, observers: int = 0,
                 real_time_factor: float = 1.0, auth_key: Optional[str] = None,
                 faults: Optional[Mapping[str, FaultSpec]] = None, fault_seed: int = 0,
-                retransmit_after: Optional[float] = None) -> list[NodeSpec]:
+                retransmit_after: Optional[float] = None,
+                foxglove_port: Optional[int] = None) -> list[NodeSpec]:
     """Every process of one run. ``run_dir`` holds checkpoints, the simulator's state (what a
     restarted learner or simulator goes on from) and the bag when recording.
 
@@ -162,7 +169,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     :class:`cr_common.faults.FaultSpec`, topics of :func:`faultable_topics`
     (``cr_common.faults.parse_faults``), drawn with ``fault_seed``. ``retransmit_after``: s of
     wall time before the simulator sends an open step again and a waiting learner repeats its
-    books (default: the nodes' own, 0.5 s and 1 s).
+    books (default: the nodes' own, 0.5 s and 1 s). ``foxglove_port``: serve the live view to
+    Foxglove on this port of localhost (0 = any free port); None: no bridge.
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
@@ -213,6 +221,9 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                                   {'use_sim_time': True, **per_node[name]}))
     if recorder is not None:
         nodes.append(recorder)
+    if foxglove_port is not None:
+        nodes.append(NodeSpec('foxglove_bridge', 'cr_bringup', 'foxglove_bridge', '',
+                              {'port': int(foxglove_port), 'use_sim_time': True}))
     if retransmit_after is not None:
         nodes = [_with(n, params={'retransmit_after': retransmit_after}) if n.name == 'simulator'
                  else _with(n, params={'books_repeat': retransmit_after})
