@@ -34,7 +34,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 SEED = 9          #: short first trials (53, 16, 44 steps)
 #: tmpfs size of the full-disk run: the recorder's reserve (cr_bag.writer: a chunk + 1 MiB),
 #: the logs and checkpoints, and a few trials of the bag (~110 kB each) fill it
-DISK = '3m'
+DISK = '2560k'
 
 
 def processes_of(out: Path) -> dict[int, str]:
