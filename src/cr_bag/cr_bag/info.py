@@ -2,11 +2,14 @@
 
 * :class:`BagInfo` carries the fields of rosbag2_py's ``BagMetadata`` under its names
   (``topics_with_message_count`` of :class:`TopicInformation`, ``bag_size``,
-  ``relative_file_paths``, ``starting_time`` / ``duration`` as datetime / timedelta...) with
+  ``relative_file_paths``, ``files`` of :class:`FileInformation` for a bag of several files,
+  ``starting_time`` / ``duration`` as datetime / timedelta...) with
   exact nanoseconds beside them, and this project's extras: chunk compression and count,
   whether the writer closed the bag, the run info, and every :class:`Damage` found;
 * :func:`metadata_yaml` / :func:`read_metadata_yaml`: the body of ``metadata.yaml``
   (``rosbag2_bagfile_information``, version 9) to and from a BagInfo;
+* :func:`bag_files_in` / :func:`mcap_files`: a bag directory's files (the ``.mcap`` ones in
+  the order they were written: ``<bag>_0.mcap``, ``<bag>_1.mcap``...);
 * :func:`format_info` (``ros2 bag info``'s layout) and :func:`format_summary` (one line).
 """
 from __future__ import annotations
@@ -16,6 +19,7 @@ from datetime import datetime, timedelta, timezone
 import json
 import os
 from pathlib import Path
+import re
 from typing import Optional
 
 from cr_bag.schema import (BagError, dump_yaml, json_object, METADATA_FILE, METADATA_VERSION,
@@ -29,6 +33,24 @@ class TopicInformation:
 
     topic_metadata: TopicMetadata
     message_count: int = 0
+
+
+@dataclass
+class FileInformation:
+    """One file of a bag and what it holds (rosbag2_py's FileInformation), times in ns."""
+
+    path: str
+    start_ns: int
+    duration_ns: int
+    message_count: int
+
+    @property
+    def starting_time(self) -> datetime:
+        return datetime.fromtimestamp(self.start_ns / 1e9, tz=timezone.utc)
+
+    @property
+    def duration(self) -> timedelta:
+        return timedelta(microseconds=self.duration_ns / 1000)
 
 
 @dataclass
@@ -87,6 +109,8 @@ class BagInfo:
     closed: bool = True             #: metadata.yaml present (the writer closed the bag)
     problem: str = ''               #: why the readable part ends early, if it does
     damage: list = field(default_factory=list)   #: every :class:`Damage` found, in file order
+    #: each file's :class:`FileInformation` ([]: one file, which holds the whole bag)
+    files: list = field(default_factory=list)
 
     @property
     def starting_time(self) -> datetime:
@@ -120,11 +144,29 @@ def bag_files_in(path: Path) -> list[Path]:
                   if p.name == METADATA_FILE or p.suffix == '.mcap')
 
 
+def file_index(path) -> int:
+    """The index ``n`` of a bag file ``<name>_<n>.mcap`` (-1 when its name has none)."""
+    match = re.search(r'_(\d+)\.mcap$', Path(path).name)
+    return int(match.group(1)) if match else -1
+
+
+def mcap_files(path: Path) -> list[Path]:
+    """The ``.mcap`` files of a bag directory in the order they were written (by index)."""
+    return sorted(Path(path).glob('*.mcap'), key=lambda f: (file_index(f), f.name))
+
+
 # -- metadata.yaml --------------------------------------------------------------------------
 def metadata_yaml(info: BagInfo) -> dict:
-    """The body of metadata.yaml (``rosbag2_bagfile_information``) of a one-file bag."""
+    """The body of metadata.yaml (``rosbag2_bagfile_information``); ``files`` from
+    ``info.files``, or, for a one-file bag, the whole bag's times and count.
+    """
     duration = {'nanoseconds': max(0, info.duration_ns)}
     starting = {'nanoseconds_since_epoch': info.start_ns}
+    files = [{'path': f.path, 'starting_time': {'nanoseconds_since_epoch': f.start_ns},
+              'duration': {'nanoseconds': max(0, f.duration_ns)},
+              'message_count': f.message_count} for f in info.files] or \
+        [{'path': name, 'starting_time': dict(starting), 'duration': dict(duration),
+          'message_count': info.message_count} for name in info.relative_file_paths]
     topics = [t.topic_metadata for t in info.topics_with_message_count]
     return {
         'version': METADATA_VERSION,
@@ -142,8 +184,7 @@ def metadata_yaml(info: BagInfo) -> dict:
         'compression_format': '',
         'compression_mode': '',
         'relative_file_paths': list(info.relative_file_paths),
-        'files': [{'path': name, 'starting_time': dict(starting), 'duration': dict(duration),
-                   'message_count': info.message_count} for name in info.relative_file_paths],
+        'files': files,
         'custom_data': {str(k): str(v) for k, v in info.custom_data.items()},
         'ros_distro': info.ros_distro,
     }
@@ -184,7 +225,11 @@ def read_metadata_yaml(path: Path) -> BagInfo:
             compression_format=m.get('compression_format', '') or '',
             compression_mode=m.get('compression_mode', '') or '',
             custom_data={str(k): str(v) for k, v in (m.get('custom_data') or {}).items()},
-            ros_distro=str(m.get('ros_distro', '') or ''))
+            ros_distro=str(m.get('ros_distro', '') or ''),
+            files=[FileInformation(str(f['path']),
+                                   int(f['starting_time']['nanoseconds_since_epoch']),
+                                   int(f['duration']['nanoseconds']), int(f['message_count']))
+                   for f in m.get('files') or []])
     except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError, AttributeError) as err:
         raise BagError(f'{path} is not a rosbag2 metadata file ({type(err).__name__}: {err})') \
             from None

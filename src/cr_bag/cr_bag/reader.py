@@ -24,7 +24,7 @@ from pathlib import Path
 import struct
 from typing import Iterator, Optional, Sequence
 
-from cr_bag.info import BagInfo, Damage, read_metadata_yaml, TopicInformation
+from cr_bag.info import BagInfo, Damage, mcap_files, read_metadata_yaml, TopicInformation
 from cr_bag.schema import (BagError, ConverterOptions, MCAP_MAGIC, MESSAGE_ENCODING, METADATA_FILE,
                            parse_qos_profiles, ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD,
                            STORAGE_ID, StorageFilter, StorageOptions, TopicMetadata)
@@ -317,7 +317,7 @@ def bag_paths(path: Path) -> tuple[Optional[BagInfo], list[Path]]:
             if not f.is_file():
                 raise BagError(f'{path}: {METADATA_FILE} names {f.name}, which does not exist')
         return meta, files
-    files = sorted(path.glob('*.mcap'))
+    files = mcap_files(path)
     if not files:
         raise BagError(f'{path} is not a bag: no {METADATA_FILE} and no .mcap file in it')
     return None, files

@@ -29,7 +29,7 @@ import tempfile
 from typing import Optional
 import zlib
 
-from cr_bag.info import bag_files_in, BagInfo
+from cr_bag.info import bag_files_in, BagInfo, mcap_files
 from cr_bag.reader import bag_paths, BagScan, check_mcap_file, SequentialReader
 from cr_bag.schema import (BagError, BagWriteError, DEFAULT_CHUNK_SIZE, parse_qos_profiles,
                            ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD, StorageOptions, TopicMetadata)
@@ -92,7 +92,7 @@ class Reindexer:
         try:
             meta, files = bag_paths(path)
         except BagError:           # a metadata.yaml that is itself damaged: rebuilt too
-            meta, files = None, sorted(path.glob('*.mcap'))
+            meta, files = None, mcap_files(path)
         for f in files:
             check_mcap_file(f, complete=False)
         work = Path(tempfile.mkdtemp(prefix=f'.{path.name}.reindex-', dir=path.parent))

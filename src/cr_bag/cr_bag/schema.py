@@ -37,6 +37,8 @@ ROSBAG2_RECORD = 'rosbag2'     #: MCAP metadata record holding the bag's metadat
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 SEPARATOR = '=' * 80
 MCAP_MAGIC = b'\x89MCAP0\r\n'
+#: The hidden file of a bag directory that keeps disk space for closing the bag (cr_bag.writer)
+RESERVE_FILE = '.cr_bag_reserve'
 #: RMW_DURATION_INFINITE as rosbag2 writes it
 INFINITE = {'sec': 9223372036, 'nsec': 854775807}
 
