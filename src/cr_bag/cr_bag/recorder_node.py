@@ -39,13 +39,12 @@ import time
 import rclpy
 import rclpy.logging
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from cr_bag import bag
-from cr_common.node import run
+from cr_common.node import make_executor, run, subscribe_with_info
 
 #: Depth of the recorder's subscriptions (history does not affect QoS compatibility).
 RECORD_DEPTH = 1000
@@ -176,8 +175,8 @@ class Recorder(Node):
             return
         stamped = self.sim_time and bag.header_first(
             self.writer.definitions[self.writer.topics[topic].type])
-        self._subscriptions_by_topic[topic] = self.create_subscription(
-            msg_type, topic, lambda data, info: self.on_message(topic, stamped, data, info),
+        self._subscriptions_by_topic[topic] = subscribe_with_info(
+            self, msg_type, topic, lambda data, info: self.on_message(topic, stamped, data, info),
             request_qos(offered), raw=True)
         self.get_logger().info(f'recording {topic} [{type_name}]')
 
@@ -195,8 +194,10 @@ class Recorder(Node):
         """Write the messages the subscriptions hold but have not handed over yet."""
         if not self.context.ok():
             return
-        executor = SingleThreadedExecutor(context=self.context)
-        executor.add_node(self)
+        executor = self.executor       # the one cr_common.node.run spins this node with
+        if executor is None:
+            executor = make_executor(context=self.context)
+            executor.add_node(self)
         start = quiet_since = time.monotonic()
         count = self.writer.message_count
         while time.monotonic() - quiet_since < DRAIN_QUIET and \
@@ -204,7 +205,6 @@ class Recorder(Node):
             executor.spin_once(timeout_sec=DRAIN_QUIET / 4)
             if self.writer.message_count != count:
                 count, quiet_since = self.writer.message_count, time.monotonic()
-        executor.remove_node(self)
 
     def on_shutdown(self) -> dict:
         """Called by :func:`cr_common.node.run` after SIGINT/SIGTERM: drain, close."""

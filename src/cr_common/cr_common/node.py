@@ -3,7 +3,7 @@
 It sits in cr_vision only because that is the lowest package every node package depends on;
 it holds no vision logic.
 
-* ``STEP_QUEUE`` and ``LATCHED``: the two kinds of QoS the graph uses;
+* ``STEP_QUEUE``, ``LATCHED`` and ``LATCHED_HISTORY``: the kinds of QoS the graph uses;
 * :func:`float_param`, :func:`int_param`, :func:`param` declare a parameter with a
   descriptor (and a range); a refused value raises :class:`ParameterError` naming it;
 * :class:`GraphNode`: a node with counters, reported on ``/diagnostics`` every second of wall
@@ -13,6 +13,11 @@ it holds no vision logic.
   or the node sets ``done``; call the node's ``on_shutdown()`` (flush what it holds) and exit
   with the node's ``exit_code`` (default 0). A node that cannot start (an invalid parameter,
   an unparsable command line) stops with one line saying why, and exit code 2.
+
+The executor of :func:`run`: ``CR_EXECUTOR`` = ``events`` (default; rclpy's
+``experimental.EventsExecutor``: no wait set rebuilt per callback) or ``single`` (rclpy's
+``SingleThreadedExecutor``). ``CR_PROFILE=DIR``: each node writes a cProfile of its spin to
+``DIR/<namespace>_<node>.<pid>.prof``.
 """
 from __future__ import annotations
 
@@ -32,6 +37,7 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
                               ParameterException)
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -45,6 +51,11 @@ STEP_QUEUE = 100
 #: A topic whose last message a late joiner must still get.
 LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+#: A latched topic of which a reader must get every message, not only the last (the trials'
+#: books: an observer slower than a short trial would otherwise lose one): the last
+#: ``STEP_QUEUE``, on both sides. Compatible with LATCHED readers.
+LATCHED_HISTORY = QoSProfile(depth=STEP_QUEUE, reliability=QoSReliabilityPolicy.RELIABLE,
+                             durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
 #: s the middleware may take to tear a node down before the process ends regardless.
@@ -159,34 +170,111 @@ class GraphNode(Node):
         self._diagnostics_pub.wait_for_all_acked(Duration(seconds=1.0))
 
 
+#: The executors :func:`run` can spin a node with (``CR_EXECUTOR``), the default first.
+EXECUTORS = ('events', 'single')
+
+
+def executor_kind() -> str:
+    """The executor ``CR_EXECUTOR`` names (module doc); ValueError for an unknown one."""
+    kind = os.environ.get('CR_EXECUTOR', '') or EXECUTORS[0]
+    if kind not in EXECUTORS:
+        raise ValueError(f'CR_EXECUTOR must be one of {list(EXECUTORS)}, got {kind!r}')
+    return kind
+
+
+def make_executor(context=None, kind: str | None = None):
+    """A new executor of ``kind`` (default :func:`executor_kind`) for ``context``."""
+    kind = kind or executor_kind()
+    if kind == 'events':
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def subscribe_with_info(node: Node, msg_type, topic: str, callback, qos, raw: bool = False):
+    """A subscription whose ``callback(msg, info)`` gets the message info (timestamps).
+
+    rclpy 7.1.6's EventsExecutor passes such a callback one argument, the (msg, info) tuple,
+    where the other executors pass two: this subscription takes either.
+    """
+    def both(msg, info=None):
+        if info is None and isinstance(msg, tuple):
+            msg, info = msg
+        callback(msg, info)
+    sub = node.create_subscription(msg_type, topic, both, qos, raw=raw)
+    sub._callback_type = sub.CallbackType.WithMessageInfo   # noqa: SLF001 -- see the doc
+    return sub
+
+
+class _Profile:
+    """cProfile of the spin when ``CR_PROFILE`` names a folder (module doc)."""
+
+    def __init__(self):
+        self.folder = os.environ.get('CR_PROFILE', '')
+        self.profile = None
+        if self.folder:
+            import cProfile
+            self.profile = cProfile.Profile()
+
+    def __enter__(self):
+        if self.profile is not None:
+            self.profile.enable()
+        return self
+
+    def __exit__(self, *exc):
+        if self.profile is not None:
+            self.profile.disable()
+
+    def dump(self, node: Node) -> None:
+        if self.profile is None or node is None:
+            return
+        os.makedirs(self.folder, exist_ok=True)
+        name = node.get_fully_qualified_name().strip('/').replace('/', '_')
+        self.profile.dump_stats(os.path.join(self.folder, f'{name}.{os.getpid()}.prof'))
+
+
 def run(make_node: Callable[[], Node], args=None) -> int:
-    """Run one node until shutdown; see the module doc. Returns the exit code.
+    """Run one node until shutdown; see the module doc. Ends the process with the exit code
+    (an exception from ``make_node`` other than ParameterError propagates instead).
 
     SIGINT and SIGTERM end the loop (within 0.1 s) while the ROS context is still valid, so
-    ``on_shutdown`` may still publish; a second signal ends the process at once.
+    ``on_shutdown`` may still publish. A Ctrl-C under ``ros2 launch`` reaches a node twice (from
+    the terminal and from launch): a second SIGINT is that same request and is ignored. Any
+    further signal (a third, or SIGTERM after SIGINT: launch or ProcessGroup escalating) ends
+    the process at once, with exit code 128 + the signal's number. The handlers stay until
+    the process ends, so that a late copy of the Ctrl-C finds them.
     """
     stop = []
 
     def on_signal(signum, frame):
-        if stop:
-            raise KeyboardInterrupt
-        stop.append(signum)
+        if not stop or (signum == signal.SIGINT and stop == [signal.SIGINT]):
+            stop.append(signum)
+            return
+        sys.stderr.flush()
+        os._exit(128 + signum)
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    def handle_signals():
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, on_signal)
+
+    handle_signals()
     try:
+        executor_kind()
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as err:  # noqa: BLE001 -- e.g. an unparsable -p rule: one line, no traceback
         print(f'[FATAL] cannot start: {err}; a string parameter holding YAML or JSON must be '
               "quoted: -p name:=\"'...'\"", file=sys.stderr)
         return 2
-    node = None
+    node = executor = None
     code = 0
+    profile = _Profile()
     try:
         node = make_node()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
+        handle_signals()     # the EventsExecutor takes SIGINT and SIGTERM for itself
         executor.add_node(node)
-        while rclpy.ok() and not stop and not getattr(node, 'done', False):
-            executor.spin_once(timeout_sec=0.1)
+        with profile:
+            while rclpy.ok() and not stop and not getattr(node, 'done', False):
+                executor.spin_once(timeout_sec=0.1)
         code = getattr(node, 'exit_code', 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -194,6 +282,7 @@ def run(make_node: Callable[[], Node], args=None) -> int:
         print(f'[FATAL] invalid {err}', file=sys.stderr)
         code = 2
     finally:
+        profile.dump(node)
         if node is not None:
             on_shutdown = getattr(node, 'on_shutdown', None)
             if on_shutdown is not None and rclpy.ok():
@@ -203,10 +292,17 @@ def run(make_node: Callable[[], Node], args=None) -> int:
         guard = threading.Timer(TEARDOWN_TIMEOUT, lambda: (sys.stderr.flush(), os._exit(code)))
         guard.daemon = True
         guard.start()
+        if executor is not None:
+            executor.shutdown()
+            executor = None      # an EventsExecutor gone resets SIGINT, SIGTERM to the default
+            handle_signals()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
         guard.cancel()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-    return code
+    # Everything is flushed and closed: end here. The interpreter's own teardown (numba, numpy,
+    # OpenCV, the middleware's objects) takes seconds on a loaded machine, longer than the 5 s
+    # ros2 launch grants between SIGINT and SIGTERM, and it runs with the default handlers.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
