@@ -20,7 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from cr_bringup.graph import ROBOTS, NodeSpec, default_params_file
-from cr_common.node import LATCHED
+from cr_common.node import LATCHED_HISTORY
 from cr_common.processes import ProcessGroup, ros_args
 from cr_sim.trial import TRIAL_DTYPE
 from cr_study.results import trial_record
@@ -66,7 +66,8 @@ class GraphRun:
         self.node.create_subscription(TrialEvent, '/trial_event', self._on_event, 1000)
         for i, (ns, _, _) in enumerate(ROBOTS):
             self.node.create_subscription(TrialBooks, f'{ns}/learner/trial',
-                                          lambda m, i=i: self._on_books(i, m), LATCHED)
+                                          lambda m, i=i: self._on_books(i, m),
+                                          LATCHED_HISTORY)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         self.group = ProcessGroup(self.run_dir / 'logs')
         self.started = time.monotonic()

@@ -42,8 +42,8 @@ from cr_interfaces.msg import Decision as DecisionMsg
 from cr_interfaces.msg import MatingResult, TrialBooks, TrialEvent
 from cr_interfaces.msg import VisualState as VisualStateMsg
 
-from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
-                            int_param, param, run, stamp_ns)
+from cr_common.node import (LATCHED, LATCHED_HISTORY, STEP_QUEUE, GraphNode, ParameterError,
+                            float_param, int_param, param, run, stamp_ns)
 from cr_common.observation import Feature, VisualState
 from cr_common.robots import ROLES
 from cr_learner import checkpoint
@@ -125,7 +125,7 @@ class LearnerNode(GraphNode):
         self.delayed = deque()        # lockstep delay: decisions chosen, not yet executed
 
         self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
-        self.trial_pub = self.create_publisher(TrialBooks, 'learner/trial', LATCHED)
+        self.trial_pub = self.create_publisher(TrialBooks, 'learner/trial', LATCHED_HISTORY)
         self.create_subscription(VisualStateMsg, 'vision/state', self.on_state, STEP_QUEUE)
         self.create_subscription(MatingResult, 'mating_result', self.on_mating_result, STEP_QUEUE)
         self.create_subscription(TrialEvent, '/trial_event', self.on_trial_event, 100)
