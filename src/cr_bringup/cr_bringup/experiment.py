@@ -5,13 +5,16 @@
 
 For each condition it starts the simulator and, per robot namespace, vision, learner, wheels
 and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`), and the recorder (unless
-``--no-record``), in an isolated ROS domain (localhost-only discovery, a domain id no other
-run on this machine holds). The recorder writes every topic (or those of
-``--record-topics``) to the MCAP bag ``<run>/<condition>/bag``; the first trial starts only
-once it has subscribed, so the bag holds every step. An existing bag is never overwritten:
-the launcher refuses before it starts anything. It follows ``/trial_event`` and both learners'
-books with a progress bar, and when the simulator has run the trials it stops every process
-(SIGINT, then SIGTERM, then SIGKILL: no orphans). Ctrl-C stops them the same way.
+``--no-record``). Like every ROS 2 node and tool, it uses ``ROS_DOMAIN_ID`` and
+``ROS_AUTOMATIC_DISCOVERY_RANGE`` from the environment (ROS's defaults when unset: domain 0,
+discovery on the subnet), so ``ros2 node list``, Foxglove or rviz in the same domain see the
+graph; ``--isolated-domain`` instead claims a domain id no other run on this machine holds,
+with localhost-only discovery (cr_common.processes.claim_domain_id). The recorder writes every
+topic (or those of ``--record-topics``) to the MCAP bag ``<run>/<condition>/bag``; the first
+trial starts only once it has subscribed, so the bag holds every step. An existing bag is never
+overwritten: the launcher refuses before it starts anything. It follows ``/trial_event`` and
+both learners' books with a progress bar, and when the simulator has run the trials it stops
+every process (SIGINT, then SIGTERM, then SIGKILL: no orphans). Ctrl-C stops them the same way.
 
 The run folder (``--out``, default ``runs/graph__<conditions>__seed<seed>__<time>``) holds the
 results in the one schema of ``cr_study.results`` (``trials.csv``, ``summary.json``, the
@@ -22,6 +25,7 @@ or a bag exists, 130 on Ctrl-C.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -156,10 +160,21 @@ def parse_args(argv=None):
     p.add_argument('--timeout', type=float, default=0.0, help='s per condition (0 = none)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--isolated-domain', action='store_true',
+                   help='claim a free ROS_DOMAIN_ID with localhost-only discovery instead of '
+                        "the environment's (default: ROS_DOMAIN_ID and "
+                        "ROS_AUTOMATIC_DISCOVERY_RANGE as set, else ROS's defaults)")
     args = p.parse_args(argv)
     if args.out is None:
         args.out = Path('runs') / results_mod.run_name('graph', args.conditions, args.seed)
     return args
+
+
+def domain_text() -> str:
+    """The ROS domain and discovery range the graph runs in, as the environment sets them."""
+    domain = os.environ.get('ROS_DOMAIN_ID') or '0 (unset)'
+    scope = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'SUBNET (unset)'
+    return f'ROS_DOMAIN_ID={domain}, ROS_AUTOMATIC_DISCOVERY_RANGE={scope}'
 
 
 def _positive(text):
@@ -185,9 +200,10 @@ def main(argv=None) -> int:
     except ValueError as err:
         print(f'experiment: configuration: {err}', file=sys.stderr)
         return 2
-    domain, _lock = claim_domain_id()
+    if args.isolated_domain:
+        _domain, _lock = claim_domain_id()
     print(f'experiment: {args.trials} {args.mode} trials per condition ({", ".join(args.conditions)}), '
-          f'seed {args.seed}, experiment {args.experiment}, ROS_DOMAIN_ID={domain}, '
+          f'seed {args.seed}, experiment {args.experiment}, {domain_text()}, '
           f'output {args.out}', flush=True)
     record = not args.no_record
     if record:
