@@ -7,43 +7,72 @@ reading of the paper). The processes are those of the experiment launcher
 (``ros2 run cr_bringup experiment``): both come from ``cr_bringup.graph.graph_nodes``. Each
 Node action is named, so that the run's parameters are given to that node by name and
 outrank the file's sections.
+
+The launch ends with the run: when the simulator exits (its ``trials:=N`` done, or it failed)
+launch shuts the other nodes down (SIGINT; each exits 0). ``record:=true`` records to
+``<run_dir>/bag`` (``run_dir`` default:
+``runs/launch__<condition>__seed<seed>__<time>/<condition>``).
+Every argument: ``ros2 launch cr_bringup mating.launch.py --show-args``.
 """
+from pathlib import Path
+
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
+from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from cr_bringup.graph import default_params_file, graph_nodes
 from cr_sim.config import load
+from cr_study.results import run_name
 
 ARGUMENTS = (
     ('seed', '0', "the study's seed"),
     ('experiment', '0', 'the experiment of the study'),
-    ('trials', '0', 'trials to run (0 = until shut down)'),
+    ('trials', '0', 'trials to run, then the launch ends (0 = until shut down)'),
     ('mode', 'lockstep', 'lockstep or realtime'),
+    ('real_time_factor', '1.0', "realtime: the graph's clock runs this many times the wall's"),
     ('use_macros', 'true', 'learn with the three options'),
     ('run_dir', '', 'folder for checkpoints (and the bag when record is true)'),
-    ('record', 'false', 'record the run to MCAP'),
+    ('record', 'false', 'record the run to MCAP (<run_dir>/bag)'),
     ('params_file', '', 'parameter file (default: cr_bringup config/mating.yaml)'),
     ('config', '', "the run's configuration, YAML (cr_sim.config; default: the defaults)"),
+    ('observers', '0', 'nodes outside the graph that must see every /trial_event '
+                       '(the simulator waits for them before the first trial)'),
 )
 
 
 def _truthy(text: str) -> bool:
-    return text.strip().lower() in ('1', 'true', 'yes', 'on')
+    value = text.strip().lower()
+    if value not in ('1', 'true', 'yes', 'on', '0', 'false', 'no', 'off'):
+        raise ValueError(f'a boolean launch argument must be true or false, got {text!r}')
+    return value in ('1', 'true', 'yes', 'on')
 
 
 def _nodes(context):
     arg = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
     params_file = arg['params_file'] or str(default_params_file())
-    specs = graph_nodes(seed=int(arg['seed']), experiment=int(arg['experiment']),
-                        trials=int(arg['trials']), mode=arg['mode'],
-                        use_macros=_truthy(arg['use_macros']), config=load(arg['config'] or None),
-                        run_dir=arg['run_dir'] or None, record=_truthy(arg['record']))
-    return [Node(package=spec.package, executable=spec.executable, name=spec.node_name,
-                 namespace=spec.namespace or None, parameters=[params_file, spec.params],
-                 remappings=list(spec.remaps.items()), output='screen')
-            for spec in specs]
+    use_macros, record = _truthy(arg['use_macros']), _truthy(arg['record'])
+    seed = int(arg['seed'])
+    condition = 'macros' if use_macros else 'no_macros'
+    run_dir = arg['run_dir'] or None
+    if record and run_dir is None:     # the launcher's layout: <run>/<condition>/bag
+        run_dir = str(Path('runs') / run_name('launch', [condition], seed) / condition)
+    run_info = {'condition': condition, 'seed': seed, 'experiment': int(arg['experiment']),
+                'trials': int(arg['trials']), 'mode': arg['mode']}
+    specs = graph_nodes(seed=seed, experiment=int(arg['experiment']),
+                        trials=int(arg['trials']), mode=arg['mode'], use_macros=use_macros,
+                        config=load(arg['config'] or None), run_dir=run_dir, record=record,
+                        run_info=run_info,
+                        observers=int(arg['observers']),
+                        real_time_factor=float(arg['real_time_factor']))
+    nodes = [Node(package=spec.package, executable=spec.executable, name=spec.node_name,
+                  namespace=spec.namespace or None, parameters=[params_file, spec.params],
+                  remappings=list(spec.remaps.items()), output='screen')
+             for spec in specs]
+    simulator = nodes[[s.name for s in specs].index('simulator')]
+    return nodes + [RegisterEventHandler(OnProcessExit(
+        target_action=simulator, on_exit=[Shutdown(reason='the simulator has ended the run')]))]
 
 
 def generate_launch_description():

@@ -1,11 +1,13 @@
 """The launch file names only packages, executables and parameter files that exist, and it
 starts exactly the launcher's processes (namespaces, parameters, remappings).
 
-``launch`` and ``launch_ros`` are not installable here, so this test gives the launch file
-minimal stand-ins for the four names it imports and records what it asks them for; a full
-ROS 2 install runs the same file with ``ros2 launch cr_bringup mating.launch.py``.
+The product needs neither ``launch`` nor ``launch_ros``, so this test gives the launch file
+minimal stand-ins for the names it imports and records what it asks them for. The same file
+under the real ``ros2 launch`` and ``launch_test``: test_ros2_tools.py and
+test_mating*.launch.py (run by .ci/run, which builds the tools).
 """
 import importlib.util
+import json
 import sys
 import types
 from pathlib import Path
@@ -24,6 +26,14 @@ class _Recorder:
         self.args, self.kwargs = args, kwargs
 
 
+class _Node(_Recorder):
+    pass
+
+
+class _RegisterEventHandler(_Recorder):
+    pass
+
+
 class _LaunchConfiguration:
     values = {}
 
@@ -36,15 +46,16 @@ class _LaunchConfiguration:
 
 @pytest.fixture
 def launch_module(monkeypatch):
-    fake = {'launch': types.ModuleType('launch'), 'launch.actions': types.ModuleType('launch.actions'),
-            'launch.substitutions': types.ModuleType('launch.substitutions'),
-            'launch_ros': types.ModuleType('launch_ros'),
-            'launch_ros.actions': types.ModuleType('launch_ros.actions')}
+    fake = {name: types.ModuleType(name) for name in (
+        'launch', 'launch.actions', 'launch.event_handlers', 'launch.substitutions',
+        'launch_ros', 'launch_ros.actions')}
     fake['launch'].LaunchDescription = _Recorder
-    fake['launch.actions'].DeclareLaunchArgument = _Recorder
-    fake['launch.actions'].OpaqueFunction = _Recorder
+    for name in ('DeclareLaunchArgument', 'OpaqueFunction', 'Shutdown'):
+        setattr(fake['launch.actions'], name, type(name, (_Recorder,), {}))
+    fake['launch.actions'].RegisterEventHandler = _RegisterEventHandler
+    fake['launch.event_handlers'].OnProcessExit = type('OnProcessExit', (_Recorder,), {})
     fake['launch.substitutions'].LaunchConfiguration = _LaunchConfiguration
-    fake['launch_ros.actions'].Node = _Recorder
+    fake['launch_ros.actions'].Node = _Node
     for name, module in fake.items():
         monkeypatch.setitem(sys.modules, name, module)
     spec = importlib.util.spec_from_file_location('mating_launch', LAUNCH_FILE)
@@ -53,12 +64,25 @@ def launch_module(monkeypatch):
     return module
 
 
-def _launch_nodes(module, **overrides):
+def _launch_actions(module, **overrides):
     description = module.generate_launch_description()
     actions = description.args[0]
     defaults = {a.args[0]: a.kwargs['default_value'] for a in actions[:-1]}
+    assert set(overrides) <= set(defaults), 'not a launch argument'
     _LaunchConfiguration.values = {**defaults, **overrides}
     return actions[-1].kwargs['function'](context={})
+
+
+def _nodes_of(actions) -> list:
+    return [a for a in actions if isinstance(a, _Node)]
+
+
+def _launch_nodes(module, **overrides):
+    return _nodes_of(_launch_actions(module, **overrides))
+
+
+def _by_name(nodes) -> dict:
+    return {(n.kwargs['namespace'] or '') + '/' + n.kwargs['name']: n for n in nodes}
 
 
 @pytest.mark.parametrize('overrides', [{}, {'seed': '7', 'trials': '20', 'use_macros': 'false'},
@@ -104,3 +128,59 @@ def test_parameter_file_covers_both_robots():
     for ns, robot_id, role in ROBOTS:
         ir = params[f'{ns}/ir_link']['ros__parameters']
         assert (ir['robot_id'], ir['partner_id'], ir['role']) == (robot_id, 3 - robot_id, role)
+
+
+def _params(module, **overrides) -> dict:
+    return {name: node.kwargs['parameters'][1]
+            for name, node in _by_name(_launch_nodes(module, **overrides)).items()}
+
+
+def test_every_launch_argument_takes_effect(launch_module, tmp_path):
+    """Each argument, given a value other than its default, changes what the nodes get, as
+    graph_nodes gives it."""
+    base = _params(launch_module)
+    assert '/recorder' not in base
+    changed = {
+        'seed': ('7', lambda p: p['/simulator']['seed'] == p['/cr1/learner']['seed'] == 7),
+        'experiment': ('3', lambda p: p['/simulator']['experiment'] == 3
+                       and p['/cr2/learner']['experiment'] == 3),
+        'trials': ('12', lambda p: p['/simulator']['trials'] == 12),
+        'mode': ('realtime', lambda p: p['/simulator']['mode'] == 'realtime'),
+        'use_macros': ('false', lambda p: p['/cr1/learner'] != base['/cr1/learner']),
+        'run_dir': (str(tmp_path), lambda p: p['/cr1/learner']['checkpoint'].startswith(
+            str(tmp_path))),
+        'record': ('true', lambda p: p['/recorder']['output'].endswith('/macros/bag')),
+        'observers': ('2', lambda p: p['/simulator']['trial_event_subscribers']
+                      == base['/simulator']['trial_event_subscribers'] + 2),
+    }
+    for name, (value, took_effect) in changed.items():
+        assert took_effect(_params(launch_module, **{name: value})), name
+    realtime = _params(launch_module, mode='realtime', real_time_factor='4.0')
+    assert realtime['/simulator']['real_time_factor'] == 4.0
+    params_file = tmp_path / 'params.yaml'
+    params_file.write_text(default_params_file().read_text())
+    for node in _launch_nodes(launch_module, params_file=str(params_file)):
+        assert node.kwargs['parameters'][0] == str(params_file)
+    arguments = {a.args[0] for a in launch_module.generate_launch_description().args[0][:-1]}
+    assert arguments == set(changed) | {'real_time_factor', 'params_file', 'config'}
+
+
+def test_a_recorded_launch_has_the_launchers_run_info(launch_module, tmp_path):
+    params = _params(launch_module, record='true', seed='5', trials='4', run_dir=str(tmp_path))
+    assert params['/recorder']['output'] == str(tmp_path / 'bag')
+    assert json.loads(params['/recorder']['run_info']) == {
+        'condition': 'macros', 'seed': 5, 'experiment': 0, 'trials': 4, 'mode': 'lockstep'}
+
+
+def test_a_boolean_argument_that_is_neither_true_nor_false_is_refused(launch_module):
+    with pytest.raises(ValueError, match='true or false'):
+        _launch_nodes(launch_module, record='ture')
+
+
+def test_the_launch_ends_when_the_simulator_exits(launch_module):
+    actions = _launch_actions(launch_module, trials='3')
+    (handler,) = [a for a in actions if isinstance(a, _RegisterEventHandler)]
+    (on_exit,) = handler.args
+    assert on_exit.kwargs['target_action'] is _by_name(_nodes_of(actions))['/simulator']
+    (shutdown,) = on_exit.kwargs['on_exit']
+    assert type(shutdown).__name__ == 'Shutdown'
