@@ -21,6 +21,7 @@ The executor of :func:`run`: ``CR_EXECUTOR`` = ``events`` (default; rclpy's
 """
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -237,24 +238,29 @@ def run(make_node: Callable[[], Node], args=None) -> int:
     (an exception from ``make_node`` other than ParameterError propagates instead).
 
     SIGINT and SIGTERM end the loop (within 0.1 s) while the ROS context is still valid, so
-    ``on_shutdown`` may still publish. A Ctrl-C under ``ros2 launch`` reaches a node twice (from
-    the terminal and from launch): a second SIGINT is that same request and is ignored. Any
-    further signal (a third, or SIGTERM after SIGINT: launch or ProcessGroup escalating) ends
-    the process at once, with exit code 128 + the signal's number. The handlers stay until
-    the process ends, so that a late copy of the Ctrl-C finds them.
+    ``on_shutdown`` may still publish. The stop is never cut short by the signals that follow:
+    under ``ros2 launch`` a Ctrl-C reaches a node twice (from the terminal and from launch),
+    and launch or a ProcessGroup escalate to SIGTERM while a node (the recorder closing its bag)
+    may still be writing. Only a third SIGINT, a user who insists, ends the process at once
+    (exit code 130). From the first signal on, a SIGTERM also dumps every thread's stack to
+    stderr, so that a stop that hangs says where. The handlers stay until the process ends,
+    so that a late copy of the Ctrl-C finds them.
     """
     stop = []
 
     def on_signal(signum, frame):
-        if not stop or (signum == signal.SIGINT and stop == [signal.SIGINT]):
-            stop.append(signum)
-            return
-        sys.stderr.flush()
-        os._exit(128 + signum)
+        stop.append(signum)
+        if stop.count(signal.SIGINT) >= 3:
+            sys.stderr.flush()
+            os._exit(128 + signal.SIGINT)
+        if len(stop) == 1:
+            faulthandler.register(signal.SIGTERM, all_threads=True, chain=True)
 
     def handle_signals():
         for s in (signal.SIGINT, signal.SIGTERM):
             signal.signal(s, on_signal)
+        if stop:
+            faulthandler.register(signal.SIGTERM, all_threads=True, chain=True)
 
     handle_signals()
     try:
@@ -288,10 +294,13 @@ def run(make_node: Callable[[], Node], args=None) -> int:
             if on_shutdown is not None and rclpy.ok():
                 on_shutdown()
         # what the node holds is flushed: should the middleware's teardown hang (seen, rarely,
-        # when a whole graph stops at once), end the process with its code anyway
+        # when a whole graph stops at once), end the process with its code anyway; and should
+        # the hang hold the GIL (no Python thread runs), faulthandler's own thread ends it,
+        # with every thread's stack on stderr and exit code 1
         guard = threading.Timer(TEARDOWN_TIMEOUT, lambda: (sys.stderr.flush(), os._exit(code)))
         guard.daemon = True
         guard.start()
+        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT + 2.0, exit=True)
         if executor is not None:
             executor.shutdown()
             executor = None      # an EventsExecutor gone resets SIGINT, SIGTERM to the default
@@ -300,6 +309,7 @@ def run(make_node: Callable[[], Node], args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
         guard.cancel()
+        faulthandler.cancel_dump_traceback_later()
     # Everything is flushed and closed: end here. The interpreter's own teardown (numba, numpy,
     # OpenCV, the middleware's objects) takes seconds on a loaded machine, longer than the 5 s
     # ros2 launch grants between SIGINT and SIGTERM, and it runs with the default handlers.
