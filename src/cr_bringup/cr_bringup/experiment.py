@@ -4,17 +4,18 @@
     python -m cr_bringup.experiment --trials 100 --conditions macros --seed 3
 
 For each condition it starts the simulator and, per robot namespace, vision, learner, wheels
-and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`), and the recorder (unless
-``--no-record``). Like every ROS 2 node and tool, it uses ``ROS_DOMAIN_ID`` and
-``ROS_AUTOMATIC_DISCOVERY_RANGE`` from the environment (ROS's defaults when unset: domain 0,
-discovery on the subnet), so ``ros2 node list``, Foxglove or rviz in the same domain see the
-graph; ``--isolated-domain`` instead claims a domain id no other run on this machine holds,
-with localhost-only discovery (cr_common.processes.claim_domain_id). The recorder writes every
-topic (or those of ``--record-topics``) to the MCAP bag ``<run>/<condition>/bag``; the first
-trial starts only once it has subscribed, so the bag holds every step. An existing bag is never
-overwritten: the launcher refuses before it starts anything. It follows ``/trial_event`` and
-both learners' books with a progress bar, and when the simulator has run the trials it stops
-every process (SIGINT, then SIGTERM, then SIGKILL: no orphans). Ctrl-C stops them the same way.
+and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`; the two ir_links share a
+new key, so their IR frames are authenticated), and the recorder (unless ``--no-record``).
+Like every ROS 2 node and tool, it uses ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE``
+from the environment (ROS's defaults when unset: domain 0, discovery on the subnet), so
+``ros2 node list``, Foxglove or rviz in the same domain see the graph; ``--isolated-domain``
+instead claims a domain id no other run on this machine holds, with localhost-only discovery
+(cr_common.processes.claim_domain_id). The recorder writes every topic (or those of
+``--record-topics``) to the MCAP bag ``<run>/<condition>/bag``; the first trial starts only
+once it has subscribed, so the bag holds every step. An existing bag is never overwritten:
+the launcher refuses before it starts anything. It follows ``/trial_event`` and both learners'
+books with a progress bar, and when the simulator has run the trials it stops every process
+(SIGINT, then SIGTERM, then SIGKILL: no orphans). Ctrl-C stops them the same way.
 
 The run folder (``--out``, default ``runs/graph__<conditions>__seed<seed>__<time>``) holds the
 results in the one schema of ``cr_study.results`` (``trials.csv``, ``summary.json``, the
@@ -33,7 +34,8 @@ from typing import Optional
 
 import numpy as np
 
-from cr_bag.bag import BagReader, bag_files_in, format_summary
+from cr_bag.info import bag_files_in, format_summary
+from cr_bag.reader import open_bag
 from cr_bringup.graph import MODES, graph_nodes
 from cr_bringup.graph_run import GraphRun, NodeFailed
 from cr_common.processes import claim_domain_id
@@ -230,7 +232,7 @@ def main(argv=None) -> int:
             print(f'{condition}: {records.shape[1]} trials, {steps} steps in '
                   f'{time.monotonic() - tc:.1f} s wall', flush=True)
             if record:
-                info = BagReader(bag_dir(args.out, condition)).info()
+                info = open_bag(bag_dir(args.out, condition)).get_metadata()
                 print(f'{condition}: bag {format_summary(info)}', flush=True)
     except NodeFailed as err:
         print(f'experiment: FAILED: {err}', file=sys.stderr)
