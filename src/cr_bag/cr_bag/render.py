@@ -48,8 +48,8 @@ FRAME_SIZE = (ARENA_PX + CAMERA_SCALE * CAMERA_SIZE[0], ARENA_PX + OVERLAY_PX)  
 COLOURS = ((220, 120, 30), (30, 140, 245))
 #: A trial not read whole is drawn anyway once a message stamped this long after its END has
 #: been read: a reliable sample comes at most the graph's history depth late
-#: (``cr_common.node.STEP_QUEUE``, 100 steps).
-SETTLE_NS = 150 * STEP_NS
+#: (``cr_common.node.STEP_QUEUE``, 1000 steps).
+SETTLE_NS = 1050 * STEP_NS
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 

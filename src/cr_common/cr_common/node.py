@@ -47,15 +47,18 @@ from std_msgs.msg import Header
 
 #: Depth of the per-step topics of the graph (reliable, volatile): images, states, decisions,
 #: wheel commands, IR frames. A reliable writer can repair a sample a reader missed (a recorder
-#: starved of CPU for a moment) only while the sample is in its history: 100 steps of it.
-STEP_QUEUE = 100
+#: starved of CPU for a moment on a loaded machine) only while the sample is in its history:
+#: 1000 steps, 2 s of the lockstep graph at 500 steps/s (100 steps, 0.2 s at that speed, lost
+#: a step's /clock and poses from bags under load). Samples every reader has acknowledged are
+#: freed: the depth costs memory only while a reader lags.
+STEP_QUEUE = 1000
 #: A topic whose last message a late joiner must still get.
 LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 #: A latched topic of which a reader must get every message, not only the last (the trials'
-#: books: an observer slower than a short trial would otherwise lose one): the last
-#: ``STEP_QUEUE``, on both sides. Compatible with LATCHED readers.
-LATCHED_HISTORY = QoSProfile(depth=STEP_QUEUE, reliability=QoSReliabilityPolicy.RELIABLE,
+#: books: an observer slower than a short trial would otherwise lose one): the last 100, on
+#: both sides. Compatible with LATCHED readers.
+LATCHED_HISTORY = QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE,
                              durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
