@@ -12,6 +12,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent
 _DOMAIN_LOCK = None
+#: launch_testing's launch tests (test_*.launch.py) are run by ``launch_test`` (.ci/run), not
+#: by pytest: they need the ROS 2 launch tools, which the product does not.
+collect_ignore_glob = ['*.launch.py']
 
 
 def pytest_configure(config):
