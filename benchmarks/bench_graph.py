@@ -8,11 +8,18 @@
   simulator receives it (p50, p99), and the jitter of each robot's 200 ms command period
   (p99 of |period - 200 ms|), over ``--realtime-seconds`` of wall time.
 
+Each measurement is made with each executor of cr_common.node.run (``CR_EXECUTOR``: ``events``,
+rclpy's EventsExecutor, the default; ``single``, the SingleThreadedExecutor it replaced),
+alternately in one run, so that the two are compared on the same (shared, noisy) machine.
+
     source install/setup.bash && python benchmarks/bench_graph.py [--trials 30] [--repeats 3]
+        [--executors events single]
 
 Goals (issue 5): lockstep >= 250 steps/s (>= 50x real time); realtime p99 latency <= 10 ms.
+Issue 13: >= 500 steps/s (100x) with the recorder on (bench_graph_recording.py).
 """
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -26,10 +33,14 @@ STEP_S = 0.2
 
 
 def lockstep_run(trials: int, seed: int, use_macros: bool, run_dir: Path) -> dict:
+    from cr_interfaces.msg import TrialEvent
+
     ends = {}
+    # two observers: GraphRun's own /trial_event subscription and the one timing the trials
     run = GraphRun(graph_nodes(seed=seed, trials=trials, use_macros=use_macros, run_dir=run_dir,
-                               observers=1), run_dir,
-                   on_end=lambda msg: ends.setdefault(msg.trial, (time.monotonic(), msg.steps)))
+                               observers=2), run_dir)
+    run.node.create_subscription(TrialEvent, '/trial_event', lambda m: ends.setdefault(
+        m.trial, (time.monotonic(), m.steps)) if m.kind == TrialEvent.END else None, 1000)
     try:
         run.wait_finished(timeout=1800)
     finally:
@@ -63,28 +74,43 @@ def main() -> None:
     p.add_argument('--no-macros', action='store_true', help='learn without the options')
     p.add_argument('--realtime-seconds', type=float, default=30.0,
                    help='wall time of the realtime measurement (30; 0 = skip)')
+    p.add_argument('--executors', nargs='+', default=['events', 'single'],
+                   choices=['events', 'single'], help='CR_EXECUTOR of the runs, compared')
     args = p.parse_args()
     domain, _lock = claim_domain_id()
     print(f'node graph benchmark, ROS_DOMAIN_ID={domain}')
     with tempfile.TemporaryDirectory() as tmp:
-        runs = []
+        runs = {ex: [] for ex in args.executors}
         for k in range(args.repeats):
-            r = lockstep_run(args.trials, args.seed, not args.no_macros, Path(tmp) / f'ls{k}')
-            runs.append(r)
-            print(f'  lockstep run {k + 1}: {r["steps"]} steps in {r["wall_s"]:.1f} s: '
-                  f'{r["steps_per_s"]:.0f} steps/s, {r["sim_per_wall"]:.1f}x real time', flush=True)
-        rate = statistics.median(r['steps_per_s'] for r in runs)
-        print(f'lockstep: median {rate:.0f} steps/s = {rate * STEP_S:.1f}x real time '
-              f'(goal >= 250 steps/s, 50x); spread {min(r["steps_per_s"] for r in runs):.0f}-'
-              f'{max(r["steps_per_s"] for r in runs):.0f}')
+            for ex in args.executors:
+                os.environ['CR_EXECUTOR'] = ex       # the graph's processes inherit it
+                r = lockstep_run(args.trials, args.seed, not args.no_macros,
+                                 Path(tmp) / f'ls{k}_{ex}')
+                runs[ex].append(r)
+                print(f'  lockstep run {k + 1} {ex:>6}: {r["steps"]} steps in '
+                      f'{r["wall_s"]:.1f} s: {r["steps_per_s"]:.0f} steps/s, '
+                      f'{r["sim_per_wall"]:.1f}x real time', flush=True)
+        rates = {}
+        for ex in args.executors:
+            rate = rates[ex] = statistics.median(r['steps_per_s'] for r in runs[ex])
+            print(f'lockstep {ex:>6}: median {rate:.0f} steps/s = {rate * STEP_S:.1f}x real time '
+                  f'(goal >= 250 steps/s, 50x); spread '
+                  f'{min(r["steps_per_s"] for r in runs[ex]):.0f}-'
+                  f'{max(r["steps_per_s"] for r in runs[ex]):.0f}')
+        if len(args.executors) == 2:
+            new, old = args.executors
+            print(f'lockstep {new} / {old}: {rates[new] / rates[old]:.2f}x')
         if args.realtime_seconds > 0:
-            d = realtime_run(args.realtime_seconds, args.seed, Path(tmp) / 'rt')
-            for robot in ('cr1', 'cr2'):
-                print(f'realtime {robot}: frame->wheel latency p50 {d.get(robot + "_latency_p50_ms")} ms, '
-                      f'p99 {d.get(robot + "_latency_p99_ms")} ms (goal p99 <= 10 ms); period mean '
-                      f'{d.get(robot + "_period_mean_ms")} ms, jitter p99 '
-                      f'{d.get(robot + "_period_jitter_p99_ms")} ms over '
-                      f'{d.get(robot + "_commands")} commands')
+            for ex in args.executors:
+                os.environ['CR_EXECUTOR'] = ex
+                d = realtime_run(args.realtime_seconds, args.seed, Path(tmp) / f'rt_{ex}')
+                for robot in ('cr1', 'cr2'):
+                    print(f'realtime {ex:>6} {robot}: frame->wheel latency p50 '
+                          f'{d.get(robot + "_latency_p50_ms")} ms, p99 '
+                          f'{d.get(robot + "_latency_p99_ms")} ms (goal p99 <= 10 ms); period '
+                          f'mean {d.get(robot + "_period_mean_ms")} ms, jitter p99 '
+                          f'{d.get(robot + "_period_jitter_p99_ms")} ms over '
+                          f'{d.get(robot + "_commands")} commands', flush=True)
 
 
 if __name__ == '__main__':

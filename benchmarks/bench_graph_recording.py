@@ -1,14 +1,20 @@
 """Recording overhead on the real lockstep graph, and the bag size per 1000 steps.
 
-The same seeded lockstep run (N trials with macros) with and without the recorder,
-alternately, several times. Steps per second of the trial phase: the simulator's steps (the
-``steps`` of every trial's END) over the wall time from the START of trial 0 to the END of
-the last trial, as the observer receives them (start-up and shutdown excluded). Medians.
+The same seeded lockstep run (N trials with macros) with and without the recorder, with each
+executor of cr_common.node.run (``CR_EXECUTOR``: ``events``, rclpy's EventsExecutor, the
+default; ``single``, the SingleThreadedExecutor it replaced), alternately, several times: the
+figures of one run side by side on the same (shared, noisy) machine. Steps per second of the
+trial phase: the simulator's steps (the ``steps`` of every trial's END) over the wall time
+from the START of trial 0 to the END of the last trial, as the observer receives them
+(start-up and shutdown excluded). Medians.
 
     source install/setup.bash
-    python benchmarks/bench_graph_recording.py [--trials 10] [--repeats 3]
+    python benchmarks/bench_graph_recording.py [--trials 10] [--repeats 3] [--executors events]
+
+Goals (issue 13): >= 500 steps/s with the recorder on; recording overhead <= 10 %.
 """
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -48,26 +54,39 @@ def main() -> int:
     parser.add_argument('--trials', type=int, default=10)
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--executors', nargs='+', default=['events', 'single'],
+                        choices=['events', 'single'], help='CR_EXECUTOR of the runs, compared')
     args = parser.parse_args()
     from cr_common.processes import claim_domain_id
     claim_domain_id()
-    runs = {False: [], True: []}
+    runs = {(ex, record): [] for ex in args.executors for record in (False, True)}
     with tempfile.TemporaryDirectory() as d:
         for k in range(args.repeats):
-            for record in (False, True):
-                r = one_run(Path(d) / f'{k}_{int(record)}', args.trials, args.seed, record)
-                runs[record].append(r)
-                print(f'repeat {k} {"recorded" if record else "plain   "}: {r["steps"]} steps in '
-                      f'{r["wall"]:.1f} s = {r["steps_per_s"]:.1f} steps/s'
-                      + (f', bag {r["bag_MB"]:.2f} MB ({r["messages"]} messages)'
-                         if record else ''), flush=True)
-    plain = statistics.median(r['steps_per_s'] for r in runs[False])
-    recorded = statistics.median(r['steps_per_s'] for r in runs[True])
-    per_1000 = statistics.median(r['bag_MB_per_1000_steps'] for r in runs[True])
-    print(f'lockstep steps/s (median of {args.repeats}, {args.trials} trials): without recorder '
-          f'{plain:.1f}, with recorder {recorded:.1f}: overhead '
-          f'{100 * (plain / recorded - 1):+.1f} % wall time per step '
-          f'({100 * (1 - recorded / plain):.1f} % fewer steps/s)')
+            for ex in args.executors:
+                os.environ['CR_EXECUTOR'] = ex       # the graph's processes inherit it
+                for record in (False, True):
+                    r = one_run(Path(d) / f'{k}_{ex}_{int(record)}', args.trials, args.seed,
+                                record)
+                    runs[ex, record].append(r)
+                    print(f'repeat {k} {ex:>6} {"recorded" if record else "plain   "}: '
+                          f'{r["steps"]} steps in {r["wall"]:.1f} s = '
+                          f'{r["steps_per_s"]:.1f} steps/s'
+                          + (f', bag {r["bag_MB"]:.2f} MB ({r["messages"]} messages)'
+                             if record else ''), flush=True)
+    rate = {key: statistics.median(r['steps_per_s'] for r in rs) for key, rs in runs.items()}
+    print(f'lockstep steps/s, median of {args.repeats} runs of {args.trials} trials:')
+    for ex in args.executors:
+        plain, recorded = rate[ex, False], rate[ex, True]
+        print(f'  {ex:>6}: without recorder {plain:.1f}, with recorder {recorded:.1f} '
+              f'(goal >= 500): overhead {100 * (plain / recorded - 1):+.1f} % wall time per '
+              f'step ({100 * (1 - recorded / plain):.1f} % fewer steps/s; goal <= 10 %)')
+    if len(args.executors) == 2:
+        new, old = args.executors
+        for record in (False, True):
+            print(f'  {new} / {old}, {"with" if record else "without"} recorder: '
+                  f'{rate[new, record] / rate[old, record]:.2f}x')
+    per_1000 = statistics.median(r['bag_MB_per_1000_steps'] for ex in args.executors
+                                 for r in runs[ex, True])
     print(f'bag size: {per_1000:.2f} MB per 1000 steps (every topic, zstd chunks)')
     return 0
 
