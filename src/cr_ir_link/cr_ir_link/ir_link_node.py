@@ -13,9 +13,17 @@ Topics, relative to the robot's namespace (``/cr1`` the sender, ``/cr2`` the rec
 * publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): the counters, every 1 s of
   wall time and at shutdown.
 
-A decision repeated with its stamp (the lockstep simulator sent a step again) starts nothing
-new: the frames this link sent for it are sent again, byte for byte, and its status. Timeouts
-run on the node's clock (sim time with ``use_sim_time``).
+Inputs repeated (the lockstep simulator sent a step again, or the transport duplicated a
+message): a decision or a frame this link has already handled (a frame: the same one, MAC
+and all, of the partner's present session) starts nothing new; what the link published in answer to that input (its frames,
+results and status, in their order, byte for byte) is published again, so a message lost
+anywhere downstream is repaired by the step's retransmission and the handshake is run once.
+Only the answers to that one input: a repeated ACKNOWLEDGE brings the CONFIRM again, not the
+REQUEST, so repeats between two links that relay each other's frames end with the handshake
+(a REQUEST's answer is an ACKNOWLEDGE, whose answer is a CONFIRM, which has none). A decision
+older than the newest one is stale and ignored (a late duplicate would otherwise start a
+handshake of a finished step). Timeouts run on the node's clock (sim time with
+``use_sim_time``).
 
 Frames are authenticated with ``auth_key``, the experiment's key as a hex string (the
 experiment launcher and the launch file give both links a new one per run). The empty key
@@ -33,8 +41,12 @@ import time
 from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
 
 from cr_ir_link import protocol
-from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param,
-                                    int_param, ns_stamp, param, run, stamp_ns)
+from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param, int_param,
+                            ns_stamp, param, run, stamp_ns)
+
+#: Steps whose outputs a link keeps to publish again: the newest decision's and those nearest
+#: to it (a frame of the next step may come before its decision).
+KEPT_STEPS = 3
 
 
 def frame_from_msg(msg: IrFrame) -> protocol.Frame:
@@ -95,7 +107,11 @@ class IrLinkNode(GraphNode):
         self._status = self.create_publisher(IrStatus, 'ir/status', STEP_QUEUE)
         self.frames_sent = 0
         self.frames_received = 0
-        self.sent_for = (-1, [])      # (attempt stamp, the frames sent for that attempt)
+        self.newest_decision = -1     # stamp of the newest decision handled
+        #: per step stamp, per input handled (its key): the answers published (publisher, msg)
+        self.steps: dict[int, dict[tuple, list]] = {}
+        self._answers = None          # those of the input being handled
+        self.node_counters = {'inputs_repeated': 0, 'decisions_stale': 0}
         self.create_subscription(Decision, 'learner/decision', self._on_decision, STEP_QUEUE)
         self.create_subscription(IrFrame, 'ir/rx', self._on_frame, STEP_QUEUE)
         # checks the deadline of a pending exchange on the node clock; runs only while one is
@@ -112,33 +128,71 @@ class IrLinkNode(GraphNode):
                                    'alone only')
 
     def diagnostic_values(self) -> dict:
-        """The link's counters and its session epoch."""
-        return {**dict(sorted(self.link.counters.as_dict().items())), 'epoch': self.link.epoch}
+        """The link's counters, the repeats and stale decisions, and its session epoch."""
+        counts = {**self.link.counters.as_dict(), **self.node_counters}
+        return {**dict(sorted(counts.items())), 'epoch': self.link.epoch}
 
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds
 
+    def _input(self, key: tuple, stamp: int) -> None:
+        """Begin input ``key`` of the step stamped ``stamp``: what is published in answer to it
+        is kept (only for the steps nearest the newest decision, module doc)."""
+        self._answers = None
+        if stamp < self.newest_decision:       # inputs of older steps are not kept
+            return
+        if stamp not in self.steps:
+            self.steps[stamp] = {}
+            while len(self.steps) > KEPT_STEPS:     # the farthest from the newest decision
+                del self.steps[max(self.steps, key=lambda t: abs(t - self.newest_decision))]
+        self._answers = self.steps.get(stamp, {}).setdefault(key, [])
+
+    def _repeated(self, key: tuple, stamp: int) -> bool:
+        """True when input ``key`` of step ``stamp`` was handled already: its answers are
+        published again (lost ones are repaired; duplicates are ignored downstream)."""
+        answers = self.steps.get(stamp, {}).get(key)
+        if answers is None:
+            return False
+        self.node_counters['inputs_repeated'] += 1
+        for publisher, out in answers:
+            publisher.publish(out)
+        return True
+
+    def _publish(self, publisher, msg, keep: bool = True) -> None:
+        """Publish ``msg``; an answer to a kept input is kept to be sent again."""
+        if keep and self._answers is not None:
+            self._answers.append((publisher, msg))
+        publisher.publish(msg)
+
     def _on_decision(self, msg: Decision):
         stamp = stamp_ns(msg.header.stamp)
-        if msg.attempt and stamp == self.sent_for[0]:
-            # the step sent again: the same frames again, nothing new started
-            for frame in self.sent_for[1]:
-                self._tx.publish(frame_to_msg(frame))
-            self.publish_status(IrStatus.DECISION, stamp, self.sent_for[1])
-        elif msg.attempt:
-            self.sent_for = (stamp, [])
+        if stamp < self.newest_decision:
+            self.node_counters['decisions_stale'] += 1
+            return
+        key = ('decision',)
+        if self._repeated(key, stamp):
+            return
+        self.newest_decision = stamp
+        self._input(key, stamp)
+        if msg.attempt:
             self._handle(self.link.on_attempt(self._now(), stamp), IrStatus.DECISION, stamp)
         else:
             self.publish_status(IrStatus.DECISION, stamp, [])
 
     def _on_frame(self, msg: IrFrame):
-        self.frames_received += 1
+        stamp = stamp_ns(msg.header.stamp)
         rx = (msg.from_id, msg.sequence, msg.kind)
+        key = ('frame', *rx, msg.to_id, msg.epoch, msg.peer_epoch, bytes(msg.mac))
+        partner = self.link.partner        # a copy from an older session is for the protocol
+        if partner is not None and msg.epoch == partner.epoch and self._repeated(key, stamp):
+            return
+        self.frames_received += 1
+        self._input(key, stamp)
         try:
             frame = frame_from_msg(msg)
         except Exception:  # noqa: BLE001 -- bad contents must never stop the node
             self.link.counters.reject('malformed')
-            self.publish_status(IrStatus.FRAME, stamp_ns(msg.header.stamp), [], rx)
+            self.publish_status(IrStatus.FRAME, stamp, [], rx)
             return
         self._handle(self.link.on_frame(frame, self._now()), IrStatus.FRAME, frame.stamp_ns, rx)
 
@@ -146,6 +200,7 @@ class IrLinkNode(GraphNode):
         self._handle(([], self.link.on_time(self._now())), IrStatus.TIMER, self._now())
 
     def publish_status(self, kind: int, stamp: int, sent, rx=(0, 0, 0)) -> None:
+        """The link's status after an input (kept with the input's answers, module doc)."""
         msg = IrStatus(epoch=self.link.epoch, input=kind, rx_from=rx[0], rx_sequence=rx[1],
                        rx_kind=rx[2], tx_sequences=[f.sequence for f in sent],
                        tx_kinds=[f.kind for f in sent], frames_sent=self.frames_sent,
@@ -153,17 +208,16 @@ class IrLinkNode(GraphNode):
                        matings=self.link.counters['matings'],
                        pending=self.link.pending is not None)
         msg.header.stamp = ns_stamp(stamp)
-        self._status.publish(msg)
+        self._publish(self._status, msg, keep=kind != IrStatus.TIMER)
 
     def _handle(self, result, kind: int, stamp: int, rx=(0, 0, 0)):
         frames, outcomes = result
+        keep = kind != IrStatus.TIMER
         for frame in frames:
-            self._tx.publish(frame_to_msg(frame))
+            self._publish(self._tx, frame_to_msg(frame), keep)
             self.frames_sent += 1
-            if frame.stamp_ns == self.sent_for[0]:
-                self.sent_for[1].append(frame)
         for outcome in outcomes:
-            self._result.publish(outcome_to_msg(outcome))
+            self._publish(self._result, outcome_to_msg(outcome), keep)
             if outcome.success:   # rclpy: one severity per logging call site
                 self.get_logger().info(f'handshake {outcome.sequence}: mating')
             else:

@@ -195,6 +195,79 @@ def test_lossless_channel_gives_a_mating_with_each_others_payload(tmp_path, ros)
         assert_clean_exit(group)
 
 
+def test_a_repeated_step_repairs_a_lost_frame_and_runs_the_handshake_once(tmp_path, ros):
+    """The receiver's ACKNOWLEDGE is lost once; the step's decision sent again makes the
+    sender send its REQUEST again, the receiver answers the repeated REQUEST with its
+    ACKNOWLEDGE again (nothing new started): one handshake, one mating each. A decision older
+    than the newest is stale and starts nothing."""
+    add, spin_until = ros
+    lost = []
+
+    def drop_first_ack(source, msg):
+        if source == '/cr2' and msg.kind == IrFrame.ACKNOWLEDGE and not lost:
+            lost.append(msg)
+            return True
+        return False
+
+    with ProcessGroup(tmp_path) as group:
+        start_pair(group, tmp_path, timeout=5.0)
+        channel = add(Channel(drop_first_ack))
+        spin_until(channel.connected, DISCOVERY_S, 'discovery')
+        channel.attempt()
+        spin_until(lambda: lost, 10.0, 'the lost acknowledgement')
+        channel.attempt()              # the step again (the lockstep simulator's retransmission)
+        spin_until(lambda: channel.results['/cr1'] and channel.results['/cr2'], 10.0,
+                   'both mating results')
+        channel.attempt(Time(sec=41))  # stale
+        spin_until(lambda: all(channel.counters(n).get('inputs_repeated', 0) >= 1
+                               for n in NODES)
+                   and channel.counters('/cr1/ir_link').get('decisions_stale') == 1, 10.0,
+                   'the repeats and the stale decision counted')
+        for n in NODES:
+            counts = channel.counters(n)
+            assert counts['matings'] == 1 and counts['handshakes_started'] == 1, (n, counts)
+        assert all(r.success for r in channel.results['/cr1'] + channel.results['/cr2'])
+        assert {r.sequence for r in channel.results['/cr1'] + channel.results['/cr2']} == {1}
+        assert_clean_exit(group)
+
+
+def test_a_repeated_frame_is_answered_once_with_its_own_answers(tmp_path, ros):
+    """A copy of the ACKNOWLEDGE of a finished handshake, in its step, to the sender, with a
+    channel that relays every frame: the sender sends its CONFIRM again (not its REQUEST), the
+    receiver, given that CONFIRM again, has no frame to answer it with. One repeat each, two
+    frames more in all, and no handshake more (answering a repeat with every frame of the step
+    made the two links repeat each other's frames without end)."""
+    add, spin_until = ros
+    with ProcessGroup(tmp_path) as group:
+        start_pair(group, tmp_path, timeout=2.0)
+        channel = add(Channel())
+        intruder = add(Node('intruder'))
+        inject = intruder.create_publisher(IrFrame, '/cr1/ir/rx', 10)
+        spin_until(lambda: channel.connected() and inject.get_subscription_count() >= 1,
+                   DISCOVERY_S, 'discovery')
+        channel.attempt()
+        spin_until(lambda: channel.results['/cr1'] and channel.results['/cr2'], 10.0,
+                   'the mating')
+        (ack,) = channel.frames['/cr2']
+        inject.publish(ack)
+        spin_until(lambda: all(channel.counters(n).get('inputs_repeated') == 1 for n in NODES),
+                   10.0, 'one repeat at each link')
+        # a few diagnostics later (1 s of wall time each), nothing more came
+        for _ in range(2):
+            channel.diagnostics.clear()
+            spin_until(lambda: all(n in channel.diagnostics for n in NODES), 5.0, 'diagnostics')
+        assert [[f.kind for f in channel.frames[ns]] for ns in ('/cr1', '/cr2')] == [
+            [IrFrame.REQUEST, IrFrame.CONFIRM, IrFrame.CONFIRM], [IrFrame.ACKNOWLEDGE]]
+        again, first = (frame_from_msg(f) for f in channel.frames['/cr1'][:0:-1])
+        assert again == first                                           # byte for byte
+        for n in NODES:
+            counts = channel.counters(n)
+            assert counts['inputs_repeated'] == 1, (n, counts)
+            assert counts['matings'] == 1 and counts['handshakes_started'] == 1, (n, counts)
+        assert [len(channel.results[ns]) for ns in ('/cr1', '/cr2')] == [2, 2]  # results again
+        assert_clean_exit(group)
+
+
 def test_dropping_channel_gives_a_timeout_on_wall_time(tmp_path, ros):
     """(Without a key: the links warn that their frames are not authenticated, and mate.)"""
     add, spin_until = ros
@@ -278,8 +351,10 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
         intruder = add(Node('intruder'))
         inject = {ns: intruder.create_publisher(IrFrame, f'{ns}/ir/rx', 10)
                   for ns in ('/cr1', '/cr2')}
+        receiver_decision = intruder.create_publisher(Decision, '/cr2/learner/decision', 10)
         spin_until(lambda: channel.connected()
-                   and all(p.get_subscription_count() >= 1 for p in inject.values()),
+                   and all(p.get_subscription_count() >= 1 for p in inject.values())
+                   and receiver_decision.get_subscription_count() >= 1,
                    DISCOVERY_S, 'discovery')
         channel.attempt()
         spin_until(lambda: channel.results['/cr1'] and channel.results['/cr2'], 10.0,
@@ -288,6 +363,16 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
         request, confirm = channel.frames['/cr1']
         (ack,) = channel.frames['/cr2']
         sender_epoch, receiver_epoch = request.epoch, ack.epoch
+        # three later steps without an attempt: the frames of the mating's step are no longer
+        # kept, so copies of them are replays (in a kept step they are repeated inputs,
+        # answered again: test_a_repeated_frame_is_answered_once_with_its_own_answers)
+        for sec in (43, 44, 45):
+            channel.attempt(Time(sec=sec), attempt=False)
+            receiver_decision.publish(Decision(header=Header(stamp=Time(sec=sec)),
+                                               option=Decision.NO_OPTION))
+        spin_until(lambda: all(any(m.input == IrStatus.DECISION and m.header.stamp.sec == 45
+                                   for m in channel.statuses[ns]) for ns in ('/cr1', '/cr2')),
+                   10.0, 'both links at step 45 s')
 
         for msg in (forged(3, 2, 50, IrFrame.REQUEST),                   # a third robot
                     # without the key, fresh sequences: what a CRC let through
@@ -328,7 +413,7 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
         assert [len(channel.frames[ns]) for ns in ('/cr1', '/cr2')] == [2, 1]  # nothing answered
 
         # the next attempt mates: the 2**32-1 REQUEST blocked nothing
-        channel.attempt(stamp=Time(sec=43))
+        channel.attempt(stamp=Time(sec=46))
         spin_until(lambda: len(channel.results['/cr2']) == 2, 10.0, 'the second mating')
         assert all(channel.results[ns][1].success for ns in ('/cr1', '/cr2'))
         assert channel.results['/cr2'][1].sequence == 2
