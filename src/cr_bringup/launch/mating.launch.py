@@ -8,6 +8,7 @@ reading of the paper). The processes are those of the experiment launcher
 Node action is named, so that the run's parameters are given to that node by name and
 outrank the file's sections. ``graph_nodes`` gives the two ir_links a new key for their
 IR frames at each launch.
+``foxglove:=true`` (or ``foxglove:=PORT``) adds the live view, as ``experiment --foxglove``.
 
 The launch ends with the run: when the simulator exits (its ``trials:=N`` done, or it failed)
 launch shuts the other nodes down (SIGINT; each exits 0). ``record:=true`` records to
@@ -23,6 +24,7 @@ from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from cr_bringup.foxglove_bridge import DEFAULT_PORT
 from cr_bringup.graph import default_params_file, graph_nodes
 from cr_sim.config import load
 from cr_study.results import run_name
@@ -40,6 +42,7 @@ ARGUMENTS = (
     ('config', '', "the run's configuration, YAML (cr_sim.config; default: the defaults)"),
     ('observers', '0', 'nodes outside the graph that must see every /trial_event '
                        '(the simulator waits for them before the first trial)'),
+    ('foxglove', 'false', f'live view in Foxglove: true (port {DEFAULT_PORT}) or a port'),
 )
 
 
@@ -48,6 +51,14 @@ def _truthy(text: str) -> bool:
     if value not in ('1', 'true', 'yes', 'on', '0', 'false', 'no', 'off'):
         raise ValueError(f'a boolean launch argument must be true or false, got {text!r}')
     return value in ('1', 'true', 'yes', 'on')
+
+
+def _foxglove_port(text: str):
+    """The live view's port: None when off, the default port for 'true', else the number."""
+    text = text.strip().lower()
+    if text.isdigit():
+        return int(text)
+    return DEFAULT_PORT if _truthy(text) else None
 
 
 def _nodes(context):
@@ -64,9 +75,9 @@ def _nodes(context):
     specs = graph_nodes(seed=seed, experiment=int(arg['experiment']),
                         trials=int(arg['trials']), mode=arg['mode'], use_macros=use_macros,
                         config=load(arg['config'] or None), run_dir=run_dir, record=record,
-                        run_info=run_info,
-                        observers=int(arg['observers']),
-                        real_time_factor=float(arg['real_time_factor']))
+                        run_info=run_info, observers=int(arg['observers']),
+                        real_time_factor=float(arg['real_time_factor']),
+                        foxglove_port=_foxglove_port(arg['foxglove']))
     nodes = [Node(package=spec.package, executable=spec.executable, name=spec.node_name,
                   namespace=spec.namespace or None, parameters=[params_file, spec.params],
                   remappings=list(spec.remaps.items()), output='screen')
