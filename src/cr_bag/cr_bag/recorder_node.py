@@ -164,7 +164,7 @@ class Recorder(Node):
             return
         executor = self.executor       # the one cr_common.node.run spins this node with
         if executor is None:
-            executor = make_executor(context=self.context)
+            executor = make_executor(context=self.context, node=self)
             executor.add_node(self)
         start = quiet_since = time.monotonic()
         count = self.writer.message_count

@@ -15,7 +15,8 @@ it holds no vision logic.
   an unparsable command line) stops with one line saying why, and exit code 2.
 
 The executor of :func:`run`: ``CR_EXECUTOR`` = ``events`` (default; rclpy's
-``experimental.EventsExecutor``: no wait set rebuilt per callback) or ``single`` (rclpy's
+``experimental.EventsExecutor``: no wait set rebuilt per callback; a node with a guard
+condition, which it does not support, keeps the other) or ``single`` (rclpy's
 ``SingleThreadedExecutor``). ``CR_PROFILE=DIR``: each node writes a cProfile of its spin to
 ``DIR/<namespace>_<node>.<pid>.prof``.
 """
@@ -186,10 +187,14 @@ def executor_kind() -> str:
     return kind
 
 
-def make_executor(context=None, kind: str | None = None):
-    """A new executor of ``kind`` (default :func:`executor_kind`) for ``context``."""
+def make_executor(context=None, kind: str | None = None, node: Node | None = None):
+    """A new executor of ``kind`` (default :func:`executor_kind`) for ``context``.
+
+    rclpy's EventsExecutor does not support guard conditions: a ``node`` that has one (the
+    Foxglove bridge wakes its executor with one) gets the SingleThreadedExecutor.
+    """
     kind = kind or executor_kind()
-    if kind == 'events':
+    if kind == 'events' and not (node is not None and list(node.guards)):
         return EventsExecutor(context=context)
     return SingleThreadedExecutor(context=context)
 
@@ -278,7 +283,7 @@ def run(make_node: Callable[[], Node], args=None) -> int:
     profile = _Profile()
     try:
         node = make_node()
-        executor = make_executor()
+        executor = make_executor(node=node)
         handle_signals()     # the EventsExecutor takes SIGINT and SIGTERM for itself
         executor.add_node(node)
         with profile:
