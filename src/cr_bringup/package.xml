@@ -31,6 +31,7 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-opencv</test_depend>
+  <test_depend>launch_testing</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
