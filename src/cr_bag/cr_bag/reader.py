@@ -30,7 +30,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
-from cr_bag.info import BagInfo, Damage, TopicInformation, read_metadata_yaml
+from cr_bag.info import BagInfo, Damage, TopicInformation, mcap_files, read_metadata_yaml
 from cr_bag.schema import (MCAP_MAGIC, MESSAGE_ENCODING, METADATA_FILE, ROSBAG2_RECORD,
                            RUN_INFO_KEY, RUN_RECORD, STORAGE_ID, BagError, ConverterOptions,
                            StorageFilter, StorageOptions, TopicMetadata, parse_qos_profiles)
@@ -318,7 +318,7 @@ def bag_paths(path: Path) -> tuple[Optional[BagInfo], list[Path]]:
             if not f.is_file():
                 raise BagError(f'{path}: {METADATA_FILE} names {f.name}, which does not exist')
         return meta, files
-    files = sorted(path.glob('*.mcap'))
+    files = mcap_files(path)
     if not files:
         raise BagError(f'{path} is not a bag: no {METADATA_FILE} and no .mcap file in it')
     return None, files

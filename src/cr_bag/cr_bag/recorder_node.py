@@ -10,6 +10,11 @@ of them offer it, as rosbag2 does). Their offered profiles go into the bag.
 Parameters:
   output           bag directory (default ``bags/rosbag2_<date-time>``); an existing bag is
                    never overwritten: the node exits 1 with one line saying so
+  append           continue the bag in ``output`` instead (a recorder started again after it
+                   died): its unfinished files are sealed, the next file ``<bag>_<n>.mcap`` is
+                   written, and metadata.yaml lists them all (cr_bag.segments)
+  flush_topics     topics after each message of which the chunk in progress is written, so a
+                   crash never loses one of them (e.g. ``/trial_event``: every ended trial)
   topics, exclude  string lists (see above)
   run_info         JSON text of the run's parameters and seed: MCAP metadata record
                    ``cr_run`` and ``custom_data.run_info`` of metadata.yaml
@@ -93,6 +98,10 @@ class Recorder(Node):
                                    's; the chunk in progress is written at least this often')
         discovery_period = float_param(self, 'discovery_period', 0.5, 0.01, 60.0,
                                        's between looks at the graph for new topics')
+        append = param(self, 'append', False,
+                       'continue the bag in output (the next file of the same bag)')
+        self.flush_topics = set(string_list(
+            self, 'flush_topics', 'topics after each message of which the chunk is written'))
         try:
             self.exclude = [re.compile(x) for x in exclude]
         except re.error as err:
@@ -102,9 +111,16 @@ class Recorder(Node):
         except ValueError as err:
             raise BagError(f'run_info is not JSON: {err}') from None
         self.sim_time = self.get_parameter('use_sim_time').value
-        self.writer = SequentialWriter(chunk_size=chunk_size)
+        self.writer = SequentialWriter(chunk_size=chunk_size, append=append)
         self.writer.open(StorageOptions(output, custom_data={} if run_info is None
                                         else run_custom_data(run_info)))
+        previous = self.writer.previous
+        if previous is not None:
+            self.get_logger().info(
+                f'continuing the bag in {self.writer.file_name}: '
+                f'{len(previous.relative_file_paths)} earlier file(s), '
+                f'{previous.message_count} messages'
+                + (f'; sealed {", ".join(self.writer.sealed)}' if self.writer.sealed else ''))
         self.done = False
         self.exit_code = 0
         self._subscriptions_by_topic = {}
@@ -146,6 +162,8 @@ class Recorder(Node):
         else:
             log_time = self.get_clock().now().nanoseconds
         self.guarded(lambda: self.writer.write(topic, data, log_time, publish_time))
+        if topic in self.flush_topics:
+            self.guarded(self.writer.flush)
 
     def guarded(self, write) -> None:
         """Run a write of the bag; if the bag cannot be written, stop recording (exit 1)."""
