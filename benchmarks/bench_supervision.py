@@ -95,7 +95,7 @@ def campaign(kind: str, trials: int, kills: int, max_delay: float, rng: random.R
     plan = [(t, rng.uniform(0.0, max_delay), rng.choice(namespaces)) for t in moments]
     args = [sys.executable, '-m', 'cr_bringup.experiment', '--trials', str(trials),
             '--seed', str(SEED), '--conditions', 'macros', '--out', str(out),
-            '--no-progress', '--max-restarts', str(kills + 2)]
+            '--no-progress', '--max-restarts', str(kills + 2), '--isolated-domain']
     launcher = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL)
     done = []

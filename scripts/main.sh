@@ -41,7 +41,7 @@ python -m cr_study.reproduce --runs "$RUNS" --trials "$TRIALS" --seed "$SEED" --
 
 echo; echo "== 2/3 node graph: $GRAPH_TRIALS lockstep trials per condition -> $GRAPH"
 status=0
-python -m cr_bringup.experiment --trials "$GRAPH_TRIALS" --seed "$SEED" --out "$GRAPH" || status=$?
+python -m cr_bringup.experiment --isolated-domain --trials "$GRAPH_TRIALS" --seed "$SEED" --out "$GRAPH" || status=$?
 if [ $status -eq 0 ]; then
   python -m cr_study.compare "$GRAPH" || status=$?
 fi

@@ -24,7 +24,7 @@ for e in 0 1 2; do                     # interleaved: both conditions have runs 
     run="$OUT/${cond}_e$e"
     [ -f "$run/trials.csv" ] && continue
     python -m cr_bringup.experiment --mode realtime --profile hardware --real-time-factor "$K" --conditions "$cond" \
-      --trials "$trials" --seed 0 --experiment "$e" --out "$run" --no-progress
+      --trials "$trials" --seed 0 --experiment "$e" --out "$run" --no-progress --isolated-domain
   done
 done
 for run in "$OUT"/macros_e* "$OUT"/no_macros_e*; do

@@ -70,7 +70,7 @@ class Launch:
         self.log = (log_dir or out.parent) / f'{kind}.log'
         args = [sys.executable, '-m', 'cr_bringup.experiment', '--trials', str(trials),
                 '--seed', str(SEED), '--conditions', 'macros', '--out', str(out),
-                '--no-progress', *extra]
+                '--no-progress', '--isolated-domain', *extra]   # launchers run side by side
         self.proc = subprocess.Popen(args, stdout=open(self.log, 'wb'),
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
