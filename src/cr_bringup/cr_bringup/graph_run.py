@@ -346,8 +346,11 @@ class GraphRun:
 
     def drain(self, seconds: float = 2.0) -> None:
         """Spin until every ended trial's records are in (the books follow the END), or for
-        ``seconds``: what a run that is being stopped still finished."""
+        ``seconds``: what a run that is being stopped still finished. The simulator is held
+        first: a fast graph would otherwise go on ending trials (into the bag) while the
+        launcher drains."""
         end = time.monotonic() + seconds
+        self._hold(True, timeout=seconds)
         while self.context.ok() and time.monotonic() < end and len(self.records) < len(self.ends):
             self.executor.spin_once(timeout_sec=0.05)
 
