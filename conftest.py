@@ -5,13 +5,16 @@ so two runs on one machine never see each other; node processes started by the t
 it. rclpy is always installed by scripts/setup.sh: a ROS test never skips for lack of it.
 """
 import os
-import sys
 from pathlib import Path
+import sys
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent
 _DOMAIN_LOCK = None
+#: launch_testing's launch tests (test_*.launch.py) are run by ``launch_test`` (.ci/run), not
+#: by pytest: they need the ROS 2 launch tools, which the product does not.
+collect_ignore_glob = ['*.launch.py']
 
 
 def pytest_configure(config):

@@ -12,11 +12,18 @@
   simulator receives it (p50, p99), and the jitter of each robot's 200 ms command period
   (p99 of |period - 200 ms|), over ``--realtime-seconds`` of wall time.
 
+Each measurement is made with each executor of cr_common.node.run (``CR_EXECUTOR``: ``events``,
+rclpy's EventsExecutor, the default; ``single``, the SingleThreadedExecutor it replaced),
+alternately in one run, so that the two are compared on the same (shared, noisy) machine.
+
     source install/setup.bash && python benchmarks/bench_graph.py [--trials 30] [--repeats 3]
+        [--executors events single]
 
 Goals (issue 5): lockstep >= 250 steps/s (>= 50x real time); realtime p99 latency <= 10 ms.
+Issue 13: >= 500 steps/s (100x) with the recorder on (bench_graph_recording.py).
 """
 import argparse
+import os
 from pathlib import Path
 import statistics
 import subprocess
@@ -95,43 +102,55 @@ def main() -> None:
     p.add_argument('--no-bridge', action='store_true', help='skip the Foxglove bridge cases')
     p.add_argument('--realtime-seconds', type=float, default=30.0,
                    help='wall time of the realtime measurement (30; 0 = skip)')
+    p.add_argument('--executors', nargs='+', default=['events', 'single'],
+                   choices=['events', 'single'], help='CR_EXECUTOR of the runs, compared')
     args = p.parse_args()
     domain, _lock = claim_domain_id()
     print(f'node graph benchmark, ROS_DOMAIN_ID={domain}')
     cases = CASES[:1] if args.no_bridge else CASES
     with tempfile.TemporaryDirectory() as tmp:
-        runs = {case: [] for case in cases}
+        runs = {(ex, case): [] for ex in args.executors for case in cases}
         for k in range(args.repeats):
+            for ex in args.executors:
+                os.environ['CR_EXECUTOR'] = ex       # the graph's processes inherit it
+                for case in cases:
+                    r = lockstep_run(args.trials, args.seed, not args.no_macros,
+                                     Path(tmp) / f'ls{k}_{ex}_{case}', case)
+                    runs[ex, case].append(r)
+                    extra = (f'; the client received {r["client_messages"]} messages, the '
+                             f'bridge reported {r["outbox_full"]} full client queues'
+                             if case == 'client' else '')
+                    print(f'  lockstep run {k + 1} {ex:>6}{LABELS[case]}: {r["steps"]} steps in '
+                          f'{r["wall_s"]:.1f} s: {r["steps_per_s"]:.0f} steps/s, '
+                          f'{r["sim_per_wall"]:.1f}x real time{extra}', flush=True)
+        rates = {key: [r['steps_per_s'] for r in rs] for key, rs in runs.items()}
+        medians = {key: statistics.median(v) for key, v in rates.items()}
+        for ex in args.executors:
+            rate = medians[ex, 'plain']
+            print(f'lockstep {ex:>6}: median {rate:.0f} steps/s = {rate * STEP_S:.1f}x real '
+                  f'time (goal >= 250 steps/s, 50x); spread {min(rates[ex, "plain"]):.0f}-'
+                  f'{max(rates[ex, "plain"]):.0f}')
+            for case in cases[1:]:
+                median = medians[ex, case]
+                print(f'lockstep {ex:>6}{LABELS[case]}: median {median:.0f} steps/s '
+                      f'({100 * (median / rate - 1):+.1f} % vs the graph alone); spread '
+                      f'{min(rates[ex, case]):.0f}-{max(rates[ex, case]):.0f}')
+        if len(args.executors) == 2:
+            new, old = args.executors
             for case in cases:
-                r = lockstep_run(args.trials, args.seed, not args.no_macros,
-                                 Path(tmp) / f'ls{k}_{case}', case)
-                runs[case].append(r)
-                extra = (f'; the client received {r["client_messages"]} messages, the bridge '
-                         f'reported {r["outbox_full"]} full client queues'
-                         if case == 'client' else '')
-                print(f'  lockstep run {k + 1}{LABELS[case]}: {r["steps"]} steps in '
-                      f'{r["wall_s"]:.1f} s: {r["steps_per_s"]:.0f} steps/s, '
-                      f'{r["sim_per_wall"]:.1f}x real time{extra}', flush=True)
-        rates = {case: [r['steps_per_s'] for r in rs] for case, rs in runs.items()}
-        rate = statistics.median(rates['plain'])
-        print(f'lockstep: median {rate:.0f} steps/s = {rate * STEP_S:.1f}x real time '
-              f'(goal >= 250 steps/s, 50x); spread {min(rates["plain"]):.0f}-'
-              f'{max(rates["plain"]):.0f}')
-        for case in cases[1:]:
-            median = statistics.median(rates[case])
-            print(f'lockstep{LABELS[case]}: median {median:.0f} steps/s '
-                  f'({100 * (median / rate - 1):+.1f} % vs the graph alone); spread '
-                  f'{min(rates[case]):.0f}-{max(rates[case]):.0f}')
+                print(f'lockstep{LABELS[case]}: {new} / {old} '
+                      f'{medians[new, case] / medians[old, case]:.2f}x')
         if args.realtime_seconds > 0:
-            d = realtime_run(args.realtime_seconds, args.seed, Path(tmp) / 'rt')
-            for robot in ('cr1', 'cr2'):
-                print(f'realtime {robot}: frame->wheel latency p50 '
-                      f'{d.get(robot + "_latency_p50_ms")} ms, '
-                      f'p99 {d.get(robot + "_latency_p99_ms")} ms (goal p99 <= 10 ms); '
-                      'period mean '
-                      f'{d.get(robot + "_period_mean_ms")} ms, jitter p99 '
-                      f'{d.get(robot + "_period_jitter_p99_ms")} ms over '
-                      f'{d.get(robot + "_commands")} commands')
+            for ex in args.executors:
+                os.environ['CR_EXECUTOR'] = ex
+                d = realtime_run(args.realtime_seconds, args.seed, Path(tmp) / f'rt_{ex}')
+                for robot in ('cr1', 'cr2'):
+                    print(f'realtime {ex:>6} {robot}: frame->wheel latency p50 '
+                          f'{d.get(robot + "_latency_p50_ms")} ms, p99 '
+                          f'{d.get(robot + "_latency_p99_ms")} ms (goal p99 <= 10 ms); period '
+                          f'mean {d.get(robot + "_period_mean_ms")} ms, jitter p99 '
+                          f'{d.get(robot + "_period_jitter_p99_ms")} ms over '
+                          f'{d.get(robot + "_commands")} commands', flush=True)
 
 
 if __name__ == '__main__':

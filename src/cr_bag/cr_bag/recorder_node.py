@@ -47,9 +47,8 @@ from cr_bag.schema import (BagError, cdr_stamp, DEFAULT_CHUNK_SIZE, duration_dic
                            MESSAGE_ENCODING, qos_profile, run_custom_data, StorageOptions,
                            TopicMetadata)
 from cr_bag.writer import default_bag_name, SequentialWriter
-from cr_common.node import float_param, int_param, param, run
+from cr_common.node import float_param, int_param, make_executor, param, run, subscribe_with_info
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -145,8 +144,8 @@ class Recorder(Node):
             return False
         stamped = self.sim_time and header_first(
             self.writer.definitions[self.writer.topics[topic].topic_metadata.type])
-        self._subscriptions_by_topic[topic] = self.create_subscription(
-            msg_type, topic, lambda data, info: self.on_message(topic, stamped, data, info),
+        self._subscriptions_by_topic[topic] = subscribe_with_info(
+            self, msg_type, topic, lambda data, info: self.on_message(topic, stamped, data, info),
             request_qos(offered, RECORD_DEPTH), raw=True)
         self.get_logger().info(f'recording {topic} [{type_name}]')
         return True
@@ -180,8 +179,10 @@ class Recorder(Node):
         """Write the messages the subscriptions hold but have not handed over yet."""
         if not self.context.ok():
             return
-        executor = SingleThreadedExecutor(context=self.context)
-        executor.add_node(self)
+        executor = self.executor       # the one cr_common.node.run spins this node with
+        if executor is None:
+            executor = make_executor(context=self.context, node=self)
+            executor.add_node(self)
         start = quiet_since = time.monotonic()
         count = self.writer.message_count
         while time.monotonic() - quiet_since < DRAIN_QUIET and \
@@ -189,7 +190,6 @@ class Recorder(Node):
             executor.spin_once(timeout_sec=DRAIN_QUIET / 4)
             if self.writer.message_count != count:
                 count, quiet_since = self.writer.message_count, time.monotonic()
-        executor.remove_node(self)
 
     def on_shutdown(self) -> None:
         """Called by :func:`cr_common.node.run` after SIGINT/SIGTERM: drain, close."""

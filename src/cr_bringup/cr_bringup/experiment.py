@@ -5,9 +5,12 @@
 
 For each condition it starts the simulator and, per robot namespace, vision, learner, wheels
 and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`; the two ir_links share a
-new key, so their IR frames are authenticated), and the recorder (unless ``--no-record``), in
-an isolated ROS domain (localhost-only discovery, a domain id no other
-run on this machine holds). The recorder writes every topic (or those of
+new key, so their IR frames are authenticated), and the recorder (unless ``--no-record``).
+Like every ROS 2 node and tool, it uses ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE``
+from the environment (ROS's defaults when unset: domain 0, discovery on the subnet), so
+``ros2 node list``, Foxglove or rviz in the same domain see the graph; ``--isolated-domain``
+instead claims a domain id no other run on this machine holds, with localhost-only discovery
+(cr_common.processes.claim_domain_id). The recorder writes every topic (or those of
 ``--record-topics``) to the MCAP bag ``<run>/<condition>/bag``; the first trial starts only
 once it has subscribed, so the bag holds every step. An existing bag is never overwritten:
 the launcher refuses before it starts anything. It follows ``/trial_event`` and both learners'
@@ -56,6 +59,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
+import os
 from pathlib import Path
 import signal
 import sys
@@ -324,6 +328,10 @@ def parse_args(argv=None):
                    help='a node that dies is started again, at most N times (5; 0 = never)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--isolated-domain', action='store_true',
+                   help='claim a free ROS_DOMAIN_ID with localhost-only discovery instead of '
+                        "the environment's (default: ROS_DOMAIN_ID and "
+                        "ROS_AUTOMATIC_DISCOVERY_RANGE as set, else ROS's defaults)")
     p.add_argument('--fault', action='append', default=[], metavar='[TOPIC:]SPEC',
                    help='message faults, e.g. drop=0.05 (every topic a node reads) or '
                         '/cr1/wheels/cmd:drop=0.2,delay=0.01,jitter=0.01,duplicate=0.05')
@@ -335,6 +343,13 @@ def parse_args(argv=None):
     if args.out is None:
         args.out = Path('runs') / results_mod.run_name('graph', args.conditions, args.seed)
     return args
+
+
+def domain_text() -> str:
+    """The ROS domain and discovery range the graph runs in, as the environment sets them."""
+    domain = os.environ.get('ROS_DOMAIN_ID') or '0 (unset)'
+    scope = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'SUBNET (unset)'
+    return f'ROS_DOMAIN_ID={domain}, ROS_AUTOMATIC_DISCOVERY_RANGE={scope}'
 
 
 def _positive(text):
@@ -372,10 +387,11 @@ def main(argv=None) -> int:
     except ValueError as err:
         print(f'experiment: configuration: {err}', file=sys.stderr)
         return EXIT['configuration']
-    domain, _lock = claim_domain_id()
+    if args.isolated_domain:
+        _domain, _lock = claim_domain_id()
     print(f'experiment: {args.trials} {args.mode} trials per condition '
           f'({", ".join(args.conditions)}), '
-          f'seed {args.seed}, experiment {args.experiment}, ROS_DOMAIN_ID={domain}, '
+          f'seed {args.seed}, experiment {args.experiment}, {domain_text()}, '
           f'output {args.out}', flush=True)
     if args.foxglove is not None:
         print(f'experiment: live view: open Foxglove, connect to ws://localhost:{args.foxglove} '

@@ -32,7 +32,7 @@ import time
 from typing import Callable, Optional, Sequence
 
 from cr_bringup.graph import default_params_file, NodeSpec, ROBOTS, step_topics
-from cr_common.node import LATCHED
+from cr_common.node import LATCHED_HISTORY
 from cr_common.processes import exit_cause, ProcessGroup, ros_args
 from cr_interfaces.msg import TrialBooks, TrialEvent
 from cr_sim.trial import TRIAL_DTYPE
@@ -122,7 +122,8 @@ class GraphRun:
         self.node.create_subscription(TrialEvent, '/trial_event', self._on_event, 1000)
         for i, (ns, _, _) in enumerate(ROBOTS):
             self.node.create_subscription(TrialBooks, f'{ns}/learner/trial',
-                                          lambda m, i=i: self._on_books(i, m), LATCHED)
+                                          lambda m, i=i: self._on_books(i, m),
+                                          LATCHED_HISTORY)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         self.hold_client = self.node.create_client(SetBool, '/simulator/hold')
         self.group = ProcessGroup(self.run_dir / 'logs')
@@ -350,9 +351,12 @@ class GraphRun:
 
     def drain(self, seconds: float = 2.0) -> None:
         """Spin until every ended trial's records are in (the books follow the END), or for
-        ``seconds``: what a run that is being stopped still finished.
+        ``seconds``: what a run that is being stopped still finished. The simulator is held
+        first: a fast graph would otherwise go on ending trials (into the bag) while the
+        launcher drains.
         """
         end = time.monotonic() + seconds
+        self._hold(True, timeout=seconds)
         while self.context.ok() and time.monotonic() < end and len(self.records) < len(self.ends):
             self.executor.spin_once(timeout_sec=0.05)
 

@@ -3,7 +3,7 @@
 It sits in cr_vision only because that is the lowest package every node package depends on;
 it holds no vision logic.
 
-* ``STEP_QUEUE`` and ``LATCHED``: the two kinds of QoS the graph uses;
+* ``STEP_QUEUE``, ``LATCHED`` and ``LATCHED_HISTORY``: the kinds of QoS the graph uses;
 * :func:`float_param`, :func:`int_param`, :func:`param` declare a parameter with a
   descriptor (and a range); a refused value raises :class:`ParameterError` naming it;
 * :class:`GraphNode`: a node with counters, reported on ``/diagnostics`` every second of wall
@@ -13,9 +13,16 @@ it holds no vision logic.
   or the node sets ``done``; call the node's ``on_shutdown()`` (flush what it holds) and exit
   with the node's ``exit_code`` (default 0). A node that cannot start (an invalid parameter,
   an unparsable command line) stops with one line saying why, and exit code 2.
+
+The executor of :func:`run`: ``CR_EXECUTOR`` = ``events`` (default; rclpy's
+``experimental.EventsExecutor``: no wait set rebuilt per callback; a node with a guard
+condition, which it does not support, keeps the other) or ``single`` (rclpy's
+``SingleThreadedExecutor``). ``CR_PROFILE=DIR``: each node writes a cProfile of its spin to
+``DIR/<namespace>_<node>.<pid>.prof``.
 """
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -32,6 +39,7 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -39,11 +47,19 @@ from std_msgs.msg import Header
 
 #: Depth of the per-step topics of the graph (reliable, volatile): images, states, decisions,
 #: wheel commands, IR frames. A reliable writer can repair a sample a reader missed (a recorder
-#: starved of CPU for a moment) only while the sample is in its history: 100 steps of it.
-STEP_QUEUE = 100
+#: starved of CPU for a moment on a loaded machine) only while the sample is in its history:
+#: 1000 steps, 2 s of the lockstep graph at 500 steps/s (100 steps, 0.2 s at that speed, lost
+#: a step's /clock and poses from bags under load). Samples every reader has acknowledged are
+#: freed: the depth costs memory only while a reader lags.
+STEP_QUEUE = 1000
 #: A topic whose last message a late joiner must still get.
 LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+#: A latched topic of which a reader must get every message, not only the last (the trials'
+#: books: an observer slower than a short trial would otherwise lose one): the last 100, on
+#: both sides. Compatible with LATCHED readers.
+LATCHED_HISTORY = QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE,
+                             durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
 #: s the middleware may take to tear a node down before the process ends regardless.
@@ -158,34 +174,120 @@ class GraphNode(Node):
         self._diagnostics_pub.wait_for_all_acked(Duration(seconds=1.0))
 
 
+#: The executors :func:`run` can spin a node with (``CR_EXECUTOR``), the default first.
+EXECUTORS = ('events', 'single')
+
+
+def executor_kind() -> str:
+    """The executor ``CR_EXECUTOR`` names (module doc); ValueError for an unknown one."""
+    kind = os.environ.get('CR_EXECUTOR', '') or EXECUTORS[0]
+    if kind not in EXECUTORS:
+        raise ValueError(f'CR_EXECUTOR must be one of {list(EXECUTORS)}, got {kind!r}')
+    return kind
+
+
+def make_executor(context=None, kind: str | None = None, node: Node | None = None):
+    """A new executor of ``kind`` (default :func:`executor_kind`) for ``context``.
+
+    rclpy's EventsExecutor does not support guard conditions: a ``node`` that has one (the
+    Foxglove bridge wakes its executor with one) gets the SingleThreadedExecutor.
+    """
+    kind = kind or executor_kind()
+    if kind == 'events' and not (node is not None and list(node.guards)):
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def subscribe_with_info(node: Node, msg_type, topic: str, callback, qos, raw: bool = False):
+    """A subscription whose ``callback(msg, info)`` gets the message info (timestamps).
+
+    rclpy 7.1.6's EventsExecutor passes such a callback one argument, the (msg, info) tuple,
+    where the other executors pass two: this subscription takes either.
+    """
+    def both(msg, info=None):
+        if info is None and isinstance(msg, tuple):
+            msg, info = msg
+        callback(msg, info)
+    sub = node.create_subscription(msg_type, topic, both, qos, raw=raw)
+    sub._callback_type = sub.CallbackType.WithMessageInfo   # noqa: SLF001 -- see the doc
+    return sub
+
+
+class _Profile:
+    """cProfile of the spin when ``CR_PROFILE`` names a folder (module doc)."""
+
+    def __init__(self):
+        self.folder = os.environ.get('CR_PROFILE', '')
+        self.profile = None
+        if self.folder:
+            import cProfile
+            self.profile = cProfile.Profile()
+
+    def __enter__(self):
+        if self.profile is not None:
+            self.profile.enable()
+        return self
+
+    def __exit__(self, *exc):
+        if self.profile is not None:
+            self.profile.disable()
+
+    def dump(self, node: Node) -> None:
+        if self.profile is None or node is None:
+            return
+        os.makedirs(self.folder, exist_ok=True)
+        name = node.get_fully_qualified_name().strip('/').replace('/', '_')
+        self.profile.dump_stats(os.path.join(self.folder, f'{name}.{os.getpid()}.prof'))
+
+
 def run(make_node: Callable[[], Node], args=None) -> int:
-    """Run one node until shutdown; see the module doc. Returns the exit code.
+    """Run one node until shutdown; see the module doc. Ends the process with the exit code
+    (an exception from ``make_node`` other than ParameterError propagates instead).
 
     SIGINT and SIGTERM end the loop (within 0.1 s) while the ROS context is still valid, so
-    ``on_shutdown`` may still publish; a second signal ends the process at once.
+    ``on_shutdown`` may still publish. The stop is never cut short by the signals that follow:
+    under ``ros2 launch`` a Ctrl-C reaches a node twice (from the terminal and from launch),
+    and launch or a ProcessGroup escalate to SIGTERM while a node (the recorder closing its bag)
+    may still be writing. Only a third SIGINT, a user who insists, ends the process at once
+    (exit code 130). From the first signal on, a SIGTERM also dumps every thread's stack to
+    stderr, so that a stop that hangs says where. The handlers stay until the process ends,
+    so that a late copy of the Ctrl-C finds them.
     """
     stop = []
 
     def on_signal(signum, frame):
-        if stop:
-            raise KeyboardInterrupt
         stop.append(signum)
+        if stop.count(signal.SIGINT) >= 3:
+            sys.stderr.flush()
+            os._exit(128 + signal.SIGINT)
+        if len(stop) == 1:
+            faulthandler.register(signal.SIGTERM, all_threads=True, chain=True)
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    def handle_signals():
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, on_signal)
+        if stop:
+            faulthandler.register(signal.SIGTERM, all_threads=True, chain=True)
+
+    handle_signals()
     try:
+        executor_kind()
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as err:  # noqa: BLE001 -- e.g. an unparsable -p rule: one line, no traceback
         print(f'[FATAL] cannot start: {err}; a string parameter holding YAML or JSON must be '
               "quoted: -p name:=\"'...'\"", file=sys.stderr)
         return 2
-    node = None
+    node = executor = None
     code = 0
+    profile = _Profile()
     try:
         node = make_node()
-        executor = SingleThreadedExecutor()
+        executor = make_executor(node=node)
+        handle_signals()     # the EventsExecutor takes SIGINT and SIGTERM for itself
         executor.add_node(node)
-        while rclpy.ok() and not stop and not getattr(node, 'done', False):
-            executor.spin_once(timeout_sec=0.1)
+        with profile:
+            while rclpy.ok() and not stop and not getattr(node, 'done', False):
+                executor.spin_once(timeout_sec=0.1)
         code = getattr(node, 'exit_code', 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -193,19 +295,31 @@ def run(make_node: Callable[[], Node], args=None) -> int:
         print(f'[FATAL] invalid {err}', file=sys.stderr)
         code = 2
     finally:
+        profile.dump(node)
         if node is not None:
             on_shutdown = getattr(node, 'on_shutdown', None)
             if on_shutdown is not None and rclpy.ok():
                 on_shutdown()
         # what the node holds is flushed: should the middleware's teardown hang (seen, rarely,
-        # when a whole graph stops at once), end the process with its code anyway
+        # when a whole graph stops at once), end the process with its code anyway; and should
+        # the hang hold the GIL (no Python thread runs), faulthandler's own thread ends it,
+        # with every thread's stack on stderr and exit code 1
         guard = threading.Timer(TEARDOWN_TIMEOUT, lambda: (sys.stderr.flush(), os._exit(code)))
         guard.daemon = True
         guard.start()
+        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT + 2.0, exit=True)
+        if executor is not None:
+            executor.shutdown()
+            executor = None      # an EventsExecutor gone resets SIGINT, SIGTERM to the default
+            handle_signals()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
         guard.cancel()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-    return code
+        faulthandler.cancel_dump_traceback_later()
+    # Everything is flushed and closed: end here. The interpreter's own teardown (numba, numpy,
+    # OpenCV, the middleware's objects) takes seconds on a loaded machine, longer than the 5 s
+    # ros2 launch grants between SIGINT and SIGTERM, and it runs with the default handlers.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -54,7 +54,7 @@ from collections import deque
 import os
 import sys
 
-from cr_common.node import (float_param, GraphNode, int_param, LATCHED, ns_stamp, param,
+from cr_common.node import (float_param, GraphNode, int_param, LATCHED_HISTORY, ns_stamp, param,
                             ParameterError, run, stamp_ns, STEP_QUEUE)
 from cr_common.observation import Feature, VisualState
 from cr_common.robots import ROLES
@@ -151,7 +151,7 @@ class LearnerNode(GraphNode):
         self.last_books = last_books  # the books of the last ended trial (in checkpoints)
 
         self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
-        self.trial_pub = self.create_publisher(TrialBooks, 'learner/trial', LATCHED)
+        self.trial_pub = self.create_publisher(TrialBooks, 'learner/trial', LATCHED_HISTORY)
         self.create_subscription(VisualStateMsg, 'vision/state', self.on_state, STEP_QUEUE)
         self.create_subscription(MatingResult, 'mating_result', self.on_mating_result, STEP_QUEUE)
         self.create_subscription(TrialEvent, '/trial_event', self.on_trial_event, 100)
