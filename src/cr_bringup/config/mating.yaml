@@ -9,7 +9,6 @@
 
 /**/wheels:
   ros__parameters:
-    max_wheel_speed: 0.25      # m/s (Table I's fastest wheel: 0.2)
     watchdog_timeout: 1.0      # s of the graph's clock
 
 /**/ir_link:

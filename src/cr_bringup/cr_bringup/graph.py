@@ -137,8 +137,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
         payload = json.dumps(learner_config.to_dict(), sort_keys=True, separators=(',', ':'))
         ir = {'robot_id': robot_id, 'partner_id': 3 - robot_id, 'role': role,
               'payload': payload}
-        per_node = {'vision': dict(parameters['vision']), 'learner': learner, 'wheels': {},
-                    'ir_link': ir}
+        per_node = {'vision': dict(parameters['vision']), 'learner': learner,
+                    'wheels': dict(parameters['wheels']), 'ir_link': ir}
         for name, package, executable in ROBOT_NODES:
             nodes.append(NodeSpec(f'{ns.strip("/")}/{name}', package, executable, ns,
                                   {'use_sim_time': True, **per_node[name]}))

@@ -7,7 +7,8 @@ it holds no vision logic.
 * :func:`float_param`, :func:`int_param`, :func:`param` declare a parameter with a
   descriptor (and a range); a refused value raises :class:`ParameterError` naming it;
 * :class:`GraphNode`: a node with counters, reported on ``/diagnostics`` every second of wall
-  time and once more, marked final, at shutdown;
+  time and once more, marked final, at shutdown; :meth:`GraphNode.reject` counts a refused
+  input (the checks are :mod:`cr_common.validate`);
 * :func:`stamp_ns`, :func:`ns_stamp`: header stamps to and from integer nanoseconds;
 * :func:`run` is the whole ``main()`` of a node: init, construct, spin until SIGINT, SIGTERM
   or the node sets ``done``; call the node's ``on_shutdown()`` (flush what it holds) and exit
@@ -36,6 +37,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
+
+from cr_common.validate import stamp_ns  # noqa: F401 -- the nodes' one way to read a stamp
 
 
 #: Depth of the per-step topics of the graph (reliable, volatile): images, states, decisions,
@@ -85,11 +88,6 @@ def param(node: Node, name: str, default, description: str, choices=None):
     if choices is not None and value not in choices:
         raise ParameterError(f"parameter '{name}' must be one of {list(choices)}, got {value!r}")
     return value
-
-
-def stamp_ns(stamp: Time) -> int:
-    """A header stamp as integer nanoseconds."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def ns_stamp(ns: int) -> Time:
@@ -148,6 +146,14 @@ class GraphNode(Node):
 
     def diagnostic_values(self) -> dict:
         return self.counters
+
+    def reject(self, why: str, detail: str = '') -> None:
+        """Count one refused input as ``rejected_<why>`` (cr_common.validate) and say so in
+        the log (at most every 5 s)."""
+        key = f'rejected_{why}'
+        self.counters[key] = self.counters.get(key, 0) + 1
+        self.get_logger().warn(f'input rejected ({why}){": " + detail if detail else ""}',
+                               throttle_duration_sec=5.0)
 
     def publish_diagnostics(self, final: bool = False) -> None:
         self._diagnostics_pub.publish(diagnostics(

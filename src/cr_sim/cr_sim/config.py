@@ -104,6 +104,9 @@ ENTRIES: tuple[Entry, ...] = (
           reason='a 5-step rotate (~72 deg) brings a target from the edge of view to the centre'),
     Entry('world.body_radius', 0.11, 'the CR is about 22 cm long (Fig. 1)', 0.05, 0.3, unit='m',
           reason='bodies are discs that collide with the walls and each other'),
+    Entry('world.max_wheel_speed', 0.25, None, 0.2, 2.0, unit='m/s',
+          reason="the physical bound of a wheel (Table I's fastest is 0.2): the wheels node "
+                 'clips to it, the simulator rejects and counts a command beyond it'),
     # -- the camera ---------------------------------------------------------------------------
     Entry('camera.field_of_view', PI, 'visual angle range approximately [-pi/2, pi/2]',
           PI / 3, 2 * PI, unit='rad', reason="the paper's range, a panoramic image"),
@@ -252,7 +255,9 @@ class Config(Mapping):
         from cr_sim.world import WorldConfig
         v = self._values
         world = WorldConfig(arena_size=v['world.arena_size'], body_radius=v['world.body_radius'],
-                            wheel_base=v['world.wheel_base'], placement=v['placement.mode'],
+                            wheel_base=v['world.wheel_base'],
+                            max_wheel_speed=v['world.max_wheel_speed'],
+                            placement=v['placement.mode'],
                             placement_moves=v['placement.moves'])
         camera = CameraConfig(
             body_radius=v['world.body_radius'], arena_size=v['world.arena_size'],
@@ -286,7 +291,7 @@ class Config(Mapping):
 
     def graph_parameters(self, mode: str) -> dict:
         """ROS parameters of the node graph: {'simulator': {...}, 'learner': [sender, receiver],
-        'vision': {...}}. ValueError for what ``mode`` cannot run (the lockstep graph steps in
+        'vision': {...}, 'wheels': {...}}. ValueError for what ``mode`` cannot run (the lockstep graph steps in
         whole control steps and has no phases)."""
         v = self._values
         delay = v['control.delay']
@@ -314,7 +319,8 @@ class Config(Mapping):
             else:
                 p['compute_delay'] = delay
         vision = {'a0': float(task.camera.a0), 'fov': v['camera.field_of_view']}
-        return {'simulator': sim, 'learner': learners, 'vision': vision}
+        wheels = {'max_wheel_speed': v['world.max_wheel_speed']}
+        return {'simulator': sim, 'learner': learners, 'vision': vision, 'wheels': wheels}
 
 
 def defaults() -> Config:

@@ -20,7 +20,12 @@ Dynamics (:func:`drive` advances ``dt`` seconds, 0.2 s per control step)
     ``v = (v_R + v_L) / 2``, ``omega = (v_R - v_L) / b``, integrated exactly along the arc
     (constant wheel speeds over the interval). So 150 mm/s on both wheels moves 30 mm per step
     and (75, -75) mm/s turns +0.03 / b rad (counter-clockwise = left). An interval is split
-    into sub-steps when a wheel would travel more than ``max_substep_distance``.
+    into sub-steps when a wheel would travel more than ``max_substep_distance``, at most
+    :data:`MAX_SUBSTEPS` of them. Whatever it is given, :func:`drive` does bounded work and
+    keeps the invariant: a wheel speed beyond ``max_wheel_speed`` is clipped to it, one that
+    is not a number stops that wheel, and an interval that is not a finite ``dt >= 0`` moves
+    nothing. (:meth:`World.step` refuses such commands outright; the simulator node rejects
+    and counts them before they get here.)
 
 Collisions (bodies are discs of radius ``r``)
     * walls: the centre is projected back into ``[r, L - r]^2`` (the robot slides along the
@@ -56,12 +61,16 @@ from cr_learner.actions import WHEELS_M_S
 PLACEMENTS = ('uniform', 'random_moves', 'none')
 UNIFORM, RANDOM_MOVES, NO_PLACEMENT = range(len(PLACEMENTS))
 
+#: The most sub-steps one call of :func:`drive` makes (60 s at the fastest wheel speed of the
+#: configuration, 2 m/s, in 5 cm sub-steps, is 2400).
+MAX_SUBSTEPS = 10000
+
 #: Bits of the result of :func:`drive`.
 WALL_0, WALL_1, ROBOTS = 1, 2, 4
 
 PARAMS_DTYPE = np.dtype([
     ('arena_size', 'f8'), ('body_radius', 'f8'), ('wheel_base', 'f8'),
-    ('max_substep_distance', 'f8'), ('placement', 'i8'), ('placement_moves', 'i8'),
+    ('max_wheel_speed', 'f8'), ('max_substep_distance', 'f8'), ('placement', 'i8'), ('placement_moves', 'i8'),
     ('placement_clearance', 'f8'), ('max_placement_attempts', 'i8'),
 ], align=True)
 
@@ -124,27 +133,39 @@ def _arc(x, y, t, v, w, h):
 
 
 @jit
+def _wheel(v, top):
+    """A wheel speed within [-top, top]; 0 for one that is not a number."""
+    if not v == v:
+        return 0.0
+    return min(top, max(-top, v))
+
+
+@jit
 def drive(poses, commands, dt, p):
     """Advance both robots ``dt`` seconds with wheel velocities ``commands`` (2, 2), m/s.
 
-    Returns the bits ``WALL_0 | WALL_1 | ROBOTS`` of what was touched.
+    Returns the bits ``WALL_0 | WALL_1 | ROBOTS`` of what was touched. Bounded work whatever
+    the input (module doc).
     """
-    m = 0.0
-    for i in range(2):
-        for j in range(2):
-            m = max(m, abs(commands[i, j]))
-    m *= dt
+    if not (dt >= 0.0 and dt < math.inf):
+        return 0
+    top = p.max_wheel_speed
+    r0 = _wheel(commands[0, 0], top)
+    l0 = _wheel(commands[0, 1], top)
+    r1 = _wheel(commands[1, 0], top)
+    l1 = _wheel(commands[1, 1], top)
+    m = max(max(abs(r0), abs(l0)), max(abs(r1), abs(l1))) * dt
     if m <= p.max_substep_distance:
         n = 1
         h = dt
     else:
-        n = int(math.ceil(m / p.max_substep_distance))
+        n = int(min(float(MAX_SUBSTEPS), math.ceil(m / p.max_substep_distance)))
         h = dt / n
     b = p.wheel_base
-    v0 = 0.5 * (commands[0, 0] + commands[0, 1])
-    w0 = (commands[0, 0] - commands[0, 1]) / b
-    v1 = 0.5 * (commands[1, 0] + commands[1, 1])
-    w1 = (commands[1, 0] - commands[1, 1]) / b
+    v0 = 0.5 * (r0 + l0)
+    w0 = (r0 - l0) / b
+    v1 = 0.5 * (r1 + l1)
+    w1 = (r1 - l1) / b
     lo = p.body_radius
     hi = p.arena_size - p.body_radius
     min_d2 = (2.0 * p.body_radius) ** 2

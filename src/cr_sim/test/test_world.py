@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cr_sim.world import World, WorldConfig
+from cr_sim.world import MAX_SUBSTEPS, World, WorldConfig, drive
 
 TABLE_I = [(0.0, 0.0), (0.075, -0.075), (0.100, 0.200), (0.150, 0.150), (0.200, 0.100),
            (-0.075, 0.075), (-0.100, -0.200), (-0.150, -0.150), (-0.200, -0.100)]
@@ -201,6 +201,37 @@ def test_bad_poses_and_commands_raise():
         w.step((('a', 0.0), STILL))
     with pytest.raises(ValueError, match='within'):
         w.step(((1e9, 0.0), STILL))      # a runaway command is refused, never simulated
+
+
+@pytest.mark.parametrize('v', [1e9, -1e12, math.inf, -math.inf, math.nan, 1e308])
+def test_the_kernel_does_bounded_work_whatever_the_command(v):
+    """The compiled drive() (the batch engine's, not guarded by World.step) clips a runaway
+    speed to max_wheel_speed and stops a wheel given NaN: it used to split the step into
+    ceil(|v| dt / 5 cm) sub-steps (4e9 for 1e9 m/s: a hang)."""
+    w = far_world((1.0, 1.0, 0.0))
+    commands = np.array([[v, v], [0.0, 0.0]])
+    drive(w.array, commands, 0.2, w.params)
+    top = w.config.max_wheel_speed
+    clipped = 0.0 if math.isnan(v) else math.copysign(top, v)
+    assert w.poses[0] == pytest.approx([1.0 + clipped * 0.2, 1.0, 0.0], abs=1e-12)
+    _check_invariant(w)
+
+
+@pytest.mark.parametrize('dt', [math.nan, math.inf, -1.0])
+def test_the_kernel_moves_nothing_for_an_interval_that_is_not_one(dt):
+    w = far_world((1.0, 1.0, 0.0))
+    before = w.poses
+    assert drive(w.array, np.full((2, 2), 0.1), dt, w.params) == 0
+    np.testing.assert_array_equal(w.poses, before)
+
+
+def test_the_kernel_caps_its_substeps():
+    """A huge interval (1e6 s in 1 mm sub-steps would be 1e9 of them) is at most MAX_SUBSTEPS
+    sub-steps, and the invariant holds."""
+    w = World(WorldConfig(max_substep_distance=1e-3), poses=((0.5, 0.5, 0.0), (2.0, 2.0, 0.0)))
+    assert 1.0 * 1e6 / 1e-3 > 1000 * MAX_SUBSTEPS
+    drive(w.array, np.array([[1.0, 0.9], [1.0, 1.0]]), 1e6, w.params)
+    _check_invariant(w)
 
 
 def test_poses_is_a_copy_and_settable():
