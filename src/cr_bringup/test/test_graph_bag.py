@@ -94,10 +94,8 @@ def test_every_step_of_both_robots_is_in_the_bag(recorded):
     assert steps == int(recorded['simulator']['steps'])
     every_step = {k * STEP_NS for k in range(steps)}
     copies = recorded['copies']
-    assert {t: len(c) for t, c in copies['/clock'].items() if len(c) != 1} == {}
-    assert set(copies['/clock']) == every_step
     retransmits = int(recorded['simulator']['retransmits'])
-    for topic in PER_STEP:
+    for topic in ('/clock', *PER_STEP):
         assert set(copies[topic]) == every_step, topic
         # a step sent again (retransmission) is the same message again, bytes and all
         extra = 0

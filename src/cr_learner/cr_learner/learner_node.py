@@ -18,16 +18,25 @@ namespace:
   only after both robots' commands of its last step). The node then publishes the trial's
   books on ``learner/trial`` (cr_interfaces/TrialBooks, latched) and begins trial n + 1; the
   simulator waits for both robots' books before it places them again, and sends the END
-  again while one is missing.
+  again while one is missing. An END of a trial this learner has already left is answered
+  with its books of that trial again (or, when it has none, empty ones): the simulator never
+  waits for a learner that is ahead.
 
 The computational delay: ``compute_delay`` (s, realtime) publishes each decision that much
 later; ``delay_steps`` (lockstep) publishes at step k the action and attempt chosen at step
 k - delay_steps (stop before the first), as the batch engine's trial procedure does.
 
-Bad input (a NaN or out-of-range value in a state, an unknown feature, a state from another
-robot's camera) is rejected before it reaches the agent and counted on ``/diagnostics``; the
-weights never see it. The learner state is checkpointed every ``checkpoint_every`` steps and
-at the end of every trial to ``checkpoint`` (when set), and ``resume:=true`` continues from
+Bad input is rejected before it reaches the agent and counted on ``/diagnostics`` as
+``rejected_<why>`` (:mod:`cr_common.validate`); the weights never see it: a NaN or
+out-of-range value in a state or an unknown feature (``state``), a state from another robot's
+camera (``frame``), a malformed stamp (``stamp``), a state stamped more than
+``future_tolerance`` ahead of the node's clock (``future``: it never becomes the reference
+that makes later states stale; a trial event or a mating result may be one control step
+more ahead, an END being stamped with the step after the last), a trial event of an unknown
+kind or for a trial more than one ahead of this learner's (``event``).
+
+The learner state is checkpointed every ``checkpoint_every`` steps and at the end of every
+trial to ``checkpoint`` (when set), and ``resume:=true`` continues from
 that file.
 
     ros2 run cr_learner learner --ros-args -r __ns:=/cr1 -p role:=sender -p seed:=1
@@ -45,7 +54,10 @@ from cr_interfaces.msg import VisualState as VisualStateMsg
 from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                             int_param, param, run, stamp_ns)
 from cr_common.observation import Feature, VisualState
-from cr_common.robots import ROLES
+from cr_common.robots import ROLES, STEP_SECONDS
+from cr_common.validate import (EVENT_REASONS, FUTURE_TOLERANCE, RESULT_REASONS,
+                                STATE_REASONS, validate_frame, validate_stamp,
+                                validate_trial_event, validate_visual_state)
 from cr_learner import checkpoint
 from cr_learner.agent import Agent
 from cr_learner.config import LOSS_REWARD_MODES, POLICIES, SEARCHES, LearnerConfig
@@ -100,6 +112,9 @@ class LearnerNode(GraphNode):
                                      'command (the computational delay in whole steps)')
         frame = param(self, 'camera_frame', '',
                       "expected header.frame_id of the states ('' = <namespace>/camera)")
+        self.future_tolerance = float_param(
+            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
+            's a state may be stamped ahead of the node clock (lockstep: less than one step)')
         self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
 
         if resume and self.checkpoint_path and os.path.exists(self.checkpoint_path):
@@ -115,7 +130,9 @@ class LearnerNode(GraphNode):
             self.agent.begin_trial()          # trial 0
 
         self.counters = {'steps': 0, 'matings': 0, 'retransmitted': 0, 'stale': 0,
-                         'rejected_state': 0, 'rejected_frame': 0}
+                         'books_repeated': 0}
+        self.counters.update({f'rejected_{why}': 0 for why in
+                              (*STATE_REASONS, *EVENT_REASONS, *RESULT_REASONS)})
         self.trial = self.agent.n_trials - 1   # the trial this agent is in
         self.mated = False          # learned from a mating since its trial began
         self.pending_mating = None  # the attempt stamp of a success not yet learned from
@@ -123,16 +140,35 @@ class LearnerNode(GraphNode):
         self.trial_began_after = -1   # the last stamp of the previous trial
         self.last_decision = None
         self.delayed = deque()        # lockstep delay: decisions chosen, not yet executed
+        self.events_seen = 0          # trial events taken since this process started
 
         self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
         self.trial_pub = self.create_publisher(TrialBooks, 'learner/trial', LATCHED)
         self.create_subscription(VisualStateMsg, 'vision/state', self.on_state, STEP_QUEUE)
         self.create_subscription(MatingResult, 'mating_result', self.on_mating_result, STEP_QUEUE)
         self.create_subscription(TrialEvent, '/trial_event', self.on_trial_event, 100)
-        self.trial_pub.publish(TrialBooks(trial=self.trial - 1, next_trial=self.trial))
+        self.last_books = TrialBooks(trial=self.trial - 1, next_trial=self.trial)
+        self.trial_pub.publish(self.last_books)
+
+    def refused(self, msg, expected_frame=None, ahead: float = 0.0) -> bool:
+        """Count and drop an input whose frame or stamp is not credible (module doc)."""
+        why = None if expected_frame is None else validate_frame(msg.header, expected_frame)
+        why = why or validate_stamp(msg.header.stamp, self.get_clock().now().nanoseconds,
+                                    self.future_tolerance + ahead)
+        if why is not None:
+            self.reject(why, f'{type(msg).__name__} of frame {msg.header.frame_id!r} stamped '
+                             f'{stamp_ns(msg.header.stamp)} ns')
+        return why is not None
 
     # -- control step ----------------------------------------------------------------------
     def on_state(self, msg: VisualStateMsg) -> None:
+        why = validate_visual_state(msg)
+        if why is not None:
+            self.reject(why, f'feature {msg.feature}, angle {msg.angle}, size {msg.size}, '
+                             f'bearing {msg.bearing}, area {msg.area}')
+            return
+        if self.refused(msg, self.camera_frame):
+            return
         t = stamp_ns(msg.header.stamp)
         if t == self.last_stamp and self.last_decision is not None:
             self.counters['retransmitted'] += 1
@@ -140,11 +176,6 @@ class LearnerNode(GraphNode):
             return
         if t < self.last_stamp:
             self.counters['stale'] += 1
-            return
-        if msg.header.frame_id != self.camera_frame:
-            self.counters['rejected_frame'] += 1
-            self.get_logger().warn(f'state from frame {msg.header.frame_id!r} rejected',
-                                   throttle_duration_sec=5.0)
             return
         try:
             decision = self.agent.step(VisualState(Feature(msg.feature), msg.angle, msg.size,
@@ -182,6 +213,8 @@ class LearnerNode(GraphNode):
     def on_mating_result(self, msg: MatingResult) -> None:
         """A success is the +1 of the mating: learned once per trial, after the decision of
         the step of the attempt (the receiver's IR link may answer before that decision)."""
+        if self.refused(msg, ahead=STEP_SECONDS):
+            return
         stamp = stamp_ns(msg.header.stamp)
         if not msg.success or self.mated or self.pending_mating is not None \
                 or stamp <= self.trial_began_after:
@@ -198,9 +231,20 @@ class LearnerNode(GraphNode):
 
     def on_trial_event(self, msg: TrialEvent) -> None:
         """The simulator's trial numbering is the one that counts: a learner that missed
-        trials (it was restarted from an older checkpoint) catches up."""
+        trials (it was restarted from an older checkpoint) catches up, by one trial at most
+        once it has seen an event (module doc)."""
+        why = validate_trial_event(msg, self.trial, catching_up=self.events_seen == 0)
+        if why is not None:
+            self.reject(why, f'trial event kind {msg.kind} of trial {msg.trial} in trial '
+                             f'{self.trial}')
+            return
+        if self.refused(msg, ahead=STEP_SECONDS):
+            return
+        self.events_seen += 1
         if msg.trial < self.trial:
-            return            # an END sent again for a trial already finished
+            if msg.kind == TrialEvent.END:    # sent again: this learner has left that trial
+                self.repeat_books(msg.trial)
+            return
         if msg.kind == TrialEvent.START:
             if msg.trial > self.trial:
                 self.agent.begin_trial()
@@ -227,9 +271,21 @@ class LearnerNode(GraphNode):
         self.trial = trial + 1
         self.trial_began_after = self.last_stamp
         self.delayed.clear()
+        self.last_books = msg
         self.trial_pub.publish(msg)
         if self.checkpoint_path:
             self.save_checkpoint()
+
+    def repeat_books(self, trial: int) -> None:
+        """The books of a trial this learner has left, published again; empty ones when it
+        left that trial without books of it (it was ahead)."""
+        self.counters['books_repeated'] += 1
+        if self.last_books.trial == trial:
+            self.trial_pub.publish(self.last_books)
+            return
+        msg = TrialBooks(trial=trial, next_trial=trial + 1)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.trial_pub.publish(msg)
 
     # -- housekeeping ----------------------------------------------------------------------
     def save_checkpoint(self) -> None:

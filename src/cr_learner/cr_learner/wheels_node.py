@@ -1,13 +1,20 @@
-"""wheels: the learner's decision -> wheel velocities (m/s) per Table I, with limits and a watchdog.
+"""wheels: the learner's decision -> wheel velocities (m/s) per Table I, limits, a watchdog.
 
 Subscribes ``learner/decision`` (cr_interfaces/Decision); publishes ``wheels/cmd``
 (cr_interfaces/WheelVelocities, stamped with the decision's stamp). The mapping is
 :func:`cr_learner.actions.wheel_velocities` (Table I, pairs read as (right, left)); each
-wheel is clipped to ``max_wheel_speed``. When no decision has arrived for ``watchdog_timeout``
-seconds of the node's clock (the graph's, with ``use_sim_time``), the robot is stopped: a zero
-command flagged ``watchdog`` (stamped with the node's clock), repeated every
-``watchdog_timeout`` until decisions come back. A decision
-with an action outside 0..8 is rejected and counted on ``/diagnostics``.
+wheel is clipped to ``max_wheel_speed`` (the configuration's ``world.max_wheel_speed``).
+When no decision has arrived for ``watchdog_timeout`` seconds of the node's clock (the
+graph's, with ``use_sim_time``), the robot is stopped: a zero command flagged ``watchdog``
+(stamped with the node's clock), repeated every ``watchdog_timeout`` until decisions come
+back.
+
+A decision is checked whole before it drives anything (:func:`cr_common.validate
+.validate_decision`) and a refused one is counted on ``/diagnostics`` as
+``rejected_<why>``: an action outside 0..8 (``action``); any other field out of its bounds,
+a NaN or an absurd value (``decision``); another robot's camera frame (``frame``); a stamp
+malformed (``stamp``) or more than ``future_tolerance`` ahead of the node's clock
+(``future``).
 
     ros2 run cr_learner wheels --ros-args -r __ns:=/cr1
 """
@@ -16,9 +23,10 @@ import sys
 from cr_interfaces.msg import Decision, WheelVelocities
 from std_msgs.msg import Header
 
-from cr_learner.actions import N_PRIMITIVES, wheel_velocities
-from cr_common.node import STEP_QUEUE, GraphNode, float_param, run
-
+from cr_learner.actions import wheel_velocities
+from cr_common.node import STEP_QUEUE, GraphNode, float_param, param, run
+from cr_common.validate import (DECISION_REASONS, FUTURE_TOLERANCE, validate_decision,
+                                validate_frame, validate_stamp)
 
 
 class WheelsNode(GraphNode):
@@ -29,16 +37,25 @@ class WheelsNode(GraphNode):
                                      'm/s, limit of each wheel\'s speed')
         timeout = float_param(self, 'watchdog_timeout', 1.0, 0.01, 60.0,
                               's without a decision before the robot is stopped')
-        self.counters = {'commands': 0, 'watchdog_stops': 0, 'clipped': 0, 'rejected_action': 0}
+        frame = param(self, 'camera_frame', '',
+                      "expected header.frame_id of the decisions ('' = <namespace>/camera)")
+        self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
+        self.future_tolerance = float_param(
+            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
+            's a decision may be stamped ahead of the node clock')
+        self.counters = {'commands': 0, 'watchdog_stops': 0, 'clipped': 0}
+        self.counters.update({f'rejected_{why}': 0 for why in DECISION_REASONS})
         self.cmd_pub = self.create_publisher(WheelVelocities, 'wheels/cmd', STEP_QUEUE)
         self.create_subscription(Decision, 'learner/decision', self.on_decision, STEP_QUEUE)
         self.watchdog = self.create_timer(timeout, self.on_watchdog)
 
     def on_decision(self, msg: Decision) -> None:
-        if not 0 <= msg.action < N_PRIMITIVES:
-            self.counters['rejected_action'] += 1
-            self.get_logger().warn(f'decision with action {msg.action} rejected',
-                                   throttle_duration_sec=5.0)
+        why = (validate_decision(msg) or validate_frame(msg.header, self.camera_frame)
+               or validate_stamp(msg.header.stamp, self.get_clock().now().nanoseconds,
+                                 self.future_tolerance))
+        if why is not None:
+            self.reject(why, f'decision: action {msg.action}, option {msg.option}, beta '
+                             f'{msg.beta}, reward {msg.reward}, frame {msg.header.frame_id!r}')
             return
         self.watchdog.reset()
         right, left = wheel_velocities(msg.action)
@@ -52,7 +69,8 @@ class WheelsNode(GraphNode):
     def on_watchdog(self) -> None:
         self.counters['watchdog_stops'] += 1
         self.cmd_pub.publish(WheelVelocities(
-            header=Header(stamp=self.get_clock().now().to_msg()), right=0.0, left=0.0, watchdog=True))
+            header=Header(stamp=self.get_clock().now().to_msg()), right=0.0, left=0.0,
+            watchdog=True))
 
 
 def main(args=None):

@@ -316,6 +316,9 @@ class Config(Mapping):
         for p in learners:
             if mode == 'lockstep':
                 p['delay_steps'] = int(round(delay / STEP_SECONDS))
+                # a state stamped a step ahead of the learner's clock is refused, never its
+                # reference (that would hold the barrier forever): the step is sent again
+                p['future_tolerance'] = STEP_SECONDS / 2
             else:
                 p['compute_delay'] = delay
         vision = {'a0': float(task.camera.a0), 'fov': v['camera.field_of_view']}

@@ -14,6 +14,15 @@ starts once every link of a step is up, ``trial_event_subscribers`` nodes listen
 ``recorder`` node is named, once it has subscribed to every topic of ``recorded_topics``.
 ``~/reset_trial`` (cr_interfaces/ResetTrial) aborts the running trial.
 
+Every input is checked (:mod:`cr_common.validate`) before it is used, and a refused one is
+counted on ``/diagnostics`` as ``rejected_<why>``: a wheel command that is not finite or
+beyond ``world.max_wheel_speed`` (``command``) or that carries another robot's camera frame
+(``frame``); an IR status with an unknown input or impossible frames (``status``) or whose
+count of matings jumps, goes down, or rises without a frame the channel relayed to that link
+(``matings``: only a handshake the channel carried ends a trial in a mating); books that are
+not of the trial in progress or the next (``books``). A wheel command stamped further ahead
+of the clock than ``future_tolerance`` (realtime) is refused as ``future``.
+
 Two modes (parameter ``mode``), two small classes over the same shell, the node's
 ``timekeeper``:
 
@@ -25,13 +34,16 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
   receiver's link reports one in the step. Inputs are taken in a fixed order
   whatever their arrival order, and nothing depends on a wall-clock timeout, so the same seed
   gives the batch engine's trials (vision 'rendered'). A step still open after
-  ``retransmit_after`` s of wall time is sent again (the nodes answer a repeated input with
-  their output for it).
+  ``retransmit_after`` s of wall time is sent again, ``/clock`` with it (the nodes answer a
+  repeated input with their output for it). Frames a link says it sent that have not come
+  after ``CLAIM_PATIENCE`` such repeats were never sent (a forged status): they are dropped
+  and counted (``rejected_claims``), so that no message can hold a step forever.
 * :class:`Realtime` (``realtime``): the graph's clock, which the simulator publishes at
   ``real_time_factor`` x the wall's pace. Each robot's camera fires on its own 200 ms timer
   (the receiver ``control.receiver_phase`` behind), as on the asynchronous hardware; the world
   moves continuously with the latest wheel command of each robot (it is advanced to the
-  present at every event); IR frames are relayed as they arrive.
+  present at every event, up to ``MAX_ADVANCE`` s at once: a longer jump of the clock moves
+  nothing and is counted as ``clock_jumps``); IR frames are relayed as they arrive.
 
     ros2 run cr_sim simulator --ros-args -p seed:=1 -p trials:=300
 """
@@ -58,6 +70,10 @@ from std_msgs.msg import Header
 from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                             int_param, ns_stamp, param, run, stamp_ns)
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
+from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE,
+                                STATUS_REASONS, validate_books, validate_frame,
+                                validate_ir_status, validate_matings, validate_stamp,
+                                validate_wheels)
 from cr_sim.config import ENTRIES, Config, load
 from cr_sim.simulator import Simulator
 
@@ -65,6 +81,14 @@ from cr_sim.simulator import Simulator
 EVENT_QUEUE = 1000
 MODES = ('lockstep', 'realtime')
 ROBOTS = (SENDER, RECEIVER)
+#: Repeats of a step after which frames an IR link claims to have sent, and that never came,
+#: are dropped (the link re-sends its frames with every repeat).
+CLAIM_PATIENCE = 4
+#: s of sim time the realtime world is moved at once at most (a longer jump of the clock is
+#: not driven: World.step's own bound).
+MAX_ADVANCE = 60.0
+#: IR frames relayed to each robot that its link may cite as the one that gave a mating.
+RECENT_RELAYED = 64
 #: The sections of the configuration (cr_sim.config) the simulator is made of; each entry is
 #: a parameter of the same name (``world.arena_size``, ``ir.half_angle``, ...).
 WORLD_SECTIONS = ('world', 'camera', 'calibration', 'ir', 'placement', 'trial')
@@ -121,6 +145,9 @@ class SimulatorNode(GraphNode):
         recorded = self.get_parameter_or('recorded_topics', None)
         self.recorded_topics = [t for t in (recorded.value if recorded is not None else None)
                                 or [] if t] if self.recorder else []
+        self.future_tolerance = float_param(
+            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
+            's a stamp may be ahead of the clock (realtime: wheel commands)')
         self.camera_phase = config['control.receiver_phase']
         task = config.task('rendered')
         self.sim = Simulator(task, seed, experiment, trials)
@@ -129,7 +156,9 @@ class SimulatorNode(GraphNode):
         self.ns = [r.rstrip('/') for r in robots]
         self.frame_ids = [f'{n.strip("/")}/camera' for n in self.ns]
         self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'ir_relayed': 0,
-                         'ir_dropped': 0, 'stale': 0, 'rejected_command': 0}
+                         'ir_dropped': 0, 'stale': 0, 'clock_jumps': 0, 'rejected_claims': 0}
+        self.counters.update({f'rejected_{why}': 0 for why in
+                              (*COMMAND_REASONS, *STATUS_REASONS, *BOOKS_REASONS)})
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.image_pubs = [self.create_publisher(Image, f'{n}/camera/image_raw', STEP_QUEUE)
                            for n in self.ns]
@@ -139,6 +168,9 @@ class SimulatorNode(GraphNode):
         self.event_pub = self.create_publisher(TrialEvent, '/trial_event', EVENT_QUEUE)
         self.books = [None, None]          # each learner's latest TrialBooks
         self.status = [None, None]         # each IR link's latest IrStatus
+        self.epochs = [None, None]         # each IR link's session ...
+        self.link_matings = [0, 0]         # ... and its count of matings in it
+        self.recent_relayed = [deque(maxlen=RECENT_RELAYED) for _ in ROBOTS]
         for i, n in enumerate(self.ns):
             self.create_subscription(WheelVelocities, f'{n}/wheels/cmd',
                                      lambda m, i=i: self.on_command(i, m), STEP_QUEUE)
@@ -244,6 +276,11 @@ class SimulatorNode(GraphNode):
             self.begin_trial()
 
     def on_books(self, i: int, msg: TrialBooks) -> None:
+        why = validate_books(msg, self.sim.trial)
+        if why is not None:
+            self.reject(why, f'{self.ns[i]} books of trial {msg.trial}, next {msg.next_trial}, '
+                             f'in trial {self.sim.trial}')
+            return
         if self.books[i] is None or msg.next_trial >= self.books[i].next_trial:
             self.books[i] = msg
         if self.phase == 'between_trials':
@@ -273,26 +310,54 @@ class SimulatorNode(GraphNode):
         self.pose_pubs[i].publish(pose_msg(self.sim.world.pose(i), stamp))
         return msg
 
-    def valid_command(self, msg: WheelVelocities):
-        """(right, left) of a wheel command, or None (counted) when it is not physical."""
-        v = (msg.right, msg.left)
-        if not all(math.isfinite(x) and abs(x) <= self.max_speed for x in v):
-            self.counters['rejected_command'] += 1
-            self.get_logger().warn(f'wheel command {v} rejected (limit {self.max_speed} m/s)',
-                                   throttle_duration_sec=5.0)
+    def valid_command(self, i: int, msg: WheelVelocities):
+        """(right, left) of robot i's wheel command, or None (counted) when it is not
+        physical or carries another robot's frame."""
+        why = validate_wheels(msg, self.max_speed) or validate_frame(msg.header,
+                                                                     self.frame_ids[i])
+        if why is not None:
+            self.reject(why, f'{self.ns[i]} wheel command ({msg.right}, {msg.left}) of frame '
+                             f'{msg.header.frame_id!r} (limit {self.max_speed} m/s)')
             return None
-        return v
+        return (msg.right, msg.left)
 
     def relay(self, i: int, msg: IrFrame, passed: bool) -> None:
         if passed:
             self.counters['ir_relayed'] += 1
+            self.recent_relayed[1 - i].append((msg.from_id, msg.sequence, msg.kind))
             self.rx_pubs[1 - i].publish(msg)
         else:
             self.counters['ir_dropped'] += 1
 
     def on_ir_status(self, i: int, msg: IrStatus) -> None:
-        self.status[i] = msg
-        self.timekeeper.on_ir_status(i, msg)
+        why = validate_ir_status(msg)
+        if why is None:
+            mated = self.link_mated(i, msg)
+            if mated is not None:
+                self.status[i] = msg
+                self.timekeeper.on_ir_status(i, msg, mated)
+                return
+            why = 'matings'
+        self.reject(why, f'{self.ns[i]} IR status: input {msg.input}, epoch {msg.epoch}, '
+                         f'{msg.matings} matings, {len(msg.tx_kinds)} frames sent')
+
+    def link_mated(self, i: int, msg: IrStatus):
+        """Did the handshake this status reports end in a mating? None when the status is not
+        credible (its count of matings jumps, goes down, or rises without a frame the channel
+        relayed to this link). A link's new session starts a new count."""
+        if msg.epoch != self.epochs[i]:
+            self.epochs[i] = msg.epoch
+            self.link_matings[i] = msg.matings
+            return False
+        if validate_matings(msg.epoch, msg.matings, self.epochs[i], self.link_matings[i]):
+            return None
+        if msg.matings == self.link_matings[i]:
+            return False
+        if msg.input != IrStatus.FRAME or (msg.rx_from, msg.rx_sequence, msg.rx_kind) \
+                not in self.recent_relayed[i]:
+            return None
+        self.link_matings[i] = msg.matings
+        return True
 
     def start_trial(self) -> None:
         self.timekeeper.start_trial()
@@ -330,8 +395,6 @@ class Lockstep:
         self.sent_wall = 0.0
         self.retransmits = 0
         self.views = [None, None]
-        self.matings_before = 0    # the receiver's matings before this step
-        self.epochs = [None, None]
         self.clear()
         node.create_timer(0.05, self.on_retransmit_tick, clock=node.wall)
 
@@ -343,7 +406,7 @@ class Lockstep:
         self.sent = [set(), set()]         # frames its IR link says it sent (seq, kind)
         self.relayed = [set(), set()]      # frames relayed to it (from, seq, kind)
         self.handled = [set(), set()]      # frames its IR link says it handled
-        self.matings = self.matings_before
+        self.mated = False                 # the receiver's link verified the link
 
     def stamp(self):
         return ns_stamp(self.step_ns)
@@ -371,8 +434,24 @@ class Lockstep:
             return
         self.retransmits += 1
         self.node.counters['retransmits'] += 1
-        for i in ROBOTS:              # the same images again (the clock is published once)
+        self.clock_pub.publish(ClockMsg(clock=self.stamp()))   # the step's clock and images
+        for i in ROBOTS:
             self.node.image_pubs[i].publish(self.views[i])
+        if self.retransmits >= CLAIM_PATIENCE:
+            self.drop_unmatched_claims()
+
+    def drop_unmatched_claims(self) -> None:
+        """Frames a link said it sent that have not come through so many repeats (in which
+        the link sends them again) were never sent: a forged status. Dropped and counted."""
+        for i in ROBOTS:
+            missing = self.sent[i] - self.seen[i]
+            if missing:
+                self.node.counters['rejected_claims'] += len(missing)
+                self.node.get_logger().warn(
+                    f'{self.node.ns[i]}: frames {sorted(missing)} claimed, never sent: dropped',
+                    throttle_duration_sec=5.0)
+                self.sent[i] -= missing
+        self.maybe_advance()
 
     def of_this_step(self, msg) -> bool:
         if self.open and stamp_ns(msg.header.stamp) == self.step_ns:
@@ -381,10 +460,12 @@ class Lockstep:
         return False
 
     def on_command(self, i: int, msg: WheelVelocities) -> None:
-        if msg.watchdog or not self.of_this_step(msg):
+        if msg.watchdog:
             return         # lockstep waits for the step's own command
-        v = self.node.valid_command(msg)
-        if v is not None and self.commands[i] is None:
+        v = self.node.valid_command(i, msg)
+        if v is None or not self.of_this_step(msg):
+            return
+        if self.commands[i] is None:
             self.commands[i] = v
             self.maybe_advance()
 
@@ -401,15 +482,11 @@ class Lockstep:
         self.node.relay(i, msg, passed)
         self.maybe_advance()
 
-    def on_ir_status(self, i: int, msg: IrStatus) -> None:
-        if msg.epoch != self.epochs[i]:
-            self.epochs[i] = msg.epoch          # a (re)started IR link counts from 0
-            if i == RECEIVER:
-                self.matings_before = self.matings = 0
-        if i == RECEIVER:
-            self.matings = max(self.matings, msg.matings)
+    def on_ir_status(self, i: int, msg: IrStatus, mated: bool) -> None:
         if not self.of_this_step(msg):
             return
+        if i == RECEIVER and mated:
+            self.mated = True
         if msg.input == IrStatus.DECISION:
             self.decided[i] = True
         elif msg.input == IrStatus.FRAME:
@@ -430,10 +507,8 @@ class Lockstep:
         self.open = False
         node = self.node
         node.counters['steps'] += 1
-        mated = self.matings > self.matings_before          # the receiver verified the link
-        self.matings_before = self.matings
         self.step_ns += STEP_NS
-        if mated:
+        if self.mated:
             node.end_trial(truncated=False)
             return
         node.sim.drive(self.commands, STEP_SECONDS)
@@ -468,7 +543,6 @@ class Realtime:
         self.timing = [CommandTiming(), CommandTiming()]
         self.cameras = [None, None]
         self.last_ns = None
-        self.receiver_matings = None
 
     def publish_clock(self) -> None:
         sim_ns = int((time.monotonic_ns() - self.wall_start) * self.factor)
@@ -484,7 +558,11 @@ class Realtime:
         """Move the world from the last event to now with the commands in force."""
         now = self.now_ns()
         if self.last_ns is not None and now > self.last_ns and self.node.phase == 'running':
-            self.node.sim.drive(self.latest, (now - self.last_ns) / 1e9)
+            dt = (now - self.last_ns) / 1e9
+            if dt <= MAX_ADVANCE:
+                self.node.sim.drive(self.latest, dt)
+            else:                  # not a time the world can have moved through
+                self.node.counters['clock_jumps'] += 1
         self.last_ns = now
 
     def start_trial(self) -> None:
@@ -526,8 +604,14 @@ class Realtime:
         if msg.watchdog:
             v = (0.0, 0.0)         # the robot's brain is silent: its wheels stop
         else:
-            v = self.node.valid_command(msg)
+            node = self.node
+            v = node.valid_command(i, msg)
             if v is None:
+                return
+            why = validate_stamp(msg.header.stamp, self.now_ns(), node.future_tolerance)
+            if why is not None:
+                node.reject(why, f'{node.ns[i]} wheel command stamped '
+                                 f'{stamp_ns(msg.header.stamp)} ns, clock {self.now_ns()} ns')
                 return
             self.timing[i].command(self.now_ns(), stamp_ns(msg.header.stamp))
         self.advance()
@@ -539,14 +623,9 @@ class Realtime:
         self.advance()
         self.node.relay(i, msg, self.node.sim.passes(i))
 
-    def on_ir_status(self, i: int, msg: IrStatus) -> None:
-        if i != RECEIVER:
-            return
-        if self.receiver_matings is not None and msg.matings > self.receiver_matings \
-                and self.node.phase == 'running':
-            self.receiver_matings = msg.matings
+    def on_ir_status(self, i: int, msg: IrStatus, mated: bool) -> None:
+        if i == RECEIVER and mated and self.node.phase == 'running':
             self.node.end_trial(truncated=False)
-        self.receiver_matings = msg.matings
 
     def diagnostics(self) -> dict:
         values = {}

@@ -5,8 +5,12 @@ Subscribes ``camera/image_raw`` (sensor_msgs/Image, rgb8); publishes ``vision/bl
 image's stamp. The work is :func:`cr_vision.blobs.extract_blobs` and
 :func:`cr_vision.visual_state.state_from_blobs`; this file only wires them to topics.
 
-An image of the wrong encoding, shape or camera frame (``header.frame_id`` other than
-``camera_frame``: a frame from the wrong robot) is rejected and counted on ``/diagnostics``.
+An image is checked before it is looked at (:func:`cr_common.validate.validate_image`), and
+a refused one is counted on ``/diagnostics`` as ``rejected_<why>``: another robot's camera
+frame (``header.frame_id`` other than ``camera_frame``: ``frame``), an encoding other than
+rgb8 (``encoding``), a size, row step and data that disagree (``shape``), more than
+``max_pixels`` pixels (``size``), a stamp malformed (``stamp``) or more than
+``future_tolerance`` ahead of the node's clock (``future``).
 
     ros2 run cr_vision vision --ros-args -r __ns:=/cr1 -p a0:=261.0
 """
@@ -19,7 +23,9 @@ from cr_interfaces.msg import Blobs, VisualState
 from sensor_msgs.msg import Image
 
 from cr_vision.blobs import BlobConfig, extract_blobs
-from cr_common.node import STEP_QUEUE, GraphNode, float_param, param, run
+from cr_common.node import STEP_QUEUE, GraphNode, float_param, int_param, param, run
+from cr_common.validate import (FUTURE_TOLERANCE, IMAGE_REASONS, validate_frame,
+                                validate_image, validate_stamp)
 from cr_vision.visual_state import state_from_blobs
 
 
@@ -34,28 +40,29 @@ class VisionNode(GraphNode):
                           'rad, horizontal field of view of the camera image')
         frame = param(self, 'camera_frame', '',
                       "expected header.frame_id of the images ('' = <namespace>/camera)")
+        self.max_pixels = int_param(self, 'max_pixels', 1 << 20, 1, 1 << 26,
+                                    'the largest image looked at (pixels; the camera: 19200)')
+        self.future_tolerance = float_param(
+            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
+            's an image may be stamped ahead of the node clock')
         self.blob_config = BlobConfig(fov=fov)
         self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
-        self.counters = {'images': 0, 'rejected_encoding': 0, 'rejected_shape': 0,
-                         'rejected_frame': 0}
+        self.counters = {'images': 0}
+        self.counters.update({f'rejected_{why}': 0 for why in IMAGE_REASONS})
         self.blobs_pub = self.create_publisher(Blobs, 'vision/blobs', STEP_QUEUE)
         self.state_pub = self.create_publisher(VisualState, 'vision/state', STEP_QUEUE)
         self.create_subscription(Image, 'camera/image_raw', self.on_image, STEP_QUEUE)
 
-    def reject(self, reason: str, detail: str) -> None:
-        self.counters[f'rejected_{reason}'] += 1
-        self.get_logger().warn(f'image rejected ({reason}): {detail}',
-                               throttle_duration_sec=5.0)
-
     def on_image(self, msg: Image) -> None:
-        if msg.header.frame_id != self.camera_frame:
-            return self.reject('frame', f'frame_id {msg.header.frame_id!r}, expected '
-                                        f'{self.camera_frame!r}')
-        if msg.encoding != 'rgb8':
-            return self.reject('encoding', f'encoding {msg.encoding!r}, expected rgb8')
+        why = (validate_frame(msg.header, self.camera_frame)
+               or validate_image(msg, self.max_pixels)
+               or validate_stamp(msg.header.stamp, self.get_clock().now().nanoseconds,
+                                 self.future_tolerance))
+        if why is not None:
+            return self.reject(why, f'image of frame {msg.header.frame_id!r} (expected '
+                                    f'{self.camera_frame!r}), {msg.encoding!r}, {msg.width}x'
+                                    f'{msg.height}, step {msg.step}, {len(msg.data)} bytes')
         h, w, step = msg.height, msg.width, msg.step
-        if h < 1 or w < 1 or step < 3 * w or len(msg.data) != h * step:
-            return self.reject('shape', f'{w}x{h}, step {step}, {len(msg.data)} bytes')
         image = np.frombuffer(msg.data, np.uint8).reshape(h, step)[:, :3 * w].reshape(h, w, 3)
         blobs = extract_blobs(image, self.blob_config)
         state = state_from_blobs(blobs, self.a0)
