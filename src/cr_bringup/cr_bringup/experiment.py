@@ -18,10 +18,17 @@ results in the one schema of ``cr_study.results`` (``trials.csv``, ``summary.jso
 figures), then per condition the bag, the nodes' logs, parameters and checkpoints. The exit
 code is 0 when every node ran and stopped cleanly, 1 when a node failed (its log is printed)
 or a bag exists, 130 on Ctrl-C.
+
+Everything is checked before anything starts, each refusal one line on stderr and exit
+code 2: the arguments (a number outside what the nodes take: ``--trials`` in [1, 10^9],
+``--seed``, ``--experiment``, ``--real-time-factor``, ``--timeout``), the configuration, the
+``--params-file`` (read as the nodes would read it), and the ROS domain (an id in
+``CR_ROS_DOMAIN_ID`` that another run holds).
 """
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -32,8 +39,9 @@ import numpy as np
 from cr_bag.bag import BagReader, bag_files_in, format_summary
 from cr_bringup.graph import MODES, graph_nodes
 from cr_bringup.graph_run import GraphRun, NodeFailed
-from cr_common.processes import claim_domain_id
+from cr_common.processes import DomainBusy, claim_domain_id
 from cr_sim.config import Config, load
+from cr_sim.simulator import MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, REAL_TIME_FACTORS
 from cr_study import results as results_mod
 from cr_study.batch import CONDITIONS
 
@@ -130,16 +138,25 @@ def print_summary(summary: dict) -> None:
         print(f'{label:<32}' + ''.join(cells))
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a refused argument said in one line (exit code 2)."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: {message} (--help for the usage)\n')
+
+
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(prog='experiment', description=__doc__.split('\n\n')[0])
-    p.add_argument('--trials', type=_positive, default=300, help='trials per condition (300)')
-    p.add_argument('--seed', type=_non_negative, default=0, help="the study's seed (0)")
-    p.add_argument('--experiment', type=_non_negative, default=0,
+    p = _Parser(prog='experiment', description=__doc__.split('\n\n')[0])
+    p.add_argument('--trials', type=_integer(1, MAX_TRIALS), default=300,
+                   help='trials per condition (300)')
+    p.add_argument('--seed', type=_integer(0, MAX_SEED), default=0, help="the study's seed (0)")
+    p.add_argument('--experiment', type=_integer(0, MAX_EXPERIMENT), default=0,
                    help='the experiment of the study: (seed, experiment) address the draws (0)')
     p.add_argument('--conditions', nargs='+', choices=list(CONDITIONS),
                    default=list(CONDITIONS), help='which conditions, in order (both)')
     p.add_argument('--mode', choices=MODES, default='lockstep', help='lockstep (default) or realtime')
-    p.add_argument('--real-time-factor', type=float, default=1.0, metavar='K',
+    p.add_argument('--real-time-factor', type=_real(*REAL_TIME_FACTORS), default=1.0,
+                   metavar='K',
                    help="realtime: the graph's clock runs K times faster than the wall (1)")
     p.add_argument('--config', metavar='FILE', default=None,
                    help='the configuration of the world and the learners (YAML, cr_sim.config)')
@@ -153,7 +170,8 @@ def parse_args(argv=None):
                    help='do not record (default: each condition to <out>/<condition>/bag)')
     p.add_argument('--record-topics', nargs='+', default=[], metavar='TOPIC',
                    help='topics to record (exact names; default: every topic)')
-    p.add_argument('--timeout', type=float, default=0.0, help='s per condition (0 = none)')
+    p.add_argument('--timeout', type=_real(0.0, math.inf), default=0.0,
+                   help='s per condition (0 = none)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     args = p.parse_args(argv)
@@ -162,18 +180,49 @@ def parse_args(argv=None):
     return args
 
 
-def _positive(text):
-    v = int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f'must be >= 1, got {v}')
-    return v
+def _integer(lo: int, hi: int):
+    """An argparse type: an integer in [lo, hi]."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'must be an integer in [{lo}, {hi}], got '
+                                             f'{text!r}') from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f'must be an integer in [{lo}, {hi}], got {v}')
+        return v
+    parse.__name__ = 'integer'
+    return parse
 
 
-def _non_negative(text):
-    v = int(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f'must be >= 0, got {v}')
-    return v
+def _real(lo: float, hi: float):
+    """An argparse type: a finite number in [lo, hi]."""
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise argparse.ArgumentTypeError(f'must be a finite number in [{lo}, {hi}], got '
+                                             f'{text!r}')
+        return v
+    parse.__name__ = 'number'
+    return parse
+
+
+def check_params_file(path: Path) -> None:
+    """ValueError unless ``path`` is a ROS 2 parameter file, read as the nodes read it."""
+    import yaml
+    from rclpy.parameter import parameter_dict_from_yaml_file
+    try:
+        parameter_dict_from_yaml_file(str(path))
+    except OSError as err:
+        raise ValueError(f'{path}: {err.strerror or err}') from None
+    except yaml.YAMLError as err:
+        raise ValueError(f'{path}: not valid YAML: {" ".join(str(err).split())}') from None
+    except (RuntimeError, TypeError, AttributeError, ValueError) as err:
+        raise ValueError(f'{path}: not a ROS 2 parameter file (node: ros__parameters: ...): '
+                         f'{" ".join(str(err).split()) or type(err).__name__}') from None
 
 
 def main(argv=None) -> int:
@@ -181,11 +230,22 @@ def main(argv=None) -> int:
     sets = ([f'profile={args.profile}'] if args.profile else []) + list(args.set)
     try:                 # everything checked before anything starts
         config = load(args.config, sets)
-        graph_nodes(mode=args.mode, config=config)
+        graph_nodes(seed=args.seed, experiment=args.experiment, trials=args.trials,
+                    mode=args.mode, config=config, real_time_factor=args.real_time_factor)
     except ValueError as err:
         print(f'experiment: configuration: {err}', file=sys.stderr)
         return 2
-    domain, _lock = claim_domain_id()
+    if args.params_file is not None:
+        try:
+            check_params_file(args.params_file)
+        except ValueError as err:
+            print(f'experiment: --params-file {err}', file=sys.stderr)
+            return 2
+    try:
+        domain, _lock = claim_domain_id()
+    except (DomainBusy, ValueError) as err:
+        print(f'experiment: {err}', file=sys.stderr)
+        return 2
     print(f'experiment: {args.trials} {args.mode} trials per condition ({", ".join(args.conditions)}), '
           f'seed {args.seed}, experiment {args.experiment}, ROS_DOMAIN_ID={domain}, '
           f'output {args.out}', flush=True)

@@ -26,6 +26,7 @@ from typing import Optional, Sequence
 
 from cr_common.robots import IR_IDS, NAMESPACES, ROLES
 from cr_sim.config import Config, defaults
+from cr_sim.simulator import MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, REAL_TIME_FACTORS
 
 #: Namespace, IR id and role of the two robots, sender first (cr_common.robots).
 ROBOTS = tuple(zip(NAMESPACES, IR_IDS, ROLES))
@@ -87,6 +88,18 @@ def step_topics(mode: str = 'lockstep') -> list[str]:
         f'{ns}/{topic}' for ns, _, _ in ROBOTS for topic in ROBOT_STEP_TOPICS]
 
 
+def check_run(seed: int = 0, experiment: int = 0, trials: int = 0,
+              real_time_factor: float = 1.0) -> None:
+    """ValueError, naming the value and its range, for a run number the nodes refuse."""
+    for name, value, top in (('seed', seed, MAX_SEED), ('experiment', experiment, MAX_EXPERIMENT),
+                             ('trials', trials, MAX_TRIALS)):
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= top:
+            raise ValueError(f'{name} must be an integer in [0, {top}], got {value!r}')
+    lo, hi = REAL_TIME_FACTORS
+    if not (isinstance(real_time_factor, (int, float)) and lo <= real_time_factor <= hi):
+        raise ValueError(f'real_time_factor must be in [{lo}, {hi}], got {real_time_factor!r}')
+
+
 def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macros: bool = True,
                 experiment: int = 0, config: Optional[Config] = None,
                 run_dir: Optional[os.PathLike] = None, resume: bool = False,
@@ -101,10 +114,12 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     a test) that must see every ``/trial_event``; the simulator waits for them and the
     learners, and when recording for the recorder's subscriptions to the recorded
     :func:`step_topics`. ``real_time_factor``: realtime, the graph's clock runs this many times
-    faster than the wall.
+    faster than the wall. ValueError for a number the nodes would refuse (:func:`check_run`).
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+    check_run(seed=seed, experiment=experiment, trials=trials,
+              real_time_factor=real_time_factor)
     config = config if config is not None else defaults()
     parameters = config.graph_parameters(mode)
     lockstep = mode == 'lockstep'

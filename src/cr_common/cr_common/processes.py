@@ -9,7 +9,9 @@ ROS-free (no rclpy): used by the experiment launcher, the tests and ``scripts/ro
   told to end with its parent), reports one that died, and stops them all: SIGINT, then
   SIGTERM, then SIGKILL.
 * :func:`claim_domain_id` picks a ``ROS_DOMAIN_ID`` that no other run on this machine holds
-  (a lock file per id), and sets localhost-only discovery, so two runs never see each other.
+  (a lock file per id), and sets localhost-only discovery, so two runs never see each other;
+  :func:`claim_domain` holds one given id, or raises :class:`DomainBusy` when another run
+  holds it.
 
 Command line, where ``ros2`` is not installed::
 
@@ -29,6 +31,14 @@ from typing import IO, Iterable, Mapping, Sequence
 
 class ExecutableNotFound(LookupError):
     """No ``lib/<package>/<executable>`` under any prefix of AMENT_PREFIX_PATH."""
+
+
+class DomainBusy(RuntimeError):
+    """The ROS_DOMAIN_ID asked for is held by another run on this machine."""
+
+
+#: The ROS_DOMAIN_IDs a run may use (DDS: 0..232 on Linux).
+DOMAIN_IDS = range(0, 233)
 
 
 def find_executable(package: str, executable: str) -> Path:
@@ -74,27 +84,61 @@ def ros_args(namespace: str | None = None, name: str | None = None,
     return args
 
 
+def _lock(domain: int, lock_dir: str) -> IO | None:
+    """The open, locked lock file of ``domain``; None when another process holds it."""
+    handle = open(os.path.join(lock_dir, f'cr_ros_domain_{domain}.lock'), 'w')
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        return None
+    return handle
+
+
+def claim_domain(domain, lock_dir: str = '/tmp') -> IO:
+    """Hold the ROS_DOMAIN_ID ``domain`` (an int or its text) for this run: the open lock file.
+
+    ValueError for an id that is not one (:data:`DOMAIN_IDS`); DomainBusy when another run on
+    this machine holds it. Sets nothing in the environment.
+    """
+    try:
+        domain = int(str(domain).strip())
+    except ValueError:
+        raise ValueError(f'ROS_DOMAIN_ID must be an integer in [0, 232], got {domain!r}'
+                         ) from None
+    if domain not in DOMAIN_IDS:
+        raise ValueError(f'ROS_DOMAIN_ID must be an integer in [0, 232], got {domain}')
+    handle = _lock(domain, lock_dir)
+    if handle is None:
+        raise DomainBusy(f'ROS_DOMAIN_ID {domain} is held by another run on this machine '
+                         f'({os.path.join(lock_dir, f"cr_ros_domain_{domain}.lock")}); choose '
+                         'another id, or let the run pick a free one')
+    return handle
+
+
 def claim_domain_id(first: int = 1, last: int = 100, lock_dir: str = '/tmp') -> tuple[int, IO]:
     """Hold a ROS_DOMAIN_ID no other process on this machine holds; set it in os.environ.
 
     Also sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``. Returns the id and the open lock
     file: the claim lasts as long as that file stays open (children inherit the environment,
-    not the lock). An id given in ``CR_ROS_DOMAIN_ID`` is used as it is.
+    not the lock). An id given in ``CR_ROS_DOMAIN_ID`` is used as it is (:func:`claim_domain`:
+    ValueError, DomainBusy).
     """
+    forced = os.environ.get('CR_ROS_DOMAIN_ID')
+    if forced:
+        handle = claim_domain(forced, lock_dir)
+        domain = int(forced)
+    else:
+        for domain in range(first, last + 1):
+            handle = _lock(domain, lock_dir)
+            if handle is not None:
+                break
+        else:
+            raise DomainBusy(f'every ROS_DOMAIN_ID in [{first}, {last}] is held by another run')
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_STATIC_PEERS', None)
-    forced = os.environ.get('CR_ROS_DOMAIN_ID')
-    candidates = [int(forced)] if forced else range(first, last + 1)
-    for domain in candidates:
-        handle = open(os.path.join(lock_dir, f'cr_ros_domain_{domain}.lock'), 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        os.environ['ROS_DOMAIN_ID'] = str(domain)
-        return domain, handle
-    raise RuntimeError(f'every ROS_DOMAIN_ID in [{first}, {last}] is held by another run')
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    return domain, handle
 
 
 def _die_with_parent() -> None:

@@ -75,7 +75,8 @@ from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE
                                 validate_ir_status, validate_matings, validate_stamp,
                                 validate_wheels)
 from cr_sim.config import ENTRIES, Config, load
-from cr_sim.simulator import Simulator
+from cr_sim.simulator import (MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, REAL_TIME_FACTORS,
+                              Simulator)
 
 #: /trial_event: reliable, volatile, deep enough that no observer misses an event.
 EVENT_QUEUE = 1000
@@ -122,10 +123,10 @@ class SimulatorNode(GraphNode):
     def __init__(self):
         super().__init__('simulator')
         self.mode = param(self, 'mode', 'lockstep', 'how time advances', MODES)
-        seed = int_param(self, 'seed', 0, 0, 2**62, "the study's seed (draw addresses)")
-        experiment = int_param(self, 'experiment', 0, 0, 2**32 - 1,
+        seed = int_param(self, 'seed', 0, 0, MAX_SEED, "the study's seed (draw addresses)")
+        experiment = int_param(self, 'experiment', 0, 0, MAX_EXPERIMENT,
                                'the experiment of the study (draw addresses)')
-        trials = int_param(self, 'trials', 0, 0, 10**9,
+        trials = int_param(self, 'trials', 0, 0, MAX_TRIALS,
                            'trials to run, then exit 0 (0 = run until shut down)')
         robots = param(self, 'robots', list(NAMESPACES), 'namespaces: sender, receiver')
         if len(robots) != 2 or len(set(robots)) != 2:
@@ -532,7 +533,7 @@ class Realtime:
 
     def __init__(self, node: SimulatorNode):
         self.node = node
-        self.factor = float_param(node, 'real_time_factor', 1.0, 0.1, 50.0,
+        self.factor = float_param(node, 'real_time_factor', 1.0, *REAL_TIME_FACTORS,
                                   'realtime: sim seconds per wall second of the graph\'s clock')
         self.clock_step = float_param(node, 'clock_step', 0.005, 0.001, 0.05,
                                       'realtime: s of sim time between two /clock messages')

@@ -24,6 +24,14 @@ from cr_sim.trial import TaskConfig
 from cr_sim.world import World
 from cr_vision.visual_state import visual_state
 
+#: The run's numbers the simulator takes (its parameters' ranges; the launcher refuses
+#: anything else before it starts a node): trials (0 = no limit), seed, experiment, and the
+#: real-time factor of the realtime mode.
+MAX_TRIALS = 10 ** 9
+MAX_SEED = 2 ** 62
+MAX_EXPERIMENT = 2 ** 32 - 1
+REAL_TIME_FACTORS = (0.1, 50.0)
+
 
 class Simulator:
     """One experiment's world side (see the module doc); ``trials`` 0 = no limit."""
