@@ -39,6 +39,7 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Header
 
 from cr_common.validate import stamp_ns  # noqa: F401 -- the nodes' one way to read a stamp
+from cr_common.validate import validate_clock
 
 
 #: Depth of the per-step topics of the graph (reliable, volatile): images, states, decisions,
@@ -131,10 +132,22 @@ class GraphNode(Node):
         kwargs.setdefault('event_callbacks', PublisherEventCallbacks(use_default_callbacks=False))
         return super().create_publisher(*args, **kwargs)
 
-    def create_subscription(self, *args, **kwargs):
+    def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
         kwargs.setdefault('event_callbacks',
                           SubscriptionEventCallbacks(use_default_callbacks=False))
-        return super().create_subscription(*args, **kwargs)
+        if topic == '/clock':
+            callback = self._checked_clock(callback)
+        return super().create_subscription(msg_type, topic, callback, *args, **kwargs)
+
+    def _checked_clock(self, callback):
+        """rclpy's time source (use_sim_time) fed only well-formed clock messages: one with
+        negative seconds would raise in it and end the node. Refused ones are counted."""
+        def checked(msg):
+            if validate_clock(msg) is not None:
+                self.reject('clock', f'/clock {msg.clock.sec} s {msg.clock.nanosec} ns')
+                return
+            callback(msg)
+        return checked
 
     def create_oneshot(self, delay: float, callback, clock=None) -> None:
         """Call ``callback`` once, ``delay`` s from now (on ``clock``, default the node's)."""

@@ -16,6 +16,7 @@ What is checked:
   a trial event's kind, an IR status's input and frame kinds);
 * stamps (:func:`validate_stamp`): well formed, and not further ahead of the receiving node's
   clock than a tolerance, so that a stamp from the future never becomes a node's reference;
+  the clock itself well formed (:func:`validate_clock`);
 * frames (:func:`validate_frame`): ``header.frame_id`` is the receiving robot's camera
   frame, not another robot's;
 * sequence windows: a trial number moves on by at most one (:func:`validate_trial_event`,
@@ -57,6 +58,7 @@ EVENT_REASONS = ('event', *STAMP_REASONS)
 RESULT_REASONS = STAMP_REASONS
 BOOKS_REASONS = ('books',)
 STATUS_REASONS = ('status', 'matings')
+CLOCK_REASONS = ('clock',)
 
 
 def stamp_ns(stamp) -> int:
@@ -72,14 +74,24 @@ def _nan_or_finite(x, limit: float = VALUE_LIMIT) -> bool:
     return isinstance(x, (int, float)) and (math.isnan(x) or _finite(x, limit))
 
 
+def _malformed(stamp) -> bool:
+    return stamp.sec < 0 or not 0 <= stamp.nanosec < 1_000_000_000
+
+
 def validate_stamp(stamp, now_ns: int, tolerance: float = FUTURE_TOLERANCE) -> Optional[str]:
     """'stamp' for a malformed stamp, 'future' for one more than ``tolerance`` s ahead of
     ``now_ns`` (the receiving node's clock)."""
-    if stamp.sec < 0 or not 0 <= stamp.nanosec < 1_000_000_000:
+    if _malformed(stamp):
         return 'stamp'
     if stamp_ns(stamp) > now_ns + int(round(tolerance * 1e9)):
         return 'future'
     return None
+
+
+def validate_clock(msg) -> Optional[str]:
+    """'clock' for a /clock message whose time is malformed (negative seconds end rclpy's
+    time source with an exception, and the node with it)."""
+    return 'clock' if _malformed(msg.clock) else None
 
 
 def validate_frame(header, expected: str) -> Optional[str]:

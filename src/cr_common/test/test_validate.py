@@ -46,6 +46,13 @@ def test_malformed_stamps_are_refused(sec, nanosec):
     assert v.validate_stamp(stamp(sec=sec, nanosec=nanosec), 0) == 'stamp'
 
 
+def test_a_malformed_clock_is_refused_any_time_is_not():
+    assert v.validate_clock(NS(clock=stamp(sec=-1, nanosec=0))) == 'clock'
+    assert v.validate_clock(NS(clock=stamp(sec=0, nanosec=SEC))) == 'clock'
+    assert v.validate_clock(NS(clock=stamp(sec=2**31 - 1, nanosec=SEC - 1))) is None
+    assert v.validate_clock(NS(clock=stamp(0))) is None
+
+
 def test_a_frame_from_another_robot_is_refused():
     assert v.validate_frame(header(frame='cr1/camera'), 'cr1/camera') is None
     assert v.validate_frame(header(frame='cr2/camera'), 'cr1/camera') == 'frame'

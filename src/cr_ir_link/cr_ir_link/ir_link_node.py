@@ -54,7 +54,7 @@ def outcome_to_msg(outcome: protocol.Outcome) -> MatingResult:
 class IrLinkNode(GraphNode):
     """Wires :class:`protocol.Handshake` to topics, a timeout timer and /diagnostics."""
 
-    rejected_prefix = 'frames_rejected'
+    rejected_prefix = ('frames_rejected', 'rejected')
 
     def __init__(self):
         super().__init__('ir_link')
@@ -90,7 +90,7 @@ class IrLinkNode(GraphNode):
         self.get_logger().info(f'{role} {robot_id} <-> partner {partner_id}, timeout {timeout} s')
 
     def diagnostic_values(self) -> dict:
-        return dict(sorted(self.link.counters.as_dict().items()))
+        return {**self.counters, **dict(sorted(self.link.counters.as_dict().items()))}
 
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds
