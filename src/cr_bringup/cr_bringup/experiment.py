@@ -4,8 +4,9 @@
     python -m cr_bringup.experiment --trials 100 --conditions macros --seed 3
 
 For each condition it starts the simulator and, per robot namespace, vision, learner, wheels
-and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`), and the recorder (unless
-``--no-record``), in an isolated ROS domain (localhost-only discovery, a domain id no other
+and ir_link (the processes of :func:`cr_bringup.graph.graph_nodes`; the two ir_links share a
+new key, so their IR frames are authenticated), and the recorder (unless ``--no-record``), in
+an isolated ROS domain (localhost-only discovery, a domain id no other
 run on this machine holds). The recorder writes every topic (or those of
 ``--record-topics``) to the MCAP bag ``<run>/<condition>/bag``; the first trial starts only
 once it has subscribed, so the bag holds every step. An existing bag is never overwritten:
@@ -36,7 +37,8 @@ from typing import Optional
 
 import numpy as np
 
-from cr_bag.bag import BagReader, bag_files_in, format_summary
+from cr_bag.info import bag_files_in, format_summary
+from cr_bag.reader import open_bag
 from cr_bringup.graph import MODES, graph_nodes
 from cr_bringup.graph_run import GraphRun, NodeFailed
 from cr_common.processes import DomainBusy, claim_domain_id
@@ -274,7 +276,7 @@ def main(argv=None) -> int:
             print(f'{condition}: {records.shape[1]} trials, {steps} steps in '
                   f'{time.monotonic() - tc:.1f} s wall', flush=True)
             if record:
-                info = BagReader(bag_dir(args.out, condition)).info()
+                info = open_bag(bag_dir(args.out, condition)).get_metadata()
                 print(f'{condition}: bag {format_summary(info)}', flush=True)
     except NodeFailed as err:
         print(f'experiment: FAILED: {err}', file=sys.stderr)

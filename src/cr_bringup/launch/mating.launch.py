@@ -6,7 +6,8 @@ config/mating.yaml and the run's configuration (``config:=FILE``, cr_sim.config;
 reading of the paper). The processes are those of the experiment launcher
 (``ros2 run cr_bringup experiment``): both come from ``cr_bringup.graph.graph_nodes``. Each
 Node action is named, so that the run's parameters are given to that node by name and
-outrank the file's sections.
+outrank the file's sections. ``graph_nodes`` gives the two ir_links a new key for their
+IR frames at each launch.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
