@@ -41,7 +41,7 @@ ROBOT_TARGETS = (
     ('camera/image_raw', 'sensor_msgs.msg.Image', 'vision'),
     ('vision/state', 'cr_interfaces.msg.VisualState', 'learner'),
     ('mating_result', 'cr_interfaces.msg.MatingResult', 'learner'),
-    ('learner/decision', 'cr_interfaces.msg.Decision', 'wheels'),   # and ir_link
+    ('learner/decision', 'cr_interfaces.msg.Decision', 'wheels'),   # and the ir_link
     ('ir/rx', 'cr_interfaces.msg.IrFrame', 'ir_link'),
     ('wheels/cmd', 'cr_interfaces.msg.WheelVelocities', 'simulator'),
     ('ir/tx', 'cr_interfaces.msg.IrFrame', 'simulator'),
@@ -295,7 +295,8 @@ def _malformed(stamp) -> bool:
 
 def must_reject(topic: str, msg) -> Optional[str]:
     """The node that must count ``msg`` on ``topic`` as rejected whatever the graph's state
-    (its stale filters and clock aside), or None."""
+    (its stale filters and clock aside), or None; 'learners', 'robots' (every robot node) and
+    '<ns>/decision' (the wheels and the IR link of ``ns``) stand for several."""
     ns, _, rel = topic[1:].partition('/')
     ns = f'/{ns}'
     camera = f'{ns.strip("/")}/camera'
@@ -312,7 +313,7 @@ def must_reject(topic: str, msg) -> Optional[str]:
     if rel == 'learner/decision':
         bad = (v.validate_decision(msg) or v.validate_frame(msg.header, camera)
                or _malformed(msg.header.stamp))
-        return f'{ns}/wheels' if bad else None
+        return f'{ns}/decision' if bad else None    # the wheels and the IR link
     if rel == 'ir/rx':
         return f'{ns}/ir_link'        # no frame made up here carries a valid check value
     if rel == 'wheels/cmd':
@@ -376,6 +377,9 @@ class Injector:
         if who in ('learners', 'robots'):
             nodes = [f'{ns}/{n}' for ns in NAMESPACES
                      for n in (('learner',) if who == 'learners' else ROBOT_NODES)]
+        elif who.endswith('/decision'):
+            ns = who.rpartition('/')[0]
+            nodes = [f'{ns}/wheels', f'{ns}/ir_link']
         for node in nodes:
             self.expected[node, topic] = self.expected.get((node, topic), 0) + 1
 

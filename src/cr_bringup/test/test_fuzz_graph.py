@@ -13,13 +13,21 @@ import math
 
 import numpy as np
 import pytest
+from builtin_interfaces.msg import Time
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
 
 from cr_bringup import fuzz
 from cr_bringup.graph import ROBOTS, graph_nodes
 from cr_bringup.graph_run import GraphRun
+from cr_common.node import ns_stamp
+from cr_interfaces.msg import Decision, VisualState, WheelVelocities
 from cr_learner import checkpoint
+from cr_learner.config import LearnerConfig
+from cr_sim.config import load
+from cr_sim.trial import run_trials
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -74,3 +82,54 @@ def test_generated_input_never_stalls_or_poisons_the_graph(tmp_path):
         agent = checkpoint.load(tmp_path / f'{ns.strip("/")}_learner.npz')
         assert np.isfinite(agent.theta).all() and np.isfinite(agent.traces).all()
         assert all(math.isfinite(v) for v in agent.books().values() if isinstance(v, float))
+
+
+def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp_path):
+    """Issue 12's single messages, each once, in the middle of a lockstep run: a wheel command
+    of 1e9 m/s (it hung the simulator), a state stamped 1e6 s ahead (it froze the learner), an
+    attempt with NaN and 1e308 in its fields (accepted, uncounted), a /clock of -1 s (it ended
+    every node on sim time). Each is counted where it arrives, the run ends all its trials,
+    and they are the batch engine's trials: nothing of them was used."""
+    seed, trials = 3, 4
+    run = GraphRun(graph_nodes(seed=seed, trials=trials, use_macros=True, run_dir=tmp_path,
+                               observers=1), tmp_path)
+    injector = fuzz.Injector(run.node)
+    pub = injector.publishers
+    try:
+        run.spin_until(lambda: len(run.ends) >= 1 and injector.now_ns > 0, 600,
+                       'the first trial')
+        run.spin_until(injector.matched, 120, 'the subscribers of every input')
+        now = injector.now_ns
+        frame = 'cr1/camera'
+        pub['/cr1/wheels/cmd'].publish(WheelVelocities(
+            header=Header(stamp=ns_stamp(now), frame_id=frame), right=1e9, left=1e9))
+        pub['/cr1/vision/state'].publish(VisualState(
+            header=Header(stamp=ns_stamp(now + 10**6 * fuzz.SEC), frame_id=frame),
+            feature=VisualState.FACE, angle=0.5, size=0.5, bearing=0.0, area=100.0))
+        pub['/cr1/learner/decision'].publish(Decision(
+            header=Header(stamp=ns_stamp(now), frame_id=frame), action=0,
+            option=Decision.NO_OPTION, attempt=True, learning=True, beta=math.nan,
+            q_values=[1e308] * 12, td_error=math.nan, reward=1e308))
+        expected = {('/simulator', 'rejected_command'), ('/cr1/learner', 'rejected_future'),
+                    ('/cr1/wheels', 'rejected_decision'), ('/cr1/ir_link', 'rejected_decision')}
+        robot_nodes = [f'{ns}/{n}' for ns, _, _ in ROBOTS for n in fuzz.ROBOT_NODES]
+
+        def clock_refused():        # /clock is best effort: sent until every node has one
+            pub['/clock'].publish(Clock(clock=Time(sec=-1, nanosec=0)))
+            return all(run.counter(n, 'rejected_clock') >= 1 for n in robot_nodes)
+        run.spin_until(clock_refused, 120, 'a /clock of -1 s refused by every robot node')
+        run.spin_until(lambda: all(run.counter(n, k) >= 1 for n, k in expected), 120,
+                       f'the refusals {sorted(expected)}')
+        assert not run.failed(), run.failed()
+        run.wait_finished(timeout=900)
+        assert sorted(run.ends) == list(range(trials))
+        learners = tuple(LearnerConfig(role=role, use_macros=True)
+                         for role in ('sender', 'receiver'))
+        batch = run_trials(load().task('rendered'), learners, seed, [0], trials)[0]
+        assert run.record_array()[0].tobytes() == batch.tobytes()
+    finally:
+        codes = run.close(check=False)
+    assert all(code == 0 for code in codes.values()), codes
+    for ns, _, _ in ROBOTS:
+        agent = checkpoint.load(tmp_path / f'{ns.strip("/")}_learner.npz')
+        assert np.isfinite(agent.theta).all()

@@ -17,6 +17,14 @@ A decision repeated with its stamp (the lockstep simulator sent a step again) st
 new: the frames this link sent for it are sent again, byte for byte, and its status. Timeouts
 run on the node's clock (sim time with ``use_sim_time``).
 
+A decision is checked whole before it starts anything, as the wheels node checks it
+(:func:`cr_common.validate.validate_decision`), and a refused one is counted on
+``/diagnostics`` as ``rejected_<why>``: an action outside 0..8 (``action``), any other field
+out of its bounds (``decision``), another robot's camera frame (``frame``), a stamp malformed
+(``stamp``) or more than ``future_tolerance`` ahead of the node's clock (``future``: an
+attempt stamped in the future would hold a handshake, and every frame and result of it, out
+of the graph's time).
+
 Frames are authenticated with ``auth_key``, the experiment's key as a hex string (the
 experiment launcher and the launch file give both links a new one per run). The empty key
 (the default, for a link started by hand) means no authentication: anyone who can publish on
@@ -34,7 +42,9 @@ from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
 
 from cr_ir_link import protocol
 from cr_common.node import (STEP_QUEUE, GraphNode, ParameterError, float_param,
-                                    int_param, ns_stamp, param, run, stamp_ns)
+                            int_param, ns_stamp, param, run, stamp_ns)
+from cr_common.validate import (DECISION_REASONS, FUTURE_TOLERANCE, validate_decision,
+                                validate_frame, validate_stamp)
 
 
 def frame_from_msg(msg: IrFrame) -> protocol.Frame:
@@ -81,6 +91,13 @@ class IrLinkNode(GraphNode):
         auth_key = param(self, 'auth_key', '', "the experiment's key of the IR frames' MAC, hex "
                          f"(at least {2 * protocol.MIN_KEY_BYTES} digits); '' = no "
                          'authentication')
+        frame = param(self, 'camera_frame', '',
+                      "expected header.frame_id of the decisions ('' = <namespace>/camera)")
+        self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
+        self.future_tolerance = float_param(
+            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
+            's a decision may be stamped ahead of the node clock')
+        self.counters = {f'rejected_{why}': 0 for why in DECISION_REASONS}
         try:
             # this process's session: a new, later epoch at each start
             self.link = protocol.Handshake(robot_id, partner_id, role, timeout,
@@ -120,6 +137,12 @@ class IrLinkNode(GraphNode):
         return self.get_clock().now().nanoseconds
 
     def _on_decision(self, msg: Decision):
+        why = (validate_decision(msg) or validate_frame(msg.header, self.camera_frame)
+               or validate_stamp(msg.header.stamp, self._now(), self.future_tolerance))
+        if why is not None:
+            self.reject(why, f'decision: action {msg.action}, attempt {msg.attempt}, frame '
+                             f'{msg.header.frame_id!r}, stamped {stamp_ns(msg.header.stamp)} ns')
+            return
         stamp = stamp_ns(msg.header.stamp)
         if msg.attempt and stamp == self.sent_for[0]:
             # the step sent again: the same frames again, nothing new started

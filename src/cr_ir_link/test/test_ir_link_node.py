@@ -106,8 +106,8 @@ class Channel(Node):
                 and all(name in self.diagnostics for name in NODES))
 
     def attempt(self, stamp=STAMP, attempt=True):
-        self.decision.publish(Decision(header=Header(stamp=stamp), attempt=attempt, action=0,
-                                       option=Decision.NO_OPTION))
+        self.decision.publish(Decision(header=Header(stamp=stamp, frame_id='cr1/camera'),
+                                       attempt=attempt, action=0, option=Decision.NO_OPTION))
 
     def endpoints(self, ns):
         """Per topic of the ir_link in ``ns``, the gids of its DDS readers or writers."""
