@@ -10,7 +10,7 @@ rejections the checks of cr_common.validate call for. Prints the figures: inputs
 topic, stalls, crashes, rejections per node.
 
     source install/setup.bash
-    python scripts/fuzz_graph.py --batches 1000 [--mode realtime] [--seed 0]
+    python scripts/fuzz_graph.py --batches 1000 [--max-seconds 300] [--mode realtime] [--seed 0]
 
 The test suite runs a short version of this (src/cr_bringup/test/test_fuzz_graph.py).
 """
@@ -35,12 +35,25 @@ from cr_learner import checkpoint
 from cr_sim.config import load
 
 
+#: Counters of the nodes that say how the graph got over bad input: steps and ENDs sent
+#: again, stale states, references dropped, realtime clock jumps not driven.
+RECOVERY = ('retransmits', 'stale', 'references_dropped', 'clock_jumps', 'books_repeated',
+            'retransmitted')
+
+
+class _Stop(BaseException):
+    """Ends the campaign early (a failure, or the time is up); hypothesis lets a
+    BaseException through without shrinking."""
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--batches', type=int, default=1000)
     p.add_argument('--max-batch', type=int, default=8, help='messages per batch, at most')
     p.add_argument('--check-every', type=int, default=25)
     p.add_argument('--stall-timeout', type=float, default=180.0)
+    p.add_argument('--max-seconds', type=float, default=0.0,
+                   help='stop injecting after this many s of wall time (0 = all the batches)')
     p.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep')
     p.add_argument('--seed', type=int, default=0, help='hypothesis seed and graph seed')
     p.add_argument('--out', type=Path, default=None, help='write the figures as JSON here')
@@ -71,7 +84,9 @@ def main(argv=None) -> int:
         @given(st.lists(fuzz.message_specs(), min_size=1, max_size=args.max_batch))
         def inject(batch):
             if figures['crashes'] or figures['stalls']:
-                return                      # stop at the first failure; keep its figures
+                raise _Stop()               # stop at the first failure; keep its figures
+            if args.max_seconds and time.monotonic() - t0 > args.max_seconds:
+                raise _Stop()               # the time is up: the rest are not sent
             injector.trial = int(run.counter('/simulator', 'trials'))
             for topic, spec in batch:
                 injector.publish(topic, spec)
@@ -93,6 +108,7 @@ def main(argv=None) -> int:
                     else:
                         figures['stalls'] += 1
                         figures['stall_at'].append(figures['batches'])
+                        figures['diagnostics_at_stall'] = dict(sorted(run.diagnostics.items()))
                     print(f'fuzz: {err}', file=sys.stderr)
                 state['last_steps'] = steps()
                 print(f'fuzz: {figures["batches"]} batches, {sum(injector.sent.values())} '
@@ -100,7 +116,10 @@ def main(argv=None) -> int:
                       f'{int(run.counter("/simulator", "trials"))} trials, '
                       f'{time.monotonic() - t0:.0f} s', flush=True)
 
-        inject()
+        try:
+            inject()
+        except _Stop:
+            pass
         if not (figures['crashes'] or figures['stalls']):
             ended = run.counter('/simulator', 'trials')
             run.spin_until(lambda: run.counter('/simulator', 'trials') >= ended + 2,
@@ -127,6 +146,9 @@ def main(argv=None) -> int:
     figures['rejected_by_reason'] = {
         n: {k: int(x) for k, x in d.items() if k.startswith(('rejected', 'frames_rejected'))
             and int(x)} for n, d in sorted(run.diagnostics.items())}
+    figures['recovered'] = {   # how the graph got over what it was sent
+        n: {k: int(float(d[k])) for k in RECOVERY if k in d and float(d[k])}
+        for n, d in sorted(run.diagnostics.items())}
     required = injector.required()
     figures['must_reject'] = dict(sorted(required.items()))
     figures['undercounted'] = {k: (n, figures['rejected'].get(k, 0))

@@ -342,10 +342,12 @@ def rejected_total(values: dict) -> int:
 
 class Injector:
     """Publishers on every topic of :data:`TARGETS` from ``node`` (an rclpy node), stamps
-    resolved against the graph's /clock as the node last heard it."""
+    resolved against the graph's time as the node last heard it: the stamp of the robots'
+    poses, which only the simulator publishes (not /clock, which the injector forges too: one
+    forged /clock of 2**31 s would make every later stamp one from the future)."""
 
     def __init__(self, node):
-        from rosgraph_msgs.msg import Clock
+        from geometry_msgs.msg import PoseStamped
         self.node = node
         self.now_ns = 0
         self.trial = 0            #: the simulator's trial in progress, as the caller knows it
@@ -356,10 +358,11 @@ class Injector:
         for topic, type_name, _ in TARGETS:
             qos = LATCHED if topic in LATCHED_TOPICS else QoSProfile(depth=STEP_QUEUE)
             self.publishers[topic] = node.create_publisher(import_type(type_name), topic, qos)
-        node.create_subscription(Clock, '/clock', self._on_clock, 10)
+        for ns in NAMESPACES:
+            node.create_subscription(PoseStamped, f'{ns}/pose', self._on_pose, STEP_QUEUE)
 
-    def _on_clock(self, msg) -> None:
-        self.now_ns = max(self.now_ns, v.stamp_ns(msg.clock))
+    def _on_pose(self, msg) -> None:
+        self.now_ns = max(self.now_ns, v.stamp_ns(msg.header.stamp))
 
     def matched(self) -> bool:
         """Every topic but /clock has its subscribers."""

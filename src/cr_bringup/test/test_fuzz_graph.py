@@ -10,6 +10,7 @@ input only), never stop them. The longer campaign is ``scripts/fuzz_graph.py``.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -133,3 +134,39 @@ def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp
     for ns, _, _ in ROBOTS:
         agent = checkpoint.load(tmp_path / f'{ns.strip("/")}_learner.npz')
         assert np.isfinite(agent.theta).all()
+
+
+def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_path):
+    """Found by the fuzz campaign: a /clock 10 s ahead, then a state stamped with it, made the
+    learner take that state as its newest, so every real state was stale and the lockstep
+    graph stalled for good. Sent until it happens; the learner drops the reference after a
+    few stale states (references_dropped) and the run ends all its trials."""
+    trials = 3
+    run = GraphRun(graph_nodes(seed=4, trials=trials, use_macros=True, run_dir=tmp_path,
+                               observers=1), tmp_path)
+    injector = fuzz.Injector(run.node)
+    pub = injector.publishers
+    try:
+        run.spin_until(lambda: run.counter('/cr1/learner', 'steps') > 0
+                       and injector.now_ns > 0, 600, 'the first steps')
+        run.spin_until(injector.matched, 120, 'the subscribers of every input')
+        next_send = [0.0]
+
+        def poisoned_and_healed():
+            if run.counter('/cr1/learner', 'references_dropped') >= 1:
+                return True
+            if time.monotonic() >= next_send[0]:   # one pair at a time: one message each
+                ahead = ns_stamp(injector.now_ns + 10 * fuzz.SEC)
+                pub['/clock'].publish(Clock(clock=ahead))
+                pub['/cr1/vision/state'].publish(VisualState(
+                    header=Header(stamp=ahead, frame_id='cr1/camera'),
+                    feature=VisualState.NONE, angle=math.nan, size=math.nan,
+                    bearing=math.nan, area=math.nan))
+                next_send[0] = time.monotonic() + 10.0
+            return False
+        run.spin_until(poisoned_and_healed, 600, 'a forged reference dropped')
+        run.wait_finished(timeout=900)
+        assert sorted(run.ends) == list(range(trials))
+    finally:
+        codes = run.close(check=False)
+    assert all(code == 0 for code in codes.values()), codes

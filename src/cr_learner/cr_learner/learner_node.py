@@ -35,6 +35,12 @@ that makes later states stale; a trial event or a mating result may be one contr
 more ahead, an END being stamped with the step after the last), a trial event of an unknown
 kind or for a trial more than one ahead of this learner's (``event``).
 
+A state older than the newest one taken is stale and dropped, but only up to
+``STALE_PATIENCE`` in a row: the graph's states come in order, so a run of stale ones means
+the reference itself came from no camera (a forged /clock let a state from the future
+through); it is dropped (``references_dropped``) and the state taken, so that no message can
+freeze the learner, and with it the lockstep graph, which sends its step again and again.
+
 The learner state is checkpointed every ``checkpoint_every`` steps and at the end of every
 trial to ``checkpoint`` (when set), and ``resume:=true`` continues from
 that file.
@@ -61,6 +67,9 @@ from cr_common.validate import (EVENT_REASONS, FUTURE_TOLERANCE, RESULT_REASONS,
 from cr_learner import checkpoint
 from cr_learner.agent import Agent
 from cr_learner.config import LOSS_REWARD_MODES, POLICIES, SEARCHES, LearnerConfig
+
+#: Stale states in a row after which the newest stamp taken is not believed (module doc).
+STALE_PATIENCE = 3
 
 #: LearnerConfig fields exposed as parameters: (name, description).
 _CONFIG_PARAMS = (
@@ -130,13 +139,14 @@ class LearnerNode(GraphNode):
             self.agent.begin_trial()          # trial 0
 
         self.counters = {'steps': 0, 'matings': 0, 'retransmitted': 0, 'stale': 0,
-                         'books_repeated': 0}
+                         'references_dropped': 0, 'books_repeated': 0}
         self.counters.update({f'rejected_{why}': 0 for why in
                               (*STATE_REASONS, *EVENT_REASONS, *RESULT_REASONS)})
         self.trial = self.agent.n_trials - 1   # the trial this agent is in
         self.mated = False          # learned from a mating since its trial began
         self.pending_mating = None  # the attempt stamp of a success not yet learned from
         self.last_stamp = -1
+        self.stale_run = 0            # stale states in a row
         self.trial_began_after = -1   # the last stamp of the previous trial
         self.last_decision = None
         self.delayed = deque()        # lockstep delay: decisions chosen, not yet executed
@@ -175,8 +185,12 @@ class LearnerNode(GraphNode):
             self.decision_pub.publish(self.last_decision)
             return
         if t < self.last_stamp:
-            self.counters['stale'] += 1
-            return
+            self.stale_run += 1
+            if self.stale_run < STALE_PATIENCE:
+                self.counters['stale'] += 1
+                return
+            self.drop_reference(t)
+        self.stale_run = 0
         try:
             decision = self.agent.step(VisualState(Feature(msg.feature), msg.angle, msg.size,
                                                    msg.bearing, msg.area))
@@ -208,6 +222,17 @@ class LearnerNode(GraphNode):
             self.learn_mating()
         if self.checkpoint_path and self.agent.n_steps % self.checkpoint_every == 0:
             self.save_checkpoint()
+
+    def drop_reference(self, t: int) -> None:
+        """The newest stamp taken was no camera's (module doc): the state stamped ``t`` is
+        the reference from now on; the trial's beginning is not later than it."""
+        self.counters['references_dropped'] += 1
+        self.get_logger().warn(f'{self.stale_run} stale states in a row: the reference '
+                               f'{self.last_stamp} ns came from no camera; {t} ns taken',
+                               throttle_duration_sec=5.0)
+        self.last_stamp = t - 1
+        self.last_decision = None
+        self.trial_began_after = min(self.trial_began_after, t - 1)
 
     # -- trials ----------------------------------------------------------------------------
     def on_mating_result(self, msg: MatingResult) -> None:

@@ -236,6 +236,7 @@ class SimulatorNode(GraphNode):
             if waited > self.retransmit_after * (1 + self.end_retransmits):
                 self.end_retransmits += 1
                 self.counters['retransmits'] += 1
+                self.timekeeper.resend_clock()   # a learner's clock set back by a forged one
                 self.event_pub.publish(self.end_event)
             self.maybe_begin_next_trial()
 
@@ -376,7 +377,7 @@ class SimulatorNode(GraphNode):
         return Header(stamp=self.timekeeper.stamp())
 
     def diagnostic_values(self) -> dict:
-        return {**self.counters, **self.timekeeper.diagnostics()}
+        return {**self.counters, 'phase': self.phase, **self.timekeeper.diagnostics()}
 
     def on_shutdown(self) -> None:
         """Before the process ends, wait (bounded) until every subscriber acknowledged the
@@ -417,6 +418,11 @@ class Lockstep:
 
     def stop_trial(self) -> None:
         self.open = False
+
+    def resend_clock(self) -> None:
+        """/clock again (with an END sent again): a node whose clock a forged /clock set
+        back would otherwise refuse the END as one from the future."""
+        self.clock_pub.publish(ClockMsg(clock=self.stamp()))
 
     def start_step(self) -> None:
         stamp = self.stamp()
@@ -519,7 +525,17 @@ class Lockstep:
             self.start_step()
 
     def diagnostics(self) -> dict:
-        return {}
+        """What the open step waits for (all 0 when nothing holds it): robots whose wheel
+        command or IR link's handling of the decision is missing, frames a link claimed that
+        have not come, frames relayed to a link that it has not reported."""
+        if not self.open:
+            return {'step_open': 0}
+        return {'step_open': 1, 'step_retransmits': self.retransmits,
+                'waiting_commands': sum(c is None for c in self.commands),
+                'waiting_decisions': sum(not d for d in self.decided),
+                'waiting_claimed_frames': sum(len(self.sent[i] - self.seen[i]) for i in ROBOTS),
+                'waiting_relayed_frames': sum(len(self.relayed[i] - self.handled[i])
+                                              for i in ROBOTS)}
 
 
 class Realtime:
@@ -580,6 +596,9 @@ class Realtime:
                 self.view(RECEIVER)
         node.create_oneshot(node.camera_phase, first_receiver_frame)
         self.view(SENDER)
+
+    def resend_clock(self) -> None:
+        """Nothing: the realtime /clock never stops."""
 
     def stop_trial(self) -> None:
         for k, timer in enumerate(self.cameras):
