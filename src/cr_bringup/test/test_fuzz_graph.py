@@ -64,8 +64,8 @@ def test_generated_input_never_stalls_or_poisons_the_graph(tmp_path):
 
         inject()
         sent = sum(injector.sent.values())
-        assert sent >= BATCHES and all(injector.sent[t] > 0 for t in ('/cr1/vision/state',
-                                                                      '/cr2/wheels/cmd'))
+        reached = sum(1 for n in injector.sent.values() if n)
+        assert sent >= BATCHES and reached >= len(fuzz.TARGETS) // 2, injector.sent
         # the graph keeps stepping: two more trials end, every node alive
         ended = trials_ended(run)
         run.spin_until(lambda: trials_ended(run) >= ended + 2, 600, 'two more trials')

@@ -21,7 +21,7 @@ import os
 import signal
 import sys
 import threading
-from typing import Callable
+from typing import Callable, Optional
 
 import rclpy
 from builtin_interfaces.msg import Time
@@ -135,7 +135,7 @@ class GraphNode(Node):
     def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
         kwargs.setdefault('event_callbacks',
                           SubscriptionEventCallbacks(use_default_callbacks=False))
-        if topic == '/clock':
+        if topic == '/clock' and not kwargs.get('raw', False):
             callback = self._checked_clock(callback)
         return super().create_subscription(msg_type, topic, callback, *args, **kwargs)
 
@@ -146,8 +146,18 @@ class GraphNode(Node):
             if validate_clock(msg) is not None:
                 self.reject('clock', f'/clock {msg.clock.sec} s {msg.clock.nanosec} ns')
                 return
+            self._clock_heard = True
             callback(msg)
         return checked
+
+    def clock_ns(self) -> Optional[int]:
+        """The node's clock now (ns) to judge input stamps by; None on sim time before the
+        first /clock (such a node has no present: it judges no stamp as one from the
+        future)."""
+        if not getattr(self, '_clock_heard', False) and self.get_parameter(
+                'use_sim_time').value:
+            return None
+        return self.get_clock().now().nanoseconds
 
     def create_oneshot(self, delay: float, callback, clock=None) -> None:
         """Call ``callback`` once, ``delay`` s from now (on ``clock``, default the node's)."""

@@ -78,12 +78,14 @@ def _malformed(stamp) -> bool:
     return stamp.sec < 0 or not 0 <= stamp.nanosec < 1_000_000_000
 
 
-def validate_stamp(stamp, now_ns: int, tolerance: float = FUTURE_TOLERANCE) -> Optional[str]:
+def validate_stamp(stamp, now_ns: Optional[int],
+                   tolerance: float = FUTURE_TOLERANCE) -> Optional[str]:
     """'stamp' for a malformed stamp, 'future' for one more than ``tolerance`` s ahead of
-    ``now_ns`` (the receiving node's clock)."""
+    ``now_ns`` (the receiving node's clock; None: it has none yet, as a node on sim time
+    before its first /clock, and no stamp is from its future)."""
     if _malformed(stamp):
         return 'stamp'
-    if stamp_ns(stamp) > now_ns + int(round(tolerance * 1e9)):
+    if now_ns is not None and stamp_ns(stamp) > now_ns + int(round(tolerance * 1e9)):
         return 'future'
     return None
 
@@ -196,10 +198,11 @@ def validate_ir_status(msg) -> Optional[str]:
 
 def validate_matings(epoch: int, matings: int, known_epoch, known_matings: int) -> Optional[str]:
     """'matings' when, in the session ``known_epoch`` of an IR link, its count of matings
-    goes down or up by more than one (it counts each handshake as it ends); a new epoch (the
-    link restarted) starts a new count."""
+    rises by more than one (it counts each handshake as it ends, and one mating ends the
+    trial); a lower count is an older status come late, and a new epoch (the link
+    restarted) starts a new count."""
     if epoch != known_epoch:
         return None
-    if not known_matings <= matings <= known_matings + 1:
+    if matings > known_matings + 1:
         return 'matings'
     return None

@@ -41,6 +41,11 @@ def test_stamps_from_the_future_beyond_the_tolerance_are_refused():
     assert v.validate_stamp(stamp(now + SEC // 5), now, 0.1) == 'future'   # one lockstep step
 
 
+def test_a_node_without_a_clock_judges_no_stamp_as_future_only_malformed_ones():
+    assert v.validate_stamp(stamp(10**6 * SEC), None) is None    # on sim time, no /clock yet
+    assert v.validate_stamp(stamp(sec=-1), None) == 'stamp'
+
+
 @pytest.mark.parametrize('sec, nanosec', [(-1, 0), (0, SEC), (0, 2**32 - 1)])
 def test_malformed_stamps_are_refused(sec, nanosec):
     assert v.validate_stamp(stamp(sec=sec, nanosec=nanosec), 0) == 'stamp'
@@ -176,11 +181,11 @@ def test_possible_ir_statuses_pass():
     assert v.validate_ir_status(status(input=2, tx_sequences=[7], tx_kinds=[2])) is None
 
 
-def test_a_count_of_matings_moves_on_by_one_within_a_session():
+def test_a_count_of_matings_rises_by_one_at_most_within_a_session():
     assert v.validate_matings(7, 3, 7, 3) is None
     assert v.validate_matings(7, 4, 7, 3) is None
     assert v.validate_matings(7, 5, 7, 3) == 'matings'
-    assert v.validate_matings(7, 2, 7, 3) == 'matings'
+    assert v.validate_matings(7, 2, 7, 3) is None          # an older status, come late
     assert v.validate_matings(8, 0, 7, 3) is None          # a new session: a new count
     assert v.validate_matings(8, 2**32 - 1, 7, 3) is None   # ... which the node takes as is
 

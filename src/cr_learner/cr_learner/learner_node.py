@@ -18,9 +18,12 @@ namespace:
   only after both robots' commands of its last step). The node then publishes the trial's
   books on ``learner/trial`` (cr_interfaces/TrialBooks, latched) and begins trial n + 1; the
   simulator waits for both robots' books before it places them again, and sends the END
-  again while one is missing. An END of a trial this learner has already left is answered
-  with its books of that trial again (or, when it has none, empty ones): the simulator never
-  waits for a learner that is ahead.
+  again while one is missing: an END repeated for the trial just finished is answered with
+  its books again, an END of an earlier trial this learner has left without books of it (it
+  was ahead) with empty ones, so the simulator never waits for a learner that is ahead.
+  While it waits for its next trial (no state of it yet), the learner also publishes its
+  latest books again every ``books_repeat`` s of wall time, so that a lost message of the
+  books (the first ones too, before trial 0) costs time, not the run.
 
 The computational delay: ``compute_delay`` (s, realtime) publishes each decision that much
 later; ``delay_steps`` (lockstep) publishes at step k the action and attempt chosen at step
@@ -35,11 +38,11 @@ that makes later states stale; a trial event or a mating result may be one contr
 more ahead, an END being stamped with the step after the last), a trial event of an unknown
 kind or for a trial more than one ahead of this learner's (``event``).
 
-A state older than the newest one taken is stale and dropped, but only up to
-``STALE_PATIENCE`` in a row: the graph's states come in order, so a run of stale ones means
-the reference itself came from no camera (a forged /clock let a state from the future
-through); it is dropped (``references_dropped``) and the state taken, so that no message can
-freeze the learner, and with it the lockstep graph, which sends its step again and again.
+A state older than the newest one taken is stale and dropped; but ``STALE_PATIENCE`` stale
+states in a row while the newest is still ahead of the node's clock mean that the newest came
+from no camera (a state of the future let through by a forged /clock): it is dropped
+(``references_dropped``) and the state taken, so that no message can freeze the learner, and
+with it the lockstep graph, which sends its step (and its /clock) again and again.
 
 The learner state is checkpointed every ``checkpoint_every`` steps and at the end of every
 trial to ``checkpoint`` (when set), and ``resume:=true`` continues from
@@ -52,6 +55,8 @@ from __future__ import annotations
 import os
 import sys
 from collections import deque
+
+from rclpy.clock import Clock, ClockType
 
 from cr_interfaces.msg import Decision as DecisionMsg
 from cr_interfaces.msg import MatingResult, TrialBooks, TrialEvent
@@ -69,7 +74,7 @@ from cr_learner.agent import Agent
 from cr_learner.config import LOSS_REWARD_MODES, POLICIES, SEARCHES, LearnerConfig
 
 #: Stale states in a row after which the newest stamp taken is not believed (module doc).
-STALE_PATIENCE = 3
+STALE_PATIENCE = 5
 
 #: LearnerConfig fields exposed as parameters: (name, description).
 _CONFIG_PARAMS = (
@@ -119,6 +124,9 @@ class LearnerNode(GraphNode):
         self.delay_steps = int_param(self, 'delay_steps', 0, 0, 10,
                                      'lockstep: control steps between a decision and its '
                                      'command (the computational delay in whole steps)')
+        books_repeat = float_param(self, 'books_repeat', 1.0, 0.01, 60.0,
+                                   's of wall time between repeats of the latest books while '
+                                   'the learner waits for its next trial')
         frame = param(self, 'camera_frame', '',
                       "expected header.frame_id of the states ('' = <namespace>/camera)")
         self.future_tolerance = float_param(
@@ -157,13 +165,16 @@ class LearnerNode(GraphNode):
         self.create_subscription(VisualStateMsg, 'vision/state', self.on_state, STEP_QUEUE)
         self.create_subscription(MatingResult, 'mating_result', self.on_mating_result, STEP_QUEUE)
         self.create_subscription(TrialEvent, '/trial_event', self.on_trial_event, 100)
-        self.last_books = TrialBooks(trial=self.trial - 1, next_trial=self.trial)
-        self.trial_pub.publish(self.last_books)
+        self.books_msg = TrialBooks(trial=self.trial - 1, next_trial=self.trial)
+        self.waiting = True           # for the first state of self.trial
+        self.trial_pub.publish(self.books_msg)
+        self.create_timer(books_repeat, self.repeat_books,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def refused(self, msg, expected_frame=None, ahead: float = 0.0) -> bool:
         """Count and drop an input whose frame or stamp is not credible (module doc)."""
         why = None if expected_frame is None else validate_frame(msg.header, expected_frame)
-        why = why or validate_stamp(msg.header.stamp, self.get_clock().now().nanoseconds,
+        why = why or validate_stamp(msg.header.stamp, self.clock_ns(),
                                     self.future_tolerance + ahead)
         if why is not None:
             self.reject(why, f'{type(msg).__name__} of frame {msg.header.frame_id!r} stamped '
@@ -186,7 +197,8 @@ class LearnerNode(GraphNode):
             return
         if t < self.last_stamp:
             self.stale_run += 1
-            if self.stale_run < STALE_PATIENCE:
+            now = self.clock_ns()
+            if self.stale_run < STALE_PATIENCE or now is None or self.last_stamp <= now:
                 self.counters['stale'] += 1
                 return
             self.drop_reference(t)
@@ -200,6 +212,7 @@ class LearnerNode(GraphNode):
             return
         self.counters['steps'] += 1
         self.last_stamp = t
+        self.waiting = False
         self.last_decision = DecisionMsg(
             header=msg.header, trial=max(0, self.trial), step=self.agent.n_steps - 1,
             action=decision.action, option=decision.option, searching=decision.searching,
@@ -268,7 +281,7 @@ class LearnerNode(GraphNode):
         self.events_seen += 1
         if msg.trial < self.trial:
             if msg.kind == TrialEvent.END:    # sent again: this learner has left that trial
-                self.repeat_books(msg.trial)
+                self.answer_end(msg.trial)
             return
         if msg.kind == TrialEvent.START:
             if msg.trial > self.trial:
@@ -296,21 +309,30 @@ class LearnerNode(GraphNode):
         self.trial = trial + 1
         self.trial_began_after = self.last_stamp
         self.delayed.clear()
-        self.last_books = msg
+        self.books_msg = msg
+        self.waiting = True
         self.trial_pub.publish(msg)
         if self.checkpoint_path:
             self.save_checkpoint()
 
-    def repeat_books(self, trial: int) -> None:
-        """The books of a trial this learner has left, published again; empty ones when it
-        left that trial without books of it (it was ahead)."""
+    def answer_end(self, trial: int) -> None:
+        """An END sent again for a trial this learner has left: its books of that trial
+        again (they were lost), or empty ones when it left that trial without books of it (it
+        was ahead)."""
         self.counters['books_repeated'] += 1
-        if self.last_books.trial == trial:
-            self.trial_pub.publish(self.last_books)
+        if self.books_msg.trial == trial:
+            self.trial_pub.publish(self.books_msg)
             return
         msg = TrialBooks(trial=trial, next_trial=trial + 1)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.trial_pub.publish(msg)
+
+    def repeat_books(self) -> None:
+        """Wall-clock liveness only: the latest books again while the next trial has not
+        begun for this learner (they may have been lost on the way)."""
+        if self.waiting:
+            self.counters['books_repeated'] += 1
+            self.trial_pub.publish(self.books_msg)
 
     # -- housekeeping ----------------------------------------------------------------------
     def save_checkpoint(self) -> None:

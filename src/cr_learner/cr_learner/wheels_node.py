@@ -51,7 +51,7 @@ class WheelsNode(GraphNode):
 
     def on_decision(self, msg: Decision) -> None:
         why = (validate_decision(msg) or validate_frame(msg.header, self.camera_frame)
-               or validate_stamp(msg.header.stamp, self.get_clock().now().nanoseconds,
+               or validate_stamp(msg.header.stamp, self.clock_ns(),
                                  self.future_tolerance))
         if why is not None:
             self.reject(why, f'decision: action {msg.action}, option {msg.option}, beta '

@@ -17,9 +17,10 @@ starts once every link of a step is up, ``trial_event_subscribers`` nodes listen
 Every input is checked (:mod:`cr_common.validate`) before it is used, and a refused one is
 counted on ``/diagnostics`` as ``rejected_<why>``: a wheel command that is not finite or
 beyond ``world.max_wheel_speed`` (``command``) or that carries another robot's camera frame
-(``frame``); an IR status with an unknown input or impossible frames (``status``) or whose
-count of matings jumps, goes down, or rises without a frame the channel relayed to that link
-(``matings``: only a handshake the channel carried ends a trial in a mating); books that are
+(``frame``); an IR status with an unknown input or impossible frames (``status``); a status
+whose count of matings jumps or rises without a frame the channel relayed to that link
+credits no mating and is counted (``matings``: only a handshake the channel carried ends a
+trial in a mating), but still counts for its step's barrier; books that are
 not of the trial in progress or the next (``books``). A wheel command stamped further ahead
 of the clock than ``future_tolerance`` (realtime) is refused as ``future``.
 
@@ -34,10 +35,16 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
   receiver's link reports one in the step. Inputs are taken in a fixed order
   whatever their arrival order, and nothing depends on a wall-clock timeout, so the same seed
   gives the batch engine's trials (vision 'rendered'). A step still open after
-  ``retransmit_after`` s of wall time is sent again, ``/clock`` with it (the nodes answer a
-  repeated input with their output for it). Frames a link says it sent that have not come
-  after ``CLAIM_PATIENCE`` such repeats were never sent (a forged status): they are dropped
-  and counted (``rejected_claims``), so that no message can hold a step forever.
+  ``retransmit_after`` s of wall time (then 2x, 3x ... that, at most ``retransmit_max``) is
+  sent again: its ``/clock``, both images, and every IR frame the channel passed in the step
+  (the nodes answer a repeated input with their outputs for it; a frame emitted again is
+  relayed again when it passed, never drawn twice). Messages are recognised by their step's
+  stamp, so a lost one only costs time and a duplicate is ignored: retransmission affects
+  liveness, never results. The /clock goes with them because the nodes refuse an input
+  stamped ahead of their clock: one whose /clock was lost (or set back by a forged one) gets
+  it again. Frames a link says it sent that have not come after ``CLAIM_PATIENCE`` repeats
+  were never sent (a forged status): they are dropped and counted (``rejected_claims``), so
+  that no message can hold a step forever.
 * :class:`Realtime` (``realtime``): the graph's clock, which the simulator publishes at
   ``real_time_factor`` x the wall's pace. Each robot's camera fires on its own 200 ms timer
   (the receiver ``control.receiver_phase`` behind), as on the asynchronous hardware; the world
@@ -53,6 +60,7 @@ import math
 import sys
 import time
 from collections import deque
+from typing import Optional
 
 import numpy as np
 
@@ -69,6 +77,7 @@ from std_msgs.msg import Header
 
 from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                             int_param, ns_stamp, param, run, stamp_ns)
+from cr_common.faults import FAULTY_SUFFIX
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
 from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE,
                                 STATUS_REASONS, validate_books, validate_frame,
@@ -134,6 +143,14 @@ class SimulatorNode(GraphNode):
         config = world_configuration(self)
         self.retransmit_after = float_param(self, 'retransmit_after', 0.5, 0.01, 60.0,
                                             's of wall time before a step is sent again')
+        self.retransmit_max = float_param(self, 'retransmit_max', 5.0, 0.01, 600.0,
+                                          's of wall time between retransmissions, at most')
+        self.declare_parameter('faulty_topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description='topics relayed by a fault proxy: their subscribers read '
+                        f'<topic>{FAULTY_SUFFIX} (cr_common.faults)'))
+        faulty = self.get_parameter_or('faulty_topics', None)
+        self.faulty_topics = {t for t in (faulty.value if faulty is not None else None) or []
+                              if t}
         self.event_subscribers = int_param(
             self, 'trial_event_subscribers', 2, 0, 100,
             'subscribers of /trial_event to wait for before the first trial (the learners, '
@@ -156,8 +173,9 @@ class SimulatorNode(GraphNode):
 
         self.ns = [r.rstrip('/') for r in robots]
         self.frame_ids = [f'{n.strip("/")}/camera' for n in self.ns]
-        self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'ir_relayed': 0,
-                         'ir_dropped': 0, 'stale': 0, 'clock_jumps': 0, 'rejected_claims': 0}
+        self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'steps_retransmitted': 0,
+                         'ir_relayed': 0, 'ir_relayed_again': 0, 'ir_dropped': 0, 'stale': 0,
+                         'clock_jumps': 0, 'rejected_claims': 0}
         self.counters.update({f'rejected_{why}': 0 for why in
                               (*COMMAND_REASONS, *STATUS_REASONS, *BOOKS_REASONS)})
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -196,23 +214,31 @@ class SimulatorNode(GraphNode):
     def graph_ready(self) -> bool:
         if any(not self.recorder_subscribes(t) for t in self.recorded_topics):
             return False
+        subscribers = self.subscribers
         for n in self.ns:
             # vision, wheels, ir_link and learner of each robot: every link of a control step
-            if (self.count_subscribers(f'{n}/camera/image_raw')
-                    < 1 + self.recorded(f'{n}/camera/image_raw')
+            if (subscribers(f'{n}/camera/image_raw') < 1 + self.recorded(f'{n}/camera/image_raw')
                     or self.count_publishers(f'{n}/wheels/cmd') < 1
                     or self.count_publishers(f'{n}/learner/decision') < 1
-                    or self.count_subscribers(f'{n}/learner/decision')
+                    or subscribers(f'{n}/learner/decision')
                     < 2 + self.recorded(f'{n}/learner/decision')    # wheels, ir_link
                     or self.count_publishers(f'{n}/ir/tx') < 1
                     or self.count_publishers(f'{n}/ir/status') < 1
-                    or self.count_subscribers(f'{n}/ir/rx') < 1 + self.recorded(f'{n}/ir/rx')
-                    or self.count_subscribers(f'{n}/mating_result') < 1):
+                    or subscribers(f'{n}/ir/rx') < 1 + self.recorded(f'{n}/ir/rx')
+                    or subscribers(f'{n}/mating_result') < 1):
                 return False
-        if (self.count_subscribers('/trial_event')
+        if (subscribers('/trial_event')
                 < self.event_subscribers + self.recorded('/trial_event')):
             return False
         return all(b is not None for b in self.books)
+
+    def subscribers(self, topic: str) -> int:
+        """Subscribers of ``topic``: when a fault proxy relays it, those of its relayed topic
+        (the proxy and any reader of the original, e.g. the recorder, count once)."""
+        n = self.count_subscribers(topic)
+        if topic in self.faulty_topics:
+            n += self.count_subscribers(topic + FAULTY_SUFFIX) - 1
+        return n
 
     def recorded(self, topic: str) -> int:
         """1 if the recorder subscribes to ``topic`` (it then counts among its subscribers)."""
@@ -333,33 +359,37 @@ class SimulatorNode(GraphNode):
 
     def on_ir_status(self, i: int, msg: IrStatus) -> None:
         why = validate_ir_status(msg)
-        if why is None:
-            mated = self.link_mated(i, msg)
-            if mated is not None:
-                self.status[i] = msg
-                self.timekeeper.on_ir_status(i, msg, mated)
-                return
-            why = 'matings'
-        self.reject(why, f'{self.ns[i]} IR status: input {msg.input}, epoch {msg.epoch}, '
-                         f'{msg.matings} matings, {len(msg.tx_kinds)} frames sent')
+        if why is not None:
+            self.reject(why, f'{self.ns[i]} IR status: input {msg.input}, {len(msg.tx_kinds)} '
+                             'frames sent')
+            return
+        mated, why = self.link_mated(i, msg)
+        if why is not None:        # no mating credited; the status still counts for its step
+            self.reject(why, f'{self.ns[i]} IR status: input {msg.input}, epoch {msg.epoch}, '
+                             f'{msg.matings} matings, {self.link_matings[i]} known')
+        self.status[i] = msg
+        self.timekeeper.on_ir_status(i, msg, mated)
 
-    def link_mated(self, i: int, msg: IrStatus):
-        """Did the handshake this status reports end in a mating? None when the status is not
-        credible (its count of matings jumps, goes down, or rises without a frame the channel
-        relayed to this link). A link's new session starts a new count."""
+    def link_mated(self, i: int, msg: IrStatus) -> tuple[bool, Optional[str]]:
+        """Did the handshake this status reports end in a mating, and why not credibly: its
+        count of matings jumps, or rises without a frame the channel relayed to this link
+        ('matings'). A count below the known one is an older status come late (statuses of a
+        step are sent again, and the transport may reorder them): no mating, nothing wrong.
+        A link's new session starts a new count."""
         if msg.epoch != self.epochs[i]:
             self.epochs[i] = msg.epoch
             self.link_matings[i] = msg.matings
-            return False
-        if validate_matings(msg.epoch, msg.matings, self.epochs[i], self.link_matings[i]):
-            return None
-        if msg.matings == self.link_matings[i]:
-            return False
-        if msg.input != IrStatus.FRAME or (msg.rx_from, msg.rx_sequence, msg.rx_kind) \
-                not in self.recent_relayed[i]:
-            return None
+            return False, None
+        if msg.matings <= self.link_matings[i]:
+            return False, None
+        why = validate_matings(msg.epoch, msg.matings, self.epochs[i], self.link_matings[i])
+        if why is None and (msg.input != IrStatus.FRAME or (
+                msg.rx_from, msg.rx_sequence, msg.rx_kind) not in self.recent_relayed[i]):
+            why = 'matings'
+        if why is not None:
+            return False, why
         self.link_matings[i] = msg.matings
-        return True
+        return True, None
 
     def start_trial(self) -> None:
         self.timekeeper.start_trial()
@@ -405,6 +435,7 @@ class Lockstep:
         self.commands = [None, None]       # the step's wheel command
         self.decided = [False, False]      # its IR link handled the step's decision
         self.seen = [set(), set()]         # frames that came from its IR link (seq, kind)
+        self.passed = [{}, {}]             # of those, the frames the channel passed: msg
         self.sent = [set(), set()]         # frames its IR link says it sent (seq, kind)
         self.relayed = [set(), set()]      # frames relayed to it (from, seq, kind)
         self.handled = [set(), set()]      # frames its IR link says it handled
@@ -436,14 +467,22 @@ class Lockstep:
         self.retransmits = 0
 
     def on_retransmit_tick(self) -> None:
-        if not self.open or time.monotonic() - self.sent_wall < \
-                self.node.retransmit_after * (1 + self.retransmits):
+        node = self.node
+        if not self.open or time.monotonic() - self.sent_wall < min(
+                node.retransmit_after * (1 + self.retransmits), node.retransmit_max):
             return
+        self.sent_wall = time.monotonic()
+        if self.retransmits == 0:
+            node.counters['steps_retransmitted'] += 1
         self.retransmits += 1
-        self.node.counters['retransmits'] += 1
-        self.clock_pub.publish(ClockMsg(clock=self.stamp()))   # the step's clock and images
+        node.counters['retransmits'] += 1
+        # the step's clock (module doc), the same images again, and the frames that passed
+        self.clock_pub.publish(ClockMsg(clock=self.stamp()))
         for i in ROBOTS:
-            self.node.image_pubs[i].publish(self.views[i])
+            node.image_pubs[i].publish(self.views[i])
+        for i in ROBOTS:
+            for msg in self.passed[i].values():
+                node.rx_pubs[1 - i].publish(msg)
         if self.retransmits >= CLAIM_PATIENCE:
             self.drop_unmatched_claims()
 
@@ -480,12 +519,17 @@ class Lockstep:
         """A frame emitted by robot i in this step: the channel passes it or drops it."""
         if not self.of_this_step(msg):
             return
-        if (msg.sequence, msg.kind) in self.seen[i]:
-            return                 # the same frame again (sent again for a repeated step)
-        self.seen[i].add((msg.sequence, msg.kind))
+        key = (msg.sequence, msg.kind)
+        if key in self.seen[i]:    # the same frame again (sent again for a repeated step):
+            if key in self.passed[i]:      # relayed again, the channel drawn once
+                self.node.counters['ir_relayed_again'] += 1
+                self.node.rx_pubs[1 - i].publish(self.passed[i][key])
+            return
+        self.seen[i].add(key)
         passed = self.node.sim.passes(i)
         if passed:
             self.relayed[1 - i].add((msg.from_id, msg.sequence, msg.kind))
+            self.passed[i][key] = msg
         self.node.relay(i, msg, passed)
         self.maybe_advance()
 
@@ -560,16 +604,18 @@ class Realtime:
         self.timing = [CommandTiming(), CommandTiming()]
         self.cameras = [None, None]
         self.last_ns = None
-
-    def publish_clock(self) -> None:
-        sim_ns = int((time.monotonic_ns() - self.wall_start) * self.factor)
-        self.clock_pub.publish(ClockMsg(clock=ns_stamp(sim_ns)))
-
-    def stamp(self):
-        return self.node.get_clock().now().to_msg()
+        self.trial_start_ns = 0
 
     def now_ns(self) -> int:
-        return self.node.get_clock().now().nanoseconds
+        """The graph's time: the simulator makes it, so it reads it from the wall and the
+        factor, not from its own /clock (which reaches it late when the machine is busy)."""
+        return int((time.monotonic_ns() - self.wall_start) * self.factor)
+
+    def publish_clock(self) -> None:
+        self.clock_pub.publish(ClockMsg(clock=ns_stamp(self.now_ns())))
+
+    def stamp(self):
+        return ns_stamp(self.now_ns())
 
     def advance(self) -> None:
         """Move the world from the last event to now with the commands in force."""
@@ -585,7 +631,9 @@ class Realtime:
     def start_trial(self) -> None:
         node = self.node
         self.latest = [(0.0, 0.0), (0.0, 0.0)]
-        self.last_ns = self.now_ns()
+        self.last_ns = self.trial_start_ns = self.now_ns()
+        for timing in self.timing:
+            timing.new_trial()
         self.cameras[SENDER] = node.create_timer(STEP_SECONDS, lambda: self.view(SENDER))
         receiver = node.create_timer(STEP_SECONDS, lambda: self.view(RECEIVER), autostart=False)
         self.cameras[RECEIVER] = receiver
@@ -633,7 +681,10 @@ class Realtime:
                 node.reject(why, f'{node.ns[i]} wheel command stamped '
                                  f'{stamp_ns(msg.header.stamp)} ns, clock {self.now_ns()} ns')
                 return
-            self.timing[i].command(self.now_ns(), stamp_ns(msg.header.stamp))
+            stamp = stamp_ns(msg.header.stamp)
+            if node.phase == 'running' and stamp >= self.trial_start_ns:
+                # a control period of this trial, not a pause between two
+                self.timing[i].command(self.now_ns(), stamp)
         self.advance()
         self.latest[i] = v
 
@@ -662,6 +713,10 @@ class CommandTiming:
     def __init__(self, keep: int = 20000):
         self.latency_ns = deque(maxlen=keep)
         self.period_ns = deque(maxlen=keep)
+        self.last_ns = None
+
+    def new_trial(self) -> None:
+        """The pause between two trials is not a control period."""
         self.last_ns = None
 
     def command(self, now_ns: int, stamp_ns: int) -> None:

@@ -56,7 +56,7 @@ class VisionNode(GraphNode):
     def on_image(self, msg: Image) -> None:
         why = (validate_frame(msg.header, self.camera_frame)
                or validate_image(msg, self.max_pixels)
-               or validate_stamp(msg.header.stamp, self.get_clock().now().nanoseconds,
+               or validate_stamp(msg.header.stamp, self.clock_ns(),
                                  self.future_tolerance))
         if why is not None:
             return self.reject(why, f'image of frame {msg.header.frame_id!r} (expected '
