@@ -33,8 +33,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from cr_bag.discovery import import_message_type
 from cr_bag.reader import open_bag
-from cr_bag.recorder_node import import_message_type, string_list
+from cr_bag.recorder_node import string_list
 from cr_bag.schema import BagError, StorageFilter
 from cr_common.node import ParameterError, float_param, int_param, param
 

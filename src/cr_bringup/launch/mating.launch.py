@@ -8,12 +8,14 @@ reading of the paper). The processes are those of the experiment launcher
 Node action is named, so that the run's parameters are given to that node by name and
 outrank the file's sections. ``graph_nodes`` gives the two ir_links a new key for their
 IR frames at each launch.
+``foxglove:=true`` (or ``foxglove:=PORT``) adds the live view, as ``experiment --foxglove``.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from cr_bringup.foxglove_bridge import DEFAULT_PORT
 from cr_bringup.graph import default_params_file, graph_nodes
 from cr_sim.config import load
 
@@ -27,11 +29,20 @@ ARGUMENTS = (
     ('record', 'false', 'record the run to MCAP'),
     ('params_file', '', 'parameter file (default: cr_bringup config/mating.yaml)'),
     ('config', '', "the run's configuration, YAML (cr_sim.config; default: the defaults)"),
+    ('foxglove', 'false', f'live view in Foxglove: true (port {DEFAULT_PORT}) or a port'),
 )
 
 
 def _truthy(text: str) -> bool:
     return text.strip().lower() in ('1', 'true', 'yes', 'on')
+
+
+def _foxglove_port(text: str):
+    """The live view's port: None when off, the default port for 'true', else the number."""
+    text = text.strip().lower()
+    if text.isdigit():
+        return int(text)
+    return DEFAULT_PORT if _truthy(text) else None
 
 
 def _nodes(context):
@@ -40,7 +51,8 @@ def _nodes(context):
     specs = graph_nodes(seed=int(arg['seed']), experiment=int(arg['experiment']),
                         trials=int(arg['trials']), mode=arg['mode'],
                         use_macros=_truthy(arg['use_macros']), config=load(arg['config'] or None),
-                        run_dir=arg['run_dir'] or None, record=_truthy(arg['record']))
+                        run_dir=arg['run_dir'] or None, record=_truthy(arg['record']),
+                        foxglove_port=_foxglove_port(arg['foxglove']))
     return [Node(package=spec.package, executable=spec.executable, name=spec.node_name,
                  namespace=spec.namespace or None, parameters=[params_file, spec.params],
                  remappings=list(spec.remaps.items()), output='screen')
