@@ -17,9 +17,12 @@
   <exec_depend>cr_sim</exec_depend>
   <exec_depend>cr_bag</exec_depend>
   <exec_depend>cr_study</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-hypothesis</exec_depend>  <!-- cr_bringup.fuzz: the fuzz test and campaign -->
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-websockets</exec_depend>
   <exec_depend>launch</exec_depend>
@@ -31,6 +34,8 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-opencv</test_depend>
+  <test_depend>rosgraph_msgs</test_depend>
+  <test_depend>std_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
