@@ -32,7 +32,7 @@ from typing import Optional
 import yaml
 from mcap.records import Message
 
-from cr_bag.info import BagInfo, bag_files_in
+from cr_bag.info import BagInfo, bag_files_in, mcap_files
 from cr_bag.reader import BagScan, SequentialReader, bag_paths, check_mcap_file
 from cr_bag.schema import (DEFAULT_CHUNK_SIZE, ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD,
                            BagError, BagWriteError, StorageOptions, TopicMetadata,
@@ -94,7 +94,7 @@ class Reindexer:
         try:
             meta, files = bag_paths(path)
         except BagError:           # a metadata.yaml that is itself damaged: rebuilt too
-            meta, files = None, sorted(path.glob('*.mcap'))
+            meta, files = None, mcap_files(path)
         for f in files:
             check_mcap_file(f, complete=False)
         work = Path(tempfile.mkdtemp(prefix=f'.{path.name}.reindex-', dir=path.parent))

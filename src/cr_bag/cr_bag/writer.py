@@ -10,8 +10,11 @@ channel per topic with ``offered_qos_profiles`` and ``topic_type_hash``, the CDR
 received (log time = receive time, publish time = the publisher's), the record ``cr_run``
 (the run info) first and the record ``rosbag2`` (the metadata as YAML) last.
 
-Never overwrites a bag (:class:`~cr_bag.schema.BagExistsError`). :meth:`flush` ends the chunk
-in progress and hands it to the OS, so a crash loses only that chunk. A write that fails
+Never overwrites a bag (:class:`~cr_bag.schema.BagExistsError`), but with ``append`` (extra)
+continues one: the files already there are sealed if their writer died, this writer adds the
+next file ``<bag name>_<n>.mcap``, and its ``metadata.yaml`` lists every file
+(:mod:`cr_bag.segments`). :meth:`flush` ends the chunk in progress and hands it to the OS, so
+a crash loses only that chunk. A write that fails
 (a full disk: ENOSPC) loses nothing already written: the bytes go to the file through a sink
 that keeps what the OS refused, the writer then frees the space it reserved at open
 (:data:`RESERVE_EXTRA` plus one chunk) and closes the bag with what it holds, or, if even
@@ -27,10 +30,12 @@ from typing import Optional, Sequence
 
 from mcap.writer import CompressionType, Writer
 
+from cr_bag import segments
 from cr_bag.info import (BagInfo, TopicInformation, bag_files_in, metadata_yaml,
                          write_metadata_yaml)
-from cr_bag.schema import (DEFAULT_CHUNK_SIZE, MESSAGE_ENCODING, PROFILE, ROS_DISTRO,
-                           ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD, SCHEMA_ENCODING, BagError,
+from cr_bag.schema import (DEFAULT_CHUNK_SIZE, MESSAGE_ENCODING, PROFILE, RESERVE_FILE,
+                           ROS_DISTRO, ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD,
+                           SCHEMA_ENCODING, BagError,
                            BagExistsError, BagWriteError, ConverterOptions, StorageOptions,
                            TopicMetadata, dump_yaml, full_type_name, message_definition,
                            qos_profiles_yaml, type_description_hash)
@@ -38,7 +43,6 @@ from cr_bag.schema import (DEFAULT_CHUNK_SIZE, MESSAGE_ENCODING, PROFILE, ROS_DI
 #: Bytes kept free for closing the bag after a full disk, beyond one chunk: the summary (chunk
 #: indexes, schemas), the last metadata record and metadata.yaml.
 RESERVE_EXTRA = 1024 * 1024
-RESERVE_FILE = '.cr_bag_reserve'
 COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                '': CompressionType.NONE}
 
@@ -117,36 +121,50 @@ class SequentialWriter:
     """rosbag2_py's SequentialWriter: open, create_topic, write, close (see the module doc).
 
     Extras: ``chunk_size`` (bytes of messages per chunk) and ``compression`` ('zstd', 'lz4'
-    or ''), :meth:`flush`, ``message_count`` / ``bytes_written``, :meth:`close` returning the
+    or ''), ``append`` (continue a bag that is there: module doc; ``previous`` is then the info
+    of its earlier files and ``sealed`` the names of those this sealed), :meth:`flush`,
+    ``message_count`` / ``bytes_written`` (of this writer's file), :meth:`close` returning the
     bag's :class:`~cr_bag.info.BagInfo`, and use as a context manager.
     """
 
     def __init__(self, chunk_size: int = DEFAULT_CHUNK_SIZE, compression: str = 'zstd',
-                 prefixes: Optional[Sequence[str]] = None):
+                 prefixes: Optional[Sequence[str]] = None, append: bool = False):
         if compression not in COMPRESSION:
             raise BagError(f'compression must be zstd, lz4 or empty, got {compression!r}')
         self.chunk_size = int(chunk_size)
         self.compression = compression
         self.prefixes = prefixes
+        self.append = bool(append)
         self.path: Optional[Path] = None
+        self.previous: Optional[BagInfo] = None
+        self.sealed: list[str] = []
         self.closed = True
 
     # -- rosbag2_py's API --------------------------------------------------------------------
     def open(self, storage_options: StorageOptions,
              converter_options: Optional[ConverterOptions] = None) -> None:
-        """Create the bag directory's MCAP file; BagExistsError if it holds a bag already."""
+        """Create the bag directory's MCAP file; BagExistsError if it holds a bag already
+        (unless ``append``: then the next file of that bag)."""
         path = storage_options.check()
         (converter_options or ConverterOptions()).check()
-        existing = bag_files_in(path)
-        if existing:
-            raise BagExistsError(f'{path} already holds a bag ({existing[0].name}); '
-                                 f'refusing to overwrite it')
         if path.exists() and not path.is_dir():
             raise BagExistsError(f'{path} exists and is not a directory')
+        existing = bag_files_in(path)
+        if existing and not self.append:
+            raise BagExistsError(f'{path} already holds a bag ({existing[0].name}); '
+                                 f'refusing to overwrite it')
+        self.previous, self.sealed = None, []
+        if existing:
+            try:
+                self.previous, self.sealed = segments.continue_bag(path)
+            except OSError as err:
+                raise BagWriteError(f'cannot continue the bag in {path}: {err.strerror}',
+                                    err.strerror) from None
         self.custom_data = {str(k): str(v) for k, v in storage_options.custom_data.items()}
         self.ros_distro = os.environ.get('ROS_DISTRO') or ROS_DISTRO
         self.path = path
-        self.file_name = f'{path.name}_0.mcap'
+        index = 0 if self.previous is None else segments.next_file_index(self.previous)
+        self.file_name = f'{path.name}_{index}.mcap'
         self.topics: dict[str, TopicInformation] = {}
         self.definitions: dict[str, str] = {}
         self._channels: dict[str, int] = {}
@@ -257,15 +275,17 @@ class SequentialWriter:
             self._check()
 
     def info(self) -> BagInfo:
-        """What the bag holds so far (what metadata.yaml says once closed)."""
+        """What the bag holds so far (what metadata.yaml says once closed): with ``append``,
+        its earlier files too."""
         start = self.start_time or 0
-        return BagInfo(
+        own = BagInfo(
             path=self.path, relative_file_paths=[self.file_name],
             bag_size=self._sink.written, start_ns=start,
             duration_ns=(self.end_time or start) - start, message_count=self.message_count,
             topics_with_message_count=list(self.topics.values()),
             custom_data=dict(self.custom_data), ros_distro=self.ros_distro,
             chunk_compression=self.compression, closed=self.closed)
+        return own if self.previous is None else segments.merge(self.previous, own)
 
     def __enter__(self) -> 'SequentialWriter':
         return self

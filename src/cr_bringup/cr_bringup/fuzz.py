@@ -324,7 +324,7 @@ def must_reject(topic: str, msg) -> Optional[str]:
     if rel == 'ir/status':
         return '/simulator' if v.validate_ir_status(msg) else None
     if rel == 'learner/trial':
-        bad = msg.trial < -1 or msg.next_trial != msg.trial + 1 or not (
+        bad = msg.trial < -1 or (msg.trial != -1 and msg.next_trial != msg.trial + 1) or not (
             math.isfinite(msg.reward) and abs(msg.reward) <= v.VALUE_LIMIT)
         return '/simulator' if bad else None
     if topic == '/trial_event':

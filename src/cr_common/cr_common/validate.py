@@ -172,10 +172,11 @@ def validate_trial_event(msg, current_trial: int, catching_up: bool = False) -> 
 
 
 def validate_books(msg, current_trial: int) -> Optional[str]:
-    """'books' unless a learner's books say trial n and next trial n + 1, with n + 1 at most
-    one beyond ``current_trial`` (the simulator's; -1 before the first), and a finite
-    reward."""
-    if msg.trial < -1 or msg.next_trial != msg.trial + 1:
+    """'books' unless a learner's books say trial n and next trial n + 1 (or trial -1, no
+    trial ended yet, and any next trial: a learner started again from its checkpoint), with
+    the next trial at most one beyond ``current_trial`` (the simulator's; -1 before the
+    first), and a finite reward."""
+    if msg.trial < -1 or (msg.trial != -1 and msg.next_trial != msg.trial + 1):
         return 'books'
     if msg.next_trial > current_trial + 1:
         return 'books'

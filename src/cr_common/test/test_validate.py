@@ -159,6 +159,8 @@ def test_books_are_of_the_trial_in_progress_or_the_next():
     assert v.validate_books(books(2**31 - 2), 4) == 'books'
     assert v.validate_books(books(3, 7), 4) == 'books'
     assert v.validate_books(books(-2), 4) == 'books'
+    assert v.validate_books(books(-1, 4), 4) is None         # started again: none ended yet
+    assert v.validate_books(books(-1, 6), 4) == 'books'
     assert v.validate_books(books(4, reward=math.nan), 4) == 'books'
 
 

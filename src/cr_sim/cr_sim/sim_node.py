@@ -24,6 +24,21 @@ trial in a mating), but still counts for its step's barrier; books that are
 not of the trial in progress or the next (``books``). A wheel command stamped further ahead
 of the clock than ``future_tolerance`` (realtime) is refused as ``future``.
 
+Supervision (a node of the graph died and is started again; cr_bringup.graph_run): ``~/hold``
+(std_srvs/SetBool) ``true`` stops the trial in progress at once (no further step); ``false``
+lets the graph go on, and a trial that was stopped is *placed again*: a second START of the
+same trial, stamped later than any step of the stopped run, the robots placed as at its start,
+the same draws (the step and frame indices it began with). Its first step is sent only once
+each learner's books answer that START (their stamp is its stamp; the START is sent again
+while one is missing): a learner that has taken steps of the stopped run has then gone back to
+its state at the trial's first START (cr_learner.learner_node), so the trial runs as it would
+have, whatever the order in which the START and the states arrive. Each is counted
+(``replaced`` on /diagnostics). With ``state_file`` set, the simulator writes where it is (the
+trial, its draw indices, sim time) at every START and END; started again with
+``resume:=true`` it goes on from there: a trial in progress is placed again, an ended one's END
+is sent again (until both learners' books are in), and sim time starts past anything the dead
+simulator could have stamped (the trial's start + ``trial.max_steps`` + 2 steps).
+
 Two modes (parameter ``mode``), two small classes over the same shell, the node's
 ``timekeeper``:
 
@@ -56,7 +71,9 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
 """
 from __future__ import annotations
 
+import json
 import math
+import os
 import sys
 import time
 from collections import deque
@@ -74,6 +91,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+from std_srvs.srv import SetBool
 
 from cr_common.node import (LATCHED, STEP_QUEUE, GraphNode, ParameterError, float_param,
                             int_param, ns_stamp, param, run, stamp_ns)
@@ -166,6 +184,9 @@ class SimulatorNode(GraphNode):
         self.future_tolerance = float_param(
             self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
             's a stamp may be ahead of the clock (realtime: wheel commands)')
+        self.state_file = param(self, 'state_file', '',
+                                "where the simulator writes where it is ('' = nowhere)")
+        resume = param(self, 'resume', False, 'go on from state_file when it exists')
         self.camera_phase = config['control.receiver_phase']
         task = config.task('rendered')
         self.sim = Simulator(task, seed, experiment, trials)
@@ -175,7 +196,7 @@ class SimulatorNode(GraphNode):
         self.frame_ids = [f'{n.strip("/")}/camera' for n in self.ns]
         self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'steps_retransmitted': 0,
                          'ir_relayed': 0, 'ir_relayed_again': 0, 'ir_dropped': 0, 'stale': 0,
-                         'clock_jumps': 0, 'rejected_claims': 0}
+                         'clock_jumps': 0, 'rejected_claims': 0, 'replaced': 0}
         self.counters.update({f'rejected_{why}': 0 for why in
                               (*COMMAND_REASONS, *STATUS_REASONS, *BOOKS_REASONS)})
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -188,7 +209,8 @@ class SimulatorNode(GraphNode):
         self.books = [None, None]          # each learner's latest TrialBooks
         self.status = [None, None]         # each IR link's latest IrStatus
         self.epochs = [None, None]         # each IR link's session ...
-        self.link_matings = [0, 0]         # ... and its count of matings in it
+        self.link_matings = [0, 0]         # ... its count of matings in it credited so far
+        self.link_seen = [0, 0]            # ... and the highest count it reported
         self.recent_relayed = [deque(maxlen=RECENT_RELAYED) for _ in ROBOTS]
         for i, n in enumerate(self.ns):
             self.create_subscription(WheelVelocities, f'{n}/wheels/cmd',
@@ -200,8 +222,12 @@ class SimulatorNode(GraphNode):
             self.create_subscription(TrialBooks, f'{n}/learner/trial',
                                      lambda m, i=i: self.on_books(i, m), LATCHED)
         self.create_service(ResetTrial, '~/reset_trial', self.on_reset_trial)
+        self.create_service(SetBool, '~/hold', self.on_hold)
 
-        self.phase = 'starting'    # starting -> running <-> between_trials -> finished
+        # starting -> running <-> between_trials -> finished; held: running -> interrupted
+        # -> placing (START sent again, until both learners answer) -> running
+        self.phase = 'starting'
+        self.held = False
         self.done = False
         self.exit_code = 0
         self.ended_trial = -1
@@ -209,6 +235,14 @@ class SimulatorNode(GraphNode):
         self.create_timer(0.05, self.on_tick, clock=self.wall)
         #: how time advances: Lockstep or Realtime (module doc)
         self.timekeeper = (Lockstep if self.mode == 'lockstep' else Realtime)(self)
+        self.resumed = None
+        if resume and self.state_file and os.path.exists(self.state_file):
+            with open(self.state_file) as f:
+                self.resumed = json.load(f)
+            self.counters['replaced'] = int(self.resumed.get('replaced', 0))
+            self.timekeeper.set_clock(int(self.resumed['clock_ns'])
+                                      + (self.sim.max_steps + 2) * STEP_NS)
+            self.get_logger().info(f'resuming from {self.state_file}: {self.resumed}')
 
     # -- start-up: wait until both robots' nodes are there -----------------------------------
     def graph_ready(self) -> bool:
@@ -249,14 +283,31 @@ class SimulatorNode(GraphNode):
                    for e in self.get_subscriptions_info_by_topic(topic))
 
     def on_tick(self) -> None:
-        """Wall-clock housekeeping: the start, and the END of a trial sent again while a
-        learner's books of it are missing (a learner restarted, or the END was lost)."""
+        """Wall-clock housekeeping: the start, a trial placed again after a hold, and the END
+        of a trial sent again while a learner's books of it are missing (a learner restarted,
+        or the END was lost)."""
+        if self.held:
+            return
         if self.phase == 'starting':
             if self.graph_ready():
                 self.get_logger().info(
                     f'graph ready after {time.monotonic() - self.started_wall:.1f} s; '
                     f'{self.mode} mode, {self.sim.trials or "unlimited"} trials')
-                self.begin_trial()
+                if self.resumed is not None:
+                    self.resume()
+                else:
+                    self.begin_trial()
+        elif self.phase == 'interrupted':
+            if self.graph_ready():
+                self.replace_trial('the graph went on after a hold')
+        elif self.phase == 'placing':
+            waited = time.monotonic() - self.start_sent_wall
+            if waited > self.retransmit_after * (1 + self.start_retransmits):
+                self.start_retransmits += 1
+                self.counters['retransmits'] += 1
+                self.timekeeper.resend_clock()   # a learner's clock set back by a forged one
+                self.event_pub.publish(self.start_event)
+            self.maybe_run_placed()
         elif self.phase == 'between_trials':
             waited = time.monotonic() - self.end_sent_wall
             if waited > self.retransmit_after * (1 + self.end_retransmits):
@@ -269,10 +320,106 @@ class SimulatorNode(GraphNode):
     # -- trials ------------------------------------------------------------------------------
     def begin_trial(self) -> None:
         self.sim.begin_trial()
-        self.event_pub.publish(TrialEvent(header=self.header(), kind=TrialEvent.START,
-                                          trial=self.sim.trial))
-        self.phase = 'running'
-        self.start_trial()
+        self.start_running()
+
+    def start_running(self, again: bool = False) -> None:
+        """Announce the trial the simulator is at (START) and run it; placed ``again``, only
+        once both learners have answered its START (module doc)."""
+        self.save_state('running', **self.sim.counters())
+        self.start_event = TrialEvent(header=self.header(), kind=TrialEvent.START,
+                                      trial=self.sim.trial)
+        if again:       # the graph's time moved on: the nodes get it before the START
+            self.timekeeper.resend_clock()
+        self.event_pub.publish(self.start_event)
+        if not again:
+            self.phase = 'running'
+            self.start_trial()
+            return
+        self.phase = 'placing'
+        self.start_sent_wall = time.monotonic()
+        self.start_retransmits = 0
+        self.maybe_run_placed()
+
+    def maybe_run_placed(self) -> None:
+        """Run the trial placed again once each learner's books answer its START (their
+        stamp is the START's: the learner has gone back to the trial's start)."""
+        start = stamp_ns(self.start_event.header.stamp)
+        if self.phase == 'placing' and not self.held and all(
+                b is not None and b.next_trial == self.sim.trial
+                and stamp_ns(b.header.stamp) >= start for b in self.books):
+            self.phase = 'running'
+            self.start_trial()
+
+    def replace_trial(self, why: str) -> None:
+        """Begin the trial in progress again from its start (module doc), counted."""
+        self.counters['replaced'] += 1
+        self.get_logger().warn(f'trial {self.sim.trial} placed again: {why}')
+        self.sim.replace_trial()
+        self.timekeeper.replace()
+        self.matings_seen_are_old()
+        self.start_running(again=True)
+
+    def matings_seen_are_old(self) -> None:
+        """Before a trial is placed again: the matings its links reported so far are not
+        this trial's (none is credited again)."""
+        self.link_matings = list(self.link_seen)
+
+    def resume(self) -> None:
+        """Go on from the state a simulator before this one wrote (module doc)."""
+        state, self.resumed = self.resumed, None
+        if state['phase'] == 'running':
+            self.sim.restore(state['trial'], state['step'], state['frames'])
+            self.timekeeper.replace()
+            self.matings_seen_are_old()
+            self.counters['replaced'] += 1
+            self.get_logger().warn(f'trial {self.sim.trial} placed again: the simulator was '
+                                   'started again')
+            self.start_running(again=True)
+            return
+        self.sim.restore(state['trial'], state['step'], state['frames'], begin=False)
+        self.counters['trials'] = int(state.get('trials', state['trial'] + 1))
+        self.ended_trial = self.sim.trial
+        self.end_event = TrialEvent(header=self.header(), kind=TrialEvent.END,
+                                    trial=self.sim.trial, steps=int(state['steps']),
+                                    truncated=bool(state['truncated']))
+        self.phase = 'between_trials'
+        self.event_pub.publish(self.end_event)
+        self.end_sent_wall = time.monotonic()
+        self.end_retransmits = 0
+        self.maybe_begin_next_trial()
+
+    def on_hold(self, request, response):
+        """``true``: stop the trial in progress and begin no step or trial; ``false``: go on
+        (a stopped trial is placed again once the graph is ready)."""
+        if request.data and not self.held:
+            self.held = True
+            if self.phase == 'running':
+                self.stop_trial()
+                self.phase = 'interrupted'
+            self.get_logger().warn(f'held ({self.phase}, trial {self.sim.trial})')
+        elif not request.data and self.held:
+            self.held = False
+            self.get_logger().info(f'released ({self.phase}, trial {self.sim.trial})')
+            if self.phase == 'between_trials':
+                self.maybe_begin_next_trial()
+            elif self.phase == 'placing':
+                self.maybe_run_placed()
+        response.success = True
+        response.message = f'{self.phase}, trial {self.sim.trial}'
+        return response
+
+    def save_state(self, phase: str, **values) -> None:
+        """Write where the simulator is to ``state_file`` (atomically; a process killed
+        outright leaves the last one whole)."""
+        if not self.state_file:
+            return
+        state = {'phase': phase, 'clock_ns': self.timekeeper.clock_ns(),
+                 'trials': self.counters['trials'], 'replaced': self.counters['replaced'],
+                 **values}
+        tmp = f'{self.state_file}.tmp'
+        with open(tmp, 'w') as f:
+            json.dump(state, f)
+        os.replace(tmp, self.state_file)
 
     def end_trial(self, truncated: bool) -> None:
         self.counters['trials'] += 1
@@ -280,6 +427,8 @@ class SimulatorNode(GraphNode):
         trial, steps = self.sim.trial, self.sim.trial_steps
         self.end_event = TrialEvent(header=self.header(), kind=TrialEvent.END, trial=trial,
                                     steps=steps, truncated=truncated)
+        self.save_state('between_trials', trial=trial, step=self.sim.step,
+                        frames=list(self.sim.frames), steps=steps, truncated=truncated)
         self.event_pub.publish(self.end_event)
         self.end_sent_wall = time.monotonic()
         self.end_retransmits = 0
@@ -293,6 +442,8 @@ class SimulatorNode(GraphNode):
         self.maybe_begin_next_trial()
 
     def maybe_begin_next_trial(self) -> None:
+        if self.held:
+            return
         if self.sim.finished:
             if all(b is not None and b.next_trial > self.ended_trial for b in self.books):
                 self.phase = 'finished'
@@ -313,6 +464,8 @@ class SimulatorNode(GraphNode):
             self.books[i] = msg
         if self.phase == 'between_trials':
             self.maybe_begin_next_trial()
+        elif self.phase == 'placing':
+            self.maybe_run_placed()
 
     def on_reset_trial(self, request, response):
         if self.phase != 'running':
@@ -372,22 +525,29 @@ class SimulatorNode(GraphNode):
 
     def link_mated(self, i: int, msg: IrStatus) -> tuple[bool, Optional[str]]:
         """Did the handshake this status reports end in a mating, and why not credibly: its
-        count of matings jumps, or rises without a frame the channel relayed to this link
-        ('matings'). A count below the known one is an older status come late (statuses of a
-        step are sent again, and the transport may reorder them): no mating, nothing wrong.
-        A link's new session starts a new count."""
-        if msg.epoch != self.epochs[i]:
+        count of matings jumps (then taken as it is), or rises without a frame the channel
+        relayed to this link ('matings'). A count below the known one is an older status come
+        late (statuses of a step are sent again, and the transport may reorder them): no
+        mating, nothing wrong. A later session (the link restarted) counts from 0; a link seen
+        for the first time (this simulator was started again) or an earlier session has its
+        count taken as it is."""
+        known = self.epochs[i]
+        if msg.epoch != known:
             self.epochs[i] = msg.epoch
-            self.link_matings[i] = msg.matings
-            return False, None
+            if known is None or msg.epoch < known:
+                self.link_matings[i] = self.link_seen[i] = msg.matings
+                return False, None
+            self.link_matings[i] = self.link_seen[i] = 0
+        self.link_seen[i] = max(self.link_seen[i], msg.matings)
         if msg.matings <= self.link_matings[i]:
             return False, None
         why = validate_matings(msg.epoch, msg.matings, self.epochs[i], self.link_matings[i])
-        if why is None and (msg.input != IrStatus.FRAME or (
-                msg.rx_from, msg.rx_sequence, msg.rx_kind) not in self.recent_relayed[i]):
-            why = 'matings'
         if why is not None:
+            self.link_matings[i] = msg.matings
             return False, why
+        if msg.input != IrStatus.FRAME or (msg.rx_from, msg.rx_sequence, msg.rx_kind) \
+                not in self.recent_relayed[i]:
+            return False, 'matings'
         self.link_matings[i] = msg.matings
         return True, None
 
@@ -444,6 +604,18 @@ class Lockstep:
     def stamp(self):
         return ns_stamp(self.step_ns)
 
+    def clock_ns(self) -> int:
+        return self.step_ns
+
+    def set_clock(self, ns: int) -> None:
+        self.step_ns = int(ns)
+
+    def replace(self) -> None:
+        """Before a trial is placed again: a new stamp for its first step (the receiver's
+        matings so far are not this trial's: SimulatorNode.matings_seen_are_old)."""
+        self.open = False
+        self.step_ns += STEP_NS
+
     def start_trial(self) -> None:
         self.start_step()
 
@@ -451,8 +623,10 @@ class Lockstep:
         self.open = False
 
     def resend_clock(self) -> None:
-        """/clock again (with an END sent again): a node whose clock a forged /clock set
-        back would otherwise refuse the END as one from the future."""
+        """/clock again (with a START or an END sent again, and before the START of a trial
+        placed again): a node whose clock is behind (a forged /clock set it back, or the
+        graph's time moved on when the simulator was started again) would otherwise refuse
+        the event as one from the future."""
         self.clock_pub.publish(ClockMsg(clock=self.stamp()))
 
     def start_step(self) -> None:
@@ -613,6 +787,15 @@ class Realtime:
 
     def publish_clock(self) -> None:
         self.clock_pub.publish(ClockMsg(clock=ns_stamp(self.now_ns())))
+
+    def clock_ns(self) -> int:
+        return int((time.monotonic_ns() - self.wall_start) * self.factor)
+
+    def set_clock(self, ns: int) -> None:
+        self.wall_start = time.monotonic_ns() - int(ns / self.factor)
+
+    def replace(self) -> None:
+        self.stop_trial()
 
     def stamp(self):
         return ns_stamp(self.now_ns())
