@@ -455,10 +455,12 @@ class SimulatorNode(GraphNode):
             self.begin_trial()
 
     def on_books(self, i: int, msg: TrialBooks) -> None:
-        why = validate_books(msg, self.sim.trial)
+        # a simulator started again is at the trial it resumes, before it has restored it
+        trial = int(self.resumed['trial']) if self.resumed is not None else self.sim.trial
+        why = validate_books(msg, trial)
         if why is not None:
             self.reject(why, f'{self.ns[i]} books of trial {msg.trial}, next {msg.next_trial}, '
-                             f'in trial {self.sim.trial}')
+                             f'in trial {trial}')
             return
         if self.books[i] is None or msg.next_trial >= self.books[i].next_trial:
             self.books[i] = msg
