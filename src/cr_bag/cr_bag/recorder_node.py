@@ -44,7 +44,6 @@ import time
 
 import rclpy
 import rclpy.logging
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -54,7 +53,7 @@ from cr_bag.schema import (DEFAULT_CHUNK_SIZE, MESSAGE_ENCODING, BagError, Stora
                            TopicMetadata, cdr_stamp, duration_dict, header_first, qos_profile,
                            run_custom_data)
 from cr_bag.writer import SequentialWriter, default_bag_name
-from cr_common.node import float_param, int_param, param, run
+from cr_common.node import float_param, int_param, make_executor, param, run, subscribe_with_info
 
 #: Depth of the recorder's subscriptions (history does not affect QoS compatibility).
 RECORD_DEPTH = 1000
@@ -146,8 +145,8 @@ class Recorder(Node):
             return False
         stamped = self.sim_time and header_first(
             self.writer.definitions[self.writer.topics[topic].topic_metadata.type])
-        self._subscriptions_by_topic[topic] = self.create_subscription(
-            msg_type, topic, lambda data, info: self.on_message(topic, stamped, data, info),
+        self._subscriptions_by_topic[topic] = subscribe_with_info(
+            self, msg_type, topic, lambda data, info: self.on_message(topic, stamped, data, info),
             request_qos(offered, RECORD_DEPTH), raw=True)
         self.get_logger().info(f'recording {topic} [{type_name}]')
         return True
@@ -181,8 +180,10 @@ class Recorder(Node):
         """Write the messages the subscriptions hold but have not handed over yet."""
         if not self.context.ok():
             return
-        executor = SingleThreadedExecutor(context=self.context)
-        executor.add_node(self)
+        executor = self.executor       # the one cr_common.node.run spins this node with
+        if executor is None:
+            executor = make_executor(context=self.context, node=self)
+            executor.add_node(self)
         start = quiet_since = time.monotonic()
         count = self.writer.message_count
         while time.monotonic() - quiet_since < DRAIN_QUIET and \
@@ -190,7 +191,6 @@ class Recorder(Node):
             executor.spin_once(timeout_sec=DRAIN_QUIET / 4)
             if self.writer.message_count != count:
                 count, quiet_since = self.writer.message_count, time.monotonic()
-        executor.remove_node(self)
 
     def on_shutdown(self) -> None:
         """Called by :func:`cr_common.node.run` after SIGINT/SIGTERM: drain, close."""

@@ -72,7 +72,8 @@ def test_a_domain_held_by_another_run_is_refused_in_one_line(tmp_path):
     except Exception:  # noqa: BLE001 -- another test run holds it: that is the case too
         lock = None
     try:
-        busy = _start(['--trials', '2'], tmp_path, {'CR_ROS_DOMAIN_ID': str(held)})
+        busy = _start(['--trials', '2', '--isolated-domain'], tmp_path,
+                      {'CR_ROS_DOMAIN_ID': str(held)})
         line = _refused(busy, tmp_path, f'ROS_DOMAIN_ID {held} is held by another run')
         assert 'every ROS_DOMAIN_ID' not in line
     finally:
@@ -80,9 +81,12 @@ def test_a_domain_held_by_another_run_is_refused_in_one_line(tmp_path):
             lock.close()
 
 
+@pytest.mark.parametrize('variable', ['CR_ROS_DOMAIN_ID', 'ROS_DOMAIN_ID'])
 @pytest.mark.parametrize('value', ['abc', '300', '-1'])
-def test_a_domain_id_that_is_not_one_is_refused_in_one_line(tmp_path, value):
-    proc = _start(['--trials', '2'], tmp_path, {'CR_ROS_DOMAIN_ID': value})
+def test_a_domain_id_that_is_not_one_is_refused_in_one_line(tmp_path, variable, value):
+    """The id --isolated-domain is given (CR_ROS_DOMAIN_ID), or the environment's."""
+    isolated = ['--isolated-domain'] if variable == 'CR_ROS_DOMAIN_ID' else []
+    proc = _start(['--trials', '2', *isolated], tmp_path, {variable: value})
     _refused(proc, tmp_path, 'ROS_DOMAIN_ID must be an integer in [0, 232]')
 
 

@@ -98,19 +98,26 @@ def _lock(domain: int, lock_dir: str) -> IO | None:
     return handle
 
 
-def claim_domain(domain, lock_dir: str = '/tmp') -> IO:
-    """Hold the ROS_DOMAIN_ID ``domain`` (an int or its text) for this run: the open lock file.
-
-    ValueError for an id that is not one (:data:`DOMAIN_IDS`); DomainBusy when another run on
-    this machine holds it. Sets nothing in the environment.
-    """
+def parse_domain_id(domain) -> int:
+    """A ROS_DOMAIN_ID (an int or its text); ValueError for one that is not (:data:`DOMAIN_IDS`:
+    the DDS nodes would fail to start in it)."""
     try:
-        domain = int(str(domain).strip())
+        value = int(str(domain).strip())
     except ValueError:
         raise ValueError(f'ROS_DOMAIN_ID must be an integer in [0, 232], got {domain!r}'
                          ) from None
-    if domain not in DOMAIN_IDS:
-        raise ValueError(f'ROS_DOMAIN_ID must be an integer in [0, 232], got {domain}')
+    if value not in DOMAIN_IDS:
+        raise ValueError(f'ROS_DOMAIN_ID must be an integer in [0, 232], got {value}')
+    return value
+
+
+def claim_domain(domain, lock_dir: str = '/tmp') -> IO:
+    """Hold the ROS_DOMAIN_ID ``domain`` (an int or its text) for this run: the open lock file.
+
+    ValueError for an id that is not one (:func:`parse_domain_id`); DomainBusy when another run
+    on this machine holds it. Sets nothing in the environment.
+    """
+    domain = parse_domain_id(domain)
     handle = _lock(domain, lock_dir)
     if handle is None:
         raise DomainBusy(f'ROS_DOMAIN_ID {domain} is held by another run on this machine '
