@@ -94,7 +94,9 @@ def test_recorder_on_a_full_disk_stops_with_one_line_and_a_closed_bag(tmp_path, 
         numbers.append(deserialize_message(data, Image).header.stamp.sec)
     info = reader.get_metadata(verify=True)
     assert info.closed and not info.damage
-    assert 20 <= len(numbers) < sent and numbers == list(range(len(numbers)))
+    # every message received before the disk filled is in it, the one that filled it too (the
+    # writer frees its reserve and writes what the OS refused): none lost, none after the stop
+    assert 20 <= len(numbers) <= sent and numbers == list(range(len(numbers)))
     assert info.message_count == len(numbers)
 
 

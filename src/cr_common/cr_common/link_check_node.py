@@ -10,6 +10,7 @@ every type, had its service call answered and seen the partner report the same
     ros2 run cr_common link_check --ros-args -r __ns:=/cr1 -p partner:=/cr2
 """
 import sys
+import time
 
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -142,15 +143,24 @@ class LinkCheck(Node):
             self.finish()
 
     def finish(self) -> None:
-        """Report; before going, let every reader acknowledge our samples and announcement."""
+        """Report; before going, let every reader acknowledge our samples and announcement.
+
+        A node that failed waits too: its partner judges our samples for itself (a node that
+        found a mismatch and left at once left its partner only a timeout to report).
+        """
         self.done = True
+        publishers = (*self._sample_publishers, self._verified_pub)
+        deadline = time.monotonic() + 5.0
+        while (time.monotonic() < deadline
+               and any(pub.get_subscription_count() == 0 for pub in publishers)):
+            time.sleep(0.05)
+        for pub in publishers:
+            pub.wait_for_all_acked(Duration(seconds=5.0))
         if self.failures:
             for failure in self.failures:
                 self.get_logger().error(failure)
             self.exit_code = 1
             return
-        for pub in (*self._sample_publishers, self._verified_pub):
-            pub.wait_for_all_acked(Duration(seconds=5.0))
         self.get_logger().info(
             f'verified {len(self.verified)} message types and the reset_trial service of the partner')
 

@@ -29,5 +29,7 @@ def test_a_mismatched_sample_fails_the_check(tmp_path):
         for ns, partner in (('/cr1', '/cr2'), ('/cr2', '/cr1')):
             group.start(ns, 'cr_common', 'link_check', ros_args(
                 namespace=ns, params={'robot_id': 1, 'partner': partner, 'timeout': 30.0}))
-        assert group.wait('/cr1', timeout=60.0) == 1
-        assert 'expected' in group.log_text('/cr1')
+        # each waits for the other to take its samples before it goes, so both see the mismatch
+        for ns in ('/cr1', '/cr2'):
+            assert group.wait(ns, timeout=60.0) == 1, group.log_text(ns)
+            assert 'expected' in group.log_text(ns), group.log_text(ns)
