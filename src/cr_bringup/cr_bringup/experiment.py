@@ -42,6 +42,14 @@ every topic a node reads (or on one, ``/cr1/wheels/cmd:drop=0.2``), through a fa
 (:mod:`cr_common.faults`); the lockstep graph retransmits what is lost (``--retransmit-after``)
 and gives the same trials as without faults.
 
+Everything is checked before anything starts, each refusal one line on stderr and exit
+code 2: the arguments (a number outside what the nodes take: ``--trials`` in [1, 10^9],
+``--seed``, ``--experiment``, ``--real-time-factor``, ``--timeout``, ``--fault-seed``,
+``--retransmit-after``, ``--max-restarts``, ``--foxglove``; a ``--fault`` that does not
+parse), the configuration, the ``--params-file`` (read as the nodes would read it), and the
+ROS domain (a ``ROS_DOMAIN_ID`` that is not one; with ``--isolated-domain``, an id given in
+``CR_ROS_DOMAIN_ID`` that another run holds).
+
 Exit codes:
 
 ===  =====================================================================================
@@ -59,6 +67,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
+import math
 import os
 from pathlib import Path
 import signal
@@ -76,14 +85,17 @@ from cr_bringup.foxglove_layout import LAYOUT_FILE
 from cr_bringup.graph import config_file, faultable_topics, graph_nodes, MODES
 from cr_bringup.graph_run import GraphRun, NO_SPACE, NodeFailed, TimedOut
 from cr_common.faults import parse_faults
-from cr_common.processes import claim_domain_id
+from cr_common.processes import claim_domain_id, DomainBusy, parse_domain_id
 from cr_sim.config import Config, load
+from cr_sim.simulator import MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, REAL_TIME_FACTORS
 from cr_sim.trial import TRIAL_DTYPE
 from cr_study import results as results_mod
 from cr_study.batch import CONDITIONS
 import numpy as np
 
 USE_MACROS = {'macros': True, 'no_macros': False}
+#: The most restarts of a node --max-restarts takes.
+MAX_RESTARTS = 10 ** 6
 #: Exit codes (module doc), by the kind of stop.
 EXIT = {'completed': 0, 'node_failed': 1, 'configuration': 2, 'timeout': 3, 'no_space': 4,
         'SIGINT': 130, 'SIGTERM': 143}
@@ -296,17 +308,26 @@ def print_summary(summary: dict) -> None:
         print(f'{label:<32}' + ''.join(cells))
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a refused argument said in one line (exit code 2)."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: {message} (--help for the usage)\n')
+
+
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(prog='experiment', description=__doc__.split('\n\n')[0])
-    p.add_argument('--trials', type=_positive, default=300, help='trials per condition (300)')
-    p.add_argument('--seed', type=_non_negative, default=0, help="the study's seed (0)")
-    p.add_argument('--experiment', type=_non_negative, default=0,
+    p = _Parser(prog='experiment', description=__doc__.split('\n\n')[0])
+    p.add_argument('--trials', type=_integer(1, MAX_TRIALS), default=300,
+                   help='trials per condition (300)')
+    p.add_argument('--seed', type=_integer(0, MAX_SEED), default=0, help="the study's seed (0)")
+    p.add_argument('--experiment', type=_integer(0, MAX_EXPERIMENT), default=0,
                    help='the experiment of the study: (seed, experiment) address the draws (0)')
     p.add_argument('--conditions', nargs='+', choices=list(CONDITIONS),
                    default=list(CONDITIONS), help='which conditions, in order (both)')
     p.add_argument('--mode', choices=MODES, default='lockstep',
                    help='lockstep (default) or realtime')
-    p.add_argument('--real-time-factor', type=float, default=1.0, metavar='K',
+    p.add_argument('--real-time-factor', type=_real(*REAL_TIME_FACTORS), default=1.0,
+                   metavar='K',
                    help="realtime: the graph's clock runs K times faster than the wall (1)")
     p.add_argument('--config', metavar='FILE', default=None,
                    help='the configuration of the world and the learners (YAML, cr_sim.config)')
@@ -320,11 +341,12 @@ def parse_args(argv=None):
                    help='do not record (default: each condition to <out>/<condition>/bag)')
     p.add_argument('--record-topics', nargs='+', default=[], metavar='TOPIC',
                    help='topics to record (exact names; default: every topic)')
-    p.add_argument('--foxglove', type=_port, nargs='?', const=DEFAULT_PORT, default=None,
-                   metavar='PORT', help='serve the live view to Foxglove on this port of '
-                   f'localhost ({DEFAULT_PORT} when no port is given)')
-    p.add_argument('--timeout', type=float, default=0.0, help='s per condition (0 = none)')
-    p.add_argument('--max-restarts', type=_non_negative, default=5, metavar='N',
+    p.add_argument('--foxglove', type=_integer(1, 65535), nargs='?', const=DEFAULT_PORT,
+                   default=None, metavar='PORT', help='serve the live view to Foxglove on this '
+                   f'port of localhost ({DEFAULT_PORT} when no port is given)')
+    p.add_argument('--timeout', type=_real(0.0, math.inf), default=0.0,
+                   help='s per condition (0 = none)')
+    p.add_argument('--max-restarts', type=_integer(0, MAX_RESTARTS), default=5, metavar='N',
                    help='a node that dies is started again, at most N times (5; 0 = never)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -335,9 +357,9 @@ def parse_args(argv=None):
     p.add_argument('--fault', action='append', default=[], metavar='[TOPIC:]SPEC',
                    help='message faults, e.g. drop=0.05 (every topic a node reads) or '
                         '/cr1/wheels/cmd:drop=0.2,delay=0.01,jitter=0.01,duplicate=0.05')
-    p.add_argument('--fault-seed', type=_non_negative, default=0,
+    p.add_argument('--fault-seed', type=_integer(0, MAX_SEED), default=0,
                    help='seed of the fault draws (0)')
-    p.add_argument('--retransmit-after', type=float, default=None, metavar='S',
+    p.add_argument('--retransmit-after', type=_real(0.01, 60.0), default=None, metavar='S',
                    help='s of wall time before an open step is sent again (simulator: 0.5)')
     args = p.parse_args(argv)
     if args.out is None:
@@ -352,25 +374,49 @@ def domain_text() -> str:
     return f'ROS_DOMAIN_ID={domain}, ROS_AUTOMATIC_DISCOVERY_RANGE={scope}'
 
 
-def _positive(text):
-    v = int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f'must be >= 1, got {v}')
-    return v
+def _integer(lo: int, hi: int):
+    """An argparse type: an integer in [lo, hi]."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'must be an integer in [{lo}, {hi}], got '
+                                             f'{text!r}') from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f'must be an integer in [{lo}, {hi}], got {v}')
+        return v
+    parse.__name__ = 'integer'
+    return parse
 
 
-def _port(text):
-    v = int(text)
-    if not 1 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f'must be a TCP port (1-65535), got {v}')
-    return v
+def _real(lo: float, hi: float):
+    """An argparse type: a finite number in [lo, hi]."""
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise argparse.ArgumentTypeError(f'must be a finite number in [{lo}, {hi}], got '
+                                             f'{text!r}')
+        return v
+    parse.__name__ = 'number'
+    return parse
 
 
-def _non_negative(text):
-    v = int(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f'must be >= 0, got {v}')
-    return v
+def check_params_file(path: Path) -> None:
+    """Check ``path`` as a ROS 2 parameter file, read as the nodes read it (ValueError)."""
+    from rclpy.parameter import parameter_dict_from_yaml_file
+    import yaml
+    try:
+        parameter_dict_from_yaml_file(str(path))
+    except OSError as err:
+        raise ValueError(f'{path}: {err.strerror or err}') from None
+    except yaml.YAMLError as err:
+        raise ValueError(f'{path}: not valid YAML: {" ".join(str(err).split())}') from None
+    except (RuntimeError, TypeError, AttributeError, ValueError) as err:
+        raise ValueError(f'{path}: not a ROS 2 parameter file (node: ros__parameters: ...): '
+                         f'{" ".join(str(err).split()) or type(err).__name__}') from None
 
 
 def main(argv=None) -> int:
@@ -379,18 +425,29 @@ def main(argv=None) -> int:
     try:                 # everything checked before anything starts
         config = load(args.config, sets)
         faults = parse_faults(args.fault, faultable_topics())
-        if args.retransmit_after is not None and not 0.01 <= args.retransmit_after <= 60.0:
-            raise ValueError(f'--retransmit-after must be in [0.01, 60] s, got '
-                             f'{args.retransmit_after}')
-        graph_nodes(mode=args.mode, config=config, faults=faults,
+        graph_nodes(seed=args.seed, experiment=args.experiment, trials=args.trials,
+                    mode=args.mode, config=config, real_time_factor=args.real_time_factor,
+                    faults=faults, fault_seed=args.fault_seed,
                     retransmit_after=args.retransmit_after)
     except ValueError as err:
         print(f'experiment: configuration: {err}', file=sys.stderr)
         return EXIT['configuration']
-    if args.isolated_domain:
-        _domain, _lock = claim_domain_id()
-    print(f'experiment: {args.trials} {args.mode} trials per condition '
-          f'({", ".join(args.conditions)}), '
+    if args.params_file is not None:
+        try:
+            check_params_file(args.params_file)
+        except ValueError as err:
+            print(f'experiment: --params-file {err}', file=sys.stderr)
+            return EXIT['configuration']
+    try:
+        if args.isolated_domain:
+            _domain, _lock = claim_domain_id()
+        else:
+            parse_domain_id(os.environ.get('ROS_DOMAIN_ID') or '0')
+    except (DomainBusy, ValueError) as err:
+        print(f'experiment: {err}', file=sys.stderr)
+        return EXIT['configuration']
+    conditions = ', '.join(args.conditions)
+    print(f'experiment: {args.trials} {args.mode} trials per condition ({conditions}), '
           f'seed {args.seed}, experiment {args.experiment}, {domain_text()}, '
           f'output {args.out}', flush=True)
     if args.foxglove is not None:

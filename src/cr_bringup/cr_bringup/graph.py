@@ -39,6 +39,7 @@ from typing import Mapping, Optional, Sequence
 from cr_common.faults import FaultSpec, FAULTY_SUFFIX
 from cr_common.robots import IR_IDS, NAMESPACES, ROLES
 from cr_sim.config import Config, defaults
+from cr_sim.simulator import MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, REAL_TIME_FACTORS
 
 #: Namespace, IR id and role of the two robots, sender first (cr_common.robots).
 ROBOTS = tuple(zip(NAMESPACES, IR_IDS, ROLES))
@@ -148,6 +149,18 @@ def step_topics(mode: str = 'lockstep') -> list[str]:
         f'{ns}/{topic}' for ns, _, _ in ROBOTS for topic in ROBOT_STEP_TOPICS]
 
 
+def check_run(seed: int = 0, experiment: int = 0, trials: int = 0,
+              real_time_factor: float = 1.0) -> None:
+    """ValueError, naming the value and its range, for a run number the nodes refuse."""
+    for name, value, top in (('seed', seed, MAX_SEED), ('experiment', experiment, MAX_EXPERIMENT),
+                             ('trials', trials, MAX_TRIALS)):
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= top:
+            raise ValueError(f'{name} must be an integer in [0, {top}], got {value!r}')
+    lo, hi = REAL_TIME_FACTORS
+    if not (isinstance(real_time_factor, (int, float)) and lo <= real_time_factor <= hi):
+        raise ValueError(f'real_time_factor must be in [{lo}, {hi}], got {real_time_factor!r}')
+
+
 def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macros: bool = True,
                 experiment: int = 0, config: Optional[Config] = None,
                 run_dir: Optional[os.PathLike] = None, resume: bool = False,
@@ -172,10 +185,13 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     (``cr_common.faults.parse_faults``), drawn with ``fault_seed``. ``retransmit_after``: s of
     wall time before the simulator sends an open step again and a waiting learner repeats its
     books (default: the nodes' own, 0.5 s and 1 s). ``foxglove_port``: serve the live view to
-    Foxglove on this port of localhost (0 = any free port); None: no bridge.
+    Foxglove on this port of localhost (0 = any free port); None: no bridge. ValueError for a
+    number the nodes would refuse (:func:`check_run`).
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+    check_run(seed=seed, experiment=experiment, trials=trials,
+              real_time_factor=real_time_factor)
     config = config if config is not None else defaults()
     parameters = config.graph_parameters(mode)
     lockstep = mode == 'lockstep'
@@ -216,8 +232,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
         payload = json.dumps(learner_config.to_dict(), sort_keys=True, separators=(',', ':'))
         ir = {'robot_id': robot_id, 'partner_id': 3 - robot_id, 'role': role,
               'payload': payload, 'auth_key': auth_key}
-        per_node = {'vision': dict(parameters['vision']), 'learner': learner, 'wheels': {},
-                    'ir_link': ir}
+        per_node = {'vision': dict(parameters['vision']), 'learner': learner,
+                    'wheels': dict(parameters['wheels']), 'ir_link': ir}
         for name, package, executable in ROBOT_NODES:
             nodes.append(NodeSpec(f'{ns.strip("/")}/{name}', package, executable, ns,
                                   {'use_sim_time': True, **per_node[name]}))

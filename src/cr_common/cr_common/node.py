@@ -7,7 +7,8 @@ it holds no vision logic.
 * :func:`float_param`, :func:`int_param`, :func:`param` declare a parameter with a
   descriptor (and a range); a refused value raises :class:`ParameterError` naming it;
 * :class:`GraphNode`: a node with counters, reported on ``/diagnostics`` every second of wall
-  time and once more, marked final, at shutdown;
+  time and once more, marked final, at shutdown; :meth:`GraphNode.reject` counts a refused
+  input (the checks are :mod:`cr_common.validate`);
 * :func:`stamp_ns`, :func:`ns_stamp`: header stamps to and from integer nanoseconds;
 * :func:`run` is the whole ``main()`` of a node: init, construct, spin until SIGINT, SIGTERM
   or the node sets ``done``; call the node's ``on_shutdown()`` (flush what it holds) and exit
@@ -27,9 +28,11 @@ import os
 import signal
 import sys
 import threading
-from typing import Callable
+from typing import Callable, Optional
 
 from builtin_interfaces.msg import Time
+from cr_common.validate import stamp_ns  # noqa: F401 -- the nodes' one way to read a stamp
+from cr_common.validate import validate_clock
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
@@ -102,11 +105,6 @@ def param(node: Node, name: str, default, description: str, choices=None):
     return value
 
 
-def stamp_ns(stamp: Time) -> int:
-    """A header stamp as integer nanoseconds."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
 def ns_stamp(ns: int) -> Time:
     """Integer nanoseconds as a header stamp."""
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
@@ -148,10 +146,34 @@ class GraphNode(Node):
         kwargs.setdefault('event_callbacks', PublisherEventCallbacks(use_default_callbacks=False))
         return super().create_publisher(*args, **kwargs)
 
-    def create_subscription(self, *args, **kwargs):
+    def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
         kwargs.setdefault('event_callbacks',
                           SubscriptionEventCallbacks(use_default_callbacks=False))
-        return super().create_subscription(*args, **kwargs)
+        if topic == '/clock' and not kwargs.get('raw', False):
+            callback = self._checked_clock(callback)
+        return super().create_subscription(msg_type, topic, callback, *args, **kwargs)
+
+    def _checked_clock(self, callback):
+        """Feed rclpy's time source (use_sim_time) only well-formed clock messages: one with
+        negative seconds would raise in it and end the node. Refused ones are counted.
+        """
+        def checked(msg):
+            if validate_clock(msg) is not None:
+                self.reject('clock', f'/clock {msg.clock.sec} s {msg.clock.nanosec} ns')
+                return
+            self._clock_heard = True
+            callback(msg)
+        return checked
+
+    def clock_ns(self) -> Optional[int]:
+        """The node's clock now (ns) to judge input stamps by; None on sim time before the
+        first /clock (such a node has no present: it judges no stamp as one from the
+        future).
+        """
+        if not getattr(self, '_clock_heard', False) and self.get_parameter(
+                'use_sim_time').value:
+            return None
+        return self.get_clock().now().nanoseconds
 
     def create_oneshot(self, delay: float, callback, clock=None) -> None:
         """Call ``callback`` once, ``delay`` s from now (on ``clock``, default the node's)."""
@@ -163,6 +185,15 @@ class GraphNode(Node):
 
     def diagnostic_values(self) -> dict:
         return self.counters
+
+    def reject(self, why: str, detail: str = '') -> None:
+        """Count one refused input as ``rejected_<why>`` (cr_common.validate) and say so in
+        the log (at most every 5 s).
+        """
+        key = f'rejected_{why}'
+        self.counters[key] = self.counters.get(key, 0) + 1
+        self.get_logger().warn(f'input rejected ({why}){": " + detail if detail else ""}',
+                               throttle_duration_sec=5.0)
 
     def publish_diagnostics(self, final: bool = False) -> None:
         self._diagnostics_pub.publish(diagnostics(

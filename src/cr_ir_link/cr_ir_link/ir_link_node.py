@@ -17,14 +17,25 @@ Inputs repeated (the lockstep simulator sent a step again, or the transport dupl
 message): a decision or a frame this link has already handled (a frame: the same one, MAC
 and all, of the partner's present session) starts nothing new; what the link published in
 answer to that input (its frames, results and status, in their order, byte for byte) is
-published again, so a message lost anywhere downstream is repaired by the step's
-retransmission and the handshake is run once.
+published again, so a message lost
+anywhere downstream is repaired by the step's retransmission and the handshake is run once.
 Only the answers to that one input: a repeated ACKNOWLEDGE brings the CONFIRM again, not the
 REQUEST, so repeats between two links that relay each other's frames end with the handshake
 (a REQUEST's answer is an ACKNOWLEDGE, whose answer is a CONFIRM, which has none). A decision
 older than the newest one is stale and ignored (a late duplicate would otherwise start a
-handshake of a finished step). Timeouts run on the node's clock (sim time with
-``use_sim_time``).
+handshake of a finished step), but ``STALE_PATIENCE`` of them in a row while the newest is
+still ahead of the node's clock mean that the newest came from no learner (a decision of the
+future let through by a forged /clock): it is dropped (``references_dropped``) and the
+decision taken, so that no message can silence the link, and with it the lockstep graph.
+Timeouts run on the node's clock (sim time with ``use_sim_time``).
+
+A decision is checked whole before it starts anything, as the wheels node checks it
+(:func:`cr_common.validate.validate_decision`), and a refused one is counted on
+``/diagnostics`` as ``rejected_<why>``: an action outside 0..8 (``action``), any other field
+out of its bounds (``decision``), another robot's camera frame (``frame``), a stamp malformed
+(``stamp``) or more than ``future_tolerance`` ahead of the node's clock (``future``: an
+attempt stamped in the future would hold a handshake, and every frame and result of it, out
+of the graph's time).
 
 Frames are authenticated with ``auth_key``, the experiment's key as a hex string (the
 experiment launcher and the launch file give both links a new one per run). The empty key
@@ -41,12 +52,17 @@ import time
 
 from cr_common.node import (float_param, GraphNode, int_param, ns_stamp, param, ParameterError,
                             run, stamp_ns, STEP_QUEUE)
+from cr_common.validate import (DECISION_REASONS, FUTURE_TOLERANCE, validate_decision,
+                                validate_frame, validate_stamp)
 from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
 from cr_ir_link import protocol
 
 #: Steps whose outputs a link keeps to publish again: the newest decision's and those nearest
 #: to it (a frame of the next step may come before its decision).
 KEPT_STEPS = 3
+#: Stale decisions in a row after which the newest decision's stamp is not believed (module
+#: doc).
+STALE_PATIENCE = 5
 
 
 def frame_from_msg(msg: IrFrame) -> protocol.Frame:
@@ -76,7 +92,7 @@ def outcome_to_msg(outcome: protocol.Outcome) -> MatingResult:
 class IrLinkNode(GraphNode):
     """Wires :class:`protocol.Handshake` to topics, a timeout timer and /diagnostics."""
 
-    rejected_prefix = 'frames_rejected'
+    rejected_prefix = ('frames_rejected', 'rejected')
 
     def __init__(self):
         super().__init__('ir_link')
@@ -93,6 +109,13 @@ class IrLinkNode(GraphNode):
         auth_key = param(self, 'auth_key', '', "the experiment's key of the IR frames' MAC, hex "
                          f"(at least {2 * protocol.MIN_KEY_BYTES} digits); '' = no "
                          'authentication')
+        frame = param(self, 'camera_frame', '',
+                      "expected header.frame_id of the decisions ('' = <namespace>/camera)")
+        self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
+        self.future_tolerance = float_param(
+            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
+            's a decision may be stamped ahead of the node clock')
+        self.counters = {f'rejected_{why}': 0 for why in DECISION_REASONS}
         try:
             # this process's session: a new, later epoch at each start
             self.link = protocol.Handshake(robot_id, partner_id, role, timeout,
@@ -111,7 +134,9 @@ class IrLinkNode(GraphNode):
         #: per step stamp, per input handled (its key): the answers published (publisher, msg)
         self.steps: dict[int, dict[tuple, list]] = {}
         self._answers = None          # those of the input being handled
-        self.node_counters = {'inputs_repeated': 0, 'decisions_stale': 0}
+        self.node_counters = {'inputs_repeated': 0, 'decisions_stale': 0,
+                              'references_dropped': 0}
+        self.stale_run = 0            # stale decisions in a row
         self.create_subscription(Decision, 'learner/decision', self._on_decision, STEP_QUEUE)
         self.create_subscription(IrFrame, 'ir/rx', self._on_frame, STEP_QUEUE)
         # checks the deadline of a pending exchange on the node clock; runs only while one is
@@ -128,8 +153,10 @@ class IrLinkNode(GraphNode):
                                    'alone only')
 
     def diagnostic_values(self) -> dict:
-        """The link's counters, the repeats and stale decisions, and its session epoch."""
-        counts = {**self.link.counters.as_dict(), **self.node_counters}
+        """The link's counters, the repeats and stale decisions, the refused inputs
+        (``rejected_<why>``) and its session epoch.
+        """
+        counts = {**self.link.counters.as_dict(), **self.node_counters, **self.counters}
         return {**dict(sorted(counts.items())), 'epoch': self.link.epoch}
 
     def _now(self) -> int:
@@ -167,10 +194,25 @@ class IrLinkNode(GraphNode):
         publisher.publish(msg)
 
     def _on_decision(self, msg: Decision):
+        why = (validate_decision(msg) or validate_frame(msg.header, self.camera_frame)
+               or validate_stamp(msg.header.stamp, self.clock_ns(), self.future_tolerance))
+        if why is not None:
+            self.reject(why, f'decision: action {msg.action}, attempt {msg.attempt}, frame '
+                             f'{msg.header.frame_id!r}, stamped {stamp_ns(msg.header.stamp)} ns')
+            return
         stamp = stamp_ns(msg.header.stamp)
         if stamp < self.newest_decision:
-            self.node_counters['decisions_stale'] += 1
-            return
+            self.stale_run += 1
+            now = self.clock_ns()
+            if self.stale_run < STALE_PATIENCE or now is None or self.newest_decision <= now:
+                self.node_counters['decisions_stale'] += 1
+                return
+            self.node_counters['references_dropped'] += 1
+            self.get_logger().warn(f'{self.stale_run} stale decisions in a row: the newest '
+                                   f'{self.newest_decision} ns came from no learner; {stamp} ns '
+                                   'taken', throttle_duration_sec=5.0)
+            self.newest_decision = stamp
+        self.stale_run = 0
         key = ('decision',)
         if self._repeated(key, stamp):
             return

@@ -108,8 +108,8 @@ class Channel(Node):
                 and all(name in self.diagnostics for name in NODES))
 
     def attempt(self, stamp=STAMP, attempt=True):
-        self.decision.publish(Decision(header=Header(stamp=stamp), attempt=attempt, action=0,
-                                       option=Decision.NO_OPTION))
+        self.decision.publish(Decision(header=Header(stamp=stamp, frame_id='cr1/camera'),
+                                       attempt=attempt, action=0, option=Decision.NO_OPTION))
 
     def endpoints(self, ns):
         """Per topic of the ir_link in ``ns``, the gids of its DDS readers or writers."""
@@ -372,8 +372,9 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
         # answered again: test_a_repeated_frame_is_answered_once_with_its_own_answers)
         for sec in (43, 44, 45):
             channel.attempt(Time(sec=sec), attempt=False)
-            receiver_decision.publish(Decision(header=Header(stamp=Time(sec=sec)),
-                                               option=Decision.NO_OPTION))
+            receiver_decision.publish(Decision(
+                header=Header(stamp=Time(sec=sec), frame_id='cr2/camera'),
+                option=Decision.NO_OPTION))
         spin_until(lambda: all(any(m.input == IrStatus.DECISION and m.header.stamp.sec == 45
                                    for m in channel.statuses[ns]) for ns in ('/cr1', '/cr2')),
                    10.0, 'both links at step 45 s')

@@ -19,17 +19,32 @@ namespace:
   books on ``learner/trial`` (cr_interfaces/TrialBooks, latched) and begins trial n + 1; the
   simulator waits for both robots' books before it places them again, and sends the END
   again while one is missing: an END repeated for the trial just finished is answered with
-  its books again. While it waits for its next trial (no state of it yet), the learner also
-  publishes its latest books again every ``books_repeat`` s of wall time, so that a lost
-  message of the books (the first ones too, before trial 0) costs time, not the run.
+  its books again, an END of an earlier trial this learner has left without books of it (it
+  was ahead) with empty ones, so the simulator never waits for a learner that is ahead.
+  While it waits for its next trial (no state of it yet), the learner also publishes its
+  latest books again every ``books_repeat`` s of wall time, so that a lost message of the
+  books (the first ones too, before trial 0) costs time, not the run.
 
 The computational delay: ``compute_delay`` (s, realtime) publishes each decision that much
 later; ``delay_steps`` (lockstep) publishes at step k the action and attempt chosen at step
 k - delay_steps (stop before the first), as the batch engine's trial procedure does.
 
-Bad input (a NaN or out-of-range value in a state, an unknown feature, a state from another
-robot's camera) is rejected before it reaches the agent and counted on ``/diagnostics``; the
-weights never see it. The learner state is checkpointed every ``checkpoint_every`` steps (0:
+Bad input is rejected before it reaches the agent and counted on ``/diagnostics`` as
+``rejected_<why>`` (:mod:`cr_common.validate`); the weights never see it: a NaN or
+out-of-range value in a state or an unknown feature (``state``), a state from another robot's
+camera (``frame``), a malformed stamp (``stamp``), a state stamped more than
+``future_tolerance`` ahead of the node's clock (``future``: it never becomes the reference
+that makes later states stale; a trial event or a mating result may be one control step
+more ahead, an END being stamped with the step after the last), a trial event of an unknown
+kind or for a trial more than one ahead of this learner's (``event``).
+
+A state older than the newest one taken is stale and dropped; but ``STALE_PATIENCE`` stale
+states in a row while the newest is still ahead of the node's clock mean that the newest came
+from no camera (a state of the future let through by a forged /clock): it is dropped
+(``references_dropped``) and the state taken, so that no message can freeze the learner, and
+with it the lockstep graph, which sends its step (and its /clock) again and again.
+
+The learner state is checkpointed every ``checkpoint_every`` steps (0:
 never within a trial) and at the end of every trial to ``checkpoint`` (when set), and
 ``resume:=true`` continues from that file. The checkpoint of a trial's end is the learner at
 the start of the next trial, with the books of the ended one; it is written before those books
@@ -57,7 +72,10 @@ import sys
 from cr_common.node import (float_param, GraphNode, int_param, LATCHED_HISTORY, ns_stamp, param,
                             ParameterError, run, stamp_ns, STEP_QUEUE)
 from cr_common.observation import Feature, VisualState
-from cr_common.robots import ROLES
+from cr_common.robots import ROLES, STEP_SECONDS
+from cr_common.validate import (EVENT_REASONS, FUTURE_TOLERANCE, RESULT_REASONS, STATE_REASONS,
+                                validate_frame, validate_stamp, validate_trial_event,
+                                validate_visual_state)
 from cr_interfaces.msg import Decision as DecisionMsg
 from cr_interfaces.msg import MatingResult, TrialBooks, TrialEvent
 from cr_interfaces.msg import VisualState as VisualStateMsg
@@ -65,6 +83,9 @@ from cr_learner import checkpoint
 from cr_learner.agent import Agent
 from cr_learner.config import LearnerConfig, LOSS_REWARD_MODES, POLICIES, SEARCHES
 from rclpy.clock import Clock, ClockType
+
+#: Stale states in a row after which the newest stamp taken is not believed (module doc).
+STALE_PATIENCE = 5
 
 #: LearnerConfig fields exposed as parameters: (name, description).
 _CONFIG_PARAMS = (
@@ -120,6 +141,9 @@ class LearnerNode(GraphNode):
                                    'the learner waits for its next trial')
         frame = param(self, 'camera_frame', '',
                       "expected header.frame_id of the states ('' = <namespace>/camera)")
+        self.future_tolerance = float_param(
+            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
+            's a state may be stamped ahead of the node clock (lockstep: less than one step)')
         self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
 
         last_books = None
@@ -137,8 +161,9 @@ class LearnerNode(GraphNode):
             self.agent.begin_trial()          # trial 0
 
         self.counters = {'steps': 0, 'matings': 0, 'retransmitted': 0, 'stale': 0,
-                         'books_repeated': 0, 'rejected_state': 0, 'rejected_frame': 0,
-                         'replaced': 0}
+                         'references_dropped': 0, 'books_repeated': 0, 'replaced': 0}
+        self.counters.update({f'rejected_{why}': 0 for why in
+                              (*STATE_REASONS, *EVENT_REASONS, *RESULT_REASONS)})
         self.trial = self.agent.n_trials - 1   # the trial this agent is in
         self.mated = False          # learned from a mating since its trial began
         self.pending_mating = None  # the attempt stamp of a success not yet learned from
@@ -149,6 +174,8 @@ class LearnerNode(GraphNode):
         self.at_trial_start = self.agent.get_state()   # to begin the trial again from
         self.first_stamp = None       # of the first state taken in the trial in progress
         self.last_books = last_books  # the books of the last ended trial (in checkpoints)
+        self.events_seen = 0          # trial events taken since this process started
+        self.stale_run = 0            # stale states in a row
 
         self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
         self.trial_pub = self.create_publisher(TrialBooks, 'learner/trial', LATCHED_HISTORY)
@@ -164,21 +191,38 @@ class LearnerNode(GraphNode):
         self.create_timer(books_repeat, self.repeat_books,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
+    def refused(self, msg, expected_frame=None, ahead: float = 0.0) -> bool:
+        """Count and drop an input whose frame or stamp is not credible (module doc)."""
+        why = None if expected_frame is None else validate_frame(msg.header, expected_frame)
+        why = why or validate_stamp(msg.header.stamp, self.clock_ns(),
+                                    self.future_tolerance + ahead)
+        if why is not None:
+            self.reject(why, f'{type(msg).__name__} of frame {msg.header.frame_id!r} stamped '
+                             f'{stamp_ns(msg.header.stamp)} ns')
+        return why is not None
+
     # -- control step ----------------------------------------------------------------------
     def on_state(self, msg: VisualStateMsg) -> None:
+        why = validate_visual_state(msg)
+        if why is not None:
+            self.reject(why, f'feature {msg.feature}, angle {msg.angle}, size {msg.size}, '
+                             f'bearing {msg.bearing}, area {msg.area}')
+            return
+        if self.refused(msg, self.camera_frame):
+            return
         t = stamp_ns(msg.header.stamp)
         if t == self.last_stamp and self.last_decision is not None:
             self.counters['retransmitted'] += 1
             self.decision_pub.publish(self.last_decision)
             return
         if t < self.last_stamp:
-            self.counters['stale'] += 1
-            return
-        if msg.header.frame_id != self.camera_frame:
-            self.counters['rejected_frame'] += 1
-            self.get_logger().warn(f'state from frame {msg.header.frame_id!r} rejected',
-                                   throttle_duration_sec=5.0)
-            return
+            self.stale_run += 1
+            now = self.clock_ns()
+            if self.stale_run < STALE_PATIENCE or now is None or self.last_stamp <= now:
+                self.counters['stale'] += 1
+                return
+            self.drop_reference(t)
+        self.stale_run = 0
         try:
             decision = self.agent.step(VisualState(Feature(msg.feature), msg.angle, msg.size,
                                                    msg.bearing, msg.area))
@@ -215,11 +259,27 @@ class LearnerNode(GraphNode):
                 self.agent.n_steps % self.checkpoint_every == 0:
             self.save_checkpoint()
 
+    def drop_reference(self, t: int) -> None:
+        """The newest stamp taken was no camera's (module doc): the state stamped ``t`` is
+        the reference from now on; the trial's beginning is not later than it.
+        """
+        self.counters['references_dropped'] += 1
+        self.get_logger().warn(f'{self.stale_run} stale states in a row: the reference '
+                               f'{self.last_stamp} ns came from no camera; {t} ns taken',
+                               throttle_duration_sec=5.0)
+        self.last_stamp = t - 1
+        self.last_decision = None
+        self.trial_began_after = min(self.trial_began_after, t - 1)
+        if self.first_stamp is not None and self.first_stamp > t:
+            self.first_stamp = t      # the first state of the trial that a camera made
+
     # -- trials ----------------------------------------------------------------------------
     def on_mating_result(self, msg: MatingResult) -> None:
         """A success is the +1 of the mating: learned once per trial, after the decision of
         the step of the attempt (the receiver's IR link may answer before that decision).
         """
+        if self.refused(msg, ahead=STEP_SECONDS):
+            return
         stamp = stamp_ns(msg.header.stamp)
         if not msg.success or self.mated or self.pending_mating is not None \
                 or stamp <= self.trial_began_after:
@@ -236,13 +296,21 @@ class LearnerNode(GraphNode):
 
     def on_trial_event(self, msg: TrialEvent) -> None:
         """The simulator's trial numbering is the one that counts: a learner that missed
-        trials (it was restarted from an older checkpoint) catches up.
+        trials (it was restarted from an older checkpoint) catches up, by one trial at most
+        once it has seen an event (module doc).
         """
+        why = validate_trial_event(msg, self.trial, catching_up=self.events_seen == 0)
+        if why is not None:
+            self.reject(why, f'trial event kind {msg.kind} of trial {msg.trial} in trial '
+                             f'{self.trial}')
+            return
+        if self.refused(msg, ahead=STEP_SECONDS):
+            return
+        self.events_seen += 1
         if msg.trial < self.trial:
-            if msg.kind == TrialEvent.END and msg.trial == self.books_msg.trial:
-                self.counters['books_repeated'] += 1
-                self.trial_pub.publish(self.books_msg)   # the books were lost: again
-            return            # an END sent again for a trial already finished
+            if msg.kind == TrialEvent.END:    # sent again: this learner has left that trial
+                self.answer_end(msg.trial)
+            return
         if msg.kind == TrialEvent.START:
             start = stamp_ns(msg.header.stamp)
             if msg.trial > self.trial:
@@ -299,6 +367,19 @@ class LearnerNode(GraphNode):
         if self.checkpoint_path:
             self.save_checkpoint()
         self.trial_pub.publish(self.books_msg)
+
+    def answer_end(self, trial: int) -> None:
+        """An END sent again for a trial this learner has left: its books of that trial
+        again (they were lost), or empty ones when it left that trial without books of it (it
+        was ahead).
+        """
+        self.counters['books_repeated'] += 1
+        if self.books_msg.trial == trial:
+            self.trial_pub.publish(self.books_msg)
+            return
+        msg = TrialBooks(trial=trial, next_trial=trial + 1)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.trial_pub.publish(msg)
 
     def repeat_books(self) -> None:
         """Wall-clock liveness only: the latest books again while the next trial has not

@@ -14,6 +14,16 @@ starts once every link of a step is up, ``trial_event_subscribers`` nodes listen
 ``recorder`` node is named, once it has subscribed to every topic of ``recorded_topics``.
 ``~/reset_trial`` (cr_interfaces/ResetTrial) aborts the running trial.
 
+Every input is checked (:mod:`cr_common.validate`) before it is used, and a refused one is
+counted on ``/diagnostics`` as ``rejected_<why>``: a wheel command that is not finite or
+beyond ``world.max_wheel_speed`` (``command``) or that carries another robot's camera frame
+(``frame``); an IR status with an unknown input or impossible frames (``status``); a status
+whose count of matings jumps or rises without a frame the channel relayed to that link
+credits no mating and is counted (``matings``: only a handshake the channel carried ends a
+trial in a mating), but still counts for its step's barrier; books that are
+not of the trial in progress or the next (``books``). A wheel command stamped further ahead
+of the clock than ``future_tolerance`` (realtime) is refused as ``future``.
+
 Supervision (a node of the graph died and is started again; cr_bringup.graph_run): ``~/hold``
 (std_srvs/SetBool) ``true`` stops the trial in progress at once (no further step); ``false``
 lets the graph go on, and a trial that was stopped is *placed again*: a second START of the
@@ -41,16 +51,21 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
   whatever their arrival order, and nothing depends on a wall-clock timeout, so the same seed
   gives the batch engine's trials (vision 'rendered'). A step still open after
   ``retransmit_after`` s of wall time (then 2x, 3x ... that, at most ``retransmit_max``) is
-  sent again: both images, and every IR frame the channel passed in the step (the nodes
-  answer a repeated input with their outputs for it; a frame emitted again is relayed again
-  when it passed, never drawn twice). Messages are recognised by their step's stamp, so a lost
-  one only costs time and a duplicate is ignored: retransmission affects liveness, never
-  results.
+  sent again: its ``/clock``, both images, and every IR frame the channel passed in the step
+  (the nodes answer a repeated input with their outputs for it; a frame emitted again is
+  relayed again when it passed, never drawn twice). Messages are recognised by their step's
+  stamp, so a lost one only costs time and a duplicate is ignored: retransmission affects
+  liveness, never results. The /clock goes with them because the nodes refuse an input
+  stamped ahead of their clock: one whose /clock was lost (or set back by a forged one) gets
+  it again. Frames a link says it sent that have not come after ``CLAIM_PATIENCE`` repeats
+  were never sent (a forged status): they are dropped and counted (``rejected_claims``), so
+  that no message can hold a step forever.
 * :class:`Realtime` (``realtime``): the graph's clock, which the simulator publishes at
   ``real_time_factor`` x the wall's pace. Each robot's camera fires on its own 200 ms timer
   (the receiver ``control.receiver_phase`` behind), as on the asynchronous hardware; the world
   moves continuously with the latest wheel command of each robot (it is advanced to the
-  present at every event); IR frames are relayed as they arrive.
+  present at every event, up to ``MAX_ADVANCE`` s at once: a longer jump of the clock moves
+  nothing and is counted as ``clock_jumps``); IR frames are relayed as they arrive.
 
     ros2 run cr_sim simulator --ros-args -p seed:=1 -p trials:=300
 """
@@ -62,15 +77,19 @@ import math
 import os
 import sys
 import time
+from typing import Optional
 
 from cr_common.faults import FAULTY_SUFFIX
 from cr_common.node import (float_param, GraphNode, int_param, LATCHED, ns_stamp, param,
                             ParameterError, run, stamp_ns, STEP_QUEUE)
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
+from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE, STATUS_REASONS,
+                                validate_books, validate_frame, validate_ir_status,
+                                validate_matings, validate_stamp, validate_wheels)
 from cr_interfaces.msg import IrFrame, IrStatus, TrialBooks, TrialEvent, WheelVelocities
 from cr_interfaces.srv import ResetTrial
 from cr_sim.config import Config, ENTRIES, load
-from cr_sim.simulator import Simulator
+from cr_sim.simulator import MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, REAL_TIME_FACTORS, Simulator
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
@@ -86,6 +105,14 @@ from std_srvs.srv import SetBool
 EVENT_QUEUE = 1000
 MODES = ('lockstep', 'realtime')
 ROBOTS = (SENDER, RECEIVER)
+#: Repeats of a step after which frames an IR link claims to have sent, and that never came,
+#: are dropped (the link re-sends its frames with every repeat).
+CLAIM_PATIENCE = 4
+#: s of sim time the realtime world is moved at once at most (a longer jump of the clock is
+#: not driven: World.step's own bound).
+MAX_ADVANCE = 60.0
+#: IR frames relayed to each robot that its link may cite as the one that gave a mating.
+RECENT_RELAYED = 64
 #: The sections of the configuration (cr_sim.config) the simulator is made of; each entry is
 #: a parameter of the same name (``world.arena_size``, ``ir.half_angle``, ...).
 WORLD_SECTIONS = ('world', 'camera', 'calibration', 'ir', 'placement', 'trial')
@@ -120,10 +147,10 @@ class SimulatorNode(GraphNode):
     def __init__(self):
         super().__init__('simulator')
         self.mode = param(self, 'mode', 'lockstep', 'how time advances', MODES)
-        seed = int_param(self, 'seed', 0, 0, 2**62, "the study's seed (draw addresses)")
-        experiment = int_param(self, 'experiment', 0, 0, 2**32 - 1,
+        seed = int_param(self, 'seed', 0, 0, MAX_SEED, "the study's seed (draw addresses)")
+        experiment = int_param(self, 'experiment', 0, 0, MAX_EXPERIMENT,
                                'the experiment of the study (draw addresses)')
-        trials = int_param(self, 'trials', 0, 0, 10**9,
+        trials = int_param(self, 'trials', 0, 0, MAX_TRIALS,
                            'trials to run, then exit 0 (0 = run until shut down)')
         robots = param(self, 'robots', list(NAMESPACES), 'namespaces: sender, receiver')
         if len(robots) != 2 or len(set(robots)) != 2:
@@ -151,6 +178,9 @@ class SimulatorNode(GraphNode):
         recorded = self.get_parameter_or('recorded_topics', None)
         self.recorded_topics = [t for t in (recorded.value if recorded is not None else None)
                                 or [] if t] if self.recorder else []
+        self.future_tolerance = float_param(
+            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
+            's a stamp may be ahead of the clock (realtime: wheel commands)')
         self.state_file = param(self, 'state_file', '',
                                 "where the simulator writes where it is ('' = nowhere)")
         resume = param(self, 'resume', False, 'go on from state_file when it exists')
@@ -163,7 +193,9 @@ class SimulatorNode(GraphNode):
         self.frame_ids = [f'{n.strip("/")}/camera' for n in self.ns]
         self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'steps_retransmitted': 0,
                          'ir_relayed': 0, 'ir_relayed_again': 0, 'ir_dropped': 0, 'stale': 0,
-                         'rejected_command': 0, 'replaced': 0}
+                         'clock_jumps': 0, 'rejected_claims': 0, 'replaced': 0}
+        self.counters.update({f'rejected_{why}': 0 for why in
+                              (*COMMAND_REASONS, *STATUS_REASONS, *BOOKS_REASONS)})
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.image_pubs = [self.create_publisher(Image, f'{n}/camera/image_raw', STEP_QUEUE)
                            for n in self.ns]
@@ -173,6 +205,10 @@ class SimulatorNode(GraphNode):
         self.event_pub = self.create_publisher(TrialEvent, '/trial_event', EVENT_QUEUE)
         self.books = [None, None]          # each learner's latest TrialBooks
         self.status = [None, None]         # each IR link's latest IrStatus
+        self.epochs = [None, None]         # each IR link's session ...
+        self.link_matings = [0, 0]         # ... its count of matings in it credited so far
+        self.link_seen = [0, 0]            # ... and the highest count it reported
+        self.recent_relayed = [deque(maxlen=RECENT_RELAYED) for _ in ROBOTS]
         for i, n in enumerate(self.ns):
             self.create_subscription(WheelVelocities, f'{n}/wheels/cmd',
                                      lambda m, i=i: self.on_command(i, m), STEP_QUEUE)
@@ -268,6 +304,7 @@ class SimulatorNode(GraphNode):
             if waited > self.retransmit_after * (1 + self.start_retransmits):
                 self.start_retransmits += 1
                 self.counters['retransmits'] += 1
+                self.timekeeper.resend_clock()   # a learner's clock set back by a forged one
                 self.event_pub.publish(self.start_event)
             self.maybe_run_placed()
         elif self.phase == 'between_trials':
@@ -275,6 +312,7 @@ class SimulatorNode(GraphNode):
             if waited > self.retransmit_after * (1 + self.end_retransmits):
                 self.end_retransmits += 1
                 self.counters['retransmits'] += 1
+                self.timekeeper.resend_clock()   # a learner's clock set back by a forged one
                 self.event_pub.publish(self.end_event)
             self.maybe_begin_next_trial()
 
@@ -290,6 +328,8 @@ class SimulatorNode(GraphNode):
         self.save_state('running', **self.sim.counters())
         self.start_event = TrialEvent(header=self.header(), kind=TrialEvent.START,
                                       trial=self.sim.trial)
+        if again:       # the graph's time moved on: the nodes get it before the START
+            self.timekeeper.resend_clock()
         self.event_pub.publish(self.start_event)
         if not again:
             self.phase = 'running'
@@ -317,7 +357,14 @@ class SimulatorNode(GraphNode):
         self.get_logger().warn(f'trial {self.sim.trial} placed again: {why}')
         self.sim.replace_trial()
         self.timekeeper.replace()
+        self.matings_seen_are_old()
         self.start_running(again=True)
+
+    def matings_seen_are_old(self) -> None:
+        """Before a trial is placed again: the matings its links reported so far are not
+        this trial's (none is credited again).
+        """
+        self.link_matings = list(self.link_seen)
 
     def resume(self) -> None:
         """Go on from the state a simulator before this one wrote (module doc)."""
@@ -325,6 +372,7 @@ class SimulatorNode(GraphNode):
         if state['phase'] == 'running':
             self.sim.restore(state['trial'], state['step'], state['frames'])
             self.timekeeper.replace()
+            self.matings_seen_are_old()
             self.counters['replaced'] += 1
             self.get_logger().warn(f'trial {self.sim.trial} placed again: the simulator was '
                                    'started again')
@@ -411,6 +459,13 @@ class SimulatorNode(GraphNode):
             self.begin_trial()
 
     def on_books(self, i: int, msg: TrialBooks) -> None:
+        # a simulator started again is at the trial it resumes, before it has restored it
+        trial = int(self.resumed['trial']) if self.resumed is not None else self.sim.trial
+        why = validate_books(msg, trial)
+        if why is not None:
+            self.reject(why, f'{self.ns[i]} books of trial {msg.trial}, next {msg.next_trial}, '
+                             f'in trial {trial}')
+            return
         if self.books[i] is None or msg.next_trial >= self.books[i].next_trial:
             self.books[i] = msg
         if self.phase == 'between_trials':
@@ -442,26 +497,67 @@ class SimulatorNode(GraphNode):
         self.pose_pubs[i].publish(pose_msg(self.sim.world.pose(i), stamp))
         return msg
 
-    def valid_command(self, msg: WheelVelocities):
-        """(right, left) of a wheel command, or None (counted) when it is not physical."""
-        v = (msg.right, msg.left)
-        if not all(math.isfinite(x) and abs(x) <= self.max_speed for x in v):
-            self.counters['rejected_command'] += 1
-            self.get_logger().warn(f'wheel command {v} rejected (limit {self.max_speed} m/s)',
-                                   throttle_duration_sec=5.0)
+    def valid_command(self, i: int, msg: WheelVelocities):
+        """(right, left) of robot i's wheel command, or None (counted) when it is not
+        physical or carries another robot's frame.
+        """
+        why = validate_wheels(msg, self.max_speed) or validate_frame(msg.header,
+                                                                     self.frame_ids[i])
+        if why is not None:
+            self.reject(why, f'{self.ns[i]} wheel command ({msg.right}, {msg.left}) of frame '
+                             f'{msg.header.frame_id!r} (limit {self.max_speed} m/s)')
             return None
-        return v
+        return (msg.right, msg.left)
 
     def relay(self, i: int, msg: IrFrame, passed: bool) -> None:
         if passed:
             self.counters['ir_relayed'] += 1
+            self.recent_relayed[1 - i].append((msg.from_id, msg.sequence, msg.kind))
             self.rx_pubs[1 - i].publish(msg)
         else:
             self.counters['ir_dropped'] += 1
 
     def on_ir_status(self, i: int, msg: IrStatus) -> None:
+        why = validate_ir_status(msg)
+        if why is not None:
+            self.reject(why, f'{self.ns[i]} IR status: input {msg.input}, {len(msg.tx_kinds)} '
+                             'frames sent')
+            return
+        mated, why = self.link_mated(i, msg)
+        if why is not None:        # no mating credited; the status still counts for its step
+            self.reject(why, f'{self.ns[i]} IR status: input {msg.input}, epoch {msg.epoch}, '
+                             f'{msg.matings} matings, {self.link_matings[i]} known')
         self.status[i] = msg
-        self.timekeeper.on_ir_status(i, msg)
+        self.timekeeper.on_ir_status(i, msg, mated)
+
+    def link_mated(self, i: int, msg: IrStatus) -> tuple[bool, Optional[str]]:
+        """Did the handshake this status reports end in a mating, and why not credibly: its
+        count of matings jumps (then taken as it is), or rises without a frame the channel
+        relayed to this link ('matings'). A count below the known one is an older status come
+        late (statuses of a step are sent again, and the transport may reorder them): no
+        mating, nothing wrong. A later session (the link restarted) counts from 0; a link seen
+        for the first time (this simulator was started again) or an earlier session has its
+        count taken as it is.
+        """
+        known = self.epochs[i]
+        if msg.epoch != known:
+            self.epochs[i] = msg.epoch
+            if known is None or msg.epoch < known:
+                self.link_matings[i] = self.link_seen[i] = msg.matings
+                return False, None
+            self.link_matings[i] = self.link_seen[i] = 0
+        self.link_seen[i] = max(self.link_seen[i], msg.matings)
+        if msg.matings <= self.link_matings[i]:
+            return False, None
+        why = validate_matings(msg.epoch, msg.matings, self.epochs[i], self.link_matings[i])
+        if why is not None:
+            self.link_matings[i] = msg.matings
+            return False, why
+        if msg.input != IrStatus.FRAME or (msg.rx_from, msg.rx_sequence, msg.rx_kind) \
+                not in self.recent_relayed[i]:
+            return False, 'matings'
+        self.link_matings[i] = msg.matings
+        return True, None
 
     def start_trial(self) -> None:
         self.timekeeper.start_trial()
@@ -479,7 +575,7 @@ class SimulatorNode(GraphNode):
         return Header(stamp=self.timekeeper.stamp())
 
     def diagnostic_values(self) -> dict:
-        return {**self.counters, **self.timekeeper.diagnostics()}
+        return {**self.counters, 'phase': self.phase, **self.timekeeper.diagnostics()}
 
     def on_shutdown(self) -> None:
         """Before the process ends, wait (bounded) until every subscriber acknowledged the
@@ -500,8 +596,6 @@ class Lockstep:
         self.sent_wall = 0.0
         self.retransmits = 0
         self.views = [None, None]
-        self.matings_before = 0    # the receiver's matings before this step
-        self.epochs = [None, None]
         self.clear()
         node.create_timer(0.05, self.on_retransmit_tick, clock=node.wall)
 
@@ -514,7 +608,7 @@ class Lockstep:
         self.sent = [set(), set()]         # frames its IR link says it sent (seq, kind)
         self.relayed = [set(), set()]      # frames relayed to it (from, seq, kind)
         self.handled = [set(), set()]      # frames its IR link says it handled
-        self.matings = self.matings_before
+        self.mated = False                 # the receiver's link verified the link
 
     def stamp(self):
         return ns_stamp(self.step_ns)
@@ -526,18 +620,25 @@ class Lockstep:
         self.step_ns = int(ns)
 
     def replace(self) -> None:
-        """Before a trial is placed again: a new stamp for its first step, and the receiver's
-        matings so far are not this trial's.
+        """Before a trial is placed again: a new stamp for its first step (the receiver's
+        matings so far are not this trial's: SimulatorNode.matings_seen_are_old).
         """
         self.open = False
         self.step_ns += STEP_NS
-        self.matings_before = self.matings
 
     def start_trial(self) -> None:
         self.start_step()
 
     def stop_trial(self) -> None:
         self.open = False
+
+    def resend_clock(self) -> None:
+        """/clock again (with a START or an END sent again, and before the START of a trial
+        placed again): a node whose clock is behind (a forged /clock set it back, or the
+        graph's time moved on when the simulator was started again) would otherwise refuse
+        the event as one from the future.
+        """
+        self.clock_pub.publish(ClockMsg(clock=self.stamp()))
 
     def start_step(self) -> None:
         stamp = self.stamp()
@@ -560,13 +661,29 @@ class Lockstep:
             node.counters['steps_retransmitted'] += 1
         self.retransmits += 1
         node.counters['retransmits'] += 1
-        # the same images again, and the frames that passed (/clock is published once per
-        # step: a node whose clock lags behind the step loses nothing, module doc)
+        # the step's clock (module doc), the same images again, and the frames that passed
+        self.clock_pub.publish(ClockMsg(clock=self.stamp()))
         for i in ROBOTS:
             node.image_pubs[i].publish(self.views[i])
         for i in ROBOTS:
             for msg in self.passed[i].values():
                 node.rx_pubs[1 - i].publish(msg)
+        if self.retransmits >= CLAIM_PATIENCE:
+            self.drop_unmatched_claims()
+
+    def drop_unmatched_claims(self) -> None:
+        """Frames a link said it sent that have not come through so many repeats (in which
+        the link sends them again) were never sent: a forged status. Dropped and counted.
+        """
+        for i in ROBOTS:
+            missing = self.sent[i] - self.seen[i]
+            if missing:
+                self.node.counters['rejected_claims'] += len(missing)
+                self.node.get_logger().warn(
+                    f'{self.node.ns[i]}: frames {sorted(missing)} claimed, never sent: dropped',
+                    throttle_duration_sec=5.0)
+                self.sent[i] -= missing
+        self.maybe_advance()
 
     def of_this_step(self, msg) -> bool:
         if self.open and stamp_ns(msg.header.stamp) == self.step_ns:
@@ -575,10 +692,12 @@ class Lockstep:
         return False
 
     def on_command(self, i: int, msg: WheelVelocities) -> None:
-        if msg.watchdog or not self.of_this_step(msg):
+        if msg.watchdog:
             return         # lockstep waits for the step's own command
-        v = self.node.valid_command(msg)
-        if v is not None and self.commands[i] is None:
+        v = self.node.valid_command(i, msg)
+        if v is None or not self.of_this_step(msg):
+            return
+        if self.commands[i] is None:
             self.commands[i] = v
             self.maybe_advance()
 
@@ -600,18 +719,11 @@ class Lockstep:
         self.node.relay(i, msg, passed)
         self.maybe_advance()
 
-    def on_ir_status(self, i: int, msg: IrStatus) -> None:
-        if msg.epoch != self.epochs[i]:
-            # a restarted IR link counts from 0; one seen for the first time (this simulator
-            # was started again) has counted matings before
-            first = self.epochs[i] is None
-            self.epochs[i] = msg.epoch
-            if i == RECEIVER:
-                self.matings_before = self.matings = msg.matings if first else 0
-        if i == RECEIVER:
-            self.matings = max(self.matings, msg.matings)
+    def on_ir_status(self, i: int, msg: IrStatus, mated: bool) -> None:
         if not self.of_this_step(msg):
             return
+        if i == RECEIVER and mated:
+            self.mated = True
         if msg.input == IrStatus.DECISION:
             self.decided[i] = True
         elif msg.input == IrStatus.FRAME:
@@ -633,10 +745,8 @@ class Lockstep:
         self.open = False
         node = self.node
         node.counters['steps'] += 1
-        mated = self.matings > self.matings_before          # the receiver verified the link
-        self.matings_before = self.matings
         self.step_ns += STEP_NS
-        if mated:
+        if self.mated:
             node.end_trial(truncated=False)
             return
         node.sim.drive(self.commands, STEP_SECONDS)
@@ -646,7 +756,18 @@ class Lockstep:
             self.start_step()
 
     def diagnostics(self) -> dict:
-        return {}
+        """What the open step waits for (all 0 when nothing holds it): robots whose wheel
+        command or IR link's handling of the decision is missing, frames a link claimed that
+        have not come, frames relayed to a link that it has not reported.
+        """
+        if not self.open:
+            return {'step_open': 0}
+        return {'step_open': 1, 'step_retransmits': self.retransmits,
+                'waiting_commands': sum(c is None for c in self.commands),
+                'waiting_decisions': sum(not d for d in self.decided),
+                'waiting_claimed_frames': sum(len(self.sent[i] - self.seen[i]) for i in ROBOTS),
+                'waiting_relayed_frames': sum(len(self.relayed[i] - self.handled[i])
+                                              for i in ROBOTS)}
 
 
 class Realtime:
@@ -660,7 +781,7 @@ class Realtime:
 
     def __init__(self, node: SimulatorNode):
         self.node = node
-        self.factor = float_param(node, 'real_time_factor', 1.0, 0.1, 50.0,
+        self.factor = float_param(node, 'real_time_factor', 1.0, *REAL_TIME_FACTORS,
                                   "realtime: sim seconds per wall second of the graph's clock")
         self.clock_step = float_param(node, 'clock_step', 0.005, 0.001, 0.05,
                                       'realtime: s of sim time between two /clock messages')
@@ -672,7 +793,6 @@ class Realtime:
         self.cameras = [None, None]
         self.last_ns = None
         self.trial_start_ns = 0
-        self.receiver_matings = None
 
     def now_ns(self) -> int:
         """The graph's time: the simulator makes it, so it reads it from the wall and the
@@ -699,7 +819,11 @@ class Realtime:
         """Move the world from the last event to now with the commands in force."""
         now = self.now_ns()
         if self.last_ns is not None and now > self.last_ns and self.node.phase == 'running':
-            self.node.sim.drive(self.latest, (now - self.last_ns) / 1e9)
+            dt = (now - self.last_ns) / 1e9
+            if dt <= MAX_ADVANCE:
+                self.node.sim.drive(self.latest, dt)
+            else:                  # not a time the world can have moved through
+                self.node.counters['clock_jumps'] += 1
         self.last_ns = now
 
     def start_trial(self) -> None:
@@ -718,6 +842,9 @@ class Realtime:
                 self.view(RECEIVER)
         node.create_oneshot(node.camera_phase, first_receiver_frame)
         self.view(SENDER)
+
+    def resend_clock(self) -> None:
+        """Nothing: the realtime /clock never stops."""
 
     def stop_trial(self) -> None:
         for k, timer in enumerate(self.cameras):
@@ -743,11 +870,17 @@ class Realtime:
         if msg.watchdog:
             v = (0.0, 0.0)         # the robot's brain is silent: its wheels stop
         else:
-            v = self.node.valid_command(msg)
+            node = self.node
+            v = node.valid_command(i, msg)
             if v is None:
                 return
+            why = validate_stamp(msg.header.stamp, self.now_ns(), node.future_tolerance)
+            if why is not None:
+                node.reject(why, f'{node.ns[i]} wheel command stamped '
+                                 f'{stamp_ns(msg.header.stamp)} ns, clock {self.now_ns()} ns')
+                return
             stamp = stamp_ns(msg.header.stamp)
-            if self.node.phase == 'running' and stamp >= self.trial_start_ns:
+            if node.phase == 'running' and stamp >= self.trial_start_ns:
                 # a control period of this trial, not a pause between two
                 self.timing[i].command(self.now_ns(), stamp)
         self.advance()
@@ -759,14 +892,9 @@ class Realtime:
         self.advance()
         self.node.relay(i, msg, self.node.sim.passes(i))
 
-    def on_ir_status(self, i: int, msg: IrStatus) -> None:
-        if i != RECEIVER:
-            return
-        if self.receiver_matings is not None and msg.matings > self.receiver_matings \
-                and self.node.phase == 'running':
-            self.receiver_matings = msg.matings
+    def on_ir_status(self, i: int, msg: IrStatus, mated: bool) -> None:
+        if i == RECEIVER and mated and self.node.phase == 'running':
             self.node.end_trial(truncated=False)
-        self.receiver_matings = msg.matings
 
     def diagnostics(self) -> dict:
         values = {}

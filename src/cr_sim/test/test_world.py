@@ -1,7 +1,7 @@
 """World physics: kinematics against hand numbers, collisions, placement, validation."""
 import math
 
-from cr_sim.world import World, WorldConfig
+from cr_sim.world import drive, MAX_SUBSTEPS, World, WorldConfig
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -20,7 +20,7 @@ def test_straight_150mm_s_moves_30mm():
     w = far_world((1.0, 0.5, 0.0))
     res = w.step(((0.15, 0.15), STILL))
     assert w.poses[0] == pytest.approx([1.03, 0.5, 0.0], abs=1e-12)
-    assert not res.touched
+    assert not res.any
 
 
 def test_straight_along_heading():
@@ -202,6 +202,39 @@ def test_bad_poses_and_commands_raise():
         w.step((('a', 0.0), STILL))
     with pytest.raises(ValueError, match='within'):
         w.step(((1e9, 0.0), STILL))      # a runaway command is refused, never simulated
+
+
+@pytest.mark.parametrize('v', [1e9, -1e12, math.inf, -math.inf, math.nan, 1e308])
+def test_the_kernel_does_bounded_work_whatever_the_command(v):
+    """The compiled drive() (the batch engine's, not guarded by World.step) clips a runaway
+    speed to max_wheel_speed and stops a wheel given NaN: it used to split the step into
+    ceil(|v| dt / 5 cm) sub-steps (4e9 for 1e9 m/s: a hang).
+    """
+    w = far_world((1.0, 1.0, 0.0))
+    commands = np.array([[v, v], [0.0, 0.0]])
+    drive(w.array, commands, 0.2, w.params)
+    top = w.config.max_wheel_speed
+    clipped = 0.0 if math.isnan(v) else math.copysign(top, v)
+    assert w.poses[0] == pytest.approx([1.0 + clipped * 0.2, 1.0, 0.0], abs=1e-12)
+    _check_invariant(w)
+
+
+@pytest.mark.parametrize('dt', [math.nan, math.inf, -1.0])
+def test_the_kernel_moves_nothing_for_an_interval_that_is_not_one(dt):
+    w = far_world((1.0, 1.0, 0.0))
+    before = w.poses
+    assert drive(w.array, np.full((2, 2), 0.1), dt, w.params) == 0
+    np.testing.assert_array_equal(w.poses, before)
+
+
+def test_the_kernel_caps_its_substeps():
+    """A huge interval (1e6 s in 1 mm sub-steps would be 1e9 of them) is at most MAX_SUBSTEPS
+    sub-steps, and the invariant holds.
+    """
+    w = World(WorldConfig(max_substep_distance=1e-3), poses=((0.5, 0.5, 0.0), (2.0, 2.0, 0.0)))
+    assert 1.0 * 1e6 / 1e-3 > 1000 * MAX_SUBSTEPS
+    drive(w.array, np.array([[1.0, 0.9], [1.0, 1.0]]), 1e6, w.params)
+    _check_invariant(w)
 
 
 def test_poses_is_a_copy_and_settable():

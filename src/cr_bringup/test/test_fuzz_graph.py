@@ -1,0 +1,174 @@
+"""Fuzz test of the whole node graph: generated messages of every subscribed type
+(cr_bringup.fuzz, hypothesis) published into a running lockstep graph of real processes.
+
+No single message may stall or poison the graph: after the injection the graph keeps
+stepping (trials keep ending), no node has died and every node stops cleanly, the learners'
+weights stay finite, and every message that a node must refuse is counted on /diagnostics.
+The injected input may change the trials (lockstep determinism holds for the graph's own
+input only), never stop them. The longer campaign is ``scripts/fuzz_graph.py``.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from builtin_interfaces.msg import Time
+from cr_bringup import fuzz
+from cr_bringup.graph import graph_nodes, ROBOTS
+from cr_bringup.graph_run import GraphRun
+from cr_common.node import ns_stamp
+from cr_interfaces.msg import Decision, VisualState, WheelVelocities
+from cr_learner import checkpoint
+from cr_learner.config import LearnerConfig
+from cr_sim.config import load
+from cr_sim.trial import run_trials
+from hypothesis import given, HealthCheck, Phase, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+#: Batches of generated messages (hypothesis examples), each published at once.
+BATCHES = 40
+
+
+def trials_ended(run: GraphRun) -> int:
+    """Trials the simulator says it has ended (a forged END on /trial_event fools the
+    observer's own count, not the simulator's).
+    """
+    return int(run.counter('/simulator', 'trials'))
+
+
+def test_generated_input_never_stalls_or_poisons_the_graph(tmp_path):
+    run = GraphRun(graph_nodes(seed=2, trials=0, use_macros=True, run_dir=tmp_path,
+                               observers=1), tmp_path)
+    injector = fuzz.Injector(run.node)
+    try:
+        run.spin_until(lambda: trials_ended(run) >= 1, 600, 'the first trial')
+        run.spin_until(injector.matched, 120, 'the subscribers of every input')
+
+        @settings(max_examples=BATCHES, deadline=None, database=None, derandomize=True,
+                  phases=(Phase.explicit, Phase.generate),
+                  suppress_health_check=list(HealthCheck))
+        @given(st.lists(fuzz.message_specs(), min_size=1, max_size=8))
+        def inject(batch):
+            injector.trial = trials_ended(run)
+            for topic, spec in batch:
+                injector.publish(topic, spec)
+            for _ in range(4):
+                run.executor.spin_once(timeout_sec=0.01)
+            assert not run.failed(), run.failed()
+
+        inject()
+        sent = sum(injector.sent.values())
+        reached = sum(1 for n in injector.sent.values() if n)
+        assert sent >= BATCHES and reached >= len(fuzz.TARGETS) // 2, injector.sent
+        # the graph keeps stepping: two more trials end, every node alive
+        ended = trials_ended(run)
+        run.spin_until(lambda: trials_ended(run) >= ended + 2, 600, 'two more trials')
+        # every message a node must refuse is counted on /diagnostics
+        required = injector.required()
+
+        def counted():
+            return all(fuzz.rejected_total(run.diagnostics.get(node, {})) >= n
+                       for node, n in required.items())
+        run.spin_until(counted, 120, f'the rejections {required} on /diagnostics')
+    finally:
+        codes = run.close(check=False)
+    assert all(code == 0 for code in codes.values()), codes
+    for ns, _, _ in ROBOTS:
+        agent = checkpoint.load(tmp_path / f'{ns.strip("/")}_learner.npz')
+        assert np.isfinite(agent.theta).all() and np.isfinite(agent.traces).all()
+        assert all(math.isfinite(v) for v in agent.books().values() if isinstance(v, float))
+
+
+def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp_path):
+    """Issue 12's single messages, each once, in the middle of a lockstep run: a wheel command
+    of 1e9 m/s (it hung the simulator), a state stamped 1e6 s ahead (it froze the learner), an
+    attempt with NaN and 1e308 in its fields (accepted, uncounted), a /clock of -1 s (it ended
+    every node on sim time). Each is counted where it arrives, the run ends all its trials,
+    and they are the batch engine's trials: nothing of them was used.
+    """
+    seed, trials = 3, 4
+    run = GraphRun(graph_nodes(seed=seed, trials=trials, use_macros=True, run_dir=tmp_path,
+                               observers=1), tmp_path)
+    injector = fuzz.Injector(run.node)
+    pub = injector.publishers
+    try:
+        run.spin_until(lambda: len(run.ends) >= 1 and injector.now_ns > 0, 600,
+                       'the first trial')
+        run.spin_until(injector.matched, 120, 'the subscribers of every input')
+        now = injector.now_ns
+        frame = 'cr1/camera'
+        pub['/cr1/wheels/cmd'].publish(WheelVelocities(
+            header=Header(stamp=ns_stamp(now), frame_id=frame), right=1e9, left=1e9))
+        pub['/cr1/vision/state'].publish(VisualState(
+            header=Header(stamp=ns_stamp(now + 10**6 * fuzz.SEC), frame_id=frame),
+            feature=VisualState.FACE, angle=0.5, size=0.5, bearing=0.0, area=100.0))
+        pub['/cr1/learner/decision'].publish(Decision(
+            header=Header(stamp=ns_stamp(now), frame_id=frame), action=0,
+            option=Decision.NO_OPTION, attempt=True, learning=True, beta=math.nan,
+            q_values=[1e308] * 12, td_error=math.nan, reward=1e308))
+        expected = {('/simulator', 'rejected_command'), ('/cr1/learner', 'rejected_future'),
+                    ('/cr1/wheels', 'rejected_decision'), ('/cr1/ir_link', 'rejected_decision')}
+        robot_nodes = [f'{ns}/{n}' for ns, _, _ in ROBOTS for n in fuzz.ROBOT_NODES]
+
+        def clock_refused():        # /clock is best effort: sent until every node has one
+            pub['/clock'].publish(Clock(clock=Time(sec=-1, nanosec=0)))
+            return all(run.counter(n, 'rejected_clock') >= 1 for n in robot_nodes)
+        run.spin_until(clock_refused, 120, 'a /clock of -1 s refused by every robot node')
+        run.spin_until(lambda: all(run.counter(n, k) >= 1 for n, k in expected), 120,
+                       f'the refusals {sorted(expected)}')
+        assert not run.failed(), run.failed()
+        run.wait_finished(timeout=900)
+        assert sorted(run.ends) == list(range(trials))
+        learners = tuple(LearnerConfig(role=role, use_macros=True)
+                         for role in ('sender', 'receiver'))
+        batch = run_trials(load().task('rendered'), learners, seed, [0], trials)[0]
+        assert run.record_array()[0].tobytes() == batch.tobytes()
+    finally:
+        codes = run.close(check=False)
+    assert all(code == 0 for code in codes.values()), codes
+    for ns, _, _ in ROBOTS:
+        agent = checkpoint.load(tmp_path / f'{ns.strip("/")}_learner.npz')
+        assert np.isfinite(agent.theta).all()
+
+
+def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_path):
+    """Found by the fuzz campaign: a /clock 10 s ahead, then a state stamped with it, made the
+    learner take that state as its newest, so every real state was stale and the lockstep
+    graph stalled for good. Sent until it happens; the learner drops the reference after a
+    few stale states (references_dropped) and the run ends all its trials.
+    """
+    trials = 3
+    run = GraphRun(graph_nodes(seed=4, trials=trials, use_macros=True, run_dir=tmp_path,
+                               observers=1), tmp_path)
+    injector = fuzz.Injector(run.node)
+    pub = injector.publishers
+    try:
+        run.spin_until(lambda: run.counter('/cr1/learner', 'steps') > 0
+                       and injector.now_ns > 0, 600, 'the first steps')
+        run.spin_until(injector.matched, 120, 'the subscribers of every input')
+        next_send = [0.0]
+
+        def poisoned_and_healed():
+            if run.counter('/cr1/learner', 'references_dropped') >= 1:
+                return True
+            if time.monotonic() >= next_send[0]:   # one pair at a time: one message each
+                ahead = ns_stamp(injector.now_ns + 10 * fuzz.SEC)
+                pub['/clock'].publish(Clock(clock=ahead))
+                pub['/cr1/vision/state'].publish(VisualState(
+                    header=Header(stamp=ahead, frame_id='cr1/camera'),
+                    feature=VisualState.NONE, angle=math.nan, size=math.nan,
+                    bearing=math.nan, area=math.nan))
+                next_send[0] = time.monotonic() + 10.0
+            return False
+        run.spin_until(poisoned_and_healed, 600, 'a forged reference dropped')
+        run.wait_finished(timeout=900)
+        assert sorted(run.ends) == list(range(trials))
+    finally:
+        codes = run.close(check=False)
+    assert all(code == 0 for code in codes.values()), codes
