@@ -20,7 +20,7 @@ def test_straight_150mm_s_moves_30mm():
     w = far_world((1.0, 0.5, 0.0))
     res = w.step(((0.15, 0.15), STILL))
     assert w.poses[0] == pytest.approx([1.03, 0.5, 0.0], abs=1e-12)
-    assert not res.any
+    assert not res.touched
 
 
 def test_straight_along_heading():
