@@ -42,6 +42,13 @@ def trials_ended(run: GraphRun) -> int:
     return int(run.counter('/simulator', 'trials'))
 
 
+
+def assert_clean_exits(run, codes) -> None:
+    """Every process exited 0; else which did not, and the end of each one's log."""
+    bad = {name: code for name, code in codes.items() if code != 0}
+    assert not bad, (bad, {name: run.group.last_run_log(name)[-2000:] for name in bad})
+
+
 def test_generated_input_never_stalls_or_poisons_the_graph(tmp_path):
     run = GraphRun(graph_nodes(seed=2, trials=0, use_macros=True, run_dir=tmp_path,
                                observers=1), tmp_path)
@@ -78,7 +85,7 @@ def test_generated_input_never_stalls_or_poisons_the_graph(tmp_path):
         run.spin_until(counted, 120, f'the rejections {required} on /diagnostics')
     finally:
         codes = run.close(check=False)
-    assert all(code == 0 for code in codes.values()), codes
+    assert_clean_exits(run, codes)
     for ns, _, _ in ROBOTS:
         agent = checkpoint.load(tmp_path / f'{ns.strip("/")}_learner.npz')
         assert np.isfinite(agent.theta).all() and np.isfinite(agent.traces).all()
@@ -130,7 +137,7 @@ def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp
         assert run.record_array()[0].tobytes() == batch.tobytes()
     finally:
         codes = run.close(check=False)
-    assert all(code == 0 for code in codes.values()), codes
+    assert_clean_exits(run, codes)
     for ns, _, _ in ROBOTS:
         agent = checkpoint.load(tmp_path / f'{ns.strip("/")}_learner.npz')
         assert np.isfinite(agent.theta).all()
@@ -169,4 +176,4 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
         assert sorted(run.ends) == list(range(trials))
     finally:
         codes = run.close(check=False)
-    assert all(code == 0 for code in codes.values()), codes
+    assert_clean_exits(run, codes)

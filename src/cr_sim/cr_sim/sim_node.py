@@ -11,7 +11,9 @@ on ``/trial_event`` (START / END); a trial ends in a mating when the receiver's 
 one (``<ns>/ir/status``); after each END it waits until both learners have published their
 books of the trial (``<ns>/learner/trial``), then places the robots again. The first trial
 starts once every link of a step is up, ``trial_event_subscribers`` nodes listen and, when a
-``recorder`` node is named, once it has subscribed to every topic of ``recorded_topics``.
+``recorder`` node is named, once it has subscribed to every topic of ``recorded_topics`` and
+that has held for ``RECORDER_SETTLE`` (the simulator sees the recorder's subscriptions; each
+publisher of the graph must also have matched them, or its first messages miss the bag).
 ``~/reset_trial`` (cr_interfaces/ResetTrial) aborts the running trial.
 
 Every input is checked (:mod:`cr_common.validate`) before it is used, and a refused one is
@@ -117,6 +119,11 @@ CLAIM_PATIENCE = 4
 MAX_ADVANCE = 60.0
 #: IR frames relayed to each robot that its link may cite as the one that gave a mating.
 RECENT_RELAYED = 64
+#: s of wall time the graph must have stayed ready, with the recorder subscribed, before the
+#: first trial: endpoint discovery is told to each participant on its own, and the simulator's
+#: view of the recorder's subscriptions can be ahead of a publisher's (a vision node whose
+#: first blobs went out before it had matched the recorder: a step missing in the bag).
+RECORDER_SETTLE = 0.5
 #: The sections of the configuration (cr_sim.config) the simulator is made of; each entry is
 #: a parameter of the same name (``world.arena_size``, ``ir.half_angle``, ...).
 WORLD_SECTIONS = ('world', 'camera', 'calibration', 'ir', 'placement', 'trial')
@@ -232,6 +239,7 @@ class SimulatorNode(GraphNode):
         self.exit_code = 0
         self.ended_trial = -1
         self.started_wall = time.monotonic()
+        self.ready_since: Optional[float] = None
         self.create_timer(0.05, self.on_tick, clock=self.wall)
         #: how time advances: Lockstep or Realtime (module doc)
         self.timekeeper = (Lockstep if self.mode == 'lockstep' else Realtime)(self)
@@ -266,6 +274,18 @@ class SimulatorNode(GraphNode):
             return False
         return all(b is not None for b in self.books)
 
+    def graph_settled(self) -> bool:
+        """Ready (graph_ready), and when recording, so for RECORDER_SETTLE without a break."""
+        if not self.graph_ready():
+            self.ready_since = None
+            return False
+        if not self.recorded_topics:
+            return True
+        now = time.monotonic()
+        if self.ready_since is None:
+            self.ready_since = now
+        return now - self.ready_since >= RECORDER_SETTLE
+
     def subscribers(self, topic: str) -> int:
         """Subscribers of ``topic``: when a fault proxy relays it, those of its relayed topic
         (the proxy and any reader of the original, e.g. the recorder, count once)."""
@@ -288,8 +308,10 @@ class SimulatorNode(GraphNode):
         or the END was lost)."""
         if self.held:
             return
+        if self.phase not in ('starting', 'interrupted'):
+            self.ready_since = None
         if self.phase == 'starting':
-            if self.graph_ready():
+            if self.graph_settled():
                 self.get_logger().info(
                     f'graph ready after {time.monotonic() - self.started_wall:.1f} s; '
                     f'{self.mode} mode, {self.sim.trials or "unlimited"} trials')
@@ -298,7 +320,7 @@ class SimulatorNode(GraphNode):
                 else:
                     self.begin_trial()
         elif self.phase == 'interrupted':
-            if self.graph_ready():
+            if self.graph_settled():
                 self.replace_trial('the graph went on after a hold')
         elif self.phase == 'placing':
             waited = time.monotonic() - self.start_sent_wall
