@@ -42,7 +42,6 @@ def trials_ended(run: GraphRun) -> int:
     return int(run.counter('/simulator', 'trials'))
 
 
-
 def assert_clean_exits(run, codes) -> None:
     """Every process exited 0; else which did not, and the end of each one's log."""
     bad = {name: code for name, code in codes.items() if code != 0}
