@@ -23,7 +23,6 @@
   <!-- mcap and mcap-ros2-support come from PyPI (requirements/python.txt); rosdep has no key -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_index_python</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>cr_interfaces</test_depend>
   <test_depend>rcl_interfaces</test_depend>

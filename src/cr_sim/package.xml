@@ -28,7 +28,6 @@
   <!-- pettingzoo and gymnasium come from PyPI (requirements/python.txt); rosdep has no key -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_index_python</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

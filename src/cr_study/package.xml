@@ -20,7 +20,6 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_index_python</test_depend>
   <test_depend>ament_pep257</test_depend>
 
   <export>

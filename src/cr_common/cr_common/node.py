@@ -31,8 +31,8 @@ import threading
 from typing import Callable, Optional
 
 from builtin_interfaces.msg import Time
+from cr_common.validate import FUTURE_TOLERANCE, validate_clock
 from cr_common.validate import stamp_ns  # noqa: F401 -- the nodes' one way to read a stamp
-from cr_common.validate import validate_clock
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
@@ -174,6 +174,19 @@ class GraphNode(Node):
                 'use_sim_time').value:
             return None
         return self.get_clock().now().nanoseconds
+
+    def declare_camera_frame(self, inputs: str) -> str:
+        """Parameter ``camera_frame``: the header.frame_id that ``inputs`` must carry, '' for
+        this robot's camera (``<namespace>/camera``); a frame from another robot is refused.
+        """
+        frame = param(self, 'camera_frame', '',
+                      f"expected header.frame_id of the {inputs} ('' = <namespace>/camera)")
+        return frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
+
+    def declare_future_tolerance(self, what: str) -> float:
+        """Parameter ``future_tolerance``: s that ``what`` may be stamped ahead of the clock."""
+        return float_param(self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
+                           f's {what} may be stamped ahead of the node clock')
 
     def create_oneshot(self, delay: float, callback, clock=None) -> None:
         """Call ``callback`` once, ``delay`` s from now (on ``clock``, default the node's)."""

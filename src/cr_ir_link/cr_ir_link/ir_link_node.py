@@ -52,8 +52,8 @@ import time
 
 from cr_common.node import (float_param, GraphNode, int_param, ns_stamp, param, ParameterError,
                             run, stamp_ns, STEP_QUEUE)
-from cr_common.validate import (DECISION_REASONS, FUTURE_TOLERANCE, validate_decision,
-                                validate_frame, validate_stamp)
+from cr_common.validate import (DECISION_REASONS, validate_decision, validate_frame,
+                                validate_stamp)
 from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
 from cr_ir_link import protocol
 
@@ -109,12 +109,8 @@ class IrLinkNode(GraphNode):
         auth_key = param(self, 'auth_key', '', "the experiment's key of the IR frames' MAC, hex "
                          f"(at least {2 * protocol.MIN_KEY_BYTES} digits); '' = no "
                          'authentication')
-        frame = param(self, 'camera_frame', '',
-                      "expected header.frame_id of the decisions ('' = <namespace>/camera)")
-        self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
-        self.future_tolerance = float_param(
-            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
-            's a decision may be stamped ahead of the node clock')
+        self.camera_frame = self.declare_camera_frame('decisions')
+        self.future_tolerance = self.declare_future_tolerance('a decision')
         self.counters = {f'rejected_{why}': 0 for why in DECISION_REASONS}
         try:
             # this process's session: a new, later epoch at each start

@@ -73,7 +73,7 @@ from cr_common.node import (float_param, GraphNode, int_param, LATCHED_HISTORY, 
                             ParameterError, run, stamp_ns, STEP_QUEUE)
 from cr_common.observation import Feature, VisualState
 from cr_common.robots import ROLES, STEP_SECONDS
-from cr_common.validate import (EVENT_REASONS, FUTURE_TOLERANCE, RESULT_REASONS, STATE_REASONS,
+from cr_common.validate import (EVENT_REASONS, RESULT_REASONS, STATE_REASONS,
                                 validate_frame, validate_stamp, validate_trial_event,
                                 validate_visual_state)
 from cr_interfaces.msg import Decision as DecisionMsg
@@ -139,12 +139,9 @@ class LearnerNode(GraphNode):
         books_repeat = float_param(self, 'books_repeat', 1.0, 0.01, 60.0,
                                    's of wall time between repeats of the latest books while '
                                    'the learner waits for its next trial')
-        frame = param(self, 'camera_frame', '',
-                      "expected header.frame_id of the states ('' = <namespace>/camera)")
-        self.future_tolerance = float_param(
-            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
-            's a state may be stamped ahead of the node clock (lockstep: less than one step)')
-        self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
+        self.camera_frame = self.declare_camera_frame('states')
+        self.future_tolerance = self.declare_future_tolerance(
+            'a state (lockstep: less than one step)')
 
         last_books = None
         if resume and self.checkpoint_path and os.path.exists(self.checkpoint_path):

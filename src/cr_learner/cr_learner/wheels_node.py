@@ -20,9 +20,9 @@ malformed (``stamp``) or more than ``future_tolerance`` ahead of the node's cloc
 """
 import sys
 
-from cr_common.node import float_param, GraphNode, param, run, STEP_QUEUE
-from cr_common.validate import (DECISION_REASONS, FUTURE_TOLERANCE, validate_decision,
-                                validate_frame, validate_stamp)
+from cr_common.node import float_param, GraphNode, run, STEP_QUEUE
+from cr_common.validate import (DECISION_REASONS, validate_decision, validate_frame,
+                                validate_stamp)
 from cr_interfaces.msg import Decision, WheelVelocities
 from cr_learner.actions import wheel_velocities
 from std_msgs.msg import Header
@@ -36,12 +36,8 @@ class WheelsNode(GraphNode):
                                      "m/s, limit of each wheel's speed")
         timeout = float_param(self, 'watchdog_timeout', 1.0, 0.01, 60.0,
                               's without a decision before the robot is stopped')
-        frame = param(self, 'camera_frame', '',
-                      "expected header.frame_id of the decisions ('' = <namespace>/camera)")
-        self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
-        self.future_tolerance = float_param(
-            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
-            's a decision may be stamped ahead of the node clock')
+        self.camera_frame = self.declare_camera_frame('decisions')
+        self.future_tolerance = self.declare_future_tolerance('a decision')
         self.counters = {'commands': 0, 'watchdog_stops': 0, 'clipped': 0}
         self.counters.update({f'rejected_{why}': 0 for why in DECISION_REASONS})
         self.cmd_pub = self.create_publisher(WheelVelocities, 'wheels/cmd', STEP_QUEUE)

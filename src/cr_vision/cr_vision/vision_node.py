@@ -17,9 +17,8 @@ rgb8 (``encoding``), a size, row step and data that disagree (``shape``), more t
 import math
 import sys
 
-from cr_common.node import float_param, GraphNode, int_param, param, run, STEP_QUEUE
-from cr_common.validate import (FUTURE_TOLERANCE, IMAGE_REASONS, validate_frame, validate_image,
-                                validate_stamp)
+from cr_common.node import float_param, GraphNode, int_param, run, STEP_QUEUE
+from cr_common.validate import IMAGE_REASONS, validate_frame, validate_image, validate_stamp
 from cr_interfaces.msg import Blob as BlobMsg
 from cr_interfaces.msg import Blobs, VisualState
 from cr_vision.blobs import BlobConfig, extract_blobs
@@ -36,15 +35,11 @@ class VisionNode(GraphNode):
                               'px, size mapping constant of s = exp(-area / a0), per robot')
         fov = float_param(self, 'fov', math.pi, 1e-3, 2 * math.pi,
                           'rad, horizontal field of view of the camera image')
-        frame = param(self, 'camera_frame', '',
-                      "expected header.frame_id of the images ('' = <namespace>/camera)")
         self.max_pixels = int_param(self, 'max_pixels', 1 << 20, 1, 1 << 26,
                                     'the largest image looked at (pixels; the camera: 19200)')
-        self.future_tolerance = float_param(
-            self, 'future_tolerance', FUTURE_TOLERANCE, 0.0, 3600.0,
-            's an image may be stamped ahead of the node clock')
+        self.future_tolerance = self.declare_future_tolerance('an image')
         self.blob_config = BlobConfig(fov=fov)
-        self.camera_frame = frame or f'{self.get_namespace().strip("/")}/camera'.lstrip('/')
+        self.camera_frame = self.declare_camera_frame('images')
         self.counters = {'images': 0}
         self.counters.update({f'rejected_{why}': 0 for why in IMAGE_REASONS})
         self.blobs_pub = self.create_publisher(Blobs, 'vision/blobs', STEP_QUEUE)
