@@ -146,11 +146,12 @@ def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp
 def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_path):
     """Found by the fuzz campaign: a /clock 10 s ahead, then a state stamped with it, made the
     learner take that state as its newest, so every real state was stale and the lockstep
-    graph stalled for good. Sent until it happens; the learner drops the reference after a
-    few stale states (references_dropped) and the run ends all its trials.
+    graph stalled for good. Sent until it happens (the /clock may come after the state, which
+    is then refused as from the future); the learner drops the reference after a few stale
+    states (references_dropped) and the run goes on to end trials again. Unlimited trials: a
+    short run could end before a pair poisons it.
     """
-    trials = 3
-    run = GraphRun(graph_nodes(seed=4, trials=trials, use_macros=True, run_dir=tmp_path,
+    run = GraphRun(graph_nodes(seed=4, trials=0, use_macros=True, run_dir=tmp_path,
                                observers=1), tmp_path)
     injector = fuzz.Injector(run.node)
     pub = injector.publishers
@@ -173,8 +174,11 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
                 next_send[0] = time.monotonic() + 10.0
             return False
         run.spin_until(poisoned_and_healed, 600, 'a forged reference dropped')
-        run.wait_finished(timeout=900)
-        assert sorted(run.ends) == list(range(trials))
+        healed_at = trials_ended(run)
+        run.spin_until(lambda: trials_ended(run) >= healed_at + 2, 600,
+                       'two more trials after the reference was dropped')
+        assert not run.failed(), run.failed()
+        assert sorted(run.ends) == list(range(len(run.ends)))
     finally:
         codes = run.close(check=False)
     assert_clean_exits(run, codes)
