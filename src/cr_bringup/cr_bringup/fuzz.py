@@ -370,9 +370,19 @@ class Injector:
         self.now_ns = max(self.now_ns, v.stamp_ns(msg.header.stamp))
 
     def matched(self) -> bool:
-        """Every topic but /clock has its subscribers."""
-        return all(p.get_subscription_count() > 0 for t, p in self.publishers.items()
-                   if t != '/clock')
+        """Every publisher but /clock's has matched every subscriber the graph has for it (a
+        topic two nodes read, a decision: the wheels and the IR link; one of them matched is
+        not enough, the other would miss the first messages it must count).
+        """
+        me = (self.node.get_namespace().rstrip('/'), self.node.get_name())
+        for topic, pub in self.publishers.items():
+            if topic == '/clock':
+                continue
+            others = sum(1 for e in self.node.get_subscriptions_info_by_topic(topic)
+                         if (e.node_namespace.rstrip('/'), e.node_name) != me)
+            if others == 0 or pub.get_subscription_count() < others:
+                return False
+        return True
 
     def publish(self, topic: str, spec) -> None:
         msg = materialize(spec, self.now_ns, self.trial)

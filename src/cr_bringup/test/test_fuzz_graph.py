@@ -15,7 +15,7 @@ import time
 from builtin_interfaces.msg import Time
 from cr_bringup import fuzz
 from cr_bringup.graph import graph_nodes, ROBOTS
-from cr_bringup.graph_run import GraphRun
+from cr_bringup.graph_run import GraphRun, TimedOut
 from cr_common.node import ns_stamp
 from cr_interfaces.msg import Decision, VisualState, WheelVelocities
 from cr_learner import checkpoint
@@ -78,10 +78,17 @@ def test_generated_input_never_stalls_or_poisons_the_graph(tmp_path):
         # every message a node must refuse is counted on /diagnostics
         required = injector.required()
 
-        def counted():
-            return all(fuzz.rejected_total(run.diagnostics.get(node, {})) >= n
-                       for node, n in required.items())
-        run.spin_until(counted, 120, f'the rejections {required} on /diagnostics')
+        def short() -> dict:
+            """The nodes that counted fewer than they must: node -> (counted, required)."""
+            totals = {node: fuzz.rejected_total(run.diagnostics.get(node, {}))
+                      for node in required}
+            return {node: (totals[node], n) for node, n in required.items() if totals[node] < n}
+        try:
+            run.spin_until(lambda: not short(), 120, f'the rejections {required} on /diagnostics')
+        except TimedOut:
+            pytest.fail(f'refusals undercounted (counted, required): {short()}; what was sent: '
+                        f'{injector.expected}; diagnostics: '
+                        f'{ {n: run.diagnostics.get(n) for n in short()} }')
     finally:
         codes = run.close(check=False)
     assert_clean_exits(run, codes)
