@@ -9,7 +9,6 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
 
 from cr_bag.reader import open_bag
 from cr_bag.reindex import Reindexer
@@ -17,9 +16,8 @@ from cr_bag.schema import BagError, qos_profile, StorageOptions, TopicMetadata
 from cr_bag.writer import RESERVE_FILE, SequentialWriter
 from cr_common.processes import ProcessGroup, ros_args
 import numpy as np
+from publisher_process import PublisherProcess
 import pytest
-import rclpy
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
 
@@ -56,29 +54,17 @@ def lines_with(log: str, text: str) -> list:
 @pytest.mark.ros
 def test_recorder_on_a_full_disk_stops_with_one_line_and_a_closed_bag(tmp_path, small_disk):
     out = small_disk / 'bag'
-    rclpy.init()
-    node = Node('filler')
-    pub = node.create_publisher(Image, '/camera/image_raw', 100)
-    rng = np.random.default_rng(0)
-    try:
-        with ProcessGroup(tmp_path / 'logs') as group:
-            group.start('recorder', 'cr_bag', 'recorder', ros_args(params={
-                'output': str(out), 'discovery_period': 0.1, 'flush_period': 0.1,
-                'chunk_size': 16384, 'topics': ['/camera/image_raw']}))
-            deadline = time.monotonic() + 60
-            while pub.get_subscription_count() < 1:
-                assert time.monotonic() < deadline, group.log_text('recorder')
-                rclpy.spin_once(node, timeout_sec=0.05)
-            sent = 0
-            while 'recorder' not in group.exited() and sent < 400:   # 400 x 57.6 kB
-                pub.publish(noise_image(sent, rng))
-                sent += 1
-                time.sleep(0.01)
-            assert group.wait('recorder', 30.0) == 1, group.log_text('recorder')
-            log = group.log_text('recorder')
-    finally:
-        node.destroy_node()
-        rclpy.shutdown()
+    with PublisherProcess('noise_image', '/camera/image_raw', name='filler') as filler, \
+            ProcessGroup(tmp_path / 'logs') as group:
+        group.start('recorder', 'cr_bag', 'recorder', ros_args(params={
+            'output': str(out), 'discovery_period': 0.1, 'flush_period': 0.1,
+            'chunk_size': 16384, 'topics': ['/camera/image_raw']}))
+        filler.wait_for_subscriber()
+        sent = 0
+        while 'recorder' not in group.exited() and sent < 400:   # 400 x 57.6 kB
+            sent = filler.send(10, period=0.01)
+        assert group.wait('recorder', 30.0) == 1, group.log_text('recorder')
+        log = group.log_text('recorder')
     assert 'Traceback' not in log, log
     errors = lines_with(log, 'No space left on device')
     assert len(errors) == 1 and errors[0].startswith('recorder: error: '), log

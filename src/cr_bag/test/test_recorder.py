@@ -10,9 +10,8 @@ from cr_bag.writer import SequentialWriter
 from cr_common.link_check_node import MESSAGE_TYPES, sample_messages
 from cr_common.processes import ProcessGroup, ros_args
 from cr_interfaces.msg import IrFrame, VisualState
+from publisher_process import PublisherProcess
 import pytest
-import rclpy
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 pytestmark = pytest.mark.ros
@@ -93,47 +92,17 @@ def test_records_both_link_check_namespaces(tmp_path):
             assert reader.decode(topic, data).sequence == sample_messages(2)[IrFrame].sequence
 
 
-class Streamer:
-    """A test-process publisher of VisualState messages numbered by header.stamp.sec."""
-
-    def __init__(self, topic='/stream/state'):
-        rclpy.init()
-        self.node = Node('streamer')
-        self.pub = self.node.create_publisher(VisualState, topic, 100)
-        self.sent = 0
-
-    def wait_for_subscriber(self, timeout=30.0):
-        deadline = time.monotonic() + timeout
-        while self.pub.get_subscription_count() < 1:
-            assert time.monotonic() < deadline, 'the recorder never subscribed'
-            rclpy.spin_once(self.node, timeout_sec=0.05)
-
-    def send(self, n, period=0.002):
-        for _ in range(n):
-            msg = VisualState(feature=VisualState.FACE, angle=0.5, size=0.25)
-            msg.header.stamp.sec = self.sent
-            self.pub.publish(msg)
-            self.sent += 1
-            time.sleep(period)
-
-    def close(self):
-        self.node.destroy_node()
-        rclpy.shutdown()
-
-
 def test_sigkill_leaves_a_readable_bag_that_reindex_rebuilds(tmp_path):
     out = tmp_path / 'killed'
-    streamer = Streamer()
-    try:
-        with ProcessGroup(tmp_path / 'logs') as group:
-            start_recorder(group, 'recorder', out, chunk_size=4096, flush_period=0.1)
-            streamer.wait_for_subscriber()
-            streamer.send(600)
-            time.sleep(1.0)  # more than flush_period: everything sent is in complete chunks
-            streamer.send(50, period=0.0)
-            group.kill('recorder', signal.SIGKILL)
-    finally:
-        streamer.close()
+    with PublisherProcess('visual_state', '/stream/state') as streamer, \
+            ProcessGroup(tmp_path / 'logs') as group:
+        start_recorder(group, 'recorder', out, chunk_size=4096, flush_period=0.1)
+        streamer.wait_for_subscriber()
+        streamer.send(600)
+        # everything sent so far is in complete chunks before the last burst
+        wait_for(lambda: readable_count(out) >= 600, 60.0, 'the first 600 messages in the bag')
+        streamer.send(50, period=0.0)
+        group.kill('recorder', signal.SIGKILL)
 
     assert not (out / 'metadata.yaml').exists()
 
@@ -161,17 +130,15 @@ def test_sigkill_leaves_a_readable_bag_that_reindex_rebuilds(tmp_path):
 
 def test_sigterm_closes_the_bag(tmp_path):
     out = tmp_path / 'term'
-    streamer = Streamer()
-    try:
-        with ProcessGroup(tmp_path / 'logs') as group:
-            start_recorder(group, 'recorder', out, exclude=['/rosout', '/parameter_events'])
-            streamer.wait_for_subscriber()
-            streamer.send(100)
-            time.sleep(0.5)
-            group.kill('recorder', signal.SIGTERM)
-            assert group.processes['recorder'].returncode == 0, group.log_text('recorder')
-    finally:
-        streamer.close()
+    with PublisherProcess('visual_state', '/stream/state') as streamer, \
+            ProcessGroup(tmp_path / 'logs') as group:
+        start_recorder(group, 'recorder', out, exclude=['/rosout', '/parameter_events'],
+                       flush_period=0.1)
+        streamer.wait_for_subscriber()
+        streamer.send(100)
+        wait_for(lambda: readable_count(out) >= 100, 60.0, 'the 100 messages in the bag')
+        group.kill('recorder', signal.SIGTERM)
+        assert group.processes['recorder'].returncode == 0, group.log_text('recorder')
     info = open_bag(out).get_metadata()
     assert info.closed
     assert [t.topic_metadata.name for t in info.topics_with_message_count] == ['/stream/state']
