@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Fuzz campaign of the whole node graph: many batches of generated messages of every
-subscribed type (cr_bringup.fuzz) published into one running graph of real processes.
+subscribed type (src/cr_bringup/test/graph_fuzz.py) published into one running graph of real processes.
 
 Every ``--check-every`` batches it waits (at most ``--stall-timeout`` s of wall time) for the
 simulator to have stepped since the last check: a graph that does not is a stall. A node
@@ -23,7 +23,6 @@ import sys
 import tempfile
 import time
 
-from cr_bringup import fuzz
 from cr_bringup.graph import graph_nodes, ROBOTS
 from cr_bringup.graph_run import GraphRun, NodeFailed
 from cr_common.processes import claim_domain_id
@@ -32,6 +31,9 @@ from cr_sim.config import load
 from hypothesis import given, HealthCheck, Phase, seed, settings
 from hypothesis import strategies as st
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'cr_bringup' / 'test'))
+import graph_fuzz as fuzz  # noqa: E402 -- test tooling, beside the tests
 
 #: Counters of the nodes that say how the graph got over bad input: steps and ENDs sent
 #: again, stale states, references dropped, realtime clock jumps not driven.
@@ -75,6 +77,7 @@ def main(argv=None) -> int:
     try:
         run.spin_until(lambda: run.counter('/simulator', 'trials') >= 1, 900, 'the first trial')
         run.spin_until(injector.matched, 120, 'the subscribers of every input')
+        injector.handshake(run)
         state['last_steps'] = steps()
 
         @seed(args.seed)
@@ -150,8 +153,7 @@ def main(argv=None) -> int:
         for n, d in sorted(run.diagnostics.items())}
     required = injector.required()
     figures['must_reject'] = dict(sorted(required.items()))
-    figures['undercounted'] = {k: (n, figures['rejected'].get(k, 0))
-                               for k, n in required.items() if figures['rejected'].get(k, 0) < n}
+    figures['undercounted'] = {k: (n, counted) for k, (counted, n) in injector.short(run).items()}
     finite = True
     for ns, _, _ in ROBOTS:
         path = run_dir / f'{ns.strip("/")}_learner.npz'

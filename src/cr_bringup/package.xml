@@ -17,13 +17,10 @@
   <exec_depend>cr_sim</exec_depend>
   <exec_depend>cr_bag</exec_depend>
   <exec_depend>cr_study</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-hypothesis</exec_depend>  <!-- cr_bringup.fuzz: the fuzz test and campaign -->
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-websockets</exec_depend>
   <exec_depend>launch</exec_depend>
@@ -34,9 +31,12 @@
   <!-- foxglove-sdk comes from PyPI (requirements/python.txt); rosdep has no key -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>  <!-- test/graph_fuzz.py: the fuzz test and campaign -->
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-opencv</test_depend>
+  <test_depend>builtin_interfaces</test_depend>
+  <test_depend>geometry_msgs</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
   <test_depend>std_msgs</test_depend>
   <test_depend>launch_testing</test_depend>

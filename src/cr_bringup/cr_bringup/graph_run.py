@@ -114,6 +114,8 @@ class GraphRun:
         self.records: dict[int, np.void] = {}
         self._cumulative = [0.0, 0.0]
         self.diagnostics: dict[str, dict[str, str]] = {}
+        #: per node, how many /diagnostics reports of it have arrived
+        self.diagnostics_seen: dict[str, int] = {}
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = Node('graph_observer', context=self.context)
@@ -176,6 +178,7 @@ class GraphRun:
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+            self.diagnostics_seen[status.name] = self.diagnostics_seen.get(status.name, 0) + 1
 
     def failed(self) -> dict[str, int]:
         """Processes that ended although the run needs them (all but a simulator that is done)."""

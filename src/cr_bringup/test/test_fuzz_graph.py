@@ -1,5 +1,6 @@
 """Fuzz test of the whole node graph: generated messages of every subscribed type
-(cr_bringup.fuzz, hypothesis) published into a running lockstep graph of real processes.
+(graph_fuzz.py beside this file, hypothesis) published into a running lockstep graph of real
+processes.
 
 No single message may stall or poison the graph: after the injection the graph keeps
 stepping (trials keep ending), no node has died and every node stops cleanly, the learners'
@@ -13,7 +14,6 @@ import math
 import time
 
 from builtin_interfaces.msg import Time
-from cr_bringup import fuzz
 from cr_bringup.graph import graph_nodes, ROBOTS
 from cr_bringup.graph_run import GraphRun, TimedOut
 from cr_common.node import ns_stamp
@@ -22,6 +22,7 @@ from cr_learner import checkpoint
 from cr_learner.config import LearnerConfig
 from cr_sim.config import load
 from cr_sim.trial import run_trials
+import graph_fuzz as fuzz
 from hypothesis import given, HealthCheck, Phase, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -55,6 +56,7 @@ def test_generated_input_never_stalls_or_poisons_the_graph(tmp_path):
     try:
         run.spin_until(lambda: trials_ended(run) >= 1, 600, 'the first trial')
         run.spin_until(injector.matched, 120, 'the subscribers of every input')
+        injector.handshake(run)
 
         @settings(max_examples=BATCHES, deadline=None, database=None, derandomize=True,
                   phases=(Phase.explicit, Phase.generate),
@@ -77,18 +79,15 @@ def test_generated_input_never_stalls_or_poisons_the_graph(tmp_path):
         run.spin_until(lambda: trials_ended(run) >= ended + 2, 600, 'two more trials')
         # every message a node must refuse is counted on /diagnostics
         required = injector.required()
-
-        def short() -> dict:
-            """The nodes that counted fewer than they must: node -> (counted, required)."""
-            totals = {node: fuzz.rejected_total(run.diagnostics.get(node, {}))
-                      for node in required}
-            return {node: (totals[node], n) for node, n in required.items() if totals[node] < n}
         try:
-            run.spin_until(lambda: not short(), 120, f'the rejections {required} on /diagnostics')
+            run.spin_until(lambda: not injector.short(run), 120,
+                           f'the rejections {required} on /diagnostics')
         except TimedOut:
-            pytest.fail(f'refusals undercounted (counted, required): {short()}; what was sent: '
+            short = injector.short(run)
+            pytest.fail(f'refusals undercounted since the handshake (counted, required): '
+                        f'{short}; baseline {injector.baseline}; what was sent: '
                         f'{injector.expected}; diagnostics: '
-                        f'{ {n: run.diagnostics.get(n) for n in short()} }')
+                        f'{ {n: run.diagnostics.get(n) for n in short} }')
     finally:
         codes = run.close(check=False)
     assert_clean_exits(run, codes)
@@ -102,11 +101,13 @@ def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp
     """Issue 12's single messages, each once, in the middle of a lockstep run: a wheel command
     of 1e9 m/s (it hung the simulator), a state stamped 1e6 s ahead (it froze the learner), an
     attempt with NaN and 1e308 in its fields (accepted, uncounted), a /clock of -1 s (it ended
-    every node on sim time). Each is counted where it arrives, the run ends all its trials,
-    and they are the batch engine's trials: nothing of them was used.
+    every node on sim time). Each is counted where it arrives, the run goes on to end two more
+    trials, and its trials are the batch engine's: nothing of them was used. Unlimited trials:
+    a run of a few trials ended before the messages came once (CI), and a simulator that has
+    ended counts nothing.
     """
-    seed, trials = 3, 4
-    run = GraphRun(graph_nodes(seed=seed, trials=trials, use_macros=True, run_dir=tmp_path,
+    seed = 3
+    run = GraphRun(graph_nodes(seed=seed, trials=0, use_macros=True, run_dir=tmp_path,
                                observers=1), tmp_path)
     injector = fuzz.Injector(run.node)
     pub = injector.publishers
@@ -114,6 +115,9 @@ def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp
         run.spin_until(lambda: len(run.ends) >= 1 and injector.now_ns > 0, 600,
                        'the first trial')
         run.spin_until(injector.matched, 120, 'the subscribers of every input')
+        # each single message below reaches its node only once that node has matched the
+        # injector's publisher from its side: the handshake makes sure (graph_fuzz doc)
+        injector.handshake(run, ['/cr1/wheels/cmd', '/cr1/vision/state', '/cr1/learner/decision'])
         now = injector.now_ns
         frame = 'cr1/camera'
         pub['/cr1/wheels/cmd'].publish(WheelVelocities(
@@ -133,11 +137,19 @@ def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp
             pub['/clock'].publish(Clock(clock=Time(sec=-1, nanosec=0)))
             return all(run.counter(n, 'rejected_clock') >= 1 for n in robot_nodes)
         run.spin_until(clock_refused, 120, 'a /clock of -1 s refused by every robot node')
-        run.spin_until(lambda: all(run.counter(n, k) >= 1 for n, k in expected), 120,
-                       f'the refusals {sorted(expected)}')
+
+        def missing():
+            return [(n, k) for n, k in sorted(expected) if run.counter(n, k) < 1]
+        try:
+            run.spin_until(lambda: not missing(), 120, f'the refusals {sorted(expected)}')
+        except TimedOut:
+            pytest.fail(f'never counted: {missing()}; diagnostics: '
+                        f'{ {n: run.diagnostics.get(n) for n, _ in missing()} }')
         assert not run.failed(), run.failed()
-        run.wait_finished(timeout=900)
-        assert sorted(run.ends) == list(range(trials))
+        ended = len(run.ends)
+        run.spin_until(lambda: len(run.records) >= ended + 2, 600, 'two more trials')
+        assert sorted(run.ends) == list(range(len(run.ends)))
+        trials = len(run.records)
         learners = tuple(LearnerConfig(role=role, use_macros=True)
                          for role in ('sender', 'receiver'))
         batch = run_trials(load().task('rendered'), learners, seed, [0], trials)[0]

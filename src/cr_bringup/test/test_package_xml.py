@@ -44,10 +44,14 @@ def launched(package: str, tmp: Path) -> set:
 
 
 def imported(paths) -> set:
-    """The rosdep keys of every module the Python files under ``paths`` import."""
+    """The rosdep keys of every module the Python files under ``paths`` import (not the
+    modules beside them: the tests' own tooling).
+    """
     keys = set()
     for root in paths:
-        for f in sorted(root.rglob('*.py')) if root.is_dir() else ():
+        files = sorted(root.rglob('*.py')) if root.is_dir() else []
+        local = {f.stem for f in files}
+        for f in files:
             for node in ast.walk(ast.parse(f.read_text(), str(f))):
                 if isinstance(node, ast.Import):
                     names = [a.name for a in node.names]
@@ -57,7 +61,7 @@ def imported(paths) -> set:
                     continue
                 for name in names:
                     top = name.split('.')[0]
-                    if top not in sys.stdlib_module_names:
+                    if top not in sys.stdlib_module_names and top not in local:
                         keys.add(ROSDEP_KEYS.get(top, top))
     return keys
 

@@ -1,6 +1,7 @@
 """Generated input for every topic a node of the graph subscribes to, and the injector that
 publishes it into a running graph: the graph's fuzz test and the fuzz campaign
-(``scripts/fuzz_graph.py``) share them.
+(``scripts/fuzz_graph.py``) share them. Test tooling: it lives with the tests and installs
+nothing users run.
 
 :func:`message_specs` is a hypothesis strategy of ``(topic, spec)``: for each subscribed topic
 (:data:`TARGETS`), a message of its type whose every field is drawn from the values that
@@ -18,13 +19,24 @@ size, a row step and data that agree, or not) as well as field by field.
 node must count a published message as rejected whatever the state of the graph (stamp
 windows aside); :meth:`Injector.required` sums that up per node: what the fuzz test checks on
 ``/diagnostics``.
+
+:meth:`Injector.handshake` comes first: DDS matching is not symmetric. A publisher may count a
+subscription (``get_subscription_count``) before that subscription has matched the publisher,
+and a volatile reader drops what it gets from a writer it has not matched yet, so a message
+published once at that moment never reaches the node (the cause of a flaky fuzz test: a single
+wheel command of 1e9 m/s was never counted). The handshake publishes, on each topic, a message
+its subscribers must refuse, again until every one of them has counted it; after that every
+message is delivered (reliable, ``STEP_QUEUE`` deep), and the counts the test checks are taken
+from the baseline it leaves.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
 import re
+import time
 from typing import Optional
+
 
 from cr_common import validate as v
 from cr_common.node import LATCHED, ns_stamp, STEP_QUEUE
@@ -338,6 +350,35 @@ def must_reject(topic: str, msg) -> Optional[str]:
     return None
 
 
+def probe(topic: str, now_ns: int):
+    """A message on ``topic`` that its subscribers must refuse (:func:`must_reject`) and that
+    changes nothing: another frame, a malformed stamp, an unknown kind; None for a topic that
+    no node must refuse anything of (the IR channel's input) or that is best effort (/clock).
+    """
+    from builtin_interfaces.msg import Time
+    from std_msgs.msg import Header
+    header = Header(stamp=ns_stamp(now_ns), frame_id='fuzz/probe')
+    rel = topic[1:].partition('/')[2]
+    cls = {t: ty for t, ty, _ in TARGETS}[topic]
+    msg = import_type(cls)()
+    if hasattr(msg, 'header'):
+        msg.header = header
+    if rel == 'vision/state':
+        msg.feature, msg.angle, msg.size, msg.bearing, msg.area = 2, 0.5, 0.5, 0.0, 100.0
+    elif rel == 'mating_result':
+        msg.header.stamp = Time(sec=0, nanosec=1_500_000_000)        # malformed
+    elif rel == 'ir/status':
+        msg.input = 0                                                  # unknown
+    elif rel == 'learner/trial':
+        msg.trial, msg.next_trial, msg.reward = -1, 0, math.nan
+    elif topic == '/trial_event':
+        msg.kind = 0
+    elif rel == 'ir/tx' or topic == '/clock':
+        return None
+    assert must_reject(topic, msg) is not None, topic
+    return msg
+
+
 def rejected_total(values: dict) -> int:
     """The sum of a node's counters of refused input (its /diagnostics values)."""
     return sum(int(x) for k, x in values.items()
@@ -360,6 +401,8 @@ class Injector:
         #: messages each node must reject, by (node, topic)
         self.expected: dict[tuple[str, str], int] = {}
         self.publishers = {}
+        #: per node, its count of refusals when the handshake ended (:meth:`handshake`)
+        self.baseline: dict[str, int] = {}
         for topic, type_name, _ in TARGETS:
             qos = LATCHED if topic in LATCHED_TOPICS else QoSProfile(depth=STEP_QUEUE)
             self.publishers[topic] = node.create_publisher(import_type(type_name), topic, qos)
@@ -384,6 +427,62 @@ class Injector:
                 return False
         return True
 
+    def nodes_of(self, who: str) -> list[str]:
+        """The nodes that :func:`must_reject`'s answer ``who`` stands for."""
+        if who in ('learners', 'robots'):
+            return [f'{ns}/{n}' for ns in NAMESPACES
+                    for n in (('learner',) if who == 'learners' else ROBOT_NODES)]
+        if who.endswith('/decision'):
+            ns = who.rpartition('/')[0]
+            return [f'{ns}/wheels', f'{ns}/ir_link']
+        return [who]
+
+    def handshake(self, run, topics=None, timeout: float = 120.0) -> None:
+        """Every subscriber of ``topics`` (default: every target) has matched its publisher
+        here from its own side (module doc): on each topic, a :func:`probe` again every
+        0.5 s until each subscriber has counted one more refusal. A node takes one topic's
+        probes at a time, so an increase of its count is that topic's. Then, once every node
+        that took probes has reported the same count twice on /diagnostics, those counts are
+        :attr:`baseline`: what the checks of :meth:`short` start from. ``run`` is a GraphRun.
+        """
+        pending = [t for t in (topics or [t for t, _, _ in TARGETS])
+                   if probe(t, self.now_ns) is not None]
+        nodes = {t: self.nodes_of(must_reject(t, probe(t, self.now_ns))) for t in pending}
+        deadline = time.monotonic() + timeout
+        touched: set[str] = set()
+
+        def total(node: str) -> int:
+            return rejected_total(run.diagnostics.get(node, {}))
+        while pending:
+            batch, busy = [], set()
+            for t in pending:            # one topic per node at a time
+                if not busy & set(nodes[t]):
+                    batch.append(t)
+                    busy |= set(nodes[t])
+            before = {n: total(n) for n in busy}
+            touched |= busy
+            waiting = list(batch)
+            while waiting:
+                for t in waiting:
+                    self.publishers[t].publish(probe(t, self.now_ns))
+                _spin(run, 0.5)
+                waiting = [t for t in waiting if any(total(n) <= before[n] for n in nodes[t])]
+                if waiting and time.monotonic() > deadline:
+                    raise AssertionError(f'the subscribers of {waiting} never counted a probe')
+            pending = [t for t in pending if t not in batch]
+        self.baseline = _settled(run, touched, deadline)
+
+    def short(self, run) -> dict[str, tuple[int, int]]:
+        """The nodes that counted fewer refusals since the handshake than they must:
+        node -> (counted, required).
+        """
+        out = {}
+        for node, n in self.required().items():
+            counted = rejected_total(run.diagnostics.get(node, {})) - self.baseline.get(node, 0)
+            if counted < n:
+                out[node] = (counted, n)
+        return out
+
     def publish(self, topic: str, spec) -> None:
         msg = materialize(spec, self.now_ns, self.trial)
         self.publishers[topic].publish(msg)
@@ -391,14 +490,7 @@ class Injector:
         who = must_reject(topic, msg)
         if who is None:
             return
-        nodes = [who]
-        if who in ('learners', 'robots'):
-            nodes = [f'{ns}/{n}' for ns in NAMESPACES
-                     for n in (('learner',) if who == 'learners' else ROBOT_NODES)]
-        elif who.endswith('/decision'):
-            ns = who.rpartition('/')[0]
-            nodes = [f'{ns}/wheels', f'{ns}/ir_link']
-        for node in nodes:
+        for node in self.nodes_of(who):
             self.expected[node, topic] = self.expected.get((node, topic), 0) + 1
 
     def required(self) -> dict[str, int]:
@@ -410,3 +502,31 @@ class Injector:
         for (node, topic), n in self.expected.items():
             out[node] = out.get(node, 0) + (min(n, 1) if topic in LOSSY_TOPICS else n)
         return out
+
+
+def _spin(run, seconds: float) -> None:
+    """Spin the GraphRun's observer for ``seconds``."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        run.executor.spin_once(timeout_sec=0.05)
+
+
+def _settled(run, nodes, deadline: float) -> dict[str, int]:
+    """Each node's refusal count once two /diagnostics reports of it in a row agree."""
+    seen = dict(run.diagnostics_seen)
+    last: dict[str, int] = {}
+    settled: dict[str, int] = {}
+    while len(settled) < len(nodes):
+        _spin(run, 0.1)
+        for n in nodes:
+            if n in settled or run.diagnostics_seen.get(n, 0) == seen.get(n, 0):
+                continue
+            seen[n] = run.diagnostics_seen[n]
+            total = rejected_total(run.diagnostics.get(n, {}))
+            if last.get(n) == total:
+                settled[n] = total
+            last[n] = total
+        if time.monotonic() > deadline:
+            raise AssertionError(f'the refusals of {sorted(set(nodes) - set(settled))} '
+                                 'never settled')
+    return settled
