@@ -2,7 +2,7 @@
 
 Every test run holds its own ROS_DOMAIN_ID (a lock file per id) with localhost-only discovery,
 so two runs on one machine never see each other; node processes started by the tests inherit
-it. rclpy is always installed by scripts/setup.sh: a ROS test never skips for lack of it.
+it. Under pytest-xdist (scripts/test.sh) every worker holds one of its own. rclpy is always installed by scripts/setup.sh: a ROS test never skips for lack of it.
 """
 import os
 from pathlib import Path
@@ -26,6 +26,10 @@ def pytest_configure(config):
         if path not in sys.path:
             sys.path.append(path)
     from cr_common.processes import claim_domain_id
+    if os.environ.get('PYTEST_XDIST_WORKER'):
+        # each worker of pytest-xdist claims a domain of its own: one given for the run
+        # (CR_ROS_DOMAIN_ID) is the controller's
+        os.environ.pop('CR_ROS_DOMAIN_ID', None)
     domain, _DOMAIN_LOCK = claim_domain_id()
     os.environ.setdefault('MPLBACKEND', 'Agg')
     config.stash[DOMAIN_KEY] = domain
