@@ -7,7 +7,7 @@ installed, else N Python processes spinning), and prints one line per run (exit 
 pytest summary line, wall time) and a summary; ``--out`` writes them as JSON too. A run is
 green when its exit code is 0.
 
-    python benchmarks/suite_repeat.py --quiet-runs 10 --load-runs 3 \\
+    python benchmarks/suite_repeat.py --quiet-runs 10 --load-runs 3
         --out benchmarks/results/suite_repeat.json [-- extra pytest args]
 """
 from __future__ import annotations
