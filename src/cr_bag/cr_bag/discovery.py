@@ -5,7 +5,10 @@ WebSocket client).
 * :class:`TopicDiscovery` looks at the graph every ``period`` s of wall time and hands each
   new topic once to its owner, with its type and the QoS profiles its publishers offer;
 * :func:`import_message_type` is the Python class of a type name the graph reports;
-* :func:`request_qos` is the subscription QoS that matches every offered profile.
+* :func:`request_qos` is the subscription QoS that matches every offered profile;
+* :class:`ForeignPublishers` checks that every publisher of the recorded topics belongs to a
+  node of one ROS enclave (a run's, cr_bringup.graph): proof that a bag holds only its run's
+  messages, or the list of what else published.
 
 The subscriptions the owners make are raw (CDR bytes as received), so neither needs to know
 the types in advance.
@@ -96,3 +99,45 @@ class TopicDiscovery:
                 self.taken.add(topic)
             else:
                 self.skipped.add(topic)
+
+
+class ForeignPublishers:
+    """Publishers on ``topics()`` whose node is not (only) of the ROS ``enclave``.
+
+    A message reaches a subscription only from a publisher it has matched, and every match is
+    discovery the node sees: :meth:`look` (call it on every match event and periodically)
+    takes each publisher endpoint once its node is known, and lists it in :attr:`foreign`
+    when that node's enclave is another, or when nodes of that name exist in more than one
+    enclave (another run in the same domain). An empty list at the end is the proof that
+    every recorded message came from a node of the enclave.
+    """
+
+    def __init__(self, node: Node, enclave: str, topics: Callable[[], Sequence[str]]):
+        self.node = node
+        self.enclave = enclave
+        self.topics = topics
+        self.checked: set[bytes] = set()
+        #: one dict per foreign publisher: topic, node, enclaves
+        self.foreign: list[dict] = []
+
+    def look(self) -> list[dict]:
+        """Check the publishers not checked yet; the foreign ones found now."""
+        enclaves: dict[tuple[str, str], set[str]] = {}
+        for name, namespace, enclave in self.node.get_node_names_and_namespaces_with_enclaves():
+            enclaves.setdefault((namespace, name), set()).add(enclave)
+        found = []
+        for topic in self.topics():
+            for endpoint in self.node.get_publishers_info_by_topic(topic):
+                gid = bytes(endpoint.endpoint_gid)
+                if gid in self.checked:
+                    continue
+                seen = enclaves.get((endpoint.node_namespace, endpoint.node_name))
+                if not seen:
+                    continue          # its node is not known yet: the next look
+                self.checked.add(gid)
+                if seen != {self.enclave}:
+                    found.append({'topic': topic, 'node': (endpoint.node_namespace.rstrip('/')
+                                                           + '/' + endpoint.node_name),
+                                  'enclaves': sorted(seen)})
+        self.foreign += found
+        return found

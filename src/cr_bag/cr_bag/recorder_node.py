@@ -18,6 +18,11 @@ Parameters:
   topics, exclude  string lists (see above)
   run_info         JSON text of the run's parameters and seed: MCAP metadata record
                    ``cr_run`` and ``custom_data.run_info`` of metadata.yaml
+  run_enclave      the ROS enclave of the run's nodes ('' = no check): every publisher of a
+                   recorded topic must be of it (cr_bag.discovery.ForeignPublishers); each
+                   one that is not is logged, and the bag's ``custom_data`` holds
+                   ``run_enclave`` and ``foreign_publishers`` (a JSON list; ``[]``: every
+                   message in the bag is the run's own)
   chunk_size       bytes of uncompressed messages per zstd chunk (default 1 MiB)
   flush_period     s of wall time after which the chunk in progress is written anyway, so a
                    crash (SIGKILL) loses at most this much (default 1.0)
@@ -42,13 +47,15 @@ import re
 import sys
 import time
 
-from cr_bag.discovery import import_message_type, request_qos, TopicDiscovery
+from cr_bag.discovery import (ForeignPublishers, import_message_type, request_qos,
+                              TopicDiscovery)
 from cr_bag.schema import (BagError, cdr_stamp, DEFAULT_CHUNK_SIZE, duration_dict, header_first,
                            MESSAGE_ENCODING, qos_profile, run_custom_data, StorageOptions,
                            TopicMetadata)
 from cr_bag.writer import default_bag_name, SequentialWriter
 from cr_common.node import float_param, int_param, make_executor, param, run, subscribe_with_info
 import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -101,6 +108,9 @@ class Recorder(Node):
                        'continue the bag in output (the next file of the same bag)')
         self.flush_topics = set(string_list(
             self, 'flush_topics', 'topics after each message of which the chunk is written'))
+        enclave = param(self, 'run_enclave', '',
+                        "the run's ROS enclave: every recorded publisher must be of it "
+                        "('' = no check)")
         try:
             self.exclude = [re.compile(x) for x in exclude]
         except re.error as err:
@@ -126,7 +136,30 @@ class Recorder(Node):
         self.get_logger().info(f'recording to {self.writer.path} '
                                f'({"all topics" if not self.topics else sorted(self.topics)})')
         self.create_timer(flush_period, lambda: self.guarded(self.writer.flush))
+        self.foreign = None
+        if enclave:
+            self.foreign = ForeignPublishers(self, enclave, lambda: list(self.writer.topics))
+            if previous is not None:     # what the recorder before this one found
+                self.foreign.foreign = json.loads(
+                    previous.custom_data.get('foreign_publishers') or '[]')
+            self.writer.custom_data.update(run_enclave=enclave, foreign_publishers=json.dumps(
+                self.foreign.foreign, sort_keys=True))
+            self.create_timer(discovery_period, self.check_publishers)
         self.discovery = TopicDiscovery(self, self.subscribe, self.selected, discovery_period)
+
+    def check_publishers(self, *_) -> None:
+        """Every publisher of a recorded topic is of the run (run_enclave), or it is logged
+        and listed in the bag (called on every match and every ``discovery_period``).
+        """
+        if self.foreign is None:
+            return
+        for f in self.foreign.look():
+            self.get_logger().error(
+                f'{f["topic"]}: a publisher of node {f["node"]} is not of this run '
+                f'({self.foreign.enclave}; that node name is in the enclave(s) {f["enclaves"]})'
+                '; its messages may be in the bag')
+        self.writer.custom_data['foreign_publishers'] = json.dumps(self.foreign.foreign,
+                                                                   sort_keys=True)
 
     def selected(self, topic: str) -> bool:
         if self.topics and topic not in self.topics:
@@ -146,7 +179,8 @@ class Recorder(Node):
             self.writer.definitions[self.writer.topics[topic].topic_metadata.type])
         self._subscriptions_by_topic[topic] = subscribe_with_info(
             self, msg_type, topic, lambda data, info: self.on_message(topic, stamped, data, info),
-            request_qos(offered, RECORD_DEPTH), raw=True)
+            request_qos(offered, RECORD_DEPTH), raw=True,
+            event_callbacks=SubscriptionEventCallbacks(matched=self.check_publishers))
         self.get_logger().info(f'recording {topic} [{type_name}]')
         return True
 
@@ -196,6 +230,7 @@ class Recorder(Node):
         if self.done:              # stopped by a write that failed: the bag is closed
             return
         self.drain()
+        self.check_publishers()
         self.guarded(self.writer.close)
         if not self.done:
             rclpy.logging.get_logger('recorder').info(

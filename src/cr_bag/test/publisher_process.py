@@ -25,7 +25,7 @@ sys.path.insert(0, sys.argv[1])
 import rclpy
 from rclpy.node import Node
 factory = getattr(importlib.import_module('streams'), sys.argv[2])
-rclpy.init()
+rclpy.init(args=['--ros-args', '--enclave', sys.argv[6]] if sys.argv[6] else None)
 node = Node(sys.argv[3])
 pub = node.create_publisher(type(factory(0)), sys.argv[4], int(sys.argv[5]))
 sent = 0
@@ -54,14 +54,16 @@ os._exit(0)
 
 
 class PublisherProcess:
-    """``factory`` (a function name in ``streams.py``) publishing on ``topic`` from a child."""
+    """``factory`` (a function name in ``streams.py``) publishing on ``topic`` from a child
+    (a node of the ROS ``enclave``, if one is given).
+    """
 
     def __init__(self, factory: str, topic: str, depth: int = 100, name: str = 'streamer',
-                 timeout: float = 60.0):
+                 timeout: float = 60.0, enclave: str = ''):
         self.timeout = timeout
         self.proc = subprocess.Popen(
             [sys.executable, '-c', CHILD, str(Path(__file__).parent), factory, name, topic,
-             str(depth)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+             str(depth), enclave], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
         self._expect('ready')
 
     def _expect(self, word: str) -> str:

@@ -145,6 +145,35 @@ def test_sigterm_closes_the_bag(tmp_path):
     assert info.message_count == 100
 
 
+def test_the_bag_says_whether_a_publisher_outside_the_run_was_recorded(tmp_path):
+    """run_enclave: a publisher of the run's enclave is the run's own; one of another enclave
+    (another run in the same domain) is logged and listed in the bag's custom_data.
+    """
+    out = tmp_path / 'bag'
+    with PublisherProcess('visual_state', '/own/state', enclave='/cr_run_a') as own, \
+            PublisherProcess('visual_state', '/other/state', name='intruder',
+                             enclave='/cr_run_b') as other, \
+            ProcessGroup(tmp_path / 'logs') as group:
+        group.start('recorder', 'cr_bag', 'recorder', ros_args(
+            params={'output': str(out), 'discovery_period': 0.1, 'flush_period': 0.1,
+                    'topics': ['/own/state', '/other/state'], 'run_enclave': '/cr_run_a'},
+            enclave='/cr_run_a'))
+        own.wait_for_subscriber()
+        other.wait_for_subscriber()
+        own.send(5)
+        other.send(5)
+        wait_for(lambda: readable_count(out) >= 10, 60.0, 'both streams in the bag')
+        wait_for(lambda: 'not of this run' in group.log_text('recorder'), 60.0,
+                 'the foreign publisher logged')
+        group.kill('recorder', signal.SIGINT)
+        log = group.log_text('recorder')
+    info = open_bag(out).get_metadata()
+    assert info.closed and info.custom_data['run_enclave'] == '/cr_run_a'
+    foreign = json.loads(info.custom_data['foreign_publishers'])
+    assert foreign == [{'topic': '/other/state', 'node': '/intruder',
+                        'enclaves': ['/cr_run_b']}], (foreign, log)
+
+
 def test_refuses_to_overwrite_an_existing_bag(tmp_path):
     out = tmp_path / 'existing'
     writer = SequentialWriter()

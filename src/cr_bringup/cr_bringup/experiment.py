@@ -67,6 +67,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
+import json
 import math
 import os
 from pathlib import Path
@@ -505,6 +506,14 @@ def _run(args, config: Config, record: bool, faults) -> int:
                 try:
                     info = open_bag(bag_dir(args.out, condition)).get_metadata()
                     print(f'{condition}: bag {format_summary(info)}', flush=True)
+                    # the recorder's check that every publisher it recorded was of this run
+                    foreign = json.loads(info.custom_data.get('foreign_publishers') or '[]')
+                    report['foreign_publishers'] = foreign
+                    if foreign:
+                        print(f'{condition}: the bag may hold messages from outside this run: '
+                              f'{len(foreign)} publisher(s) of other enclaves ('
+                              + ', '.join(sorted({f['node'] for f in foreign})) + ')',
+                              file=sys.stderr)
                 except BagError as err:
                     print(f'{condition}: bag unreadable: {err}', file=sys.stderr)
         if stopped is not None:

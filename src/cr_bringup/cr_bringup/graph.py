@@ -15,7 +15,11 @@ macros, checkpoints) say -- the same validated configuration the batch engine ru
 
 Each call of :func:`graph_nodes` is one run and gives both ``ir_link`` nodes the same new
 key (:func:`new_auth_key`, from :mod:`secrets`): their IR frames are authenticated, and frames
-of another run (another launcher, a replayed bag) are refused as forged.
+of another run (another launcher, a replayed bag) are refused as forged. It also gives every
+node of the run one new ROS enclave (``--enclave /cr_run_<id>``, :func:`new_run_enclave`; the
+enclave is a name carried in discovery, used for keys only when DDS Security is enabled): the
+recorder checks that every publisher it records belongs to a node of its run's enclave, so a
+bag proves that each message it holds is its own run's (cr_bag.discovery.ForeignPublishers).
 
 When recording, the simulator also waits, before the first trial, until the recorder has
 subscribed to every topic of :func:`step_topics` that it records: the bag then holds every
@@ -100,6 +104,7 @@ class NodeSpec:
     namespace: str            #: '' for the root namespace
     params: dict = field(default_factory=dict)
     remaps: dict = field(default_factory=dict)
+    enclave: str = ''         #: the run's ROS enclave (:func:`new_run_enclave`); '' = none
 
     @property
     def node_name(self) -> str:
@@ -136,6 +141,11 @@ def default_params_file() -> Path:
     return config_file('mating.yaml')
 
 
+def new_run_enclave() -> str:
+    """A new ROS enclave for the nodes of one run: ``/cr_run_`` and 12 random hex digits."""
+    return '/cr_run_' + secrets.token_hex(6)
+
+
 def new_auth_key() -> str:
     """A new key for the IR links of one run: AUTH_KEY_BYTES random bytes as hex."""
     return secrets.token_hex(AUTH_KEY_BYTES)
@@ -169,7 +179,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                 real_time_factor: float = 1.0, auth_key: Optional[str] = None,
                 faults: Optional[Mapping[str, FaultSpec]] = None, fault_seed: int = 0,
                 retransmit_after: Optional[float] = None,
-                foxglove_port: Optional[int] = None) -> list[NodeSpec]:
+                foxglove_port: Optional[int] = None,
+                enclave: Optional[str] = None) -> list[NodeSpec]:
     """Every process of one run. ``run_dir`` holds checkpoints, the simulator's state (what a
     restarted learner or simulator goes on from) and the bag when recording.
 
@@ -185,8 +196,11 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     (``cr_common.faults.parse_faults``), drawn with ``fault_seed``. ``retransmit_after``: s of
     wall time before the simulator sends an open step again and a waiting learner repeats its
     books (default: the nodes' own, 0.5 s and 1 s). ``foxglove_port``: serve the live view to
-    Foxglove on this port of localhost (0 = any free port); None: no bridge. ValueError for a
-    number the nodes would refuse (:func:`check_run`).
+    Foxglove on this port of localhost (0 = any free port); None: no bridge. ``enclave``: the
+    run's ROS enclave, given to every node (None: a new one, :func:`new_run_enclave`; '':
+    none); the recorder records only what publishers of that enclave send, and says in its bag
+    whether any other ever published on a recorded topic. ValueError for a number the nodes
+    would refuse (:func:`check_run`).
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
@@ -195,6 +209,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     config = config if config is not None else defaults()
     parameters = config.graph_parameters(mode)
     lockstep = mode == 'lockstep'
+    if enclave is None:
+        enclave = new_run_enclave()
     recorder = None
     if record:
         if run_dir is None:
@@ -205,6 +221,7 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
             'output': str(Path(run_dir) / 'bag'),
             'run_info': json.dumps(run_info or {}, sort_keys=True), 'use_sim_time': False,
             'flush_topics': ['/trial_event'] + [f'{ns}/learner/trial' for ns, _, _ in ROBOTS],
+            'run_enclave': enclave,
             **({'topics': list(record_topics)} if record_topics else {})})
     # every node runs on the graph's clock, which the simulator publishes (lockstep: one step
     # at a time; realtime: real_time_factor x the wall)
@@ -248,12 +265,13 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                  if n.executable == 'learner' else n for n in nodes]
     if faults:
         nodes = _with_faults(nodes, faults, fault_seed)
-    return nodes
+    return [_with(n, enclave=enclave) for n in nodes]
 
 
-def _with(spec: NodeSpec, params=None, remaps=None) -> NodeSpec:
+def _with(spec: NodeSpec, params=None, remaps=None, enclave=None) -> NodeSpec:
     return NodeSpec(spec.name, spec.package, spec.executable, spec.namespace,
-                    {**spec.params, **(params or {})}, {**spec.remaps, **(remaps or {})})
+                    {**spec.params, **(params or {})}, {**spec.remaps, **(remaps or {})},
+                    spec.enclave if enclave is None else enclave)
 
 
 def _with_faults(nodes: list[NodeSpec], faults: Mapping[str, FaultSpec],

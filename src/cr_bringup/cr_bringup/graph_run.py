@@ -85,7 +85,7 @@ def start_graph(group: ProcessGroup, specs: Sequence[NodeSpec], run_dir: Path,
             out.write(yaml.safe_dump(spec.params_yaml()))
         group.start(spec.name, spec.package, spec.executable, ros_args(
             namespace=spec.namespace or None, params_files=[params_file, overrides],
-            remaps=spec.remaps))
+            remaps=spec.remaps, enclave=spec.enclave or None))
 
 
 class GraphRun:
@@ -117,7 +117,11 @@ class GraphRun:
         #: per node, how many /diagnostics reports of it have arrived
         self.diagnostics_seen: dict[str, int] = {}
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        # the observer is of the run: its enclave (what it publishes, e.g. a test's input, is
+        # the run's own for the recorder's check)
+        enclave = next((spec.enclave for spec in self.specs if spec.enclave), '')
+        rclpy.init(context=self.context,
+                   args=['--ros-args', '--enclave', enclave] if enclave else None)
         self.node = Node('graph_observer', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)

@@ -79,7 +79,8 @@ def _nodes(context):
                         foxglove_port=_foxglove_port(arg['foxglove']))
     nodes = [Node(package=spec.package, executable=spec.executable, name=spec.node_name,
                   namespace=spec.namespace or None, parameters=[params_file, spec.params],
-                  remappings=list(spec.remaps.items()), output='screen')
+                  remappings=list(spec.remaps.items()), output='screen',
+                  ros_arguments=['--enclave', spec.enclave] if spec.enclave else None)
              for spec in specs]
     simulator = nodes[[s.name for s in specs].index('simulator')]
     return nodes + [RegisterEventHandler(OnProcessExit(

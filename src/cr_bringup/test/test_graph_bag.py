@@ -7,6 +7,7 @@ The run is the experiment launcher's own (:func:`cr_bringup.experiment.run_condi
 from __future__ import annotations
 
 from collections import defaultdict
+import json
 import signal
 import time
 
@@ -84,6 +85,9 @@ def test_the_bag_is_closed_with_the_run_info_and_the_right_types(recorded):
               for t in info.topics_with_message_count}
     for topic, type_name in TYPES.items():
         assert topics[topic] == type_name, topic
+    # every publisher the recorder recorded was a node of the run (its enclave)
+    assert info.custom_data['run_enclave'].startswith('/cr_run_')
+    assert json.loads(info.custom_data['foreign_publishers']) == []
 
 
 def test_every_trial_has_its_start_and_end(recorded):

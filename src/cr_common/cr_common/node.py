@@ -242,7 +242,8 @@ def make_executor(context=None, kind: str | None = None, node: Node | None = Non
     return SingleThreadedExecutor(context=context)
 
 
-def subscribe_with_info(node: Node, msg_type, topic: str, callback, qos, raw: bool = False):
+def subscribe_with_info(node: Node, msg_type, topic: str, callback, qos, raw: bool = False,
+                        event_callbacks=None):
     """A subscription whose ``callback(msg, info)`` gets the message info (timestamps).
 
     rclpy 7.1.6's EventsExecutor passes such a callback one argument, the (msg, info) tuple,
@@ -252,7 +253,8 @@ def subscribe_with_info(node: Node, msg_type, topic: str, callback, qos, raw: bo
         if info is None and isinstance(msg, tuple):
             msg, info = msg
         callback(msg, info)
-    sub = node.create_subscription(msg_type, topic, both, qos, raw=raw)
+    sub = node.create_subscription(msg_type, topic, both, qos, raw=raw,
+                                   event_callbacks=event_callbacks)
     sub._callback_type = sub.CallbackType.WithMessageInfo   # noqa: SLF001 -- see the doc
     return sub
 

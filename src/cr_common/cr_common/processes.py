@@ -71,9 +71,14 @@ def _param_value(value) -> str:
 def ros_args(namespace: str | None = None, name: str | None = None,
              params: Mapping[str, object] | None = None,
              params_files: Iterable[str | os.PathLike] = (),
-             remaps: Mapping[str, str] | None = None) -> list[str]:
-    """The ``--ros-args`` arguments for a namespace, node name, parameters and remappings."""
+             remaps: Mapping[str, str] | None = None,
+             enclave: str | None = None) -> list[str]:
+    """The ``--ros-args`` arguments for a namespace, node name, parameters, remappings and
+    ROS enclave.
+    """
     args = ['--ros-args']
+    if enclave:
+        args += ['--enclave', enclave]
     if namespace:
         args += ['-r', f'__ns:={namespace}']
     if name:
