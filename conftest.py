@@ -41,3 +41,20 @@ DOMAIN_KEY = pytest.StashKey[int]()
 def pytest_report_header(config):
     return (f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID')} "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests that share a fixture of a wider scope than the function (one graph run of a
+    module, a batch of experiments) run in one pytest-xdist worker (``--dist loadgroup``):
+    the fixture is made once. Every other test goes to whichever worker is free.
+    """
+    for item in items:
+        info = getattr(item, '_fixtureinfo', None)
+        if info is None:
+            continue
+        shared = sorted(name for name in info.names_closure
+                        for d in info.name2fixturedefs.get(name, ())
+                        if d.scope != 'function' and d.baseid)
+        if shared:
+            module = item.nodeid.split('::')[0]
+            item.add_marker(pytest.mark.xdist_group(f'{module}:{",".join(shared)}'))
