@@ -1,12 +1,12 @@
 """Every way the experiment launcher stops keeps every finished trial (real processes).
 
-Six launchers run at once, each in a ROS domain of its own (cr_common.processes), each stopped
+Seven launchers run at once, each in a ROS domain of its own (cr_common.processes), each stopped
 another way: SIGTERM (what ``timeout`` and systemd send) after two trials, SIGINT in the
-start-up, ``--timeout`` after 30 s, a simulator that refuses its parameters, a simulator killed
-outright with supervision off after two trials, and a full disk (a small tmpfs mounted as the
-run folder). Each must leave a closed, readable bag, a
-``trials.csv`` holding the trials the bag holds, a ``summary.json`` saying why the run stopped,
-the exit code of the module doc, and no node process behind.
+start-up, SIGINT in the first trial (a summary of no trial), ``--timeout`` after 30 s, a
+simulator that refuses its parameters, a simulator killed outright with supervision off after
+two trials, and a full disk (a small tmpfs mounted as the run folder). Each must leave a
+closed, readable bag, a ``trials.csv`` holding the trials the bag holds, a ``summary.json``
+saying why the run stopped, the exit code of the module doc, and no node process behind.
 """
 from __future__ import annotations
 
@@ -60,28 +60,34 @@ def bag_trials(path: Path) -> list:
 
 class Launch:
     """One launcher process, and the stop it gets when its simulator has begun ``after``
-    trials (both learners' books of the one before are in: the launcher has that trial).
+    trials (both learners' books of the one before are in: the launcher has that trial), or,
+    ``after`` a text, when its simulator has logged that text.
     """
 
-    def __init__(self, kind: str, out: Path, *extra: str, stop=None, after: int = 1,
-                 trials: int = 30, log_dir: Path | None = None):
+    def __init__(self, kind: str, out: Path, *extra: str, stop=None, after: int | str = 1,
+                 trials: int = 30, log_dir: Path | None = None, condition: str = 'macros'):
         self.kind, self.out, self.stop, self.after = kind, out, stop, after
+        self.condition = condition
         self.stopped = False
         self.log = (log_dir or out.parent) / f'{kind}.log'
         args = [sys.executable, '-m', 'cr_bringup.experiment', '--trials', str(trials),
-                '--seed', str(SEED), '--conditions', 'macros', '--out', str(out),
+                '--seed', str(SEED), '--conditions', condition, '--out', str(out),
                 '--no-progress', '--isolated-domain', *extra]   # launchers run side by side
         self.proc = subprocess.Popen(args, stdout=open(self.log, 'wb'),
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
+    def simulator_log(self) -> Path:
+        return self.out / self.condition / 'logs' / 'simulator.log'
+
     def due(self) -> bool:
         if self.after == 0:
-            return (self.out / 'macros' / 'logs' / 'simulator.log').exists()
+            return self.simulator_log().exists()
         try:
-            text = (self.out / 'macros' / 'logs' / 'simulator.log').read_text(errors='replace')
+            text = self.simulator_log().read_text(errors='replace')
         except OSError:
             return False
-        return f'trial {self.after - 1}: ' in text
+        return (self.after if isinstance(self.after, str) else f'trial {self.after - 1}: ') \
+            in text
 
     def poll(self) -> bool:
         """Act when it is time; True once the launcher has exited."""
@@ -102,7 +108,7 @@ class Launch:
         summary = {}
         if (self.out / 'summary.json').exists():
             summary = json.loads((self.out / 'summary.json').read_text())
-        path = self.out / 'macros' / 'bag'
+        path = self.out / self.condition / 'bag'
         closed = None         # no bag (a run stopped in its start-up may have none)
         if bag_files_in(path):
             try:
@@ -138,6 +144,9 @@ def stops(tmp_path_factory):
     launches = [
         Launch('refused', root / 'refused', '--params-file', str(root / 'bad.yaml')),
         Launch('sigint', root / 'sigint', stop=signal_launcher(signal.SIGINT), after=0),
+        # in its first trial, which cannot end: the receiver's IR port hears nothing
+        Launch('sigint_in_trial', root / 'sigint_in_trial', '--fault', '/cr2/ir/rx:drop=1',
+               stop=signal_launcher(signal.SIGINT), after='graph ready', condition='no_macros'),
         # 300 trials take minutes even alone on a fast machine: the timeout comes first
         Launch('timeout', root / 'timeout', '--timeout', '30', trials=300),
         Launch('sigterm', root / 'sigterm', stop=signal_launcher(signal.SIGTERM), after=2),
@@ -192,6 +201,20 @@ def test_sigint_in_the_start_up_stops_every_node(stops):
     result = stops['sigint']
     check_kept(result, 'SIGINT', EXIT['SIGINT'])
     assert 'interrupted (SIGINT received)' in result['log']
+
+
+def test_sigint_before_the_first_trial_ends_is_a_clean_stop(stops):
+    """A summary of no trial: each claim says it has too few trials, no traceback."""
+    result = stops['sigint_in_trial']
+    check_kept(result, 'SIGINT', EXIT['SIGINT'])
+    assert 'interrupted (SIGINT received)' in result['log']
+    assert 'Traceback' not in result['log'], result['log'][-3000:]
+    assert result['rows'] == [] and result['summary']['conditions']['no_macros']['trials'] == 0
+    claims = [c for c in result['summary']['claims'] if c['verdict'] != 'not run']
+    assert {c['key'] for c in claims} == {'N1', 'N2', 'N3', 'N4', 'S1'}
+    for claim in claims:
+        assert claim['note'].startswith('too few trials: the test needs at least '), claim
+        assert claim['note'].endswith('the run has 0') and claim['value'] is None, claim
 
 
 def test_a_simulator_killed_outright_is_named_and_the_finished_trials_kept(stops):

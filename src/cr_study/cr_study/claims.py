@@ -26,6 +26,9 @@ Verdicts (``"reproduces"``, ``"does not reproduce"``, ``"inconclusive"``)
       lies in the centre angle band [−π/10, π/10] and the CI of its mass is above the "large"
       threshold; does not reproduce when it is off-centre or its CI is below the threshold;
       inconclusive otherwise.
+    * a claim whose test needs more trials than the condition has (``Claim.min_trials``: a run
+      stopped before its first trial ended, or before the hardware claims' window) is
+      inconclusive, with no value and a note saying how many it needs.
 
 The hardware claims of the paper are not tested here (they need the hardware-like profile).
 """
@@ -217,6 +220,8 @@ class Claim:
     target: tuple                #: band (lo, hi) or (threshold,)
     measure: Callable = field(repr=False)
     unit: str = ''
+    #: The fewest trials per experiment on which the operational test is defined.
+    min_trials: int = 1
 
 
 def _boot(d: ConditionData, stat, n_boot: int, rng) -> Measurement:
@@ -303,8 +308,6 @@ def m_late_slope(d, n_boot, rng):
     w = slice(max(0, d.trials - 100), d.trials)
     y = d.reward[:, w].astype(float)
     x = np.arange(y.shape[1], dtype=float)
-    if x.size < 2:
-        return Measurement(math.nan, math.nan, math.nan, 'fewer than 2 trials')
     xc = x - x.mean()
     slopes = (y - y.mean(axis=1, keepdims=True)) @ xc / (xc @ xc)
     return _t(slopes * 100.0, 'reward change per 100 trials')
@@ -343,7 +346,8 @@ CLAIMS: tuple[Claim, ...] = (
           m_early_reward),
     Claim('N2', 'no_macros', 'reward still rising slowly at 300 trials (never converges)',
           'per-experiment least-squares slope of the sender reward over the last 100 trials '
-          '(per 100 trials); t CI; above 0', 'above', (0.0,), m_late_slope, '/100 trials'),
+          '(per 100 trials); t CI; above 0', 'above', (0.0,), m_late_slope, '/100 trials',
+          min_trials=2),
     Claim('N3', 'no_macros', '≈ 50 actions per mating in the second half',
           'mean sender actions per mated trial over the second half of the trials; t CI; band '
           '50 ± 25 %', 'band', (37.5, 62.5), m_actions_second_half, 'actions'),
@@ -435,7 +439,7 @@ HARDWARE_CLAIMS: tuple[Claim, ...] = (
     Claim('H6', 'no_macros', f'a flat state distribution at trial {HARDWARE_STOP} (hardware)',
           f'mass of the largest cell of the mean 5x5 distribution over trials '
           f'{HARDWARE_STOP - 19}-{HARDWARE_STOP}; bootstrap CI; below {LARGE_PEAK}', 'below',
-          (LARGE_PEAK,), h_stop_peak),
+          (LARGE_PEAK,), h_stop_peak, min_trials=HARDWARE_STOP - 19),
 )
 
 #: Compared in the hardware profile: measure(macros, no_macros, n_boot, rng).
@@ -444,7 +448,8 @@ HARDWARE_COMPARATIVE_CLAIMS: tuple[Claim, ...] = (
           ' (hardware)', f'difference (macros - no macros) of the mean sender reward over '
           f'trials {HARDWARE_STOP - 19}-{HARDWARE_STOP}; Welch t CI; above 0', 'above', (0.0,),
           lambda a, b, n_boot, rng: _welch(_mean_reward_until_stop(a),
-                                           _mean_reward_until_stop(b))),
+                                           _mean_reward_until_stop(b)),
+          min_trials=HARDWARE_STOP - 19),
 )
 
 
@@ -506,33 +511,39 @@ def evaluate(data: dict, n_boot: int = 2000, seed: int = 12345,
     """The claims table for the conditions present in ``data`` (name -> ConditionData).
 
     Each row: key, condition, paper, test, target, value, ci_low, ci_high, unit, verdict,
-    note. Claims whose condition was not run are listed with verdict "not run". A run of the
-    hardware-like ``profile`` is held against the paper's hardware claims (sec. V-C), and C1.
+    note. Claims whose condition was not run are listed with verdict "not run", and claims
+    whose test needs more trials than the condition has (a run stopped early) as inconclusive,
+    the note saying how many it needs. A run of the hardware-like ``profile`` is held against
+    the paper's hardware claims (sec. V-C), and C1.
     """
     rng = np.random.default_rng(seed)
     rows = []
 
-    def row(c: Claim, cond: str, m: Optional[Measurement]):
-        if m is None:
-            rows.append({'key': c.key, 'condition': cond, 'paper': c.paper, 'test': c.test,
-                         'target': _target_text(c), 'value': None, 'ci_low': None, 'ci_high': None,
-                         'unit': c.unit, 'verdict': 'not run', 'note': 'condition not run'})
-            return
-        v = verdict(c.kind, c.target, m, getattr(m, 'peak_bin', None))
-        rows.append({'key': c.key, 'condition': cond, 'paper': c.paper, 'test': c.test,
-                     'target': _target_text(c), 'value': _num(m.value), 'ci_low': _num(m.low),
-                     'ci_high': _num(m.high), 'unit': c.unit, 'verdict': v, 'note': m.note})
+    def row(c: Claim, cond: str, conds: Sequence[Optional[ConditionData]], measure):
+        base = {'key': c.key, 'condition': cond, 'paper': c.paper, 'test': c.test,
+                'target': _target_text(c), 'unit': c.unit}
+        trials = min((d.trials for d in conds if d is not None), default=0)
+        if any(d is None for d in conds):
+            m, v, note = None, 'not run', 'condition not run'
+        elif trials < c.min_trials:
+            m, v = None, INCONCLUSIVE
+            note = (f'too few trials: the test needs at least {c.min_trials}, the run has '
+                    f'{trials}')
+        else:
+            m = measure(*conds, n_boot, rng)
+            v, note = verdict(c.kind, c.target, m, getattr(m, 'peak_bin', None)), m.note
+        value, low, high = (None, None, None) if m is None else (m.value, m.low, m.high)
+        rows.append({**base, 'value': _num(value), 'ci_low': _num(low), 'ci_high': _num(high),
+                     'verdict': v, 'note': note})
 
     hardware = profile == 'hardware'
     for c in HARDWARE_CLAIMS if hardware else CLAIMS:
-        d = data.get(c.condition)
-        row(c, c.condition, None if d is None else c.measure(d, n_boot, rng))
+        row(c, c.condition, [data.get(c.condition)], c.measure)
     for c in (HARDWARE_COMPARATIVE_CLAIMS if hardware else ()) + COMPARATIVE_CLAIMS:
-        a, b = data.get('macros'), data.get('no_macros')
-        row(c, c.condition, None if a is None or b is None else c.measure(a, b, n_boot, rng))
+        row(c, c.condition, [data.get('macros'), data.get('no_macros')], c.measure)
     for c in () if hardware else PER_CONDITION_CLAIMS:
         for name, d in data.items():
-            row(c, name, c.measure(d, n_boot, rng))
+            row(c, name, [d], c.measure)
     return rows
 
 

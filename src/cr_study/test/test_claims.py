@@ -1,5 +1,6 @@
 """Claims table: verdict rules and operational tests on synthetic data."""
 import math
+import warnings
 
 from cr_study.claims import (ConditionData, DOES_NOT, evaluate, first_crossing, format_table,
                              INCONCLUSIVE, Measurement, moving_mean, REPRODUCES, t975, t_interval,
@@ -109,3 +110,61 @@ def test_one_experiment_is_inconclusive_and_missing_conditions_are_listed():
 def test_evaluate_is_reproducible():
     data = {'macros': synth('macros', E=5)}
     assert evaluate(data, n_boot=100) == evaluate(data, n_boot=100)
+
+
+def cut(d: ConditionData, trials: int) -> ConditionData:
+    """``d``'s first ``trials`` trials: a run stopped early."""
+    return ConditionData(d.name, d.seeds, *(getattr(d, f)[:, :trials] for f in (
+        'reward', 'reward_r', 'actions', 'actions_r', 'learning_time', 'cum_learning_time',
+        'mated', 'truncated', 'face')))
+
+
+def stopped_early(trials: int, E: int = 2) -> dict:
+    return {'macros': cut(synth('macros', E=E, T=100), trials),
+            'no_macros': cut(synth('no_macros', E=E, T=100, learns=False, seed=1), trials)}
+
+
+@pytest.mark.parametrize('profile', ['simulation', 'hardware'])
+@pytest.mark.parametrize('E', [1, 2])
+def test_a_run_of_zero_trials_says_so_for_each_claim(profile, E):
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')          # no NaN noise either
+        rows = evaluate(stopped_early(0, E), n_boot=20, profile=profile)
+        table = format_table(rows)
+    assert rows and all(r['verdict'] == INCONCLUSIVE and r['value'] is None for r in rows)
+    for r in rows:
+        assert r['note'].startswith('too few trials: the test needs at least '), r
+        assert r['note'].endswith(', the run has 0'), r
+        assert f"  {r['key']} ({r['condition']}): too few trials" in table
+
+
+@pytest.mark.parametrize('profile', ['simulation', 'hardware'])
+@pytest.mark.parametrize('trials', [1, 2, 40])
+def test_fewer_trials_than_a_claim_needs_say_so_and_the_others_are_measured(profile, trials):
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        rows = by_key(evaluate(stopped_early(trials), n_boot=20, profile=profile))
+    needs = {('N2', 'no_macros'): 2, ('H5', 'both'): 64, ('H6', 'no_macros'): 64}
+    for key, r in rows.items():
+        need = needs.get(key, 1)
+        if trials < need:
+            assert r['verdict'] == INCONCLUSIVE and r['value'] is None, r
+            assert r['note'] == (f'too few trials: the test needs at least {need}, the run has '
+                                 f'{trials}'), r
+        else:
+            assert 'too few trials' not in r['note'], r
+            assert r['value'] is not None or r['verdict'] == INCONCLUSIVE, r
+
+
+def test_the_summary_of_a_run_stopped_before_its_first_trial_ended(tmp_path):
+    """What the launcher writes when a stop came before any trial ended (issue 22, item 6)."""
+    from cr_sim.trial import TRIAL_DTYPE
+    from cr_study.results import write_run
+    none = np.zeros((1, 0), TRIAL_DTYPE)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)     # as the launcher does
+        summary = write_run(str(tmp_path), {'macros': (0, [0], none),
+                                            'no_macros': (0, [0], none)},
+                            {'kind': 'graph', 'seed': 0}, n_boot=20)
+    assert {r['verdict'] for r in summary['claims']} == {INCONCLUSIVE}
+    assert (tmp_path / 'summary.json').is_file()
