@@ -25,6 +25,12 @@ N_PRIMITIVES = 9
 #: The number of macro actions (section IV-B: rotate-to-target, move-back, move-forward).
 N_OPTIONS = 3
 
+#: The bound of each wheel's speed, m/s, and the range it may be set in: the default and range
+#: of the validated configuration's ``world.max_wheel_speed`` (``cr_sim.config``), which the
+#: world, the simulator and the wheels node take (Table I's fastest wheel is 0.2 m/s).
+MAX_WHEEL_SPEED = 0.25
+MAX_WHEEL_SPEED_RANGE = (0.2, 2.0)
+
 #: The size mapping constant A0 (pixels) of the simulated camera, s = exp(-A / A0): the
 #: calibration of ``cr_sim.camera.calibrate_a0`` (a partner face at 0.9 m gives s = 0.6).
 SIMULATION_A0 = 261.0

@@ -21,6 +21,7 @@ malformed (``stamp``) or more than ``future_tolerance`` ahead of the node's cloc
 import sys
 
 from cr_common.node import float_param, GraphNode, run, STEP_QUEUE
+from cr_common.robots import MAX_WHEEL_SPEED, MAX_WHEEL_SPEED_RANGE
 from cr_common.validate import (DECISION_REASONS, validate_decision, validate_frame,
                                 validate_stamp)
 from cr_interfaces.msg import Decision, WheelVelocities
@@ -32,8 +33,8 @@ class WheelsNode(GraphNode):
 
     def __init__(self):
         super().__init__('wheels')
-        self.max_speed = float_param(self, 'max_wheel_speed', 0.25, 0.0, 2.0,
-                                     "m/s, limit of each wheel's speed")
+        self.max_speed = float_param(self, 'max_wheel_speed', MAX_WHEEL_SPEED,
+                                     *MAX_WHEEL_SPEED_RANGE, "m/s, limit of each wheel's speed")
         timeout = float_param(self, 'watchdog_timeout', 1.0, 0.01, 60.0,
                               's without a decision before the robot is stopped')
         self.camera_frame = self.declare_camera_frame('decisions')

@@ -24,7 +24,7 @@ import math
 import sys
 from typing import Any, Mapping, Optional, Sequence
 
-from cr_common.robots import STEP_SECONDS
+from cr_common.robots import MAX_WHEEL_SPEED, MAX_WHEEL_SPEED_RANGE, STEP_SECONDS
 from cr_learner.config import CHOICES, LearnerConfig, RANGES
 import yaml
 
@@ -103,7 +103,7 @@ ENTRIES: tuple[Entry, ...] = (
           reason='a 5-step rotate (~72 deg) brings a target from the edge of view to the centre'),
     Entry('world.body_radius', 0.11, 'the CR is about 22 cm long (Fig. 1)', 0.05, 0.3, unit='m',
           reason='bodies are discs that collide with the walls and each other'),
-    Entry('world.max_wheel_speed', 0.25, None, 0.2, 2.0, unit='m/s',
+    Entry('world.max_wheel_speed', MAX_WHEEL_SPEED, None, *MAX_WHEEL_SPEED_RANGE, unit='m/s',
           reason="the physical bound of a wheel (Table I's fastest is 0.2): the wheels node "
                  'clips to it, the simulator rejects and counts a command beyond it'),
     # -- the camera ---------------------------------------------------------------------------
