@@ -465,7 +465,10 @@ def params_record(config: LearnerConfig, seed: int, experiment: int, robot: int)
 
 
 class LearnerBank:
-    """The arrays of N learners and the kernels over them (see the module doc).
+    """The arrays of N learners (see the module doc), which the compiled kernels take as
+    :meth:`arrays`: :func:`learner_step`, :func:`learner_mated` and :func:`learner_begin_trial`
+    for learner ``n`` (``cr_learner.agent.Agent``, N = 1), ``cr_sim.trial``'s batch kernel for
+    all of them.
 
     ``configs[n]``, ``seeds[n]``, ``experiments[n]`` and ``robots[n]`` describe learner ``n``;
     all configs must agree on :meth:`LearnerConfig.shape`.
@@ -507,13 +510,3 @@ class LearnerBank:
         """(S, P, theta, traces, visits, phis, q, rbf): what the compiled kernels take."""
         return (self.state, self.params, self.theta, self.traces, self.visits, self.phis,
                 self.q, self.rbf)
-
-    def step(self, n: int, feature: int, angle: float, size: float) -> None:
-        learner_step(self.state, self.params, self.theta, self.traces, self.visits, self.phis,
-                     self.q, self.rbf, n, feature, angle, size)
-
-    def mated(self, n: int) -> None:
-        learner_mated(self.state, self.params, self.theta, self.traces, self.phis, n)
-
-    def begin_trial(self, n: int) -> None:
-        learner_begin_trial(self.state, self.traces, n)
