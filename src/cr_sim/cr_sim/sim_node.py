@@ -39,7 +39,9 @@ have, whatever the order in which the START and the states arrive. Each is count
 trial, its draw indices, sim time) at every START and END; started again with
 ``resume:=true`` it goes on from there: a trial in progress is placed again, an ended one's END
 is sent again (until both learners' books are in), and sim time starts past anything the dead
-simulator could have stamped (the trial's start + ``trial.max_steps`` + 2 steps).
+simulator could have stamped (the trial's start + ``trial.max_steps`` + 2 steps). A state file
+that cannot be read or is not one (``cr_sim.simulator.read_state``) stops the node at its
+start with one line naming it (exit code 2).
 
 Two modes (parameter ``mode``), two small classes over the same shell, the node's
 ``timekeeper``:
@@ -74,7 +76,6 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
 from __future__ import annotations
 
 from collections import deque
-import json
 import math
 import os
 import sys
@@ -91,7 +92,8 @@ from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE
 from cr_interfaces.msg import IrFrame, IrStatus, TrialBooks, TrialEvent, WheelVelocities
 from cr_interfaces.srv import ResetTrial
 from cr_sim.config import Config, ENTRIES, load
-from cr_sim.simulator import MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, REAL_TIME_FACTORS, Simulator
+from cr_sim.simulator import (MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, read_state, REAL_TIME_FACTORS,
+                              Simulator, write_state)
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
@@ -242,8 +244,11 @@ class SimulatorNode(GraphNode):
         self.timekeeper = (Lockstep if self.mode == 'lockstep' else Realtime)(self)
         self.resumed = None
         if resume and self.state_file and os.path.exists(self.state_file):
-            with open(self.state_file) as f:
-                self.resumed = json.load(f)
+            try:
+                self.resumed = read_state(self.state_file)
+            except ValueError as err:
+                raise ParameterError(f'state_file {self.state_file!r}: it {err}; delete it to '
+                                     'start afresh') from None
             self.counters['replaced'] = int(self.resumed.get('replaced', 0))
             self.timekeeper.set_clock(int(self.resumed['clock_ns'])
                                       + (self.sim.max_steps + 2) * STEP_NS)
@@ -442,10 +447,7 @@ class SimulatorNode(GraphNode):
         state = {'phase': phase, 'clock_ns': self.timekeeper.clock_ns(),
                  'trials': self.counters['trials'], 'replaced': self.counters['replaced'],
                  **values}
-        tmp = f'{self.state_file}.tmp'
-        with open(tmp, 'w') as f:
-            json.dump(state, f)
-        os.replace(tmp, self.state_file)
+        write_state(self.state_file, state)
 
     def end_trial(self, truncated: bool) -> None:
         self.counters['trials'] += 1

@@ -12,7 +12,9 @@ same (seed, experiment) sees the same world.
 """
 from __future__ import annotations
 
-from typing import Optional
+import json
+import os
+from typing import Mapping, Optional
 
 from cr_common.observation import VisualState
 from cr_common.robots import RECEIVER, SENDER
@@ -30,6 +32,14 @@ MAX_TRIALS = 10 ** 9
 MAX_SEED = 2 ** 62
 MAX_EXPERIMENT = 2 ** 32 - 1
 REAL_TIME_FACTORS = (0.1, 50.0)
+
+#: The phases a simulator's state file is written in (sim_node: at each START and END).
+STATE_PHASES = ('running', 'between_trials')
+#: What a state file must hold, by phase (``trials`` and ``replaced`` may be missing).
+_STATE_FIELDS = {'running': ('clock_ns', 'trial', 'step', 'frames'),
+                 'between_trials': ('clock_ns', 'trial', 'step', 'frames', 'steps',
+                                    'truncated')}
+_MAX_COUNT = 2 ** 63 - 1
 
 
 class Simulator:
@@ -134,3 +144,54 @@ class Simulator:
     @property
     def poses(self) -> np.ndarray:
         return self.world.poses
+
+
+# -- the state file of a simulator started again (sim_node's ``state_file``) -----------------
+def write_state(path: str, state: Mapping) -> None:
+    """Write ``state`` (JSON-able) to ``path`` atomically: a process killed outright leaves the
+    last one whole.
+    """
+    tmp = f'{path}.tmp'
+    with open(tmp, 'w') as f:
+        json.dump(state, f)
+    os.replace(tmp, path)
+
+
+def read_state(path: str) -> dict:
+    """The state :func:`write_state` wrote to ``path`` (a phase of :data:`STATE_PHASES`, sim
+    time, the trial and its draw indices), checked whole before anything uses it: ValueError
+    saying what is wrong (unreadable, truncated or not JSON, a field missing or out of range).
+    """
+    try:
+        with open(path, 'rb') as f:
+            raw = f.read()
+    except OSError as err:
+        raise ValueError(f'cannot be read: {err.strerror or err}') from None
+    try:
+        state = json.loads(raw)
+    except ValueError as err:            # JSONDecodeError, UnicodeDecodeError
+        raise ValueError(f'is not a state file (truncated or corrupt): {err}') from None
+    if not isinstance(state, dict):
+        raise ValueError(f'is not a state file: a JSON {type(state).__name__}, not an object')
+    phase = state.get('phase')
+    if phase not in STATE_PHASES:
+        raise ValueError(f'has phase {phase!r}, not one of {", ".join(STATE_PHASES)}')
+    missing = [k for k in _STATE_FIELDS[phase] if k not in state]
+    if missing:
+        raise ValueError(f'lacks {", ".join(missing)} (phase {phase})')
+
+    def count(key, value):
+        if type(value) is not int or not 0 <= value <= _MAX_COUNT:
+            raise ValueError(f'has {key} {value!r}, not a count (an integer >= 0)')
+
+    for key in ('clock_ns', 'trial', 'step', 'steps', 'trials', 'replaced'):
+        if key in state:
+            count(key, state[key])
+    frames = state['frames']
+    if not isinstance(frames, list) or len(frames) != 2:
+        raise ValueError(f'has frames {frames!r}, not one count per robot')
+    for f in frames:
+        count('frames', f)
+    if phase == 'between_trials' and type(state['truncated']) is not bool:
+        raise ValueError(f"has truncated {state['truncated']!r}, not true or false")
+    return state
