@@ -334,17 +334,21 @@ class SequentialReader:
     """rosbag2_py's SequentialReader over our bags; see the module doc for what it extends."""
 
     def __init__(self):
-        self.path: Optional[Path] = None
+        self.path: Optional[Path] = None     #: set once open() has succeeded
+        self.files: list[Path] = []
+        self.problem = ''
 
     # -- rosbag2_py's API --------------------------------------------------------------------
     def open(self, storage_options: StorageOptions,  # noqa: A003 (rosbag2_py's name)
              converter_options: Optional[ConverterOptions] = None) -> None:
         """Open a bag directory (or one .mcap file) for reading from its first message."""
+        self.path = None                     # not open until the bag's files are checked
         path = storage_options.check()
         (converter_options or ConverterOptions()).check()
-        self._metadata, self.files = bag_paths(path)
-        for f in self.files:
-            check_mcap_file(f, complete=self._metadata is not None)
+        metadata, files = bag_paths(path)
+        for f in files:
+            check_mcap_file(f, complete=metadata is not None)
+        self._metadata, self.files = metadata, files
         self.path = path
         self.problem = ''
         self._info: Optional[BagInfo] = None
@@ -426,10 +430,12 @@ class SequentialReader:
     @property
     def closed(self) -> bool:
         """The writer closed the bag (metadata.yaml present)."""
+        self._require_open()
         return self._metadata is not None
 
     def decode(self, topic: str, data: bytes):
         """The message object of ``data`` just read on ``topic``, from the bag's own schema."""
+        self._require_open()
         schema = self._schemas.get(topic)
         if schema is None:
             raise BagError(f'{self.path}: topic {topic} has no schema; cannot decode')

@@ -23,6 +23,7 @@ chunk). Either way the error (:class:`~cr_bag.schema.BagError`) names the cause 
 """
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 import time
@@ -132,10 +133,13 @@ class SequentialWriter:
         self.compression = compression
         self.prefixes = prefixes
         self.append = bool(append)
-        self.path: Optional[Path] = None
+        self.path: Optional[Path] = None     #: set once open() has succeeded
         self.previous: Optional[BagInfo] = None
         self.sealed: list[str] = []
         self.closed = True
+        self.topics: dict[str, TopicInformation] = {}
+        self.message_count = 0
+        self.bytes_written = 0
 
     # -- rosbag2_py's API --------------------------------------------------------------------
     def open(self, storage_options: StorageOptions,  # noqa: A003 (rosbag2_py's name)
@@ -143,6 +147,7 @@ class SequentialWriter:
         """Create the bag directory's MCAP file; BagExistsError if it holds a bag already
         (unless ``append``: then the next file of that bag).
         """
+        self.path = None                     # not open until its file is there
         path = storage_options.check()
         (converter_options or ConverterOptions()).check()
         if path.exists() and not path.is_dir():
@@ -160,7 +165,6 @@ class SequentialWriter:
                                     err.strerror) from None
         self.custom_data = {str(k): str(v) for k, v in storage_options.custom_data.items()}
         self.ros_distro = os.environ.get('ROS_DISTRO') or ROS_DISTRO
-        self.path = path
         index = 0 if self.previous is None else segments.next_file_index(self.previous)
         self.file_name = f'{path.name}_{index}.mcap'
         self.topics: dict[str, TopicInformation] = {}
@@ -178,9 +182,11 @@ class SequentialWriter:
                 os.posix_fallocate(f.fileno(), 0, self.chunk_size + RESERVE_EXTRA)
             self._sink = _Sink(path / self.file_name)
         except OSError as err:
-            self._reserve.unlink(missing_ok=True)
+            with contextlib.suppress(OSError):   # e.g. ENOTDIR: no directory to clean up
+                self._reserve.unlink(missing_ok=True)
             raise BagWriteError(f'cannot create a bag in {path}: {err.strerror}',
                                 err.strerror) from None
+        self.path = path
         self.closed = False
         self._mcap = Writer(self._sink, chunk_size=self.chunk_size,
                             compression=COMPRESSION[self.compression])
@@ -276,6 +282,8 @@ class SequentialWriter:
         """What the bag holds so far (what metadata.yaml says once closed): with ``append``,
         its earlier files too.
         """
+        if self.path is None:
+            raise BagError('the writer is not open')
         start = self.start_time or 0
         own = BagInfo(
             path=self.path, relative_file_paths=[self.file_name],

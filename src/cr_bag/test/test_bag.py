@@ -7,7 +7,7 @@ import shutil
 import cr_bag as rosbag2_py
 from cr_bag import schema
 from cr_bag.info import format_info
-from cr_bag.reader import open_bag
+from cr_bag.reader import open_bag, SequentialReader
 from cr_bag.reindex import Reindexer
 from cr_bag.schema import (BagError, BagExistsError, qos_profile, StorageFilter, StorageOptions,
                            TopicMetadata)
@@ -332,3 +332,64 @@ def test_header_stamp_of_cdr():
     assert schema.header_first(schema.message_definition('cr_interfaces/msg/VisualState'))
     assert schema.header_first(schema.message_definition('rosgraph_msgs/msg/Clock'))
     assert not schema.header_first(schema.message_definition('cr_interfaces/msg/Blob'))
+
+
+WRITER_CALLS = {
+    'create_topic': lambda w: w.create_topic(TopicMetadata(0, '/t', type_name(TrialEvent), 'cdr',
+                                                           [qos_profile()])),
+    'write': lambda w: w.write('/trial_event', b'\0\1\0\0', 1),
+    'info': lambda w: w.info(),
+}
+READER_CALLS = {
+    'has_next': lambda r: r.has_next(),
+    'read_next': lambda r: r.read_next(),
+    'get_metadata': lambda r: r.get_metadata(),
+    'get_all_topics_and_types': lambda r: r.get_all_topics_and_types(),
+    'set_filter': lambda r: r.set_filter(StorageFilter(topics=['/t'])),
+    'closed': lambda r: r.closed,
+    'decode': lambda r: r.decode('/trial_event', b''),
+}
+
+
+@pytest.mark.parametrize('call', list(WRITER_CALLS))
+def test_a_writer_used_before_open_says_so(call):
+    w = SequentialWriter()
+    with pytest.raises(BagError, match='^the writer is not open$'):
+        WRITER_CALLS[call](w)
+    assert (w.message_count, w.bytes_written, w.topics) == (0, 0, {})
+    w.flush()
+    assert w.close() is None           # nothing to close: as before
+
+
+@pytest.mark.parametrize('call', list(READER_CALLS))
+def test_a_reader_used_before_open_says_so(call):
+    r = SequentialReader()
+    with pytest.raises(BagError, match='^the reader is not open$'):
+        READER_CALLS[call](r)
+    r.reset_filter()
+    r.close()
+
+
+def test_a_writer_whose_open_failed_says_it_is_not_open(tmp_path):
+    write_bag(tmp_path / 'bag', n=1)
+    w = SequentialWriter()
+    with pytest.raises(BagExistsError):
+        w.open(StorageOptions(str(tmp_path / 'bag')))
+    with pytest.raises(BagError, match='^the writer is not open$'):
+        w.info()
+    (tmp_path / 'file').write_text('')
+    with pytest.raises(BagError):
+        w.open(StorageOptions(str(tmp_path / 'file' / 'bag')))
+    with pytest.raises(BagError, match='^the writer is not open$'):
+        w.info()
+
+
+def test_a_reader_whose_open_failed_says_it_is_not_open(tmp_path):
+    (tmp_path / 'bag').mkdir()
+    (tmp_path / 'bag' / 'bag_0.mcap').write_bytes(b'not an mcap file')
+    r = SequentialReader()
+    with pytest.raises(BagError):
+        r.open(StorageOptions(str(tmp_path / 'bag')))
+    for call in READER_CALLS.values():
+        with pytest.raises(BagError, match='^the reader is not open$'):
+            call(r)
