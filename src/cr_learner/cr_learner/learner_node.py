@@ -224,8 +224,7 @@ class LearnerNode(GraphNode):
             decision = self.agent.step(VisualState(Feature(msg.feature), msg.angle, msg.size,
                                                    msg.bearing, msg.area))
         except ValueError as err:
-            self.counters['rejected_state'] += 1
-            self.get_logger().warn(f'state rejected: {err}', throttle_duration_sec=5.0)
+            self.reject('state', str(err))
             return
         self.counters['steps'] += 1
         self.last_stamp = t
