@@ -38,6 +38,7 @@ import time
 from cr_bag.analysis import trial_records
 from cr_bag.reader import open_bag
 from cr_bag.schema import BagError
+from cr_bringup.graph_run import processes_of
 from cr_learner.config import LearnerConfig
 from cr_sim.config import load
 from cr_sim.trial import run_trials
@@ -50,21 +51,6 @@ TYPES = {'simulator': ('cr_sim', 'simulator', ('',)),
          'ir_link': ('cr_ir_link', 'ir_link', ('/cr1', '/cr2')),
          'recorder': ('cr_bag', 'recorder', ('',))}
 SEED = 9
-
-
-def processes_of(out: Path) -> dict[int, str]:
-    """``pid`` -> command line of every node process of the run in ``out`` (not the launcher)."""
-    found = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
-        except OSError:
-            continue
-        if str(out) in cmdline and 'cr_bringup.experiment' not in cmdline:
-            found[int(entry.name)] = cmdline
-    return found
 
 
 def node_pid(out: Path, package: str, executable: str, namespace: str):

@@ -88,6 +88,25 @@ def start_graph(group: ProcessGroup, specs: Sequence[NodeSpec], run_dir: Path,
             remaps=spec.remaps))
 
 
+def processes_of(run_dir: os.PathLike | str) -> dict[int, str]:
+    """``pid`` -> command line of every live process (but this one) whose command line names
+    ``run_dir``: the nodes of the graph started there (:func:`start_graph`: their parameter
+    files lie in it) -- after a stop, the orphans -- but not an experiment launcher, whose
+    ``--out`` names it too.
+    """
+    found = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:
+            continue
+        if str(run_dir) in cmdline and 'cr_bringup.experiment' not in cmdline:
+            found[int(entry.name)] = cmdline
+    return found
+
+
 class GraphRun:
     """The processes of one run plus an observer node in its own rclpy context."""
 

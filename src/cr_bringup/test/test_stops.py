@@ -25,6 +25,7 @@ from cr_bag.reader import open_bag
 from cr_bag.schema import BagError
 from cr_bringup.experiment import EXIT
 from cr_bringup.graph import default_params_file
+from cr_bringup.graph_run import processes_of
 import pytest
 import yaml
 
@@ -34,21 +35,6 @@ SEED = 9          #: short first trials (53, 16, 44 steps)
 #: tmpfs size of the full-disk run: the recorder's reserve (cr_bag.writer: a chunk + 1 MiB),
 #: the logs and checkpoints, and a few trials of the bag (~110 kB each) fill it
 DISK = '2560k'
-
-
-def processes_of(out: Path) -> dict[int, str]:
-    """``pid`` -> command line of every process whose command line names ``out`` (the nodes)."""
-    found = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
-        except OSError:
-            continue
-        if str(out) in cmdline and 'cr_bringup.experiment' not in cmdline:
-            found[int(entry.name)] = cmdline
-    return found
 
 
 def bag_trials(path: Path) -> list:
@@ -249,3 +235,21 @@ def test_a_full_disk_is_named_and_the_finished_trials_kept(stops):
     assert 'No space left on device' in result['summary']['stop']['cause']
     assert 'FAILED: ' in result['log'] and 'No space left on device' in result['log']
     assert result['rows'], 'the disk ran full after a trial had finished'
+
+
+def test_processes_of_finds_the_processes_naming_a_run_but_its_launcher(tmp_path):
+    run = tmp_path / 'run'
+    argv = [sys.executable, '-c', 'import sys; sys.stdin.read()']
+    procs = {kind: subprocess.Popen([*argv, *extra], stdin=subprocess.PIPE)
+             for kind, extra in (('node', ['--params-file', str(run / 'params' / 'x.yaml')]),
+                                 ('launcher', ['cr_bringup.experiment', '--out', str(run)]),
+                                 ('other', [str(tmp_path / 'other')]))}
+    try:
+        found = processes_of(run)
+        assert procs['node'].pid in found and str(run) in found[procs['node'].pid]
+        assert procs['launcher'].pid not in found and procs['other'].pid not in found
+    finally:
+        for proc in procs.values():
+            proc.stdin.close()
+            proc.wait(30)
+    assert not processes_of(run)
