@@ -12,7 +12,10 @@ Parameters:
                    never overwritten: the node exits 1 with one line saying so
   append           continue the bag in ``output`` instead (a recorder started again after it
                    died): its unfinished files are sealed, the next file ``<bag>_<n>.mcap`` is
-                   written, and metadata.yaml lists them all (cr_bag.segments)
+                   written, and metadata.yaml lists them all (cr_bag.segments). What the
+                   publishers of a latched topic hand the new recorder again (their history:
+                   the learners' books, ``/rosout``) is written only if the earlier files do
+                   not hold it (``cr_bag.segments.latched_messages``): nothing twice
   flush_topics     topics after each message of which the chunk in progress is written, so a
                    crash never loses one of them (e.g. ``/trial_event``: every ended trial)
   topics, exclude  string lists (see above)
@@ -46,6 +49,7 @@ from cr_bag.discovery import import_message_type, request_qos, TopicDiscovery
 from cr_bag.schema import (BagError, cdr_stamp, DEFAULT_CHUNK_SIZE, duration_dict, header_first,
                            MESSAGE_ENCODING, qos_profile, run_custom_data, StorageOptions,
                            TopicMetadata)
+from cr_bag.segments import latched_messages, message_key
 from cr_bag.writer import default_bag_name, SequentialWriter
 from cr_common.node import float_param, int_param, make_executor, param, run, subscribe_with_info
 import rclpy
@@ -114,11 +118,16 @@ class Recorder(Node):
         self.writer.open(StorageOptions(output, custom_data={} if run_info is None
                                         else run_custom_data(run_info)))
         previous = self.writer.previous
+        #: what the earlier files hold on latched topics, and those topics: not written again
+        self.written_before = set() if previous is None else latched_messages(previous)
+        self.topics_before = {key[0] for key in self.written_before}
+        self.not_again = 0
         if previous is not None:
             self.get_logger().info(
                 f'continuing the bag in {self.writer.file_name}: '
                 f'{len(previous.relative_file_paths)} earlier file(s), '
-                f'{previous.message_count} messages'
+                f'{previous.message_count} messages, {len(self.written_before)} of them on '
+                f'latched topics'
                 + (f'; sealed {", ".join(self.writer.sealed)}' if self.writer.sealed else ''))
         self.done = False
         self.exit_code = 0
@@ -154,6 +163,12 @@ class Recorder(Node):
         if self.done:
             return
         publish_time = info.get('source_timestamp') or time.time_ns()
+        if topic in self.topics_before:     # a latched topic's history, handed over again?
+            key = message_key(topic, publish_time, data)
+            if key in self.written_before:
+                self.written_before.discard(key)
+                self.not_again += 1
+                return
         if not self.sim_time:
             log_time = info.get('received_timestamp') or time.time_ns()
         elif stamped:
@@ -200,7 +215,9 @@ class Recorder(Node):
         if not self.done:
             rclpy.logging.get_logger('recorder').info(
                 f'closed {self.writer.path}: {self.writer.message_count} messages on '
-                f'{len(self.writer.topics)} topics')
+                f'{len(self.writer.topics)} topics'
+                + (f'; {self.not_again} of latched topics were in the bag already and not '
+                   'written again' if self.not_again else ''))
 
 
 def main(args=None):

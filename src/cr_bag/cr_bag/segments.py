@@ -18,6 +18,10 @@ of a split bag)::
   new file's info to it, for the whole bag's metadata.
 * :func:`close_bag` closes a bag whose recorder cannot go on (killed with no restart): every
   file sealed, ``metadata.yaml`` written. The bag is then closed and readable.
+* :func:`latched_messages` is what the earlier files hold on the bag's latched topics (every
+  offered profile transient local): a recorder started again is handed those topics' history
+  once more by DDS (the learners' books, ``/rosout``), and writes only what is not there yet,
+  each message told by :func:`message_key`.
 
 ROS-free, like the rest of :mod:`cr_bag`.
 """
@@ -26,11 +30,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 import struct
+import zlib
 
 from cr_bag.info import (BagInfo, file_index, FileInformation, mcap_files, read_metadata_yaml,
                          TopicInformation, write_metadata_yaml)
-from cr_bag.reader import open_bag
-from cr_bag.schema import BagError, MCAP_MAGIC, METADATA_FILE, RESERVE_FILE, TopicMetadata
+from cr_bag.reader import BagScan, open_bag
+from cr_bag.schema import (BagError, MCAP_MAGIC, METADATA_FILE, parse_qos_profiles, RESERVE_FILE,
+                           TopicMetadata)
 
 _OP_FOOTER = 0x02
 _OP_DATA_END = 0x0F
@@ -189,3 +195,32 @@ def close_bag(path: str | os.PathLike) -> BagInfo:
     info.closed = True
     write_metadata_yaml(info)
     return info
+
+
+def message_key(topic: str, publish_time: int, data: bytes) -> tuple[str, int, int, int]:
+    """What tells one recorded message from every other: its topic, publish time (the
+    publisher's source timestamp, which a sample delivered again keeps), size and CRC-32.
+    """
+    return topic, int(publish_time), len(data), zlib.crc32(data)
+
+
+def latched_messages(info: BagInfo) -> set[tuple[str, int, int, int]]:
+    """The :func:`message_key` of every message the files of ``info`` (a continued bag's
+    earlier files, :func:`continue_bag`) hold on a latched topic: one whose channel's offered
+    profiles are all transient local.
+    """
+    latched: dict[tuple[str, str], bool] = {}
+    keys = set()
+    files = [Path(info.path) / f.path for f in info.files]
+    for record, channel, _ in BagScan(Path(info.path), files, strict=False):
+        if channel is None:
+            continue
+        offered = channel.metadata.get('offered_qos_profiles', '')
+        known = latched.get((channel.topic, offered))
+        if known is None:
+            profiles = parse_qos_profiles(offered)
+            known = latched[channel.topic, offered] = bool(profiles) and all(
+                p.get('durability') == 'transient_local' for p in profiles)
+        if known:
+            keys.add(message_key(channel.topic, record.publish_time, record.data))
+    return keys

@@ -8,7 +8,7 @@ from cr_bag import segments
 from cr_bag.info import read_metadata_yaml
 from cr_bag.reader import open_bag
 from cr_bag.reindex import Reindexer
-from cr_bag.schema import RESERVE_FILE, StorageOptions, TopicMetadata
+from cr_bag.schema import qos_profile, RESERVE_FILE, StorageOptions, TopicMetadata
 from cr_bag.writer import SequentialWriter
 from cr_interfaces.msg import TrialEvent
 from mcap.reader import make_reader
@@ -130,3 +130,24 @@ def test_eleven_files_in_the_order_they_were_written_and_reindexed_into_one(tmp_
     report = Reindexer().reindex(StorageOptions(str(path)))
     assert report.info.message_count == 11 and not report.damaged
     assert trials(path) == list(range(11))
+
+
+def test_latched_messages_are_the_earlier_files_messages_on_latched_topics(tmp_path):
+    """What a restarted recorder must not write again: the keys of the messages on the topics
+    whose every offered profile is transient local, whatever file they are in.
+    """
+    books = '/cr1/learner/trial'
+    latched = [qos_profile(durability='transient_local', depth=100)]
+    for first in (0, 3):                  # two files: a writer, then its successor
+        w = open_writer(tmp_path / 'bag')
+        w.create_topic(TopicMetadata(0, books, TYPE, 'cdr', latched))
+        for i in range(first, first + 3):
+            w.write(TOPIC, event(i), T0 + i, send_timestamp=T0 + i - 1)
+            w.write(books, event(i), T0 + i, send_timestamp=T0 + i - 2)
+        w.close()
+    previous, _ = segments.continue_bag(tmp_path / 'bag')
+    keys = segments.latched_messages(previous)
+    assert keys == {segments.message_key(books, T0 + i - 2, event(i)) for i in range(6)}
+    assert segments.message_key(books, T0 + 3, event(3)) not in keys     # another publish time
+    assert segments.message_key(books, T0 + 1, event(1)) != segments.message_key(
+        books, T0 + 1, event(2))

@@ -8,25 +8,35 @@ the trial it broke is placed again, and the run ends with all its trials, every 
 cleanly and a closed bag holding them all. Every trial is the batch engine's, bit for bit: a
 trial placed again runs as it would have. The campaign -- every node type killed three times
 at random moments, through the launcher -- is ``benchmarks/bench_supervision.py``.
+
+A recorder restarted records nothing twice: the latched topics' history (the learners' books,
+``/rosout``) that DDS hands the new recorder holds what its predecessor already wrote.
 """
 from __future__ import annotations
 
+from collections import Counter
 import signal
 import time
 
 from cr_bag.analysis import trial_records
-from cr_bag.reader import open_bag
+from cr_bag.info import mcap_files
+from cr_bag.reader import BagScan, open_bag
 from cr_bringup.graph import graph_nodes
 from cr_bringup.graph_run import GraphRun
+from cr_interfaces.msg import TrialBooks, TrialEvent
 from cr_learner.config import LearnerConfig
 from cr_sim.config import load
 from cr_sim.trial import run_trials
 import pytest
+from rclpy.serialization import deserialize_message
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 SEED = 9
 TRIALS = 13
+#: The books of each learner (latched, with history) and the trial events.
+BOOKS = ('/cr1/learner/trial', '/cr2/learner/trial')
+EVENTS = '/trial_event'
 #: (trial, node): the node killed shortly after that trial began
 KILLS = ((1, 'cr1/learner'), (3, 'recorder'), (5, 'simulator'), (7, 'cr2/ir_link'),
          (9, 'cr1/vision'), (11, 'cr2/wheels'))
@@ -76,3 +86,69 @@ def test_the_bag_is_continued_in_a_second_file_and_holds_every_trial(supervised)
     assert reader.get_metadata().relative_file_paths == ['bag_0.mcap', 'bag_1.mcap']
     records = trial_records(reader)
     assert records.tobytes() == supervised['run'].record_array()[0].tobytes()
+
+
+def recorded(bag) -> Counter:
+    """How often each message of a latched topic or /trial_event is in the bag's files: by
+    (topic, publish time, CDR bytes) -- a message published again (a learner repeating its
+    books while it waits, an END sent again) has a publish time of its own.
+    """
+    scan = BagScan(bag, mcap_files(bag), strict=False)
+    return Counter((channel.topic, record.publish_time, bytes(record.data))
+                   for record, channel, _ in scan
+                   if channel is not None and (channel.topic in (*BOOKS, EVENTS)
+                                               or 'transient_local' in channel.metadata.get(
+                                                   'offered_qos_profiles', '')))
+
+
+def books_in(bag) -> set:
+    """(topic, trial) of the books of ended trials the bag's files hold so far."""
+    return {(topic, deserialize_message(data, TrialBooks).trial)
+            for topic, _, data in recorded(bag) if topic in BOOKS}
+
+
+def test_the_bag_holds_each_message_once(supervised):
+    twice = {k[:2]: n for k, n in recorded(supervised['bag']).items() if n > 1}
+    assert not twice, twice
+
+
+@pytest.fixture(scope='module')
+def recorder_restarted(tmp_path_factory):
+    """A short recorded run whose recorder is killed in trial 1, once the bag holds the books
+    of trial 0, and started again only after trial 1 has ended: its END and books were sent
+    while no recorder was there.
+    """
+    out = tmp_path_factory.mktemp('recorder_restarted')
+    run = GraphRun(graph_nodes(seed=SEED, trials=3, run_dir=out, record=True, observers=1),
+                   out, max_restarts=1)
+    bag = out / 'bag'
+    try:
+        run.spin_until(lambda: 1 in run.starts, 600, 'trial 1')
+        run.spin_until(lambda: {(t, 0) for t in BOOKS} <= books_in(bag), 60,
+                       'the books of trial 0 in the bag')
+        run.group.kill('recorder', signal.SIGKILL)
+        deadline = time.monotonic() + 120     # the observer alone: no supervision yet
+        while 1 not in run.ends or not all(1 in b for b in run.books):
+            assert time.monotonic() < deadline, 'trial 1 did not end'
+            run.executor.spin_once(timeout_sec=0.05)
+        run.wait_finished(timeout=600)
+    finally:
+        codes = run.close(check=False)
+    return {'run': run, 'codes': codes, 'bag': bag}
+
+
+def test_a_restarted_recorder_records_no_book_and_no_event_twice(recorder_restarted):
+    run, bag = recorder_restarted['run'], recorder_restarted['bag']
+    assert [r['node'] for r in run.restarts] == ['recorder']
+    assert all(code == 0 for code in recorder_restarted['codes'].values())
+    reader = open_bag(bag)
+    assert reader.closed
+    assert reader.get_metadata().relative_file_paths == ['bag_0.mcap', 'bag_1.mcap']
+    counts = recorded(bag)
+    twice = {k[:2]: n for k, n in counts.items() if n > 1}
+    assert not twice, twice
+    assert {(t, n) for t in BOOKS for n in range(3)} <= books_in(bag)
+    ends = {deserialize_message(data, TrialEvent).trial for topic, _, data in counts
+            if topic == EVENTS and deserialize_message(data, TrialEvent).kind == TrialEvent.END}
+    assert ends == {0, 1, 2}                # also the END sent while the recorder was down
+    assert trial_records(reader).tobytes() == run.record_array()[0].tobytes()

@@ -3,7 +3,8 @@
 It sits in cr_vision only because that is the lowest package every node package depends on;
 it holds no vision logic.
 
-* ``STEP_QUEUE``, ``LATCHED`` and ``LATCHED_HISTORY``: the kinds of QoS the graph uses;
+* ``STEP_QUEUE``, ``LATCHED``, ``LATCHED_HISTORY`` and ``EVENT_HISTORY``: the kinds of QoS
+  the graph uses;
 * :func:`float_param`, :func:`int_param`, :func:`param` declare a parameter with a
   descriptor (and a range); a refused value raises :class:`ParameterError` naming it;
 * :class:`GraphNode`: a node with counters, reported on ``/diagnostics`` every second of wall
@@ -63,6 +64,12 @@ LATCHED = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
 #: both sides. Compatible with LATCHED readers.
 LATCHED_HISTORY = QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE,
                              durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+#: The trial events (/trial_event): reliable, deep enough that no observer misses one, and the
+#: last of them kept for a late joiner that asks for them: a recorder started again gets the
+#: events sent while it was down (cr_bag.segments keeps it from writing one twice). Readers
+#: that ask for volatile (the learners, an observer) get only the new ones.
+EVENT_HISTORY = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
+                           durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 
 
 #: s the middleware may take to tear a node down before the process ends regardless.

@@ -83,8 +83,8 @@ import time
 from typing import Optional
 
 from cr_common.faults import FAULTY_SUFFIX
-from cr_common.node import (float_param, GraphNode, int_param, LATCHED, ns_stamp, param,
-                            ParameterError, run, stamp_ns, STEP_QUEUE)
+from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED, ns_stamp,
+                            param, ParameterError, run, stamp_ns, STEP_QUEUE)
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
 from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE, STATUS_REASONS,
                                 validate_books, validate_frame, validate_ir_status,
@@ -105,8 +105,6 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 from std_srvs.srv import SetBool
 
-#: /trial_event: reliable, volatile, deep enough that no observer misses an event.
-EVENT_QUEUE = 1000
 MODES = ('lockstep', 'realtime')
 ROBOTS = (SENDER, RECEIVER)
 #: Repeats of a step after which frames an IR link claims to have sent, and that never came,
@@ -211,7 +209,7 @@ class SimulatorNode(GraphNode):
         self.pose_pubs = [self.create_publisher(PoseStamped, f'{n}/pose', STEP_QUEUE)
                           for n in self.ns]
         self.rx_pubs = [self.create_publisher(IrFrame, f'{n}/ir/rx', STEP_QUEUE) for n in self.ns]
-        self.event_pub = self.create_publisher(TrialEvent, '/trial_event', EVENT_QUEUE)
+        self.event_pub = self.create_publisher(TrialEvent, '/trial_event', EVENT_HISTORY)
         self.books = [None, None]          # each learner's latest TrialBooks
         self.status = [None, None]         # each IR link's latest IrStatus
         self.epochs = [None, None]         # each IR link's session ...
