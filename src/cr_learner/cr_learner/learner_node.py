@@ -145,8 +145,11 @@ class LearnerNode(GraphNode):
 
         last_books = None
         if resume and self.checkpoint_path and os.path.exists(self.checkpoint_path):
-            self.agent = checkpoint.load(self.checkpoint_path)
-            last_books = checkpoint.load_extra(self.checkpoint_path).get('books')
+            try:
+                self.agent = checkpoint.load(self.checkpoint_path)
+                last_books = checkpoint.load_extra(self.checkpoint_path).get('books')
+            except checkpoint.CheckpointError as err:
+                raise ParameterError(f'checkpoint {self.checkpoint_path!r}: {err}') from None
             if self.agent.config != config or (self.agent.seed, self.agent.experiment) != (
                     seed, experiment):
                 raise ParameterError(f'checkpoint {self.checkpoint_path} was made with another '
