@@ -216,8 +216,8 @@ class Recorder(Node):
             rclpy.logging.get_logger('recorder').info(
                 f'closed {self.writer.path}: {self.writer.message_count} messages on '
                 f'{len(self.writer.topics)} topics'
-                + (f'; {self.not_again} of latched topics were in the bag already and not '
-                   'written again' if self.not_again else ''))
+                + (f'; {self.not_again} messages of latched topics handed over again were in '
+                   'the bag already, not written twice' if self.not_again else ''))
 
 
 def main(args=None):
