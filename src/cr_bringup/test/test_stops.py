@@ -1,12 +1,12 @@
 """Every way the experiment launcher stops keeps every finished trial (real processes).
 
-Six launchers run at once, each in a ROS domain of its own (cr_common.processes), each stopped
+Seven launchers run at once, each in a ROS domain of its own (cr_common.processes), each stopped
 another way: SIGTERM (what ``timeout`` and systemd send) after two trials, SIGINT in the
-start-up, ``--timeout`` after 30 s, a simulator that refuses its parameters, a simulator killed
-outright with supervision off after two trials, and a full disk (a small tmpfs mounted as the
-run folder). Each must leave a closed, readable bag, a
-``trials.csv`` holding the trials the bag holds, a ``summary.json`` saying why the run stopped,
-the exit code of the module doc, and no node process behind.
+start-up, SIGINT in the first trial (a summary of no trial), ``--timeout`` after 30 s, a
+simulator that refuses its parameters, a simulator killed outright with supervision off after
+two trials, and a full disk (a small tmpfs mounted as the run folder). Each must leave a
+closed, readable bag, a ``trials.csv`` holding the trials the bag holds, a ``summary.json``
+saying why the run stopped, the exit code of the module doc, and no node process behind.
 """
 from __future__ import annotations
 
@@ -25,6 +25,7 @@ from cr_bag.reader import open_bag
 from cr_bag.schema import BagError
 from cr_bringup.experiment import EXIT
 from cr_bringup.graph import default_params_file
+from cr_bringup.graph_run import processes_of
 import pytest
 import yaml
 
@@ -36,21 +37,6 @@ SEED = 9          #: short first trials (53, 16, 44 steps)
 DISK = '2560k'
 
 
-def processes_of(out: Path) -> dict[int, str]:
-    """``pid`` -> command line of every process whose command line names ``out`` (the nodes)."""
-    found = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            cmdline = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
-        except OSError:
-            continue
-        if str(out) in cmdline and 'cr_bringup.experiment' not in cmdline:
-            found[int(entry.name)] = cmdline
-    return found
-
-
 def bag_trials(path: Path) -> list:
     try:
         return [int(r['trial']) for r in trial_records(open_bag(path))]
@@ -60,28 +46,34 @@ def bag_trials(path: Path) -> list:
 
 class Launch:
     """One launcher process, and the stop it gets when its simulator has begun ``after``
-    trials (both learners' books of the one before are in: the launcher has that trial).
+    trials (both learners' books of the one before are in: the launcher has that trial), or,
+    ``after`` a text, when its simulator has logged that text.
     """
 
-    def __init__(self, kind: str, out: Path, *extra: str, stop=None, after: int = 1,
-                 trials: int = 30, log_dir: Path | None = None):
+    def __init__(self, kind: str, out: Path, *extra: str, stop=None, after: int | str = 1,
+                 trials: int = 30, log_dir: Path | None = None, condition: str = 'macros'):
         self.kind, self.out, self.stop, self.after = kind, out, stop, after
+        self.condition = condition
         self.stopped = False
         self.log = (log_dir or out.parent) / f'{kind}.log'
         args = [sys.executable, '-m', 'cr_bringup.experiment', '--trials', str(trials),
-                '--seed', str(SEED), '--conditions', 'macros', '--out', str(out),
+                '--seed', str(SEED), '--conditions', condition, '--out', str(out),
                 '--no-progress', '--isolated-domain', *extra]   # launchers run side by side
         self.proc = subprocess.Popen(args, stdout=open(self.log, 'wb'),
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
+    def simulator_log(self) -> Path:
+        return self.out / self.condition / 'logs' / 'simulator.log'
+
     def due(self) -> bool:
         if self.after == 0:
-            return (self.out / 'macros' / 'logs' / 'simulator.log').exists()
+            return self.simulator_log().exists()
         try:
-            text = (self.out / 'macros' / 'logs' / 'simulator.log').read_text(errors='replace')
+            text = self.simulator_log().read_text(errors='replace')
         except OSError:
             return False
-        return f'trial {self.after - 1}: ' in text
+        return (self.after if isinstance(self.after, str) else f'trial {self.after - 1}: ') \
+            in text
 
     def poll(self) -> bool:
         """Act when it is time; True once the launcher has exited."""
@@ -102,7 +94,7 @@ class Launch:
         summary = {}
         if (self.out / 'summary.json').exists():
             summary = json.loads((self.out / 'summary.json').read_text())
-        path = self.out / 'macros' / 'bag'
+        path = self.out / self.condition / 'bag'
         closed = None         # no bag (a run stopped in its start-up may have none)
         if bag_files_in(path):
             try:
@@ -138,6 +130,9 @@ def stops(tmp_path_factory):
     launches = [
         Launch('refused', root / 'refused', '--params-file', str(root / 'bad.yaml')),
         Launch('sigint', root / 'sigint', stop=signal_launcher(signal.SIGINT), after=0),
+        # in its first trial, which cannot end: the receiver's IR port hears nothing
+        Launch('sigint_in_trial', root / 'sigint_in_trial', '--fault', '/cr2/ir/rx:drop=1',
+               stop=signal_launcher(signal.SIGINT), after='graph ready', condition='no_macros'),
         # 300 trials take minutes even alone on a fast machine: the timeout comes first
         Launch('timeout', root / 'timeout', '--timeout', '30', trials=300),
         Launch('sigterm', root / 'sigterm', stop=signal_launcher(signal.SIGTERM), after=2),
@@ -194,6 +189,20 @@ def test_sigint_in_the_start_up_stops_every_node(stops):
     assert 'interrupted (SIGINT received)' in result['log']
 
 
+def test_sigint_before_the_first_trial_ends_is_a_clean_stop(stops):
+    """A summary of no trial: each claim says it has too few trials, no traceback."""
+    result = stops['sigint_in_trial']
+    check_kept(result, 'SIGINT', EXIT['SIGINT'])
+    assert 'interrupted (SIGINT received)' in result['log']
+    assert 'Traceback' not in result['log'], result['log'][-3000:]
+    assert result['rows'] == [] and result['summary']['conditions']['no_macros']['trials'] == 0
+    claims = [c for c in result['summary']['claims'] if c['verdict'] != 'not run']
+    assert {c['key'] for c in claims} == {'N1', 'N2', 'N3', 'N4', 'S1'}
+    for claim in claims:
+        assert claim['note'].startswith('too few trials: the test needs at least '), claim
+        assert claim['note'].endswith('the run has 0') and claim['value'] is None, claim
+
+
 def test_a_simulator_killed_outright_is_named_and_the_finished_trials_kept(stops):
     result = stops['killed']
     check_kept(result, 'node_failed', EXIT['node_failed'])
@@ -226,3 +235,21 @@ def test_a_full_disk_is_named_and_the_finished_trials_kept(stops):
     assert 'No space left on device' in result['summary']['stop']['cause']
     assert 'FAILED: ' in result['log'] and 'No space left on device' in result['log']
     assert result['rows'], 'the disk ran full after a trial had finished'
+
+
+def test_processes_of_finds_the_processes_naming_a_run_but_its_launcher(tmp_path):
+    run = tmp_path / 'run'
+    argv = [sys.executable, '-c', 'import sys; sys.stdin.read()']
+    procs = {kind: subprocess.Popen([*argv, *extra], stdin=subprocess.PIPE)
+             for kind, extra in (('node', ['--params-file', str(run / 'params' / 'x.yaml')]),
+                                 ('launcher', ['cr_bringup.experiment', '--out', str(run)]),
+                                 ('other', [str(tmp_path / 'other')]))}
+    try:
+        found = processes_of(run)
+        assert procs['node'].pid in found and str(run) in found[procs['node'].pid]
+        assert procs['launcher'].pid not in found and procs['other'].pid not in found
+    finally:
+        for proc in procs.values():
+            proc.stdin.close()
+            proc.wait(30)
+    assert not processes_of(run)

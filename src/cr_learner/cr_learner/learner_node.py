@@ -145,8 +145,11 @@ class LearnerNode(GraphNode):
 
         last_books = None
         if resume and self.checkpoint_path and os.path.exists(self.checkpoint_path):
-            self.agent = checkpoint.load(self.checkpoint_path)
-            last_books = checkpoint.load_extra(self.checkpoint_path).get('books')
+            try:
+                self.agent = checkpoint.load(self.checkpoint_path)
+                last_books = checkpoint.load_extra(self.checkpoint_path).get('books')
+            except checkpoint.CheckpointError as err:
+                raise ParameterError(f'checkpoint {self.checkpoint_path!r}: {err}') from None
             if self.agent.config != config or (self.agent.seed, self.agent.experiment) != (
                     seed, experiment):
                 raise ParameterError(f'checkpoint {self.checkpoint_path} was made with another '
@@ -224,8 +227,7 @@ class LearnerNode(GraphNode):
             decision = self.agent.step(VisualState(Feature(msg.feature), msg.angle, msg.size,
                                                    msg.bearing, msg.area))
         except ValueError as err:
-            self.counters['rejected_state'] += 1
-            self.get_logger().warn(f'state rejected: {err}', throttle_duration_sec=5.0)
+            self.reject('state', str(err))
             return
         self.counters['steps'] += 1
         self.last_stamp = t

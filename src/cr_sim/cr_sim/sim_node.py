@@ -39,7 +39,9 @@ have, whatever the order in which the START and the states arrive. Each is count
 trial, its draw indices, sim time) at every START and END; started again with
 ``resume:=true`` it goes on from there: a trial in progress is placed again, an ended one's END
 is sent again (until both learners' books are in), and sim time starts past anything the dead
-simulator could have stamped (the trial's start + ``trial.max_steps`` + 2 steps).
+simulator could have stamped (the trial's start + ``trial.max_steps`` + 2 steps). A state file
+that cannot be read or is not one (``cr_sim.simulator.read_state``) stops the node at its
+start with one line naming it (exit code 2).
 
 Two modes (parameter ``mode``), two small classes over the same shell, the node's
 ``timekeeper``:
@@ -74,7 +76,6 @@ Two modes (parameter ``mode``), two small classes over the same shell, the node'
 from __future__ import annotations
 
 from collections import deque
-import json
 import math
 import os
 import sys
@@ -82,8 +83,8 @@ import time
 from typing import Optional
 
 from cr_common.faults import FAULTY_SUFFIX
-from cr_common.node import (float_param, GraphNode, int_param, LATCHED, ns_stamp, param,
-                            ParameterError, run, stamp_ns, STEP_QUEUE)
+from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED, ns_stamp,
+                            param, ParameterError, run, stamp_ns, STEP_QUEUE)
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
 from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE, STATUS_REASONS,
                                 validate_books, validate_frame, validate_ir_status,
@@ -91,7 +92,8 @@ from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE
 from cr_interfaces.msg import IrFrame, IrStatus, TrialBooks, TrialEvent, WheelVelocities
 from cr_interfaces.srv import ResetTrial
 from cr_sim.config import Config, ENTRIES, load
-from cr_sim.simulator import MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, REAL_TIME_FACTORS, Simulator
+from cr_sim.simulator import (MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, read_state, REAL_TIME_FACTORS,
+                              Simulator, write_state)
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
@@ -103,8 +105,6 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 from std_srvs.srv import SetBool
 
-#: /trial_event: reliable, volatile, deep enough that no observer misses an event.
-EVENT_QUEUE = 1000
 MODES = ('lockstep', 'realtime')
 ROBOTS = (SENDER, RECEIVER)
 #: Repeats of a step after which frames an IR link claims to have sent, and that never came,
@@ -209,7 +209,7 @@ class SimulatorNode(GraphNode):
         self.pose_pubs = [self.create_publisher(PoseStamped, f'{n}/pose', STEP_QUEUE)
                           for n in self.ns]
         self.rx_pubs = [self.create_publisher(IrFrame, f'{n}/ir/rx', STEP_QUEUE) for n in self.ns]
-        self.event_pub = self.create_publisher(TrialEvent, '/trial_event', EVENT_QUEUE)
+        self.event_pub = self.create_publisher(TrialEvent, '/trial_event', EVENT_HISTORY)
         self.books = [None, None]          # each learner's latest TrialBooks
         self.status = [None, None]         # each IR link's latest IrStatus
         self.epochs = [None, None]         # each IR link's session ...
@@ -242,8 +242,11 @@ class SimulatorNode(GraphNode):
         self.timekeeper = (Lockstep if self.mode == 'lockstep' else Realtime)(self)
         self.resumed = None
         if resume and self.state_file and os.path.exists(self.state_file):
-            with open(self.state_file) as f:
-                self.resumed = json.load(f)
+            try:
+                self.resumed = read_state(self.state_file)
+            except ValueError as err:
+                raise ParameterError(f'state_file {self.state_file!r}: it {err}; delete it to '
+                                     'start afresh') from None
             self.counters['replaced'] = int(self.resumed.get('replaced', 0))
             self.timekeeper.set_clock(int(self.resumed['clock_ns'])
                                       + (self.sim.max_steps + 2) * STEP_NS)
@@ -442,10 +445,7 @@ class SimulatorNode(GraphNode):
         state = {'phase': phase, 'clock_ns': self.timekeeper.clock_ns(),
                  'trials': self.counters['trials'], 'replaced': self.counters['replaced'],
                  **values}
-        tmp = f'{self.state_file}.tmp'
-        with open(tmp, 'w') as f:
-            json.dump(state, f)
-        os.replace(tmp, self.state_file)
+        write_state(self.state_file, state)
 
     def end_trial(self, truncated: bool) -> None:
         self.counters['trials'] += 1
