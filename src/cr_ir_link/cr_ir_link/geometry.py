@@ -111,16 +111,32 @@ def passes(geometric, draw, p):
 
 
 @jit
-def frame_passes(poses, tx, p, seed, experiment, step):
-    """Does a frame from robot ``tx`` to the other get through at control step ``step``?
+def link_passes(poses, tx, rx, p, seed, experiment, step):
+    """Does a frame from robot ``tx`` to robot ``rx`` get through at control step ``step``?
 
-    ``poses`` is the (2, 3) array of both robots; the draw is (IR_CHANNEL, step, tx).
+    ``poses`` is the (N, 3) array of the robots; the draw is (IR_CHANNEL, step, tx): a robot
+    sends to one robot per step, so each direction of a step has its own draw.
     """
-    rx = 1 - tx
     geometric = cone(poses[tx, 0], poses[tx, 1], poses[tx, 2],
                      poses[rx, 0], poses[rx, 1], poses[rx, 2], p)
     draw = uniform(seed, experiment, WORLD, IR_CHANNEL, step, tx)
     return passes(geometric, draw, p)
+
+
+@jit
+def frame_passes(poses, tx, p, seed, experiment, step):
+    """:func:`link_passes` of the mating task: from robot ``tx`` to the other of two."""
+    return link_passes(poses, tx, 1 - tx, p, seed, experiment, step)
+
+
+@jit
+def mating_link(poses, a, b, p, seed, experiment, step):
+    """The project's one mating rule over IR (section V-A): robot ``a`` attempted, its frame
+    reached ``b`` and ``b``'s answer reached ``a`` in the same step (the handshake's REQUEST
+    and ACKNOWLEDGE; :mod:`cr_ir_link.protocol` carries them between nodes).
+    """
+    return (link_passes(poses, a, b, p, seed, experiment, step)
+            and link_passes(poses, b, a, p, seed, experiment, step))
 
 
 # -- from Python ----------------------------------------------------------------------------------

@@ -410,6 +410,19 @@ def learner_mated(S, P, theta, traces, phis, n):
 
 
 @jit
+def learner_reward(S, n, reward):
+    """A reward of the transition in progress of learner ``n`` from outside the learner (a
+    shaping reward, a battery captured): added to R of the pending primitive transition and
+    of the running option, and to the trial's books; learned from at the next step.
+    """
+    s = S[n]
+    s.pending_return += s.pending_discount * reward
+    if s.option >= 0:
+        s.option_return += s.option_discount * reward
+    s.trial_reward += reward
+
+
+@jit
 def learner_begin_trial(S, traces, n):
     """Start a trial: traces, option and pending transition reset, books cleared; the weights
     and the visit counts are kept.

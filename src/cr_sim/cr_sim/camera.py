@@ -175,8 +175,9 @@ DEFAULT_CAMERA = CameraConfig()
 
 # -- the geometry of both paths ---------------------------------------------------------------
 @jit
-def partner_boxes(poses, o, c, boxes, want):
-    """Angular boxes (bearing_lo, bearing_hi, elev_lo, elev_hi) of the partner of robot ``o``.
+def partner_boxes(poses, o, j, c, boxes, want):
+    """Angular boxes (bearing_lo, bearing_hi, elev_lo, elev_hi) of robot ``j`` seen by robot
+    ``o`` (the mating task: its partner, the other of two; a colony: any robot).
 
     Fills those of rows BODY, FACE_BOX, LED_BOX of ``boxes`` (3, 4) whose bit (1 << row) is in
     ``want``; returns (the bits of the boxes that exist -- the face only while the observer is
@@ -184,7 +185,7 @@ def partner_boxes(poses, o, c, boxes, want):
     continuous around the centre bearing (beyond pi in magnitude: out of view).
     """
     ox, oy, oyaw = poses[o, 0], poses[o, 1], poses[o, 2]
-    px, py, pyaw = poses[1 - o, 0], poses[1 - o, 1], poses[1 - o, 2]
+    px, py, pyaw = poses[j, 0], poses[j, 1], poses[j, 2]
     dx = px - ox
     dy = py - oy
     d = math.hypot(dx, dy)
@@ -284,12 +285,12 @@ def view_nuisances(c, seed, experiment, robot, frame):
 
 
 @jit
-def view_blobs(poses, o, c, shift, scale, boxes, blobs, want):
-    """The blobs robot ``o`` sees of the features in ``want`` (face, then LED) as rows
+def view_blobs(poses, o, j, c, shift, scale, boxes, blobs, want):
+    """The blobs robot ``o`` sees of robot ``j``'s features in ``want`` (face, then LED) as rows
     (feature, bearing, area, cx, cy) of ``blobs`` (2, 5), as OpenCV finds them in
     :func:`render`'s image; returns their number.
     """
-    found, centre = partner_boxes(poses, o, c, boxes, want)
+    found, centre = partner_boxes(poses, o, j, c, boxes, want)
     perturb_boxes(boxes, found, centre, shift, scale)
     n = 0
     for row, feature in ((FACE_BOX, FACE), (LED_BOX, LED)):
@@ -308,16 +309,23 @@ def view_blobs(poses, o, c, shift, scale, boxes, blobs, want):
 
 @jit
 def observe(poses, o, c, seed, experiment, frame, boxes, blobs, features):
-    """Robot ``o``'s visual state at ``frame`` without an image: (feature, angle, size,
-    bearing, area) of :func:`cr_vision.visual_state.paper_state` of :func:`view_blobs` -- the
-    LED is looked at only when no face is seen (the state would not use it).
+    """:func:`observe_partner` of the mating task: robot ``o`` looks at the other of two."""
+    return observe_partner(poses, o, 1 - o, c, seed, experiment, frame, boxes, blobs, features)
+
+
+@jit
+def observe_partner(poses, o, j, c, seed, experiment, frame, boxes, blobs, features):
+    """Robot ``o``'s visual state of robot ``j`` at ``frame`` without an image: (feature,
+    angle, size, bearing, area) of :func:`cr_vision.visual_state.paper_state` of
+    :func:`view_blobs` -- the LED is looked at only when no face is seen (the state would not
+    use it).
     """
     lost, shift, scale = view_nuisances(c, seed, experiment, o, frame)
     n = 0
     if not lost:
-        n = view_blobs(poses, o, c, shift, scale, boxes, blobs, 1 << FACE_BOX)
+        n = view_blobs(poses, o, j, c, shift, scale, boxes, blobs, 1 << FACE_BOX)
         if n == 0:
-            n = view_blobs(poses, o, c, shift, scale, boxes, blobs, 1 << LED_BOX)
+            n = view_blobs(poses, o, j, c, shift, scale, boxes, blobs, 1 << LED_BOX)
     for i in range(n):
         features[i] = int(blobs[i, 0])
     return paper_state(features, blobs[:, 1], blobs[:, 2], n, c.a0, c.a0)
@@ -355,8 +363,8 @@ def analytic_blobs(world_or_poses, observer: int, config: CameraConfig = DEFAULT
     if lost:
         return []
     blobs = np.zeros((2, 5))
-    n = view_blobs(_poses(world_or_poses), o, c, shift, scale, np.zeros((3, 4)), blobs,
-                   (1 << FACE_BOX) | (1 << LED_BOX))
+    n = view_blobs(_poses(world_or_poses), o, 1 - o, c, shift, scale, np.zeros((3, 4)),
+                   blobs, (1 << FACE_BOX) | (1 << LED_BOX))
     return [Blob(Feature(int(f)), float(b), float(a), float(cx), float(cy))
             for f, b, a, cx, cy in blobs[:n]]
 
@@ -456,7 +464,7 @@ def render(world_or_poses, observer: int, config: CameraConfig = DEFAULT_CAMERA,
     img = cv2.transpose(cols)                                                # (H, W, 3)
     # the partner: body, face, LED (painter's order), each its pixel box
     boxes = np.zeros((3, 4))
-    found, centre = partner_boxes(poses, o, c, boxes, 7)
+    found, centre = partner_boxes(poses, o, 1 - o, c, boxes, 7)
     perturb_boxes(boxes, found, centre, shift, scale)
     for row, rgb in zip((BODY, FACE_BOX, LED_BOX), tab.partner_rgb):
         if found & (1 << row):

@@ -43,13 +43,13 @@ from typing import Callable, Optional, Sequence
 
 from cr_common.jit import jit
 from cr_common.robots import RECEIVER, SENDER, STEP_SECONDS
-from cr_ir_link.geometry import frame_passes, IrProfile, SIMULATION_PROFILE
+from cr_ir_link.geometry import IrProfile, mating_link, SIMULATION_PROFILE
 from cr_learner.actions import WHEELS_M_S
 from cr_learner.config import LearnerConfig
 from cr_learner.sarsa import (FACE_BINS, learner_begin_trial, learner_mated, learner_step,
                               LearnerBank)
-from cr_sim.camera import CameraConfig, observe
-from cr_sim.world import drive, place, WorldConfig
+from cr_sim.camera import CameraConfig, observe_partner
+from cr_sim.world import all_pairs, drive_pairs, place, WORK_COLUMNS, WorldConfig
 import numpy as np
 
 #: Default safety cap on control steps per trial (a trial that reaches it is *truncated*).
@@ -161,16 +161,23 @@ class TaskConfig:
 
 # -- the compiled procedure ---------------------------------------------------------------------
 @jit
+def partner_of(r):
+    """The mating task's partner of robot ``r``: the other of its two robots."""
+    return 1 - r
+
+
+@jit
 def _begin_trial(e, S, traces, k, wp, wheels, tp):
     """Both learners begin a trial; the world places the robots; the clocks restart."""
-    for r in range(2):
-        learner_begin_trial(S, traces, 2 * k + r)
+    robots = e.poses.shape[0]
+    for r in range(robots):
+        learner_begin_trial(S, traces, robots * k + r)
     period = tp.period_us / 1e6
     if not place(e.poses, wp, wheels, period, e.seed, e.experiment, e.trial, e.scratch):
         e.failed = True
         e.done = True
     e.commands[:, :] = 0.0
-    for r in range(2):
+    for r in range(robots):
         e.next_frame_us[r] = e.time_us + tp.phase_us[r]
         e.n_pending[r] = 0
     e.trial_steps = 0
@@ -186,8 +193,9 @@ def _end_trial(e, S, traces, results, k, wp, wheels, tp, mated):
     rec.mated = mated
     rec.truncated = not mated
     period = tp.period_us / 1e6
-    for r in range(2):
-        s = S[2 * k + r]
+    robots = e.poses.shape[0]
+    for r in range(robots):
+        s = S[robots * k + r]
         rec.reward[r] = s.trial_reward
         rec.losses[r] = s.trial_losses
         rec.learning_steps[r] = s.trial_learning_steps
@@ -195,8 +203,8 @@ def _end_trial(e, S, traces, results, k, wp, wheels, tp, mated):
         rec.learning_time[r] = s.trial_learning_steps * period
         e.cumulative_learning_time[r] += rec.learning_time[r]
         rec.cumulative_learning_time[r] = e.cumulative_learning_time[r]
-    rec.attempts = S[2 * k].trial_attempts
-    rec.face[:, :] = S[2 * k].trial_face
+    rec.attempts = S[robots * k + SENDER].trial_attempts
+    rec.face[:, :] = S[robots * k + SENDER].trial_face
     e.trial += 1
     if e.trial >= tp.n_trials:
         e.done = True
@@ -206,8 +214,9 @@ def _end_trial(e, S, traces, results, k, wp, wheels, tp, mated):
 
 @jit
 def _next_event(e):
-    t = min(e.next_frame_us[0], e.next_frame_us[1])
-    for r in range(2):
+    t = e.next_frame_us[0]
+    for r in range(e.poses.shape[0]):
+        t = min(t, e.next_frame_us[r])
         if e.n_pending[r] > 0:
             t = min(t, e.pending_us[r, 0])
     return t
@@ -215,21 +224,23 @@ def _next_event(e):
 
 @jit
 def _advance_one(E, S, P, theta, traces, visits, phis, q, rbf, results, k, wp, cams, irp, tp,
-                 wheels, boxes, blobs, features, budget):
+                 wheels, boxes, blobs, features, pairs, work, budget):
     """Run experiment ``k`` for up to ``budget`` sender frames (or until it must wait for a
     rendered frame, or is done); returns the number of trials it finished.
     """
     e = E[k]
+    robots = e.poses.shape[0]
     finished = 0
     frames = 0
     while not e.done and frames < budget:
         t = _next_event(e)
         if t > e.time_us:
-            drive(e.poses, e.commands, (t - e.time_us) / 1e6, wp)
+            drive_pairs(e.poses, e.commands, (t - e.time_us) / 1e6, wp, pairs, pairs.shape[0],
+                        work)
             e.time_us = t
         # 1. the frames due now: the cap, then observe (all at the same poses), then learn
         due = 0
-        for r in range(2):
+        for r in range(robots):
             if e.next_frame_us[r] == t:
                 due |= 1 << r
         if due & 1 and e.trial_steps >= tp.max_steps:
@@ -240,23 +251,23 @@ def _advance_one(E, S, P, theta, traces, visits, phis, q, rbf, results, k, wp, c
             if tp.external_vision and e.waiting != due:
                 e.waiting = due         # Python renders these frames and resumes
                 return finished
-            for r in range(2):
+            for r in range(robots):
                 if due & (1 << r):
                     if tp.external_vision:
                         feature = int(e.observed[r, 0])
                         angle = e.observed[r, 1]
                         size = e.observed[r, 2]
                     else:
-                        feature, angle, size, _, _ = observe(
-                            e.poses, r, cams[r], e.seed, e.experiment, e.frames[r], boxes,
-                            blobs, features)
+                        feature, angle, size, _, _ = observe_partner(
+                            e.poses, r, partner_of(r), cams[r], e.seed, e.experiment,
+                            e.frames[r], boxes, blobs, features)
                     e.observed[r, 0] = feature
                     e.observed[r, 1] = angle
                     e.observed[r, 2] = size
             e.waiting = 0
-            for r in range(2):
+            for r in range(robots):
                 if due & (1 << r):
-                    n = 2 * k + r
+                    n = robots * k + r
                     learner_step(S, P, theta, traces, visits, phis, q, rbf, n,
                                  int(e.observed[r, 0]), e.observed[r, 1], e.observed[r, 2])
                     j = e.n_pending[r]
@@ -271,7 +282,7 @@ def _advance_one(E, S, P, theta, traces, visits, phis, q, rbf, results, k, wp, c
                 e.steps += 1
                 frames += 1
         # 2. the commands that start now, in robot order; an attempt is checked at once
-        for r in range(2):
+        for r in range(robots):
             while e.n_pending[r] > 0 and e.pending_us[r, 0] <= t:
                 action = e.pending_action[r, 0]
                 attempt = e.pending_attempt[r, 0]
@@ -284,10 +295,10 @@ def _advance_one(E, S, P, theta, traces, visits, phis, q, rbf, results, k, wp, c
                 e.commands[r, 1] = wheels[action, 1]
                 # the IR channel of the step in progress (the last sender frame's)
                 step = e.steps - 1
-                if attempt and frame_passes(e.poses, SENDER, irp, e.seed, e.experiment, step) \
-                        and frame_passes(e.poses, RECEIVER, irp, e.seed, e.experiment, step):
-                    learner_mated(S, P, theta, traces, phis, 2 * k)
-                    learner_mated(S, P, theta, traces, phis, 2 * k + 1)
+                if attempt and mating_link(e.poses, r, partner_of(r), irp, e.seed,
+                                           e.experiment, step):
+                    learner_mated(S, P, theta, traces, phis, robots * k + r)
+                    learner_mated(S, P, theta, traces, phis, robots * k + partner_of(r))
                     _end_trial(e, S, traces, results, k, wp, wheels, tp, True)
                     finished += 1      # the next trial began: nothing is pending any more
                     break
@@ -303,11 +314,15 @@ def advance(E, S, P, theta, traces, visits, phis, q, rbf, results, wp, cams, irp
     boxes = np.zeros((3, 4))
     blobs = np.zeros((2, 5))
     features = np.zeros(2, dtype=np.int64)
+    robots = E[0].poses.shape[0]
+    pairs = all_pairs(robots)
+    work = np.empty((robots, WORK_COLUMNS))
     finished = 0
     for k in range(E.shape[0]):
         if not E[k].done:
             finished += _advance_one(E, S, P, theta, traces, visits, phis, q, rbf, results, k, wp,
-                                     cams, irp, tp, wheels, boxes, blobs, features, budget)
+                                     cams, irp, tp, wheels, boxes, blobs, features, pairs, work,
+                                     budget)
     return finished
 
 

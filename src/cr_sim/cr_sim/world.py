@@ -1,4 +1,4 @@
-"""The simulated arena: two Cyber Rodents in a walled square, differential drive, collisions.
+"""The simulated arena: N Cyber Rodents in a walled square, differential drive, collisions.
 
 Written like a Gymnasium classic-control environment: the whole physics is in this file. The
 functions :func:`drive`, :func:`place_uniform` and :func:`place_random_moves` are compiled
@@ -6,13 +6,17 @@ functions :func:`drive`, :func:`place_uniform` and :func:`place_random_moves` ar
 for thousands of experiments in one loop, the simulator node and the tests through
 :class:`World` (one experiment).
 
+The mating task is the case N = 2 (:class:`World`); a colony (``cr_sim.colony``) is the same
+world with N up to 200 bodies.
+
 State ("observation space" of the physics)
-    ``poses``: float array (2, 3), row ``i`` = ``(x, y, yaw)`` of robot ``i`` (0 = sender,
-    1 = receiver); x, y in metres in ``[r, L - r]`` (the arena spans ``[0, L]^2``, ``r`` the
-    body radius), yaw in rad in ``[-pi, pi]``, counter-clockwise from +x (REP-103).
+    ``poses``: float array (N, 3), row ``i`` = ``(x, y, yaw)`` of robot ``i`` (mating task:
+    0 = sender, 1 = receiver); x, y in metres in ``[r, L - r]`` (the arena spans
+    ``[0, L]^2``, ``r`` the body radius), yaw in rad in ``[-pi, pi]``, counter-clockwise
+    from +x (REP-103).
 
 Commands ("action space")
-    ``commands``: float array (2, 2), row ``i`` = ``(v_right, v_left)`` of robot ``i`` in m/s
+    ``commands``: float array (N, 2), row ``i`` = ``(v_right, v_left)`` of robot ``i`` in m/s
     (Table I pairs are (right, left)), each wheel within ``max_wheel_speed``.
 
 Dynamics (:func:`drive` advances ``dt`` seconds, 0.2 s per control step)
@@ -30,17 +34,20 @@ Dynamics (:func:`drive` advances ``dt`` seconds, 0.2 s per control step)
 Collisions (bodies are discs of radius ``r``)
     * walls: the centre is projected back into ``[r, L - r]^2`` (the robot slides along the
       wall); reported per robot.
-    * robot-robot: the sub-step's displacement of both centres is swept (linear in time) and
-      both motions stop at the first contact, found exactly from the quadratic
+    * robot-robot: the sub-step's displacement of both centres of a pair is swept (linear in
+      time) and both motions stop at the first contact, found exactly from the quadratic
       ``|D0 + t dD| = 2r``: no tunnelling whatever the speed, no overlap. Headings still turn
-      (rotation of a disc never collides). Reported as ``robots``.
-    Invariant (up to 1e-9 m of rounding): both discs inside the walls and not overlapping.
+      (rotation of a disc never collides). Reported as ``robots``. :func:`drive` sweeps all
+      pairs; :func:`drive_pairs` the candidate pairs of a neighbour search
+      (:func:`neighbour_pairs`, a uniform grid: cost linear in N at a fixed density).
+    Invariant (up to 1e-9 m of rounding): every disc inside the walls, no two overlapping.
 
 Placement between trials
-    ``uniform`` (default): independent uniformly random poses, resampling the receiver until
-    the discs do not overlap (plus ``placement_clearance``). ``random_moves``: from the current
-    poses, ``placement_moves`` steps in which each robot executes a primitive of Table I drawn
-    uniformly, with collisions as usual. ``none``: the robots stay where the last trial ended.
+    ``uniform`` (default): independent uniformly random poses, resampling each robot (in
+    order) until its disc clears those placed before it (plus ``placement_clearance``).
+    ``random_moves``: from the current poses, ``placement_moves`` steps in which each robot
+    executes a primitive of Table I drawn uniformly, with collisions as usual. ``none``: the
+    robots stay where the last trial ended.
     Draws: the n-th trial's placement uses the world's PLACEMENT stream at ``(n, j)``
     (``cr_common.seeding``), so trial n starts from the same placement in every condition.
 """
@@ -142,76 +149,211 @@ def _wheel(v, top):
 
 
 @jit
-def drive(poses, commands, dt, p):
-    """Advance both robots ``dt`` seconds with wheel velocities ``commands`` (2, 2), m/s.
+def all_pairs(n):
+    """The (n (n - 1) / 2, 2) index pairs (i, j), i < j, of ``n`` bodies, in order."""
+    pairs = np.empty((n * (n - 1) // 2, 2), dtype=np.int64)
+    k = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            pairs[k, 0] = i
+            pairs[k, 1] = j
+            k += 1
+    return pairs
 
-    Returns the bits ``WALL_0 | WALL_1 | ROBOTS`` of what was touched. Bounded work whatever
-    the input (module doc).
+
+@jit
+def drive(poses, commands, dt, p):
+    """Advance every robot ``dt`` seconds with wheel velocities ``commands`` (N, 2), m/s.
+
+    All pairs of bodies are candidates for contact (:func:`drive_pairs` with
+    :func:`all_pairs`). Returns the bits ``WALL_0 | WALL_1 | ROBOTS`` of what was touched
+    (robots 0 and 1 against the walls; any two robots). Bounded work whatever the input.
+    """
+    n = poses.shape[0]
+    return drive_pairs(poses, commands, dt, p, all_pairs(n), n * (n - 1) // 2,
+                       np.empty((n, WORK_COLUMNS)))
+
+
+#: Columns of the scratch array of :func:`drive_pairs`, one row per robot.
+WORK_COLUMNS = 6
+_V, _W, _NX, _NY, _NT, _TC = range(WORK_COLUMNS)
+
+
+@jit
+def drive_pairs(poses, commands, dt, p, pairs, n_pairs, work):
+    """:func:`drive` over the candidate pairs ``pairs[:n_pairs]`` of bodies that may touch
+    within ``dt`` (a neighbour search's: :func:`neighbour_pairs`); ``work`` (N, 6) scratch.
+
+    Each sub-step moves every robot along its exact arc, projects it back inside the walls,
+    then sweeps each candidate pair and stops both bodies of a pair at its first contact
+    (the earliest over all of a body's pairs). With more than two bodies a body stopped by
+    one contact may still reach a third: any pair that then overlaps goes back to the
+    sub-step's start (the start poses never overlap), until none does.
     """
     if not (dt >= 0.0 and dt < math.inf):
         return 0
+    n = poses.shape[0]
     top = p.max_wheel_speed
-    r0 = _wheel(commands[0, 0], top)
-    l0 = _wheel(commands[0, 1], top)
-    r1 = _wheel(commands[1, 0], top)
-    l1 = _wheel(commands[1, 1], top)
-    m = max(max(abs(r0), abs(l0)), max(abs(r1), abs(l1))) * dt
+    m = 0.0
+    b = p.wheel_base
+    for i in range(n):
+        r = _wheel(commands[i, 0], top)
+        left = _wheel(commands[i, 1], top)
+        m = max(m, max(abs(r), abs(left)))
+        work[i, _V] = 0.5 * (r + left)
+        work[i, _W] = (r - left) / b
+    m *= dt
     if m <= p.max_substep_distance:
-        n = 1
+        steps = 1
         h = dt
     else:
-        n = int(min(float(MAX_SUBSTEPS), math.ceil(m / p.max_substep_distance)))
-        h = dt / n
-    b = p.wheel_base
-    v0 = 0.5 * (r0 + l0)
-    w0 = (r0 - l0) / b
-    v1 = 0.5 * (r1 + l1)
-    w1 = (r1 - l1) / b
+        steps = int(min(float(MAX_SUBSTEPS), math.ceil(m / p.max_substep_distance)))
+        h = dt / steps
     lo = p.body_radius
     hi = p.arena_size - p.body_radius
     min_d2 = (2.0 * p.body_radius) ** 2
-    x0, y0, t0 = poses[0, 0], poses[0, 1], poses[0, 2]
-    x1, y1, t1 = poses[1, 0], poses[1, 1], poses[1, 2]
     wall0 = wall1 = hit = False
-    for _ in range(n):
-        nx0, ny0, nt0 = _arc(x0, y0, t0, v0, w0, h)
-        nx1, ny1, nt1 = _arc(x1, y1, t1, v1, w1, h)
-        # walls: project the centres back inside [r, L - r]^2
-        if nx0 < lo or nx0 > hi or ny0 < lo or ny0 > hi:
-            wall0 = True
-            nx0 = min(hi, max(lo, nx0))
-            ny0 = min(hi, max(lo, ny0))
-        if nx1 < lo or nx1 > hi or ny1 < lo or ny1 > hi:
-            wall1 = True
-            nx1 = min(hi, max(lo, nx1))
-            ny1 = min(hi, max(lo, ny1))
-        # robots: sweep D(t) = D0 + t dD, stop both at the first |D| = 2r in [0, 1]
-        dx = x1 - x0
-        dy = y1 - y0
-        ddx = nx1 - x1 - nx0 + x0
-        ddy = ny1 - y1 - ny0 + y0
-        bq = dx * ddx + dy * ddy
-        if bq < 0.0:  # approaching
-            aq = ddx * ddx + ddy * ddy
-            cq = dx * dx + dy * dy - min_d2
-            disc = bq * bq - aq * cq
-            if disc > 0.0:
-                tc = cq / (math.sqrt(disc) - bq)  # first root, stable form
+    for _ in range(steps):
+        for i in range(n):
+            nx, ny, nt = _arc(poses[i, 0], poses[i, 1], poses[i, 2], work[i, _V], work[i, _W],
+                              h)
+            # walls: project the centre back inside [r, L - r]^2
+            if nx < lo or nx > hi or ny < lo or ny > hi:
+                if i == 0:
+                    wall0 = True
+                elif i == 1:
+                    wall1 = True
+                nx = min(hi, max(lo, nx))
+                ny = min(hi, max(lo, ny))
+            work[i, _NX] = nx
+            work[i, _NY] = ny
+            work[i, _NT] = nt
+            work[i, _TC] = 1.0
+        # robots: sweep D(t) = D0 + t dD of each pair, stop both at the first |D| = 2r
+        any_hit = False
+        for k in range(n_pairs):
+            i = pairs[k, 0]
+            j = pairs[k, 1]
+            x0 = poses[i, 0]
+            y0 = poses[i, 1]
+            x1 = poses[j, 0]
+            y1 = poses[j, 1]
+            dx = x1 - x0
+            dy = y1 - y0
+            ddx = work[j, _NX] - x1 - work[i, _NX] + x0
+            ddy = work[j, _NY] - y1 - work[i, _NY] + y0
+            bq = dx * ddx + dy * ddy
+            if bq < 0.0:  # approaching
+                aq = ddx * ddx + ddy * ddy
+                cq = dx * dx + dy * dy - min_d2
+                disc = bq * bq - aq * cq
+                if disc > 0.0:
+                    tc = cq / (math.sqrt(disc) - bq)  # first root, stable form
+                    if tc < 1.0:
+                        any_hit = True
+                        tc = 0.0 if tc <= 0.0 else tc * (1.0 - 1e-9)
+                        work[i, _TC] = min(work[i, _TC], tc)
+                        work[j, _TC] = min(work[j, _TC], tc)
+        if any_hit:
+            hit = True
+            for i in range(n):
+                tc = work[i, _TC]
                 if tc < 1.0:
-                    hit = True
-                    tc = 0.0 if tc <= 0.0 else tc * (1.0 - 1e-9)
-                    nx0 = x0 + tc * (nx0 - x0)
-                    ny0 = y0 + tc * (ny0 - y0)
-                    nx1 = x1 + tc * (nx1 - x1)
-                    ny1 = y1 + tc * (ny1 - y1)
-        x0, y0, t0, x1, y1, t1 = nx0, ny0, nt0, nx1, ny1, nt1
-    if t0 > math.pi or t0 < -math.pi:
-        t0 = wrap_angle(t0)
-    if t1 > math.pi or t1 < -math.pi:
-        t1 = wrap_angle(t1)
-    poses[0, 0], poses[0, 1], poses[0, 2] = x0, y0, t0
-    poses[1, 0], poses[1, 1], poses[1, 2] = x1, y1, t1
+                    work[i, _NX] = poses[i, 0] + tc * (work[i, _NX] - poses[i, 0])
+                    work[i, _NY] = poses[i, 1] + tc * (work[i, _NY] - poses[i, 1])
+            if n > 2:
+                _separate(poses, pairs, n_pairs, work, min_d2)
+        for i in range(n):
+            poses[i, 0] = work[i, _NX]
+            poses[i, 1] = work[i, _NY]
+            poses[i, 2] = work[i, _NT]
+    for i in range(n):
+        t = poses[i, 2]
+        if t > math.pi or t < -math.pi:
+            poses[i, 2] = wrap_angle(t)
     return (WALL_0 if wall0 else 0) | (WALL_1 if wall1 else 0) | (ROBOTS if hit else 0)
+
+
+@jit
+def _separate(poses, pairs, n_pairs, work, min_d2):
+    """Send both bodies of any pair that overlaps after a sub-step back to the sub-step's
+    start, until no pair overlaps (at most one pass per body).
+    """
+    tol = min_d2 * (1.0 - 1e-6)
+    for _ in range(poses.shape[0]):
+        moved = False
+        for k in range(n_pairs):
+            i = pairs[k, 0]
+            j = pairs[k, 1]
+            dx = work[j, _NX] - work[i, _NX]
+            dy = work[j, _NY] - work[i, _NY]
+            if dx * dx + dy * dy < tol:
+                for b in (i, j):
+                    if work[b, _NX] != poses[b, 0] or work[b, _NY] != poses[b, 1]:
+                        work[b, _NX] = poses[b, 0]
+                        work[b, _NY] = poses[b, 1]
+                        moved = True
+        if not moved:
+            return
+
+
+@jit
+def neighbour_pairs(poses, reach, cell_of, order, starts, pairs):
+    """The pairs of bodies closer than ``reach`` (centre to centre), by a uniform grid of
+    cells of side ``reach`` (each body checks its own and the 8 neighbouring cells): cost
+    linear in the number of bodies at a fixed density. Fills ``pairs`` (i < j, at most its
+    length) and returns their number; ``cell_of`` (N,), ``order`` (N,) and ``starts``
+    (cells + 1,) are scratch, ``starts`` sized for the grid of an arena of side
+    ``(len(starts) - 1) ** 0.5 * reach``.
+    """
+    n = poses.shape[0]
+    side = int(math.sqrt(starts.shape[0] - 1) + 0.5)
+    build_cells(poses, reach, side, cell_of, order, starts)
+    r2 = reach * reach
+    count = 0
+    for i in range(n):
+        c = cell_of[i]
+        cx = c % side
+        cy = c // side
+        for gy in range(max(0, cy - 1), min(side, cy + 2)):
+            for gx in range(max(0, cx - 1), min(side, cx + 2)):
+                g = gy * side + gx
+                for s in range(starts[g], starts[g + 1]):
+                    j = order[s]
+                    if j <= i:
+                        continue
+                    dx = poses[j, 0] - poses[i, 0]
+                    dy = poses[j, 1] - poses[i, 1]
+                    if dx * dx + dy * dy < r2 and count < pairs.shape[0]:
+                        pairs[count, 0] = i
+                        pairs[count, 1] = j
+                        count += 1
+    return count
+
+
+@jit
+def build_cells(points, cell, side, cell_of, order, starts):
+    """Counting sort of ``points`` (N, >= 2) into a ``side`` x ``side`` grid of cells of
+    ``cell`` metres: the points of cell g are ``order[starts[g]:starts[g + 1]]``.
+    """
+    n = points.shape[0]
+    starts[:] = 0
+    for i in range(n):
+        gx = min(side - 1, max(0, int(points[i, 0] / cell)))
+        gy = min(side - 1, max(0, int(points[i, 1] / cell)))
+        g = gy * side + gx
+        cell_of[i] = g
+        starts[g + 1] += 1
+    cells = side * side
+    for g in range(cells):
+        starts[g + 1] += starts[g]          # starts[g + 1]: the end of cell g
+    for i in range(n - 1, -1, -1):
+        g = cell_of[i]
+        starts[g + 1] -= 1
+        order[starts[g + 1]] = i            # now starts[g + 1]: the beginning of cell g
+    for g in range(cells):
+        starts[g] = starts[g + 1]
+    starts[cells] = n
 
 
 # -- placement --------------------------------------------------------------------------------
@@ -219,36 +361,46 @@ def drive(poses, commands, dt, p):
 def place_uniform(poses, p, seed, experiment, trial):
     """Independent uniformly random non-overlapping poses for ``trial``; False if none found.
 
-    Draws (PLACEMENT, trial, j): j = 0..2 the sender (x, y, yaw), then 3 per receiver attempt.
+    Robots are placed in order, each resampled (at most ``max_placement_attempts`` times)
+    until its disc clears those placed before it. Draws (PLACEMENT, trial, j), 3 per attempt
+    (x, y, yaw) in sequence: with two robots j = 0..2 the sender, then 3 per receiver attempt.
     """
     lo = p.body_radius
     span = p.arena_size - 2.0 * p.body_radius
     min_d2 = (2.0 * p.body_radius + p.placement_clearance) ** 2
-    x0 = lo + span * uniform(seed, experiment, WORLD, PLACEMENT, trial, 0)
-    y0 = lo + span * uniform(seed, experiment, WORLD, PLACEMENT, trial, 1)
-    t0 = math.pi * (2.0 * uniform(seed, experiment, WORLD, PLACEMENT, trial, 2) - 1.0)
-    for attempt in range(p.max_placement_attempts):
-        j = 3 + 3 * attempt
-        x1 = lo + span * uniform(seed, experiment, WORLD, PLACEMENT, trial, j)
-        y1 = lo + span * uniform(seed, experiment, WORLD, PLACEMENT, trial, j + 1)
-        t1 = math.pi * (2.0 * uniform(seed, experiment, WORLD, PLACEMENT, trial, j + 2) - 1.0)
-        if (x1 - x0) ** 2 + (y1 - y0) ** 2 >= min_d2:
-            poses[0, 0], poses[0, 1], poses[0, 2] = x0, y0, t0
-            poses[1, 0], poses[1, 1], poses[1, 2] = x1, y1, t1
-            return True
-    return False
+    j = 0
+    for i in range(poses.shape[0]):
+        placed = False
+        for _ in range(p.max_placement_attempts):
+            x = lo + span * uniform(seed, experiment, WORLD, PLACEMENT, trial, j)
+            y = lo + span * uniform(seed, experiment, WORLD, PLACEMENT, trial, j + 1)
+            t = math.pi * (2.0 * uniform(seed, experiment, WORLD, PLACEMENT, trial, j + 2) - 1.0)
+            j += 3
+            clear = True
+            for k in range(i):
+                if (x - poses[k, 0]) ** 2 + (y - poses[k, 1]) ** 2 < min_d2:
+                    clear = False
+                    break
+            if clear:
+                poses[i, 0], poses[i, 1], poses[i, 2] = x, y, t
+                placed = True
+                break
+        if not placed:
+            return False
+    return True
 
 
 @jit
 def place_random_moves(poses, p, wheels, dt, seed, experiment, trial, commands):
     """``placement_moves`` steps of uniformly drawn rows of ``wheels`` (Table I) per robot.
 
-    Draws (PLACEMENT, trial, 2 m + i) for robot i's m-th move; ``commands`` (2, 2) is scratch.
+    Draws (PLACEMENT, trial, N m + i) for robot i's m-th move; ``commands`` (N, 2) is scratch.
     """
     n = wheels.shape[0]
+    robots = poses.shape[0]
     for move in range(p.placement_moves):
-        for i in range(2):
-            u = uniform(seed, experiment, WORLD, PLACEMENT, trial, 2 * move + i)
+        for i in range(robots):
+            u = uniform(seed, experiment, WORLD, PLACEMENT, trial, robots * move + i)
             row = min(n - 1, int(u * n))
             commands[i, 0] = wheels[row, 0]
             commands[i, 1] = wheels[row, 1]
