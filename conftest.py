@@ -20,8 +20,8 @@ collect_ignore_glob = ['*.launch.py']
 def pytest_configure(config):
     global _DOMAIN_LOCK
     # the ROS-free cores import each other; make them importable even without colcon
-    for pkg in ('cr_common', 'cr_learner', 'cr_vision', 'cr_ir_link', 'cr_sim', 'cr_bag',
-                'cr_study', 'cr_bringup'):
+    for pkg in ('cr_common', 'cr_learner', 'cr_vision', 'cr_ir_link', 'cr_sim', 'cr_evolution',
+                'cr_bag', 'cr_study', 'cr_bringup'):
         path = str(ROOT / 'src' / pkg)
         if path not in sys.path:
             sys.path.append(path)

@@ -9,6 +9,7 @@
 
   <exec_depend>cr_common</exec_depend>
   <exec_depend>cr_learner</exec_depend>
+  <exec_depend>cr_evolution</exec_depend>
   <exec_depend>cr_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -22,6 +22,7 @@ setup(
             'reproduce = cr_study.reproduce:main',
             'sweep = cr_study.sweep:main',
             'compare = cr_study.compare:main',
+            'evolve = cr_study.evolve:main',
         ],
     },
 )

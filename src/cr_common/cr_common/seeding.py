@@ -35,6 +35,8 @@ SOFTMAX = 4        #: robot's learner: Boltzmann selection (eq 6) or a random po
 SEARCH = 5         #: robot's learner: direction of the hand-coded search
 IMAGE_NOISE = 6    #: robot's camera: per-pixel noise of a rendered image
 FAULTS = 7         #: world: message faults between nodes (cr_common.faults; not a result)
+BATTERY = 8        #: colony world: where a battery pack (re)appears (cr_sim.colony)
+EVOLUTION = 9      #: colony: offspring chance, crossover, mutation, genomes (cr_evolution)
 
 _M0 = np.uint64(0xD2511F53)
 _M1 = np.uint64(0xCD9E8D57)

@@ -189,6 +189,41 @@ ENTRIES: tuple[Entry, ...] = (
 )
 _BY_KEY = {e.key: e for e in ENTRIES}
 
+#: The world of a colony (``cr_sim.colony``): N robots, battery packs and energy. Not part of
+#: the mating task's configuration; ``cr_evolution.config`` loads them with its own keys
+#: (``load(..., extra=...)``), each value argued in docs/configuration.md.
+COLONY_ENTRIES: tuple[Entry, ...] = (
+    Entry('colony.robots', 10, None, 2, 200, unit='robots',
+          reason='a colony of N bodies in one arena; 2 is the mating task'),
+    Entry('colony.area_per_robot', 1.0, None, 0.5, 20.0, unit='m^2',
+          reason='the arena side is sqrt(N x this): the density stays fixed as N grows'),
+    Entry('colony.batteries_per_robot', 0.5, None, 0.05, 5.0,
+          reason='battery packs in the arena per robot (at least one)'),
+    Entry('colony.battery_radius', 0.03, None, 0.01, 0.1, unit='m',
+          reason='a small cylinder on the floor, seen as a blue blob'),
+    Entry('colony.battery_height', 0.06, None, 0.01, 0.2, unit='m',
+          reason='below the camera (0.12 m): seen from above the horizon'),
+    Entry('colony.battery_reference_distance', 1.0, None, 0.2, 3.0, unit='m',
+          reason='the battery distance that gives size state 0.6, as the partner face at 0.9 m'),
+    Entry('colony.capture_half_angle', PI / 3, None, PI / 12, PI, unit='rad',
+          reason='a pack is captured by the front of the body (the mouth of the real CR)'),
+    Entry('colony.vision_range', 2.0, None, 0.5, 10.0, unit='m',
+          reason='beyond 2 m the LED is about 1 pixel wide in the 160-pixel panorama'),
+    Entry('colony.initial_energy', 1.0, None, 0.01, 1.0,
+          reason='energy of the first agents, a fraction of a full battery'),
+    Entry('colony.drain_per_second', 1.0 / 3600.0, None, 0.0, 0.1, unit='1/s',
+          reason='an idle robot lives one hour on a full battery'),
+    Entry('colony.drain_per_metre', 0.002, None, 0.0, 1.0, unit='1/m',
+          reason='wheel work: 500 m of driving (about 1 h at full speed) costs a battery'),
+    Entry('colony.capture_energy', 0.3, None, 0.0, 1.0,
+          reason='energy refilled by one pack (capped at a full battery)'),
+    Entry('colony.mating_cost', 0.05, None, 0.0, 1.0,
+          reason='energy each parent pays for an offspring'),
+    Entry('colony.mating_refractory', 1500, None, 0, 1000000, unit='steps',
+          reason='5 min after a mating before the same robot mates again: at most one '
+                 'offspring per parent per 5 min, so that survival, not only mating, counts'),
+)
+
 #: The hardware-like profile (sec. V-C): what it changes, each value argued in
 #: docs/configuration.md.
 PROFILES: dict[str, dict[str, Any]] = {
@@ -209,8 +244,9 @@ PROFILES: dict[str, dict[str, Any]] = {
 class Config(Mapping):
     """A validated configuration: a read-only mapping of every key of :data:`ENTRIES`."""
 
-    def __init__(self, values: Mapping[str, Any]):
+    def __init__(self, values: Mapping[str, Any], extra: Sequence[Entry] = ()):
         self._values = dict(values)
+        self._extra = tuple(extra)
 
     def __getitem__(self, key: str) -> Any:
         return self._values[key]
@@ -224,11 +260,12 @@ class Config(Mapping):
     def replace(self, **changes) -> 'Config':
         """A copy with ``changes`` (keys with dots written with '__': world__arena_size)."""
         return load(sets=[f'{k.replace("__", ".")}={json.dumps(v)}' for k, v in changes.items()],
-                    base=self)
+                    base=self, extra=self._extra)
 
     def changed(self) -> dict:
         """The values that differ from the defaults."""
-        return {k: v for k, v in self._values.items() if v != _BY_KEY[k].default}
+        by_key = _entries(self._extra)
+        return {k: v for k, v in self._values.items() if v != by_key[k].default}
 
     def to_dict(self) -> dict:
         """Nested sections, as the YAML file has them."""
@@ -358,13 +395,20 @@ def _flatten(data: Any, where: str) -> dict:
     return out
 
 
+def _entries(extra: Sequence[Entry]) -> dict:
+    """Every entry by key: :data:`ENTRIES` and ``extra``."""
+    return {**_BY_KEY, **{e.key: e for e in extra}} if extra else _BY_KEY
+
+
 def load(path: Optional[str] = None, sets: Sequence[str] = (), base: Optional[Config] = None,
-         data: Optional[Mapping] = None) -> Config:
+         data: Optional[Mapping] = None, extra: Sequence[Entry] = ()) -> Config:
     """The validated configuration of a YAML file and ``key=value`` overrides (module doc).
 
     ``data`` is an already parsed mapping instead of a file; ``base`` a configuration to
-    change instead of the defaults. ValueError names every bad key, with its range.
+    change instead of the defaults; ``extra`` entries beyond :data:`ENTRIES` (a colony's,
+    :data:`COLONY_ENTRIES`). ValueError names every bad key, with its range.
     """
+    by_key = _entries(extra)
     given = {}
     if path is not None:
         try:
@@ -379,27 +423,27 @@ def load(path: Optional[str] = None, sets: Sequence[str] = (), base: Optional[Co
     for text in sets:
         key, value = parse_set(text)
         given[key] = value
-    unknown = sorted(k for k in given if k not in _BY_KEY)
+    unknown = sorted(k for k in given if k not in by_key)
     if unknown:
         raise ValueError(f'unknown configuration key(s): {", ".join(unknown)} (known: '
-                         f'{", ".join(sorted(_BY_KEY))})')
+                         f'{", ".join(sorted(by_key))})')
     profile = _BY_KEY['profile'].check(
         given.get('profile', base['profile'] if base is not None else 'simulation'))
     if base is not None and 'profile' not in given:
         start = dict(base)
     else:
-        start = {e.key: e.default for e in ENTRIES}
+        start = {e.key: e.default for e in by_key.values()}
         start.update(PROFILES[profile])
         start['profile'] = profile
     errors = []
     for key, value in given.items():
         try:
-            start[key] = _BY_KEY[key].check(value)
+            start[key] = by_key[key].check(value)
         except ValueError as err:
             errors.append(str(err))
     if errors:
         raise ValueError('; '.join(errors))
-    return Config(start)
+    return Config(start, extra)
 
 
 def to_yaml(config: Optional[Config] = None) -> str:
@@ -424,10 +468,10 @@ def to_yaml(config: Optional[Config] = None) -> str:
     return '\n'.join(lines) + '\n'
 
 
-def table() -> str:
+def table(entries: Sequence[Entry] = ENTRIES) -> str:
     """The Markdown table of every entry (docs/configuration.md)."""
     rows = ['| key | our default | paper | range | unit | why |', '|---|---|---|---|---|---|']
-    for e in ENTRIES:
+    for e in entries:
         rows.append(f'| `{e.key}` | {_fmt(e.default)} | {e.paper or "—"} | '
                     f'{e.describe_range()} | {e.unit} | {e.reason} |')
     return '\n'.join(rows)

@@ -187,6 +187,41 @@ def fig5_hardware(data: dict, path: str) -> str:
     return path
 
 
+EVOLUTION_PANELS = (('population', 'population (live robots)'), ('energy', 'mean energy'),
+                    ('captures_per_robot_hour', 'captures per robot-hour'),
+                    ('matings_per_robot_hour', 'matings per robot-hour'),
+                    ('mate_threshold_mean', 'gene mate_threshold (mean)'),
+                    ('forage_fraction', 'time foraging (fraction)'))
+
+
+def evolution(rows, path: str, title: str = '') -> str:
+    """A colony study (``generations.csv`` rows): six panels over robot time, the mean over
+    colonies with its 95 % t band.
+    """
+    plt = _plt()
+    colonies = sorted({r['colony'] for r in rows})
+    windows = max(r['window'] for r in rows) + 1
+    hours = np.array([r['step'] for r in rows if r['colony'] == colonies[0]]) * 0.2 / 3600
+    fig, axes = plt.subplots(2, 3, figsize=(11, 5.5), sharex=True)
+    for ax, (column, label) in zip(axes.ravel(), EVOLUTION_PANELS):
+        y = np.full((len(colonies), windows), np.nan)
+        for r in rows:
+            v = r[column]
+            y[colonies.index(r['colony']), r['window']] = np.nan if v is None else v
+        m, h = _band(y)
+        ax.plot(hours[:windows], m, color='tab:blue')
+        ax.fill_between(hours[:windows], m - h, m + h, color='tab:blue', alpha=0.2, lw=0)
+        ax.set_title(label, fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel('robot time per robot (h)')
+    fig.suptitle(title or f'{len(colonies)} colonies (mean, 95 % band)', fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def write_all(data: dict, out_dir: str, profile: str = 'simulation') -> list[str]:
     """Write the figures into ``out_dir`` (with the hardware ones for the hardware-like
     profile); returns their paths.

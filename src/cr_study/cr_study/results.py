@@ -225,6 +225,63 @@ def write_run(out_dir: str, runs: Mapping[str, tuple], run: Mapping, *, claims: 
     return summary
 
 
+# -- colonies (cr_study.evolve) --------------------------------------------------------------
+def generation_columns() -> list:
+    """The columns of ``generations.csv``: one row per colony and report window."""
+    from cr_evolution.engine import REPORT_NAMES
+    from cr_evolution.genome import GENE_NAMES
+    return (['colony', 'seed', 'window'] + list(REPORT_NAMES) + [f'{g}_mean' for g in GENE_NAMES]
+            + [f'{g}_sd' for g in GENE_NAMES])
+
+
+def colony_stats(rows: Sequence[Mapping], last: int = 3) -> dict:
+    """Per column of :func:`generation_columns`, the mean over each colony's ``last`` report
+    windows, then its mean and 95 % t interval over the colonies.
+    """
+    colonies = sorted({r['colony'] for r in rows})
+    out = {}
+    for column in generation_columns()[3:]:
+        values = []
+        for c in colonies:
+            mine = [r[column] for r in rows if r['colony'] == c][-last:]
+            mine = [v for v in mine if v is not None]
+            if mine:
+                values.append(float(np.mean(mine)))
+        m, lo, hi = claims_mod.t_interval(values) if len(values) else (math.nan,) * 3
+        ci = [claims_mod._num(lo), claims_mod._num(hi)]
+        out[column] = {'mean': claims_mod._num(m), 'ci95': ci, 'colonies': len(values)}
+    return out
+
+
+def write_generations(out_dir: str, rows: Sequence[Mapping], run: Mapping, *,
+                      plots: bool = True, extra: Optional[Mapping] = None) -> dict:
+    """The run folder of a colony study: ``generations.csv`` (:func:`generation_columns`),
+    ``summary.json`` (``run``, the last windows' statistics over the colonies,
+    :func:`colony_stats`, ``extra``, the platform) and ``evolution.png``
+    (``cr_study.plots.evolution``).
+    """
+    os.makedirs(out_dir, exist_ok=True)
+    paths = {'csv': os.path.join(out_dir, 'generations.csv'),
+             'summary': os.path.join(out_dir, 'summary.json')}
+    with open(paths['csv'], 'w', newline='') as f:
+        writer = csv.DictWriter(f, fieldnames=generation_columns())
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: '' if v is None else round(v, 6) if isinstance(v, float) else v
+                             for k, v in r.items()})
+    summary = {'run': dict(run), 'final': colony_stats(rows)}
+    summary.update(extra or {})
+    summary['platform'] = {'python': platform.python_version(), 'machine': platform.machine(),
+                           'cpus': os.cpu_count()}
+    if plots and rows:
+        from . import plots as plots_mod
+        paths['evolution'] = plots_mod.evolution(rows, os.path.join(out_dir, 'evolution.png'))
+    summary['files'] = paths
+    with open(paths['summary'], 'w') as f:
+        json.dump(summary, f, indent=1, default=_json_default, allow_nan=False)
+    return summary
+
+
 def _json_default(o):
     if isinstance(o, np.integer):
         return int(o)

@@ -261,19 +261,27 @@ def _run_local(tasks: list, workers: int, on_trials, on_done) -> None:
                 on_done(futures[f], f.result())
 
 
-def _run_ray(tasks: list, address: Optional[str], on_trials, on_done) -> None:
+def ray_map(function, tasks: list, address: Optional[str], on_done) -> None:
+    """``function(*args)`` of every ``(key, args)`` of ``tasks`` as Ray tasks (a local
+    instance, or the cluster at ``address``); ``on_done(key, result)`` as each ends.
+    """
     import ray
     ray.init(address=address or None, ignore_reinit_error=True, log_to_driver=False,
              include_dashboard=False)
-    remote = ray.remote(run_chunk)
-    refs = {remote.remote(c, e, s): key for key, c, e, s in tasks}
+    remote = ray.remote(function)
+    refs = {remote.remote(*args): key for key, args in tasks}
     pending = list(refs)
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
         for ref in done:
-            result = ray.get(ref)
-            on_trials(result[2].shape[0] * result[2].shape[1])
-            on_done(refs[ref], result)
+            on_done(refs[ref], ray.get(ref))
+
+
+def _run_ray(tasks: list, address: Optional[str], on_trials, on_done) -> None:
+    def done(key, result):
+        on_trials(result[2].shape[0] * result[2].shape[1])
+        on_done(key, result)
+    ray_map(run_chunk, [(key, (c, e, s)) for key, c, e, s in tasks], address, done)
 
 
 def run_sweep(spec: Spec, out: str, workers: int = 0, ray_address=False, progress: bool = True,

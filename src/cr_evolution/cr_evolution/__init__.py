@@ -1,0 +1,1 @@
+"""Embodied evolution in Cyber Rodent colonies: genome, selection, reproduction, the engine."""

@@ -1,0 +1,428 @@
+"""The compiled colony step: K colonies x N robots, each robot an agent with two learners.
+
+One call of :func:`run_colonies` advances every colony ``steps`` control steps of 200 ms.
+Per colony and step, in this order (robots in index order at each stage):
+
+1. the cells of robots and packs (``cr_sim.colony.build_grids``); every live robot looks
+   (``cr_sim.colony.look``): the nearest live robot and the nearest pack in view;
+2. each live agent's top-level selector picks its behaviour: *mate* when its energy is at
+   least its gene ``mate_threshold``, else *forage*; a behaviour taken up again begins a new
+   episode of its learner (``learner_begin_trial``);
+3. the active learner (``cr_learner.sarsa``, the project's one Sarsa(lambda) with options)
+   gets its potential-based shaping reward ``w (gamma Phi(s') - Phi(s))``, Phi = 1 - size
+   of its target (the pack for forage, the robot's face or LED for mate; 0 when unseen),
+   through ``learner_reward``, then steps on its state: forage sees the pack as the state type
+   FACE (its angle and size; nothing: NONE), mate sees the robot as the mating task does;
+4. matings: an agent whose mate learner attempted (the sender's rule of section III) mates
+   with the robot it sees when the IR link works both ways (``cr_ir_link.geometry.
+   mating_link``) and neither is within ``mating_refractory`` steps of its last mating. Both
+   mate learners that are active get +1, terminal (``learner_mated``). Each partner receives
+   the other's genome (the handshake's payload), checked against the genome's ranges
+   (``cr_evolution.genome.genome_ok``): a refused one is counted and dropped. With embodied
+   selection each parent then has an offspring with probability = its energy (or 1), genome
+   ``mutate(crossover(own, received))``, which takes over a dead body (the lowest index) or
+   else the oldest live agent other than the two parents; the parent pays ``mating_cost``;
+5. the world drives one step (``cr_sim.world.drive_pairs`` over the pairs of a neighbour
+   search); each live robot pays its energy (``cr_sim.colony.energy_drain``), captures the
+   pack it saw if it touches it (+``capture_energy``; a foraging learner gets +1, terminal;
+   the pack reappears elsewhere), and dies at zero energy. With centralized selection a dead
+   agent is replaced at once by the offspring of two tournament winners among the living
+   (fitness: captures + matings per hour of life).
+
+Offspring start with zero weights and visit counts (Darwinian) or with their parent's
+(``lamarckian``). Each robot carries one agent (no virtual agents time-sharing a body).
+
+Random draws (``cr_common.seeding``, stream key (seed, colony)): placements (world's
+PLACEMENT, trial 0), packs (BATTERY), the IR channel (IR_CHANNEL at (step, robot)), the
+learners' own (owner :data:`LEARNER_OWNER` + 2 agent id + behaviour), and evolution's
+(world's EVOLUTION at (event, j), one event counter per colony). A colony's history is
+therefore the same alone or as one of K, in any process, and in any cut into calls.
+"""
+from __future__ import annotations
+
+import math
+
+from cr_common.jit import jit
+from cr_common.robots import STEP_SECONDS
+from cr_common.seeding import EVOLUTION, uniform, WORLD
+from cr_ir_link.geometry import mating_link
+from cr_learner.sarsa import learner_begin_trial, learner_mated, learner_reset, \
+    learner_reward, learner_step
+from cr_sim.colony import build_grids, capture, energy_drain, look, place_battery
+from cr_sim.world import drive_pairs, neighbour_pairs
+import numpy as np
+
+from .genome import (ALPHA, BETA_MAX, C_BETA, crossover, GAMMA, genome_ok, HIGH, LAM, LOW,
+                     MATE_THRESHOLD, mutate, N_GENES, W_FORAGE, W_MATE)
+
+FORAGE, MATE = 0, 1
+#: Learner owners: agent a's behaviour m draws as owner LEARNER_OWNER + 2 a + m.
+LEARNER_OWNER = 256
+#: The largest agent id whose draws are distinct (owners are 24 bits).
+MAX_AGENT_ID = (2 ** 24 - LEARNER_OWNER) // 2 - 1
+NONE, LED, FACE = 0, 1, 2
+
+# robot floats (K, N, .)
+ENERGY, POTENTIAL = range(2)
+ROBOT_FLOATS = 2
+# robot ints (K, N, .)
+ALIVE, MODULE, REFRACTORY, AGENT, GENERATION, CAPTURES, MATINGS, BORN, ATTEMPT = range(9)
+ROBOT_INTS = 9
+# colony ints (K, .)
+(STEP, BIRTHS, DEATHS, N_CAPTURES, N_MATINGS, REJECTED, NEXT_AGENT, EVENT, W_ALIVE_STEPS,
+ W_CAPTURES, W_MATINGS, W_BIRTHS, W_DEATHS, W_REJECTED, W_FORAGE_STEPS, REPORTS,
+ COLONY) = range(17)
+COLONY_INTS = 17
+# colony floats (K, .)
+W_ENERGY = 0
+COLONY_FLOATS = 1
+#: The columns of a report row (one per colony and ``report_steps``), then the mean and the
+#: standard deviation of each gene over the live agents.
+REPORT_NAMES = ('step', 'population', 'energy', 'captures_per_robot_hour',
+                'matings_per_robot_hour', 'births', 'deaths', 'rejected_genomes',
+                'generation', 'forage_fraction')
+# evolution settings (a float array, :data:`SETTINGS_NAMES`)
+SETTINGS_NAMES = ('embodied', 'lamarckian', 'crossover_rate', 'mutation_rate',
+                  'mutation_scale', 'energy_dependent', 'birth_energy', 'tournament_size',
+                  'report_steps', 'payload_corruption')
+(S_EMBODIED, S_LAMARCKIAN, S_CROSSOVER, S_MUTATION, S_SCALE, S_ENERGY_DEPENDENT,
+ S_BIRTH_ENERGY, S_TOURNAMENT, S_REPORT, S_CORRUPTION) = range(len(SETTINGS_NAMES))
+
+
+@jit
+def learner_index(k, i, m, n_robots):
+    """The bank index of behaviour ``m`` of robot ``i`` of colony ``k``."""
+    return (k * n_robots + i) * 2 + m
+
+
+@jit
+def set_genes(P, n, genes):
+    """Learner ``n``'s meta-parameters from a genome."""
+    P[n].alpha = genes[ALPHA]
+    P[n].gamma = genes[GAMMA]
+    P[n].lam = genes[LAM]
+    P[n].c_beta = genes[C_BETA]
+    P[n].beta_max = genes[BETA_MAX]
+
+
+@jit
+def birth(k, slot, genes, parent, bank, RF, RI, CI, genomes, settings, n_robots):
+    """An agent with ``genes`` takes over robot ``slot``; ``parent`` (or -1) for its
+    generation and, when Lamarckian, its weights and visit counts.
+    """
+    S, P, theta, traces, visits = bank[0], bank[1], bank[2], bank[3], bank[4]
+    agent = CI[k, NEXT_AGENT]
+    CI[k, NEXT_AGENT] = agent + 1
+    for m in range(2):
+        n = learner_index(k, slot, m, n_robots)
+        if settings[S_LAMARCKIAN] > 0.5 and parent >= 0:
+            src = learner_index(k, parent, m, n_robots)
+            theta[n] = theta[src]
+            visits[n] = visits[src]
+        else:
+            theta[n] = 0.0
+            visits[n] = 0
+        s = S[n]
+        s.n_steps = 0
+        s.n_learning_steps = 0
+        s.n_trials = 0
+        s.n_choices = 0
+        s.n_searches = 0
+        learner_reset(S, traces, n)
+        learner_begin_trial(S, traces, n)
+        set_genes(P, n, genes)
+        P[n].robot = LEARNER_OWNER + 2 * (agent % (MAX_AGENT_ID + 1)) + m
+    genomes[k, slot] = genes
+    RI[k, slot, ALIVE] = 1
+    RI[k, slot, MODULE] = -1
+    RI[k, slot, AGENT] = agent
+    RI[k, slot, GENERATION] = 0 if parent < 0 else RI[k, parent, GENERATION] + 1
+    RI[k, slot, CAPTURES] = 0
+    RI[k, slot, MATINGS] = 0
+    RI[k, slot, BORN] = CI[k, STEP]
+    RI[k, slot, ATTEMPT] = 0
+    RF[k, slot, ENERGY] = settings[S_BIRTH_ENERGY] if parent >= 0 else RF[k, slot, ENERGY]
+    RF[k, slot, POTENTIAL] = math.nan
+
+
+@jit
+def _slot(k, a, b, RI, n_robots):
+    """Where an offspring goes: the lowest dead body, else the oldest live agent but a, b."""
+    oldest = -1
+    for i in range(n_robots):
+        if RI[k, i, ALIVE] == 0:
+            return i
+        if i != a and i != b and (oldest < 0 or RI[k, i, BORN] < RI[k, oldest, BORN]):
+            oldest = i
+    return oldest
+
+
+@jit
+def _fitness(k, i, RI, step):
+    hours = max(1, step - RI[k, i, BORN]) * STEP_SECONDS / 3600.0
+    return (RI[k, i, CAPTURES] + RI[k, i, MATINGS]) / hours
+
+
+@jit
+def _tournament(k, RI, CI, n_robots, size, seed, event, j, step):
+    """The fittest of ``size`` live agents drawn at (EVOLUTION, event, j..)."""
+    live = 0
+    for i in range(n_robots):
+        live += RI[k, i, ALIVE]
+    if live == 0:
+        return -1
+    best = -1
+    best_f = -1.0
+    for t in range(size):
+        r = int(uniform(seed, CI[k, COLONY], WORLD, EVOLUTION, event, j + t) * live)
+        for i in range(n_robots):
+            if RI[k, i, ALIVE] == 1:
+                if r == 0:
+                    f = _fitness(k, i, RI, step)
+                    if f > best_f:
+                        best, best_f = i, f
+                    break
+                r -= 1
+    return best
+
+
+@jit
+def _offspring(k, own, received, settings, seed, CI, child):
+    """``mutate(crossover(own, received))`` into ``child``, with the colony's next event."""
+    event = CI[k, EVENT]
+    CI[k, EVENT] = event + 1
+    crossover(own, received, settings[S_CROSSOVER], seed, CI[k, COLONY], WORLD, event, child)
+    mutate(child, settings[S_MUTATION], settings[S_SCALE], LOW, HIGH, seed, CI[k, COLONY],
+           WORLD, event)
+
+
+@jit
+def _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots, scratch):
+    """A mating of robots i and j (the module doc, step 4)."""
+    S, P, theta, traces, phis = bank[0], bank[1], bank[2], bank[3], bank[5]
+    CI[k, N_MATINGS] += 1
+    CI[k, W_MATINGS] += 1
+    step = CI[k, STEP]
+    for r in (i, j):
+        RI[k, r, MATINGS] += 1
+        RI[k, r, REFRACTORY] = step + cp.mating_refractory
+        if RI[k, r, MODULE] == MATE:
+            learner_mated(S, P, theta, traces, phis, learner_index(k, r, MATE, n_robots))
+            RF[k, r, POTENTIAL] = math.nan
+    received = scratch[0]
+    child = scratch[1]
+    for side in range(2):
+        p = i if side == 0 else j
+        q = j if side == 0 else i
+        event = CI[k, EVENT]
+        CI[k, EVENT] = event + 1
+        received[:] = genomes[k, q]
+        cid = CI[k, COLONY]
+        if settings[S_CORRUPTION] > 0.0 and \
+                uniform(seed, cid, WORLD, EVOLUTION, event, 401) < settings[S_CORRUPTION]:
+            g = min(received.shape[0] - 1,
+                    int(uniform(seed, cid, WORLD, EVOLUTION, event, 402) * received.shape[0]))
+            received[g] = HIGH[g] + 1.0 + (HIGH[g] - LOW[g])
+        if not genome_ok(received, LOW, HIGH):
+            CI[k, REJECTED] += 1
+            CI[k, W_REJECTED] += 1
+            continue
+        if settings[S_EMBODIED] < 0.5 or RI[k, p, ALIVE] == 0:
+            continue
+        chance = RF[k, p, ENERGY] if settings[S_ENERGY_DEPENDENT] > 0.5 else 1.0
+        if uniform(seed, CI[k, COLONY], WORLD, EVOLUTION, event, 400) >= chance:
+            continue
+        slot = _slot(k, i, j, RI, n_robots)
+        if slot < 0:
+            continue
+        _offspring(k, genomes[k, p], received, settings, seed, CI, child)
+        if RI[k, slot, ALIVE] == 1:      # the oldest agent is replaced: it dies
+            CI[k, DEATHS] += 1
+            CI[k, W_DEATHS] += 1
+        birth(k, slot, child, p, bank, RF, RI, CI, genomes, settings, n_robots)
+        RF[k, p, ENERGY] = max(0.0, RF[k, p, ENERGY] - cp.mating_cost)
+        CI[k, BIRTHS] += 1
+        CI[k, W_BIRTHS] += 1
+
+
+@jit
+def _die(k, i, bank, RF, RI, CI, genomes, settings, seed, n_robots, scratch):
+    RI[k, i, ALIVE] = 0
+    RI[k, i, MODULE] = -1
+    RF[k, i, ENERGY] = 0.0
+    CI[k, DEATHS] += 1
+    CI[k, W_DEATHS] += 1
+    if settings[S_EMBODIED] > 0.5:
+        return
+    event = CI[k, EVENT]
+    CI[k, EVENT] = event + 1
+    size = int(settings[S_TOURNAMENT])
+    a = _tournament(k, RI, CI, n_robots, size, seed, event, 500, CI[k, STEP])
+    b = _tournament(k, RI, CI, n_robots, size, seed, event, 600, CI[k, STEP])
+    if a < 0:
+        return
+    _offspring(k, genomes[k, a], genomes[k, b], settings, seed, CI, scratch[1])
+    birth(k, i, scratch[1], a, bank, RF, RI, CI, genomes, settings, n_robots)
+    CI[k, BIRTHS] += 1
+    CI[k, W_BIRTHS] += 1
+
+
+# -- the step -----------------------------------------------------------------------------------
+@jit
+def _potential(feature, size):
+    """Phi of the shaping reward: 1 - size of the target seen, 0 when nothing is."""
+    return 0.0 if feature == NONE else 1.0 - size
+
+
+@jit
+def _report(k, RI, CI, CF, genomes, reports, n_robots):
+    """Close the report window of colony ``k``: one row of :data:`REPORT_NAMES` + genes."""
+    row = CI[k, REPORTS]
+    if row >= reports.shape[1]:
+        return
+    out = reports[k, row]
+    hours = CI[k, W_ALIVE_STEPS] * STEP_SECONDS / 3600.0
+    live = 0
+    gen = 0.0
+    for i in range(n_robots):
+        if RI[k, i, ALIVE] == 1:
+            live += 1
+            gen += RI[k, i, GENERATION]
+    out[0] = CI[k, STEP]
+    out[1] = live
+    out[2] = CF[k, W_ENERGY] / CI[k, W_ALIVE_STEPS] if CI[k, W_ALIVE_STEPS] else math.nan
+    out[3] = CI[k, W_CAPTURES] / hours if hours > 0 else math.nan
+    out[4] = CI[k, W_MATINGS] / hours if hours > 0 else math.nan
+    out[5] = CI[k, W_BIRTHS]
+    out[6] = CI[k, W_DEATHS]
+    out[7] = CI[k, W_REJECTED]
+    out[8] = gen / live if live else math.nan
+    out[9] = CI[k, W_FORAGE_STEPS] / CI[k, W_ALIVE_STEPS] if CI[k, W_ALIVE_STEPS] else math.nan
+    base = len(REPORT_NAMES)
+    for g in range(genomes.shape[2]):
+        m = 0.0
+        for i in range(n_robots):
+            if RI[k, i, ALIVE] == 1:
+                m += genomes[k, i, g]
+        m = m / live if live else math.nan
+        v = 0.0
+        for i in range(n_robots):
+            if RI[k, i, ALIVE] == 1:
+                v += (genomes[k, i, g] - m) ** 2
+        out[base + g] = m
+        out[base + genomes.shape[2] + g] = math.sqrt(v / live) if live else math.nan
+    CI[k, REPORTS] = row + 1
+    for c in (W_ALIVE_STEPS, W_CAPTURES, W_MATINGS, W_BIRTHS, W_DEATHS, W_REJECTED,
+              W_FORAGE_STEPS):
+        CI[k, c] = 0
+    CF[k, W_ENERGY] = 0.0
+
+
+@jit
+def colony_step(k, bank, poses, commands, batteries, placements, RF, RI, CI, CF, genomes,
+                seen, reports, wp, cp, cam, irp, wheels, settings, seed, scratch):
+    """One 200 ms control step of colony ``k`` (the module doc's five stages)."""
+    S, P, theta, traces, visits, phis, q, rbf = bank
+    grids, pairs, work, boxes, blobs, features, genes, pair_cells = scratch
+    n_robots = poses.shape[1]
+    x = poses[k]
+    step = CI[k, STEP]
+    colony = CI[k, COLONY]
+    build_grids(x, batteries[k], cp, grids)
+    # 1-3: look, select, learn and decide
+    for i in range(n_robots):
+        RI[k, i, ATTEMPT] = 0
+        if RI[k, i, ALIVE] == 0:
+            commands[k, i, 0] = 0.0
+            commands[k, i, 1] = 0.0
+            continue
+        out = seen[k, i]
+        look(x, RI[k, :, ALIVE], batteries[k], i, cp, cam, seed, colony, step, grids, boxes,
+             blobs, features, out)
+        m = MATE if RF[k, i, ENERGY] >= genomes[k, i, MATE_THRESHOLD] else FORAGE
+        n = learner_index(k, i, m, n_robots)
+        if m != RI[k, i, MODULE]:
+            RI[k, i, MODULE] = m
+            learner_begin_trial(S, traces, n)
+            RF[k, i, POTENTIAL] = math.nan
+        if m == FORAGE:
+            CI[k, W_FORAGE_STEPS] += 1
+            if out[4] >= 0.0:
+                feature, angle, size = FACE, out[5], out[6]
+            else:
+                feature, angle, size = NONE, math.nan, math.nan
+            w = genomes[k, i, W_FORAGE]
+        else:
+            feature, angle, size = int(out[1]), out[2], out[3]
+            w = genomes[k, i, W_MATE]
+        phi = _potential(feature, size)
+        if w != 0.0 and not math.isnan(RF[k, i, POTENTIAL]):
+            learner_reward(S, n, w * (P[n].gamma * phi - RF[k, i, POTENTIAL]))
+        RF[k, i, POTENTIAL] = phi
+        learner_step(S, P, theta, traces, visits, phis, q, rbf, n, feature, angle, size)
+        a = S[n].action
+        commands[k, i, 0] = wheels[a, 0]
+        commands[k, i, 1] = wheels[a, 1]
+        if S[n].attempt:
+            RI[k, i, ATTEMPT] = 1
+    # 4: matings
+    for i in range(n_robots):
+        if RI[k, i, ATTEMPT] == 0 or RI[k, i, ALIVE] == 0 or step < RI[k, i, REFRACTORY]:
+            continue
+        j = int(seen[k, i, 0])
+        if j < 0 or RI[k, j, ALIVE] == 0 or step < RI[k, j, REFRACTORY]:
+            continue
+        if mating_link(x, i, j, irp, seed, colony, step):
+            _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots, genes)
+    # 5: drive, energy, captures, deaths
+    reach = 2.0 * cp.body_radius + 2.0 * wp.max_wheel_speed * STEP_SECONDS
+    m = neighbour_pairs(x, reach, grids[0], grids[1], pair_cells, pairs)
+    drive_pairs(x, commands[k], STEP_SECONDS, wp, pairs, m, work)
+    for i in range(n_robots):
+        if RI[k, i, ALIVE] == 0:
+            continue
+        e = RF[k, i, ENERGY] - energy_drain(cp, commands[k, i, 0], commands[k, i, 1],
+                                            STEP_SECONDS)
+        b = int(seen[k, i, 4])
+        if b >= 0 and capture(x, i, batteries[k, b, 0], batteries[k, b, 1], cp):
+            e = min(1.0, e + cp.capture_energy)
+            placements[k, b] += 1
+            place_battery(batteries[k], b, cp, seed, colony, placements[k, b])
+            seen[k, i, 4] = -1.0
+            CI[k, N_CAPTURES] += 1
+            CI[k, W_CAPTURES] += 1
+            RI[k, i, CAPTURES] += 1
+            if RI[k, i, MODULE] == FORAGE:
+                learner_mated(S, P, theta, traces, phis, learner_index(k, i, FORAGE, n_robots))
+                RF[k, i, POTENTIAL] = math.nan
+        RF[k, i, ENERGY] = e
+        if e <= 0.0:
+            _die(k, i, bank, RF, RI, CI, genomes, settings, seed, n_robots, genes)
+        else:
+            CI[k, W_ALIVE_STEPS] += 1
+            CF[k, W_ENERGY] += e
+    CI[k, STEP] = step + 1
+    if (step + 1) % int(settings[S_REPORT]) == 0:
+        _report(k, RI, CI, CF, genomes, reports, n_robots)
+
+
+@jit
+def run_colonies(bank, poses, commands, batteries, placements, RF, RI, CI, CF, genomes, seen,
+                 reports, wp, cp, cam, irp, wheels, settings, seed, steps, grid_cells):
+    """Advance every colony ``steps`` control steps (``grid_cells``: the side, in cells, of
+    the neighbour search's grid).
+    """
+    n_robots = poses.shape[1]
+    cells = grid_cells * grid_cells + 1
+    grids = (np.zeros(n_robots, np.int64), np.zeros(n_robots, np.int64),
+             np.zeros(cp.vision_cells * cp.vision_cells + 1, np.int64),
+             np.zeros(batteries.shape[1], np.int64), np.zeros(batteries.shape[1], np.int64),
+             np.zeros(cp.vision_cells * cp.vision_cells + 1, np.int64))
+    scratch = (grids, np.zeros((8 * n_robots, 2), np.int64),
+               np.empty((n_robots, 6)), np.zeros((3, 4)), np.zeros((2, 5)),
+               np.zeros(2, np.int64), np.zeros((2, N_GENES)), np.zeros(cells, np.int64))
+    for k in range(poses.shape[0]):
+        for _ in range(steps):
+            colony_step(k, bank, poses, commands, batteries, placements, RF, RI, CI, CF,
+                        genomes, seen, reports, wp, cp, cam, irp, wheels, settings, seed,
+                        scratch)

@@ -1,0 +1,78 @@
+"""The genome, its IR payload and the configuration's refusals."""
+import json
+import math
+
+from cr_evolution.config import load
+from cr_evolution.genome import (check_genome, crossover, decode_genome, encode_genome, HIGH,
+                                 LOW, MAX_PAYLOAD_BYTES, mutate, N_GENES, TABLE_II)
+import numpy as np
+import pytest
+
+
+def test_payload_round_trip_is_exact():
+    genes = LOW + 0.37 * (HIGH - LOW)
+    back, reason = decode_genome(encode_genome(genes))
+    assert reason == '' and np.array_equal(back, genes)
+    assert len(encode_genome(HIGH)) <= MAX_PAYLOAD_BYTES
+
+
+def _payload(genes, version=1):
+    return json.dumps({'v': version, 'genes': genes}).encode()
+
+
+@pytest.mark.parametrize('payload, reason', [
+    (b'x' * (MAX_PAYLOAD_BYTES + 1), 'too_large'),
+    (b'{"v": 1, "genes": [', 'not_json'),
+    (b'\xff\xfe', 'not_json'),
+    (_payload(list(TABLE_II), version=2), 'bad_version'),
+    (b'[1, 2]', 'bad_version'),
+    (_payload(list(TABLE_II)[:-1]), 'bad_length'),
+    (_payload({'alpha': 0.1}), 'bad_length'),
+    (_payload(list(TABLE_II[:-1]) + ['0.5']), 'not_finite'),
+    (_payload(list(TABLE_II[:-1]) + [True]), 'not_finite'),
+    (b'{"v": 1, "genes": [NaN, 0.95, 0.4, 0.05, 100, 0, 0, 0.5]}', 'not_finite'),
+    (_payload([0.9] + list(TABLE_II[1:])), 'out_of_range'),
+    (_payload(list(TABLE_II[:-1]) + [-0.1]), 'out_of_range'),
+])
+def test_a_malformed_genome_is_refused_with_its_reason(payload, reason):
+    assert decode_genome(payload) == (None, reason)
+
+
+def test_encoding_refuses_what_decoding_would():
+    with pytest.raises(ValueError, match='out_of_range'):
+        encode_genome([1.0] * N_GENES)
+    assert check_genome([math.inf] * N_GENES) == 'not_finite'
+
+
+def test_crossover_and_mutation_stay_in_range_and_are_deterministic():
+    own, other = LOW.copy(), HIGH.copy()
+    child = np.zeros(N_GENES)
+    for birth in range(200):
+        crossover(own, other, 0.5, 3, 1, 2, birth, child)
+        assert set(np.flatnonzero(child == HIGH)) | set(np.flatnonzero(child == LOW)) == \
+            set(range(N_GENES))
+        again = child.copy()
+        mutate(child, 1.0, 0.5, LOW, HIGH, 3, 1, 2, birth)
+        mutate(again, 1.0, 0.5, LOW, HIGH, 3, 1, 2, birth)
+        assert np.array_equal(child, again)
+        assert ((child >= LOW) & (child <= HIGH)).all()
+    unchanged = TABLE_II.copy()
+    mutate(unchanged, 0.0, 0.5, LOW, HIGH, 3, 1, 2, 0)
+    assert np.array_equal(unchanged, TABLE_II)
+
+
+@pytest.mark.parametrize('setting, message', [
+    ('colony.robots=1', 'colony.robots: must be in [2, 200] robots, got 1'),
+    ('colony.robots=201', 'colony.robots: must be in [2, 200]'),
+    ('colony.drain_per_second=-0.001',
+     'colony.drain_per_second: must be in [0.0, 0.1] 1/s, got -0.001'),
+    ('colony.drain_per_metre=-1', 'colony.drain_per_metre: must be in [0.0, 1.0]'),
+    ('evolution.mutation_rate=1.5', 'evolution.mutation_rate: must be in [0.0, 1.0], got 1.5'),
+    ('evolution.crossover_rate=-0.1', 'evolution.crossover_rate: must be in [0.0, 1.0]'),
+    ('evolution.selection=lottery', 'evolution.selection: must be one of'),
+    ('colony.robot=3', 'unknown configuration key(s): colony.robot'),
+])
+def test_bad_configuration_gets_one_clear_error(setting, message):
+    with pytest.raises(ValueError) as err:
+        load(sets=[setting])
+    assert message in str(err.value) and '\n' not in str(err.value)
