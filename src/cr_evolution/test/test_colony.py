@@ -73,3 +73,19 @@ def test_table_ii_genomes_without_mutation_stay_table_ii():
     b = _run([0], sets=['evolution.initial_genomes=table2', 'evolution.mutation_rate=0'])
     assert b.CI[0, engine.BIRTHS] > 0
     assert (b.genomes[0] == TABLE_II).all()
+
+
+@pytest.mark.parametrize('inheritance', ['darwinian', 'lamarckian'])
+def test_weights_are_inherited_only_when_lamarckian(inheritance):
+    from cr_evolution.genome import TABLE_II
+    b = ColonyBatch(load(sets=SETS + [f'evolution.inheritance={inheritance}']), 0, [0], 10)
+    parent, child = 1, 3
+    for m in range(2):
+        b.bank.theta[engine.learner_index(0, parent, m, 6)] = 0.5 + m
+    engine.birth(0, child, TABLE_II.copy(), parent, b.bank.arrays(), b.RF, b.RI, b.CI,
+                 b.genomes, b.settings, 6)
+    for m in range(2):
+        theta = b.bank.theta[engine.learner_index(0, child, m, 6)]
+        assert (theta == (0.5 + m if inheritance == 'lamarckian' else 0.0)).all()
+    assert b.RI[0, child, engine.GENERATION] == 1
+    assert b.bank.params['alpha'][engine.learner_index(0, child, 1, 6)] == TABLE_II[0]
