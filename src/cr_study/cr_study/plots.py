@@ -195,8 +195,8 @@ EVOLUTION_PANELS = (('population', 'population (live robots)'), ('energy', 'mean
 
 
 def evolution(rows, path: str, title: str = '') -> str:
-    """A colony study (``generations.csv`` rows): six panels over robot time, the mean over
-    colonies with its 95 % t band.
+    """A colony study (``generations.csv`` rows): six panels over time, each colony (grey)
+    and the mean over colonies with its 95 % t band (blue).
     """
     plt = _plt()
     colonies = sorted({r['colony'] for r in rows})
@@ -209,13 +209,16 @@ def evolution(rows, path: str, title: str = '') -> str:
             v = r[column]
             y[colonies.index(r['colony']), r['window']] = np.nan if v is None else v
         m, h = _band(y)
+        for colony in y:
+            ax.plot(hours[:windows], colony, color='0.6', lw=0.6, alpha=0.7)
         ax.plot(hours[:windows], m, color='tab:blue')
         ax.fill_between(hours[:windows], m - h, m + h, color='tab:blue', alpha=0.2, lw=0)
         ax.set_title(label, fontsize=9)
         ax.grid(alpha=0.3)
     for ax in axes[1]:
-        ax.set_xlabel('robot time per robot (h)')
-    fig.suptitle(title or f'{len(colonies)} colonies (mean, 95 % band)', fontsize=10)
+        ax.set_xlabel('time (h)')
+    fig.suptitle(title or f'{len(colonies)} colonies (grey) and their mean (95 % band)',
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
