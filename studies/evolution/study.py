@@ -9,6 +9,7 @@ Runs (``cr_study.evolve.evolve``, K colonies x N = 10 robots, 2 workers), each r
 * ``embodied``: genomes drawn at random, reproduction only by mating (the 2011 design);
 * ``table2``: every agent Table II's meta-parameters, no shaping, threshold 0.5, no mutation:
   the hand-set baseline (it still mates and replaces agents, but the genes never change);
+* ``table2_shaped``: the same with both shaping weights 1 (the random genomes' mean);
 * ``centralized``: the same genes and learners, every dead agent replaced at once by the
   offspring of two tournament winners (fitness: captures + matings per hour of life);
 * ``scarce`` and ``abundant``: embodied, with 0.25 and 1.5 packs per robot (polymorphism).
@@ -33,6 +34,8 @@ import numpy as np
 RUNS = {
     'embodied': ([], None, None),
     'table2': (['evolution.initial_genomes=table2', 'evolution.mutation_rate=0'], None, None),
+    'table2_shaped': (['evolution.initial_genomes=table2_shaped', 'evolution.mutation_rate=0'],
+                      None, None),
     'centralized': (['evolution.selection=centralized'], None, None),
     'scarce': (['colony.batteries_per_robot=0.25'], None, None),
     'abundant': (['colony.batteries_per_robot=1.5'], None, None),

@@ -27,7 +27,8 @@ from cr_sim.world import place_uniform
 import numpy as np
 
 from . import engine
-from .genome import GENE_NAMES, HIGH, LOW, N_GENES, random_genome, TABLE_II
+from .genome import (GENE_NAMES, HIGH, LOW, N_GENES, random_genome, TABLE_II, W_FORAGE,
+                     W_MATE)
 
 #: Arrays of a batch's state, in :meth:`ColonyBatch.save` order.
 _STATE = ('poses', 'commands', 'batteries', 'placements', 'RF', 'RI', 'CI', 'CF', 'genomes',
@@ -111,8 +112,10 @@ class ColonyBatch:
             for b in range(self.batteries.shape[1]):
                 colony_world.place_battery(self.batteries[row], b, self.cp, self.seed, colony, 0)
             for i in range(self.n_robots):
-                if initial == 'table2':
+                if initial.startswith('table2'):
                     genes[:] = TABLE_II
+                    if initial == 'table2_shaped':
+                        genes[W_FORAGE] = genes[W_MATE] = 1.0
                 else:
                     random_genome(genes, LOW, HIGH, self.seed, colony, WORLD, i)
                 self.RF[row, i, engine.ENERGY] = self.config['colony.initial_energy']

@@ -17,7 +17,7 @@ from cr_sim.config import COLONY_ENTRIES, Config, Entry, load as load_config, ta
 
 SELECTIONS = ('embodied', 'centralized')
 INHERITANCES = ('darwinian', 'lamarckian')
-INITIAL_GENOMES = ('random', 'table2')
+INITIAL_GENOMES = ('random', 'table2', 'table2_shaped')
 
 ENTRIES: tuple[Entry, ...] = (
     Entry('evolution.selection', 'embodied', 'reproduction only by mating (2011)',
@@ -29,7 +29,8 @@ ENTRIES: tuple[Entry, ...] = (
           reason="lamarckian: an offspring starts from its parent's learned weights"),
     Entry('evolution.initial_genomes', 'random', None, choices=INITIAL_GENOMES,
           reason="random: uniform in the genes' ranges; table2: every agent Table II's "
-                 '(with mutation 0: the hand-set baseline)'),
+                 '(with mutation 0: the hand-set baseline); table2_shaped: the same with both '
+                 'shaping weights 1 (the mean of the random ones)'),
     Entry('evolution.crossover_rate', 0.5, 'crossover and mutation (2011)', 0.0, 1.0,
           reason='uniform crossover: the chance that a gene comes from the partner'),
     Entry('evolution.mutation_rate', 0.1, 'crossover and mutation (2011)', 0.0, 1.0,

@@ -68,11 +68,15 @@ def test_invariants(selection):
         assert (b.RI[..., engine.ALIVE] == 1).all()
 
 
-def test_table_ii_genomes_without_mutation_stay_table_ii():
-    from cr_evolution.genome import TABLE_II
-    b = _run([0], sets=['evolution.initial_genomes=table2', 'evolution.mutation_rate=0'])
+@pytest.mark.parametrize('initial', ['table2', 'table2_shaped'])
+def test_table_ii_genomes_without_mutation_stay_table_ii(initial):
+    from cr_evolution.genome import TABLE_II, W_FORAGE, W_MATE
+    b = _run([0], sets=[f'evolution.initial_genomes={initial}', 'evolution.mutation_rate=0'])
     assert b.CI[0, engine.BIRTHS] > 0
-    assert (b.genomes[0] == TABLE_II).all()
+    expected = TABLE_II.copy()
+    if initial == 'table2_shaped':
+        expected[[W_FORAGE, W_MATE]] = 1.0
+    assert (b.genomes[0] == expected).all()
 
 
 @pytest.mark.parametrize('inheritance', ['darwinian', 'lamarckian'])

@@ -76,3 +76,28 @@ def test_bad_configuration_gets_one_clear_error(setting, message):
     with pytest.raises(ValueError) as err:
         load(sets=[setting])
     assert message in str(err.value) and '\n' not in str(err.value)
+
+
+def test_genomes_travel_as_the_handshakes_payload():
+    """The IR link's REQUEST carries the sender's genome, its ACKNOWLEDGE the receiver's;
+    each side decodes what it received, and a malformed genome is refused on arrival.
+    """
+    from cr_ir_link.protocol import Handshake
+    key = bytes(range(32))
+    mine, yours = TABLE_II.copy(), LOW + 0.5 * (HIGH - LOW)
+    sender = Handshake(1, 2, 'sender', payload=encode_genome(mine), key=key, epoch=10)
+    receiver = Handshake(2, 1, 'receiver', payload=encode_genome(yours), key=key, epoch=20)
+    request, _ = sender.on_attempt(0, 0)
+    ack, _ = receiver.on_frame(request[0], 0)
+    confirm, sent = sender.on_frame(ack[0], 0)
+    _, received = receiver.on_frame(confirm[0], 0)
+    assert sent[0].success and received[0].success
+    assert np.array_equal(decode_genome(sent[0].partner_payload)[0], yours)
+    assert np.array_equal(decode_genome(received[0].partner_payload)[0], mine)
+    bad = json.dumps({'v': 1, 'genes': [5.0] + list(TABLE_II[1:])}).encode()
+    liar = Handshake(2, 1, 'receiver', payload=bad, key=key, epoch=30)
+    request, _ = sender.on_attempt(1, 1)
+    ack, _ = liar.on_frame(request[0], 1)
+    _, sent = sender.on_frame(ack[0], 1)
+    assert sent[0].success            # the link worked: the genome is what is refused
+    assert decode_genome(sent[0].partner_payload) == (None, 'out_of_range')
