@@ -4,6 +4,11 @@ The test's own node relays /cr1/ir/tx -> /cr2/ir/rx and /cr2/ir/tx -> /cr1/ir/rx
 frames), publishes the sender learner's Decision and reads both MatingResults and
 /diagnostics. Both links hold the experiment's key ``KEY`` unless a test says otherwise.
 Every wait is on an event with a timeout, never a fixed sleep.
+
+Before a test sends anything once, :meth:`Channel.handshake` makes sure that it arrives: DDS
+matching is not symmetric (a publisher may count a subscription that has not matched it yet,
+and a volatile reader drops what a writer it has not matched sends), so each link must answer
+a probe on every topic the test writes to it, from its own side, before the test goes on.
 """
 import json
 import signal
@@ -33,6 +38,10 @@ DISCOVERY_S = 30.0
 KEY = bytes(range(7, 39))                   # the experiment's key (32 bytes)
 OTHER_KEY = bytes(range(200, 232))          # one a forger guessed
 MAX_U32 = 2**32 - 1
+#: A probe frame (:meth:`Channel.handshake`) comes from this id, which no robot has; its MAC
+#: is all zeros, and it is refused as forged.
+PROBE_FROM = 0
+PROBE_REJECT = 'frames_rejected_forged'
 
 
 def compact(value) -> bytes:
@@ -79,7 +88,12 @@ class Channel(Node):
         self.result_subs = [self.create_subscription(
             MatingResult, f'{ns}/mating_result', lambda m, ns=ns: self.results[ns].append(m), 10)
             for ns in ('/cr1', '/cr2')]
-        self.decision = self.create_publisher(Decision, '/cr1/learner/decision', 10)
+        #: each link's decisions: the sender learner's (``decision``), and the receiver's for
+        #: the handshake's probes
+        self.decisions = {ns: self.create_publisher(Decision, f'{ns}/learner/decision', 10)
+                          for ns in ('/cr1', '/cr2')}
+        self.decision = self.decisions['/cr1']
+        self.probes_sent = 0
         self.statuses = {'/cr1': [], '/cr2': []}
         self.status_subs = [self.create_subscription(
             IrStatus, f'{ns}/ir/status', lambda m, ns=ns: self.statuses[ns].append(m), 10)
@@ -101,11 +115,78 @@ class Channel(Node):
         return {} if status is None else {kv.key: int(kv.value) for kv in status.values}
 
     def connected(self):
-        publishers = [*self.rx.values(), self.decision]
+        publishers = [*self.rx.values(), *self.decisions.values()]
         subscriptions = [*self.tx, *self.result_subs]
         return (all(p.get_subscription_count() >= 1 for p in publishers)
                 and all(s.get_publisher_count() >= 1 for s in subscriptions)
                 and all(name in self.diagnostics for name in NODES))
+
+    def handshake(self, spin_until, extra=(), namespaces=('/cr1', '/cr2')):
+        """Once :meth:`connected`: every link in ``namespaces`` has matched, from its own side,
+        each publisher that writes to it here (this channel's decisions and ir/rx, and
+        ``extra``: (namespace, publisher, 'decision' | 'frame')), and its ir/status publisher
+        has matched this channel's subscription. Each publisher sends a probe again every
+        0.1 s until the link's IrStatus for one of them came.
+
+        A decision probe is a decision without an attempt stamped a few ns after 0 (the link
+        answers it with a status only; never send one to a link that has handled a real
+        decision: it would be stale). A frame probe has a MAC of zeros: the link refuses it
+        as forged and answers with a status (:meth:`probes_answered` counts them; frames are
+        probed after the decisions, so that the status of every probe the link handles
+        reaches this channel). The readers of ir/tx and mating_result
+        were announced before the one of ir/status: a link that matched the latter (its
+        status came) has matched those too, as DDS discovery is reliable and in order.
+        """
+        spin_until(self.connected, DISCOVERY_S, 'discovery')
+        writers = [(ns, self.decisions[ns], 'decision') for ns in namespaces]
+        writers += [(ns, self.rx[ns], 'frame') for ns in namespaces]
+        writers += [w for w in extra if w[0] in namespaces]
+        for kind in ('decision', 'frame'):
+            pending = {i: set() for i, w in enumerate(writers) if w[2] == kind}
+            deadline = time.monotonic() + DISCOVERY_S
+            while pending:
+                for i, sent in pending.items():
+                    ns, publisher, _ = writers[i]
+                    self.probes_sent += 1
+                    sent.add(self.probes_sent)
+                    if kind == 'decision':
+                        publisher.publish(Decision(
+                            header=Header(stamp=Time(nanosec=self.probes_sent),
+                                          frame_id=f'{ns[1:]}/camera'),
+                            attempt=False, action=0, option=Decision.NO_OPTION))
+                    else:
+                        msg = IrFrame(from_id=PROBE_FROM, to_id=int(ns[-1]),
+                                      sequence=self.probes_sent, kind=IrFrame.REQUEST)
+                        publisher.publish(msg)
+                end = time.monotonic() + 0.1
+                spin_until(lambda: time.monotonic() > end, 1.0, 'the probes')
+                for i in list(pending):
+                    if any(self._answers(writers[i][0], m, kind, pending[i])
+                           for m in self.statuses[writers[i][0]]):
+                        del pending[i]
+                assert time.monotonic() < deadline, (
+                    f'no {kind} probe answered by the links of {[writers[i] for i in pending]}')
+
+    @staticmethod
+    def _answers(ns, status, kind, sent) -> bool:
+        if kind == 'decision':
+            return (status.input == IrStatus.DECISION and status.header.stamp.sec == 0
+                    and status.header.stamp.nanosec in sent)
+        return (status.input == IrStatus.FRAME and status.rx_from == PROBE_FROM
+                and status.rx_sequence in sent)
+
+    def probes_answered(self, ns) -> int:
+        """The frame probes the link in ``ns`` (its current process) refused as forged."""
+        epoch = self.counters(f'{ns}/ir_link').get('epoch')
+        return sum(1 for m in self.statuses[ns] if m.input == IrStatus.FRAME
+                   and m.rx_from == PROBE_FROM and m.epoch == epoch)
+
+    def with_probes(self, ns, rejected: dict) -> dict:
+        """``rejected`` (frames_rejected_<why> -> count) plus the handshake's frame probes
+        to the link in ``ns``: what its counters must say.
+        """
+        n = self.probes_answered(ns) + rejected.get(PROBE_REJECT, 0)
+        return {**rejected, PROBE_REJECT: n} if n else dict(rejected)
 
     def attempt(self, stamp=STAMP, attempt=True):
         self.decision.publish(Decision(header=Header(stamp=stamp, frame_id='cr1/camera'),
@@ -162,7 +243,7 @@ def test_lossless_channel_gives_a_mating_with_each_others_payload(tmp_path, ros)
     with ProcessGroup(tmp_path) as group:
         start_pair(group, tmp_path, timeout=2.0)
         channel = add(Channel())
-        spin_until(channel.connected, DISCOVERY_S, 'discovery')
+        channel.handshake(spin_until)
         channel.attempt()
         spin_until(lambda: channel.results['/cr1'] and channel.results['/cr2'], 10.0,
                    'both mating results')
@@ -215,7 +296,7 @@ def test_a_repeated_step_repairs_a_lost_frame_and_runs_the_handshake_once(tmp_pa
     with ProcessGroup(tmp_path) as group:
         start_pair(group, tmp_path, timeout=5.0)
         channel = add(Channel(drop_first_ack))
-        spin_until(channel.connected, DISCOVERY_S, 'discovery')
+        channel.handshake(spin_until)
         channel.attempt()
         spin_until(lambda: lost, 10.0, 'the lost acknowledgement')
         channel.attempt()              # the step again (the lockstep simulator's retransmission)
@@ -247,8 +328,8 @@ def test_a_repeated_frame_is_answered_once_with_its_own_answers(tmp_path, ros):
         channel = add(Channel())
         intruder = add(Node('intruder'))
         inject = intruder.create_publisher(IrFrame, '/cr1/ir/rx', 10)
-        spin_until(lambda: channel.connected() and inject.get_subscription_count() >= 1,
-                   DISCOVERY_S, 'discovery')
+        spin_until(lambda: inject.get_subscription_count() >= 1, DISCOVERY_S, 'discovery')
+        channel.handshake(spin_until, [('/cr1', inject, 'frame')])
         channel.attempt()
         spin_until(lambda: channel.results['/cr1'] and channel.results['/cr2'], 10.0,
                    'the mating')
@@ -280,7 +361,7 @@ def test_dropping_channel_gives_a_timeout_on_wall_time(tmp_path, ros):
         start_pair(group, tmp_path, timeout=timeout, auth_key='')
         # the receiver's ACKNOWLEDGE never reaches the sender
         channel = add(Channel(drop=lambda source, msg: source == '/cr2'))
-        spin_until(channel.connected, DISCOVERY_S, 'discovery')
+        channel.handshake(spin_until)
         sent = time.monotonic()
         channel.attempt()
         spin_until(lambda: channel.results['/cr1'], 10.0, "the sender's result")
@@ -324,6 +405,7 @@ def test_timeout_runs_on_sim_time(tmp_path, ros):
 
         spin_until(channel.connected, DISCOVERY_S, 'discovery')
         spin_until(lambda: clock_reached(t0), 10.0, 'both nodes on sim time')
+        channel.handshake(spin_until)
         channel.attempt(stamp=t0)
         spin_until(lambda: channel.counters('/cr1/ir_link').get('handshakes_started') == 1, 5.0,
                    'the handshake to start')
@@ -334,8 +416,10 @@ def test_timeout_runs_on_sim_time(tmp_path, ros):
         assert channel.counters('/cr1/ir_link')['timeouts'] == 0
         assert channel.results['/cr1'] == []
 
-        clock.publish(Clock(clock=Time(sec=100, nanosec=200_000_000)))
-        spin_until(lambda: channel.results['/cr1'], 10.0, 'the timeout on sim time')
+        def clock_past_deadline():    # the nodes' /clock is best effort: sent until it works
+            clock.publish(Clock(clock=Time(sec=100, nanosec=200_000_000)))
+            return bool(channel.results['/cr1'])
+        spin_until(clock_past_deadline, 10.0, 'the timeout on sim time')
         (result,) = channel.results['/cr1']
         assert not result.success and result.reason == 'timeout' and result.header.stamp == t0
         assert_clean_exit(group)
@@ -356,10 +440,11 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
         inject = {ns: intruder.create_publisher(IrFrame, f'{ns}/ir/rx', 10)
                   for ns in ('/cr1', '/cr2')}
         receiver_decision = intruder.create_publisher(Decision, '/cr2/learner/decision', 10)
-        spin_until(lambda: channel.connected()
-                   and all(p.get_subscription_count() >= 1 for p in inject.values())
+        spin_until(lambda: all(p.get_subscription_count() >= 1 for p in inject.values())
                    and receiver_decision.get_subscription_count() >= 1,
                    DISCOVERY_S, 'discovery')
+        channel.handshake(spin_until, [*((ns, p, 'frame') for ns, p in inject.items()),
+                                       ('/cr2', receiver_decision, 'decision')])
         channel.attempt()
         spin_until(lambda: channel.results['/cr1'] and channel.results['/cr2'], 10.0,
                    'the first mating')
@@ -396,12 +481,14 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
                            peer_epoch=sender_epoch)):
             inject['/cr1'].publish(msg)
 
-        expected = {
-            '/cr2/ir_link': {'frames_rejected_foreign': 1, 'frames_rejected_forged': 4,
-                             'frames_rejected_bad_kind': 1, 'frames_rejected_not_addressed': 1,
-                             'frames_rejected_replayed': 2},
-            '/cr1/ir_link': {'frames_rejected_replayed': 1, 'frames_rejected_wrong_direction': 1,
-                             'frames_rejected_forged': 1},
+        expected = {   # and the handshake's probes, refused as forged
+            '/cr2/ir_link': channel.with_probes('/cr2', {
+                'frames_rejected_foreign': 1, 'frames_rejected_forged': 4,
+                'frames_rejected_bad_kind': 1, 'frames_rejected_not_addressed': 1,
+                'frames_rejected_replayed': 2}),
+            '/cr1/ir_link': channel.with_probes('/cr1', {
+                'frames_rejected_replayed': 1, 'frames_rejected_wrong_direction': 1,
+                'frames_rejected_forged': 1}),
         }
 
         def all_counted():
@@ -454,7 +541,10 @@ def test_a_link_restarted_alone_mates_at_once_and_its_earlier_frames_are_refused
         intruder = add(Node('intruder'))
         inject = {ns: intruder.create_publisher(IrFrame, f'{ns}/ir/rx', 10)
                   for ns in ('/cr1', '/cr2')}
-        spin_until(channel.connected, DISCOVERY_S, 'discovery')
+        probed = [(ns, p, 'frame') for ns, p in inject.items()]
+        spin_until(lambda: all(p.get_subscription_count() >= 1 for p in inject.values()),
+                   DISCOVERY_S, 'discovery')
+        channel.handshake(spin_until, probed)
 
         def mate(sec):
             """One attempt, stamped ``sec``: both results; the frames it took."""
@@ -478,6 +568,7 @@ def test_a_link_restarted_alone_mates_at_once_and_its_earlier_frames_are_refused
         # the receiver restarts alone: the sender's next REQUEST (sequence 2) mates with it;
         # its predecessor's ACK, played to the sender, is stale
         receiver_epoch = restart(group, channel, spin_until, '/cr2', path)
+        channel.handshake(spin_until, probed, namespaces=['/cr2'])    # its new readers
         second = mate(43)
         assert [f.sequence for f in second['/cr1']] == [2, 2]
         assert second['/cr2'][0].epoch == receiver_epoch
@@ -487,6 +578,7 @@ def test_a_link_restarted_alone_mates_at_once_and_its_earlier_frames_are_refused
         # the sender restarts alone: its sequences start at 1 again, in its new session; the
         # receiver takes that at once. Its predecessor's frames are stale.
         sender_epoch = restart(group, channel, spin_until, '/cr1', path)
+        channel.handshake(spin_until, probed, namespaces=['/cr1'])
         third = mate(44)
         assert [(f.epoch, f.sequence) for f in third['/cr1']] == [(sender_epoch, 1)] * 2
         for msg in (old_request, old_confirm):
@@ -495,8 +587,9 @@ def test_a_link_restarted_alone_mates_at_once_and_its_earlier_frames_are_refused
         counted('/cr1/ir_link', matings=1, partner_epochs=1)
         for name in NODES:
             counts = channel.counters(name)
-            assert {k for k, v in counts.items() if k.startswith('frames_rejected_') and v} \
-                <= {'frames_rejected_stale_epoch'}, counts
+            rejected = {k: v for k, v in counts.items() if k.startswith('frames_rejected_') and v}
+            stale = {k: v for k, v in rejected.items() if k == 'frames_rejected_stale_epoch'}
+            assert rejected == channel.with_probes(name[:4], stale), counts
         assert_clean_exit(group)
 
 
