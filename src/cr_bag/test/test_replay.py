@@ -50,20 +50,36 @@ def unpadded(data: bytes, reference: bytes) -> bytes:
 
 
 class Listener:
-    """Raw subscriptions in the test process; records (topic, bytes, arrival time)."""
+    """Raw subscriptions in the test process; records (topic, bytes, arrival time).
 
-    def __init__(self, topics):
+    :meth:`subscribe` subscribes only once this process has discovered the replay's
+    publishers: a new reader is matched at once with the writers its participant knows, so
+    it has matched the replay's writer before the replay (``wait_for_subscribers``) can see
+    it and play. DDS matching is not symmetric: a reader subscribed first may be counted by
+    the replay's publisher before it has matched that publisher itself, and then drops the
+    first messages (a volatile reader takes nothing from a writer it has not matched).
+    """
+
+    def __init__(self):
         rclpy.init()
         self.node = Node('replay_listener')
         self.got = []
         self.clock = []
+
+    def subscribe(self, topics, timeout: float = 60.0, clock: bool = False):
+        every = [t for t, _ in topics] + (['/clock'] if clock else [])
+        deadline = time.monotonic() + timeout
+        while not all(self.node.count_publishers(t) >= 1 for t in every):
+            assert time.monotonic() < deadline, f'no replay publisher on each of {every}'
+            rclpy.spin_once(self.node, timeout_sec=0.05)
         for topic, msg_type in topics:
             self.node.create_subscription(
                 msg_type, topic,
                 lambda data, topic=topic: self.got.append((topic, data, time.monotonic())),
                 QoSProfile(depth=1000), raw=True)
-        self.node.create_subscription(Clock, '/clock', lambda m: self.clock.append(
-            m.clock.sec * 1_000_000_000 + m.clock.nanosec), 100)
+        if clock:
+            self.node.create_subscription(Clock, '/clock', lambda m: self.clock.append(
+                m.clock.sec * 1_000_000_000 + m.clock.nanosec), 100)
 
     def spin_until(self, done, timeout):
         deadline = time.monotonic() + timeout
@@ -77,12 +93,13 @@ class Listener:
 
 def test_replays_every_message_at_rate_with_remap_and_clock(tmp_path):
     written = write_bag(tmp_path / 'bag')
-    listener = Listener([('/replayed/a', String), ('/b', VisualState)])
+    listener = Listener()
     try:
         with ProcessGroup(tmp_path / 'logs') as group:
             group.start('replay', 'cr_bag', 'replay', ros_args(params={
                 'bag': str(tmp_path / 'bag'), 'rate': 2.0, 'remap': ['/a:=/replayed/a'],
                 'clock': True, 'wait_for_subscribers': 1}))
+            listener.subscribe([('/replayed/a', String), ('/b', VisualState)], clock=True)
             listener.spin_until(lambda: len(listener.got) >= 2 * N
                                 or 'replay' in group.exited(), 60.0)
             listener.spin_until(lambda: 'replay' in group.exited(), 30.0)
@@ -106,12 +123,16 @@ def test_replays_every_message_at_rate_with_remap_and_clock(tmp_path):
 
 def test_topic_selection_and_loop(tmp_path):
     write_bag(tmp_path / 'bag')
-    listener = Listener([('/a', String), ('/b', VisualState)])
+    listener = Listener()
     try:
         with ProcessGroup(tmp_path / 'logs') as group:
             group.start('replay', 'cr_bag', 'replay', ros_args(params={
                 'bag': str(tmp_path / 'bag'), 'rate': 0.0, 'topics': ['/a'], 'loop': True,
                 'wait_for_subscribers': 1}))
+            listener.subscribe([('/a', String)])
+            # /b is not played: a subscription to it must get nothing
+            listener.node.create_subscription(VisualState, '/b', lambda m: listener.got.append(
+                ('/b', m, time.monotonic())), QoSProfile(depth=1000))
             listener.spin_until(lambda: len(listener.got) >= 3 * N, 60.0)
             group.stop()
     finally:
