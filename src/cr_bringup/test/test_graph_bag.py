@@ -135,7 +135,14 @@ def test_cr_bag_render_draws_a_frame_per_step_of_the_recorded_trials(recorded, t
 
 
 def test_replayed_images_give_a_fresh_vision_node_the_recorded_states(recorded, tmp_path):
-    """Only /cr1/camera/image_raw, at the recorded pace, into a vision node started alone."""
+    """Only /cr1/camera/image_raw, at the recorded pace, into a vision node started alone.
+
+    The replay loops until every image's state has come, then is stopped: it plays once its
+    publisher counts the vision node's subscription, which may not have matched the
+    publisher yet (DDS matching is not symmetric) and then drops the first images, as this
+    test's subscription may drop the first states. A state never depends on an earlier
+    image, so an image played again gives its state again.
+    """
     images = set(recorded['copies']['/cr1/camera/image_raw'])
     recorded_states = {t: s for t, s in _states(open_bag(recorded['path'])).items()
                        if t in images}
@@ -161,11 +168,10 @@ def test_replayed_images_give_a_fresh_vision_node_the_recorded_states(recorded, 
         spin_until(lambda: sub.get_publisher_count() >= 1, 60, 'the vision node')
         group.start('replay', 'cr_bag', 'replay', ros_args(params={
             'bag': str(recorded['path']), 'topics': ['/cr1/camera/image_raw'], 'rate': 1.0,
-            'wait_for_subscribers': 1}))
-        spin_until(lambda: 'replay' in group.exited(), 600, 'the replay to end')
-        assert group.exited()['replay'] == 0, group.log_text('replay')
-        spin_until(lambda: len(replayed) >= len(recorded_states), 60, 'the last states')
-        assert 'cr1/vision' not in group.exited(), group.log_text('cr1/vision')
+            'wait_for_subscribers': 1, 'loop': True}))
+        spin_until(lambda: set(recorded_states) <= set(replayed) or group.exited(), 900,
+                   'a state of every replayed image')
+        assert not group.exited(), {n: group.log_text(n)[-3000:] for n in group.exited()}
     finally:
         codes = group.stop()
         node.destroy_node()
