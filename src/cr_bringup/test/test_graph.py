@@ -11,16 +11,18 @@ from collections import Counter
 import math
 from pathlib import Path
 import signal
+import time
 
 from cr_bringup.graph import graph_nodes, ROBOTS
 from cr_bringup.graph_run import GraphRun, start_graph
-from cr_interfaces.msg import IrFrame, VisualState
+from cr_interfaces.msg import IrFrame, TrialEvent, VisualState
 from cr_ir_link import protocol
 from cr_ir_link.ir_link_node import frame_to_msg
 from cr_learner import checkpoint
 from cr_learner.config import LearnerConfig
 from cr_sim.config import load
 from cr_sim.trial import run_trials
+import graph_fuzz as fuzz
 import pytest
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -40,10 +42,37 @@ ROBOT_TOPICS = (('camera/image_raw', 'sensor_msgs/msg/Image'),
                 ('mating_result', 'cr_interfaces/msg/MatingResult'))
 
 
-def graph_run(run_dir: Path, trials: int, seed: int = SEED) -> GraphRun:
-    """A lockstep run with macros, with this test as an observer of every trial."""
+def graph_run(run_dir: Path, trials: int, seed: int = SEED, observers: int = 1) -> GraphRun:
+    """A lockstep run with macros, with this test as an observer of every trial (the first
+    trial starts once ``observers`` subscriptions of this test to /trial_event are there).
+    """
     return GraphRun(graph_nodes(seed=seed, trials=trials, use_macros=True, run_dir=run_dir,
-                                observers=1), run_dir)
+                                observers=observers), run_dir)
+
+
+def handshake(run: GraphRun, probed, timeout: float = 120.0) -> dict:
+    """Each node of ``probed`` ((publisher, topic, node) of this test, one node each) has
+    matched the publisher from its own side: a message it must refuse
+    (``graph_fuzz.probe``), again every 0.5 s, until its count of refusals rose. DDS
+    matching is not symmetric: a publisher may count a subscription that has not matched it
+    yet, and a volatile reader drops what an unmatched writer sends, so a message sent once
+    as soon as the publisher counts the subscription can be lost. Returns each node's
+    /diagnostics once two reports in a row agree on its refusals (the probes all counted).
+    """
+    deadline = time.monotonic() + timeout
+
+    def total(node):
+        return fuzz.rejected_total(run.diagnostics.get(node, {}))
+    before = {node: total(node) for _, _, node in probed}
+    waiting = list(probed)
+    while waiting:
+        for pub, topic, _ in waiting:
+            pub.publish(fuzz.probe(topic, 0))
+        fuzz._spin(run, 0.5)
+        waiting = [w for w in waiting if total(w[2]) <= before[w[2]]]
+        assert not waiting or time.monotonic() < deadline, f'no probe counted by {waiting}'
+    fuzz._settled(run, list(before), deadline)
+    return {node: dict(run.diagnostics[node]) for node in before}
 
 
 @pytest.fixture(scope='module')
@@ -141,18 +170,25 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
     numbers, the MAC anyone can compute (as a CRC was), the 2**32-1 REQUEST that once blocked
     every later mating -- are refused and counted; the run goes on mating.
     """
-    run = graph_run(tmp_path, trials=4)
+    run = graph_run(tmp_path, trials=4, observers=2)    # the second: once shaken hands
     try:
-        run.spin_until(lambda: (run.counter('/cr1/learner', 'steps') > 0 or len(run.ends) >= 1)
-                       and all('epoch' in run.diagnostics.get(f'{ns}/ir_link', {})
-                               for ns in ('/cr1', '/cr2')), 120, 'the first steps')
         far = 10**6   # a stamp newer than any real one, so the state is not merely stale
         bad_state = run.node.create_publisher(VisualState, '/cr1/vision/state', 10)
         forged = {ns: run.node.create_publisher(IrFrame, f'{ns}/ir/rx', 10)
                   for ns in ('/cr1', '/cr2')}
-        run.spin_until(lambda: bad_state.get_subscription_count() > 0
-                       and all(p.get_subscription_count() > 0 for p in forged.values()),
-                       30, 'the injection subscribers')
+        probed = [(bad_state, '/cr1/vision/state', '/cr1/learner')] + [
+            (pub, f'{ns}/ir/rx', f'{ns}/ir_link') for ns, pub in forged.items()]
+        run.spin_until(lambda: all(p.get_subscription_count() > 0 for p, _, _ in probed)
+                       and all(n in run.diagnostics for _, _, n in probed)
+                       and all('epoch' in run.diagnostics.get(f'{ns}/ir_link', {})
+                               for ns in ('/cr1', '/cr2')), 120, 'the injection subscribers')
+        # every message below is sent once: each node must have matched its publisher from
+        # its side first. The graph waits for that (its first trial waits for the second
+        # observer): a handshake that takes seconds cannot let a 4-trial run end first.
+        baseline = handshake(run, probed)
+        run.node.create_subscription(TrialEvent, '/trial_event', lambda msg: None, 10)
+        run.spin_until(lambda: run.counter('/cr1/learner', 'steps') > 0 or len(run.ends) >= 1,
+                       120, 'the first steps')
         for k in range(3):
             msg = VisualState(feature=VisualState.FACE, angle=math.nan, size=0.5)
             msg.header.stamp.sec = far + k
@@ -191,10 +227,13 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
             assert run.counter(f'{ns}/learner', 'matings') == mated
             assert run.counter(f'{ns}/ir_link', 'matings') == mated
         for ns, robot_id, _ in ROBOTS:   # each refusal counted, and nothing else refused
+            probes = {k: int(v) for k, v in baseline[f'{ns}/ir_link'].items()
+                      if k.startswith('frames_rejected_') and int(v)}
+            assert set(probes) == {'frames_rejected_forged'}, (ns, probes)   # the probes only
             want = Counter(f'frames_rejected_{why}' for _, f, why in frames if f.to_id == robot_id)
             got = {k: int(v) for k, v in run.diagnostics[f'{ns}/ir_link'].items()
                    if k.startswith('frames_rejected_') and int(v)}
-            assert got == dict(want), (ns, got)
+            assert got == dict(want + Counter(probes)), (ns, got, probes)
         final = checkpoint.load(tmp_path / 'cr1_learner.npz')
         assert all(math.isfinite(v) for v in final.theta.flat)
     finally:
