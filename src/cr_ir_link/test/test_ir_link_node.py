@@ -12,6 +12,8 @@ a probe on every topic the test writes to it, from its own side, before the test
 """
 import json
 import signal
+import subprocess
+import sys
 import time
 
 from builtin_interfaces.msg import Time
@@ -24,6 +26,7 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
@@ -70,18 +73,101 @@ def start_link(group, ns, path):
                 ['--ros-args', '-r', f'__ns:={ns}', '--params-file', str(path)])
 
 
-class Channel(Node):
-    """The IR channel between the two robots, the sender's learner and an observer."""
+#: The child of :class:`PublisherProcess`: argv node name, then module:Type:topic per
+#: publisher; stdin ``pub I HEX`` (publish those CDR bytes on publisher I) and ``count I``
+#: (answered with its subscription count); ends with ``os._exit`` when stdin closes.
+PUBLISHER_CHILD = r"""
+import importlib, os, sys
+import rclpy
+from rclpy.node import Node
+rclpy.init()
+node = Node(sys.argv[1])
+pubs = []
+for spec in sys.argv[2:]:
+    module, name, topic = spec.split(':', 2)
+    pubs.append(node.create_publisher(getattr(importlib.import_module(module), name), topic, 10))
+print('ready', flush=True)
+for line in sys.stdin:
+    words = line.split()
+    if not words:
+        break
+    if words[0] == 'pub':
+        pubs[int(words[1])].publish(bytes.fromhex(words[2]))
+    elif words[0] == 'count':
+        print(pubs[int(words[1])].get_subscription_count(), flush=True)
+sys.stdout.flush()
+os._exit(0)
+"""
 
-    def __init__(self, drop=lambda source, msg: False):
+
+class PublisherProcess:
+    """Publishers (``specs``: (message type, topic)) in a child process, as
+    cr_bag/test/publisher_process.py: for a test that SIGKILLs the node they write to.
+    Tearing a reliable writer down in the test process while it holds samples that a killed
+    reader never acknowledged crashed a test run once (a segmentation fault in the
+    middleware); the child ends with ``os._exit``, no teardown. :attr:`publishers` stand in
+    for rclpy publishers (``publish``, ``get_subscription_count``).
+    """
+
+    def __init__(self, name: str, specs):
+        self.proc = subprocess.Popen(
+            [sys.executable, '-c', PUBLISHER_CHILD, name,
+             *(f'{t.__module__}:{t.__name__}:{topic}' for t, topic in specs)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        line = self.proc.stdout.readline()
+        assert line.startswith('ready'), f'the publisher process said {line!r}'
+        self.publishers = [_RemotePublisher(self, i) for i in range(len(specs))]
+
+    def ask(self, line: str, answer: bool = False):
+        self.proc.stdin.write(line + '\n')
+        self.proc.stdin.flush()
+        return self.proc.stdout.readline() if answer else None
+
+    def close(self) -> None:
+        try:
+            self.proc.stdin.close()
+        except BrokenPipeError:
+            pass
+        try:
+            self.proc.wait(30)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.proc.stdout.close()
+
+
+class _RemotePublisher:
+    def __init__(self, owner: PublisherProcess, index: int):
+        self.owner, self.index = owner, index
+
+    def publish(self, msg) -> None:
+        self.owner.ask(f'pub {self.index} {serialize_message(msg).hex()}')
+
+    def get_subscription_count(self) -> int:
+        return int(self.owner.ask(f'count {self.index}', answer=True))
+
+
+class Channel(Node):
+    """The IR channel between the two robots, the sender's learner and an observer.
+
+    ``remote``: its publishers (and those of ``extra``: (type, topic), in :attr:`extra`) live
+    in a :class:`PublisherProcess`, for a test that kills a link (:meth:`end_publishers`).
+    """
+
+    def __init__(self, drop=lambda source, msg: False, remote: bool = False, extra=()):
         super().__init__('ir_channel')
         self.drop = drop
         self.frames = {'/cr1': [], '/cr2': []}   # what each robot transmitted
         self.results = {'/cr1': [], '/cr2': []}
         self.diagnostics = {}                     # status name -> last DiagnosticStatus
         self.diagnostic_stamps = {}
-        self.rx = {ns: self.create_publisher(IrFrame, f'{ns}/ir/rx', 10)
-                   for ns in ('/cr1', '/cr2')}
+        specs = [*((IrFrame, f'{ns}/ir/rx') for ns in ('/cr1', '/cr2')),
+                 *((Decision, f'{ns}/learner/decision') for ns in ('/cr1', '/cr2')), *extra]
+        self.remote = PublisherProcess('ir_channel_writers', specs) if remote else None
+        publishers = self.remote.publishers if remote else [
+            self.create_publisher(t, topic, 10) for t, topic in specs]
+        self.extra = publishers[4:]
+        self.rx = dict(zip(('/cr1', '/cr2'), publishers[:2]))
         self.tx = [self.create_subscription(IrFrame, f'{ns}/ir/tx',
                                             lambda m, ns=ns: self._relay(ns, m), 10)
                    for ns in ('/cr1', '/cr2')]
@@ -90,8 +176,7 @@ class Channel(Node):
             for ns in ('/cr1', '/cr2')]
         #: each link's decisions: the sender learner's (``decision``), and the receiver's for
         #: the handshake's probes
-        self.decisions = {ns: self.create_publisher(Decision, f'{ns}/learner/decision', 10)
-                          for ns in ('/cr1', '/cr2')}
+        self.decisions = dict(zip(('/cr1', '/cr2'), publishers[2:4]))
         self.decision = self.decisions['/cr1']
         self.probes_sent = 0
         self.statuses = {'/cr1': [], '/cr2': []}
@@ -109,6 +194,11 @@ class Channel(Node):
         for status in msg.status:
             self.diagnostics[status.name] = status
             self.diagnostic_stamps[status.name] = msg.header.stamp
+
+    def end_publishers(self) -> None:
+        """End the publisher process, if any."""
+        if self.remote is not None:
+            self.remote.close()
 
     def counters(self, node_name):
         status = self.diagnostics.get(node_name)
@@ -221,6 +311,8 @@ def ros():
 
     yield add, spin_until
     for node in nodes:
+        if isinstance(node, Channel):
+            node.end_publishers()
         node.destroy_node()
     rclpy.shutdown()
 
@@ -537,10 +629,10 @@ def test_a_link_restarted_alone_mates_at_once_and_its_earlier_frames_are_refused
     add, spin_until = ros
     with ProcessGroup(tmp_path) as group:
         path = start_pair(group, tmp_path, timeout=2.0)
-        channel = add(Channel())
-        intruder = add(Node('intruder'))
-        inject = {ns: intruder.create_publisher(IrFrame, f'{ns}/ir/rx', 10)
-                  for ns in ('/cr1', '/cr2')}
+        # every publisher writing to a link that is killed lives in a child process
+        channel = add(Channel(remote=True, extra=[(IrFrame, f'{ns}/ir/rx')
+                                                  for ns in ('/cr1', '/cr2')]))
+        inject = dict(zip(('/cr1', '/cr2'), channel.extra))     # the intruder's
         probed = [(ns, p, 'frame') for ns, p in inject.items()]
         spin_until(lambda: all(p.get_subscription_count() >= 1 for p in inject.values()),
                    DISCOVERY_S, 'discovery')
