@@ -218,8 +218,10 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
                        'the NaN states to be counted')
         run.wait_finished(timeout=600)
         mated = sum(1 for e in run.ends.values() if not e.truncated)
-        run.spin_until(lambda: all(run.counter(f'{ns}/learner', 'matings') >= mated
-                                   for ns, _, _ in ROBOTS), 10, 'the last diagnostics')
+        # the counters checked below from reports after the last mating: the IR links' too
+        run.spin_until(lambda: all(run.counter(f'{ns}/{node}', 'matings') >= mated
+                                   for ns, _, _ in ROBOTS for node in ('learner', 'ir_link')),
+                       10, 'the last diagnostics')
         assert sorted(run.ends) == list(range(4)) and injected_in < 3
         # every trial begun after the forged frames mated (the 2**32-1 REQUEST blocked nothing)
         assert all(not run.ends[t].truncated for t in range(injected_in + 1, 4)), run.ends
