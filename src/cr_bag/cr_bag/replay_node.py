@@ -17,6 +17,12 @@ Parameters:
                        matched subscriptions (0 = do not wait)...
   wait_timeout         ...for at most this many seconds
 
+A publisher counts a subscription when it has matched it, which may be before that
+subscription has matched the publisher (DDS matching is not symmetric); a volatile reader then
+drops the first messages. A reader created once its process has discovered the replay's
+publishers is matched at creation and misses nothing (src/cr_bag/test/test_replay.py); a
+subscriber that must see every message otherwise plays with ``loop``.
+
 Exits 0 at the end of the bag (after the reliable subscribers acknowledged everything), 0 on
 SIGINT/SIGTERM, 1 with one line on stderr for an unknown, unreadable or corrupt bag.
 
