@@ -1,6 +1,7 @@
-"""The recorder tests' tooling (publisher_process.py, streams.py) is imported from here."""
+"""The tests' publishers in a process of their own (cr_common's test/publisher_process.py)."""
 from pathlib import Path
 import sys
 
-if str(Path(__file__).parent) not in sys.path:
-    sys.path.insert(0, str(Path(__file__).parent))
+TOOLS = str(Path(__file__).resolve().parents[2] / 'cr_common' / 'test')
+if TOOLS not in sys.path:
+    sys.path.insert(0, TOOLS)

@@ -54,7 +54,8 @@ def lines_with(log: str, text: str) -> list:
 @pytest.mark.ros
 def test_recorder_on_a_full_disk_stops_with_one_line_and_a_closed_bag(tmp_path, small_disk):
     out = small_disk / 'bag'
-    with PublisherProcess('noise_image', '/camera/image_raw', name='filler') as filler, \
+    rng = np.random.default_rng(0)
+    with PublisherProcess([(Image, '/camera/image_raw')], 'filler') as filler, \
             ProcessGroup(tmp_path / 'logs') as group:
         group.start('recorder', 'cr_bag', 'recorder', ros_args(params={
             'output': str(out), 'discovery_period': 0.1, 'flush_period': 0.1,
@@ -62,7 +63,7 @@ def test_recorder_on_a_full_disk_stops_with_one_line_and_a_closed_bag(tmp_path, 
         filler.wait_for_subscriber()
         sent = 0
         while 'recorder' not in group.exited() and sent < 400:   # 400 x 57.6 kB
-            sent = filler.send(10, period=0.01)
+            sent = filler.send(lambda k: noise_image(k, rng), sent, 10, period=0.01)
         assert group.wait('recorder', 30.0) == 1, group.log_text('recorder')
         log = group.log_text('recorder')
     assert 'Traceback' not in log, log

@@ -35,6 +35,13 @@ def start_recorder(group, name, output, **params):
              'the recorder to start')
 
 
+def state(k: int) -> VisualState:
+    """A face state numbered k (header.stamp.sec)."""
+    msg = VisualState(feature=VisualState.FACE, angle=0.5, size=0.25)
+    msg.header.stamp.sec = k
+    return msg
+
+
 def messages(reader) -> list:
     """(topic, CDR bytes, log time) of every message left in a reader."""
     out = []
@@ -94,14 +101,14 @@ def test_records_both_link_check_namespaces(tmp_path):
 
 def test_sigkill_leaves_a_readable_bag_that_reindex_rebuilds(tmp_path):
     out = tmp_path / 'killed'
-    with PublisherProcess('visual_state', '/stream/state') as streamer, \
+    with PublisherProcess([(VisualState, '/stream/state')], 'streamer') as streamer, \
             ProcessGroup(tmp_path / 'logs') as group:
         start_recorder(group, 'recorder', out, chunk_size=4096, flush_period=0.1)
         streamer.wait_for_subscriber()
-        streamer.send(600)
+        sent = streamer.send(state, 0, 600)
         # everything sent so far is in complete chunks before the last burst
         wait_for(lambda: readable_count(out) >= 600, 60.0, 'the first 600 messages in the bag')
-        streamer.send(50, period=0.0)
+        streamer.send(state, sent, 50, period=0.0)
         group.kill('recorder', signal.SIGKILL)
 
     assert not (out / 'metadata.yaml').exists()
@@ -130,12 +137,12 @@ def test_sigkill_leaves_a_readable_bag_that_reindex_rebuilds(tmp_path):
 
 def test_sigterm_closes_the_bag(tmp_path):
     out = tmp_path / 'term'
-    with PublisherProcess('visual_state', '/stream/state') as streamer, \
+    with PublisherProcess([(VisualState, '/stream/state')], 'streamer') as streamer, \
             ProcessGroup(tmp_path / 'logs') as group:
         start_recorder(group, 'recorder', out, exclude=['/rosout', '/parameter_events'],
                        flush_period=0.1)
         streamer.wait_for_subscriber()
-        streamer.send(100)
+        streamer.send(state, 0, 100)
         wait_for(lambda: readable_count(out) >= 100, 60.0, 'the 100 messages in the bag')
         group.kill('recorder', signal.SIGTERM)
         assert group.processes['recorder'].returncode == 0, group.log_text('recorder')
@@ -150,8 +157,8 @@ def test_the_bag_says_whether_a_publisher_outside_the_run_was_recorded(tmp_path)
     (another run in the same domain) is logged and listed in the bag's custom_data.
     """
     out = tmp_path / 'bag'
-    with PublisherProcess('visual_state', '/own/state', enclave='/cr_run_a') as own, \
-            PublisherProcess('visual_state', '/other/state', name='intruder',
+    with PublisherProcess([(VisualState, '/own/state')], 'own', enclave='/cr_run_a') as own, \
+            PublisherProcess([(VisualState, '/other/state')], 'intruder',
                              enclave='/cr_run_b') as other, \
             ProcessGroup(tmp_path / 'logs') as group:
         group.start('recorder', 'cr_bag', 'recorder', ros_args(
@@ -160,8 +167,8 @@ def test_the_bag_says_whether_a_publisher_outside_the_run_was_recorded(tmp_path)
             enclave='/cr_run_a'))
         own.wait_for_subscriber()
         other.wait_for_subscriber()
-        own.send(5)
-        other.send(5)
+        own.send(state, 0, 5)
+        other.send(state, 0, 5)
         wait_for(lambda: readable_count(out) >= 10, 60.0, 'both streams in the bag')
         wait_for(lambda: 'not of this run' in group.log_text('recorder'), 60.0,
                  'the foreign publisher logged')

@@ -44,13 +44,13 @@ def launched(package: str, tmp: Path) -> set:
 
 
 def imported(paths) -> set:
-    """The rosdep keys of every module the Python files under ``paths`` import (not the
-    modules beside them: the tests' own tooling).
+    """The rosdep keys of every module the Python files under ``paths`` import (not the tests'
+    own tooling: the modules of every package's test folder).
     """
     keys = set()
+    local = {f.stem for f in SRC.glob('*/test/*.py')}
     for root in paths:
         files = sorted(root.rglob('*.py')) if root.is_dir() else []
-        local = {f.stem for f in files}
         for f in files:
             for node in ast.walk(ast.parse(f.read_text(), str(f))):
                 if isinstance(node, ast.Import):
