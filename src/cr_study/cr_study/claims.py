@@ -27,10 +27,9 @@ Verdicts (``"reproduces"``, ``"does not reproduce"``, ``"inconclusive"``)
       threshold; does not reproduce when it is off-centre or its CI is below the threshold;
       inconclusive otherwise.
     * a claim whose test needs more trials than the condition has (``Claim.min_trials``: a run
-      stopped before its first trial ended, or before the hardware claims' window) is
-      inconclusive, with no value and a note saying how many it needs.
+      stopped early) is inconclusive, with no value and a note saying how many it needs.
 
-The hardware claims of the paper are not tested here (they need the hardware-like profile).
+The hardware claims (sec. V-C) are tested on runs of the hardware-like profile.
 """
 from __future__ import annotations
 
@@ -588,14 +587,9 @@ def format_table(rows: list[dict]) -> str:
         if len(cells[2]) > widths[2]:
             cells[2] = cells[2][:widths[2] - 1] + '…'
         lines.append('  '.join(c.ljust(w) for c, w in zip(cells, widths)))
-    lines.append('')
-    lines.append('Operational tests:')
-    seen = set()
-    for r in rows:
-        if r['key'] in seen:
-            continue
-        seen.add(r['key'])
-        lines.append(f"  {r['key']}: {r['test']}")
+    lines += ['', 'Operational tests:']
+    tests = {r['key']: r['test'] for r in reversed(rows)}      # the first row's of each key
+    lines += [f'  {k}: {tests[k]}' for k in dict.fromkeys(r['key'] for r in rows)]
     notes = [(r['key'], r['condition'], r['note']) for r in rows if r.get('note')]
     if notes:
         lines.append('Notes:')
