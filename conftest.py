@@ -2,10 +2,13 @@
 
 Every test run holds its own ROS_DOMAIN_ID (a lock file per id) with localhost-only discovery,
 so two runs on one machine never see each other; node processes started by the tests inherit
-it. Under pytest-xdist (scripts/test.sh) every worker holds one of its own. rclpy is always installed by scripts/setup.sh: a ROS test never skips for lack of it.
+it. Under pytest-xdist (scripts/test.sh) every worker holds one of its own. rclpy is always
+installed by scripts/setup.sh: a ROS test never skips for lack of it.
 """
+import functools
 import os
 from pathlib import Path
+import re
 import sys
 
 import pytest
@@ -43,18 +46,31 @@ def pytest_report_header(config):
             f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')}")
 
 
-def pytest_collection_modifyitems(config, items):
-    """Tests that share a fixture of a wider scope than the function (one graph run of a
-    module, a batch of experiments) run in one pytest-xdist worker (``--dist loadgroup``):
-    the fixture is made once. Every other test goes to whichever worker is free.
+#: A fixture made once for a whole module (or session): its module's tests share it.
+_SHARED_FIXTURE = re.compile(r"@pytest\.fixture\(scope='(module|package|session)'")
+
+
+@functools.lru_cache(maxsize=None)
+def _shares_fixtures(path: str) -> bool:
+    """Whether the test file ``path`` (relative to the root) defines a fixture of a wider scope
+    than the function.
     """
-    for item in items:
-        info = getattr(item, '_fixtureinfo', None)
-        if info is None:
-            continue
-        shared = sorted(name for name in info.names_closure
-                        for d in info.name2fixturedefs.get(name, ())
-                        if d.scope != 'function' and d.baseid)
-        if shared:
-            module = item.nodeid.split('::')[0]
-            item.add_marker(pytest.mark.xdist_group(f'{module}:{",".join(shared)}'))
+    try:
+        return bool(_SHARED_FIXTURE.search((ROOT / path).read_text()))
+    except OSError:
+        return False
+
+
+def pytest_xdist_make_scheduler(config, log):
+    """pytest-xdist's workers (scripts/test.sh): the tests of a module that defines a shared
+    fixture (one graph run, one batch of experiments) go to one worker together, so that the
+    fixture is made once; every other test goes alone to whichever worker is free. (xdist's own
+    ``loadgroup`` would do this with marks, but it does not group under pytest 9.)
+    """
+    from xdist.scheduler import LoadScopeScheduling
+
+    class SharedFixtureScheduling(LoadScopeScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            path = nodeid.split('::', 1)[0]
+            return path if _shares_fixtures(path) else nodeid
+    return SharedFixtureScheduling(config, log)
