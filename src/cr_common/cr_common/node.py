@@ -32,6 +32,7 @@ import threading
 from typing import Callable, Optional
 
 from builtin_interfaces.msg import Time
+from cr_common.processes import exit_later
 from cr_common.validate import FUTURE_TOLERANCE, validate_clock
 from cr_common.validate import stamp_ns  # noqa: F401 -- the nodes' one way to read a stamp
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -354,13 +355,18 @@ def run(make_node: Callable[[], Node], args=None) -> int:
             if on_shutdown is not None and rclpy.ok():
                 on_shutdown()
         # what the node holds is flushed: should the middleware's teardown hang (seen, rarely,
-        # when a whole graph stops at once), end the process with its code anyway; and should
-        # the hang hold the GIL (no Python thread runs), faulthandler's own thread ends it,
-        # with every thread's stack on stderr and exit code 1
-        guard = threading.Timer(TEARDOWN_TIMEOUT, lambda: (sys.stderr.flush(), os._exit(code)))
-        guard.daemon = True
-        guard.start()
-        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT + 2.0, exit=True)
+        # when a whole graph stops at once, inside Node.destroy_node with the GIL held), end the
+        # process with its code anyway, every thread's stack on stderr first (where it hung).
+        # The exit comes from a POSIX timer's own thread (exit_later), which needs no GIL.
+        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT, exit=False)
+        guard = None
+        try:
+            exit_later(TEARDOWN_TIMEOUT + 0.5, code)
+        except OSError:       # no POSIX timers: a Python timer (not if the GIL is held)
+            guard = threading.Timer(TEARDOWN_TIMEOUT + 0.5,
+                                    lambda: (sys.stderr.flush(), os._exit(code)))
+            guard.daemon = True
+            guard.start()
         if executor is not None:
             executor.shutdown()
             executor = None      # an EventsExecutor gone resets SIGINT, SIGTERM to the default
@@ -368,7 +374,8 @@ def run(make_node: Callable[[], Node], args=None) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-        guard.cancel()
+        if guard is not None:
+            guard.cancel()
         faulthandler.cancel_dump_traceback_later()
     # Everything is flushed and closed: end here. The interpreter's own teardown (numba, numpy,
     # OpenCV, the middleware's objects) takes seconds on a loaded machine, longer than the 5 s

@@ -21,6 +21,8 @@ Command line, where ``ros2`` is not installed::
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import fcntl
 import os
 from pathlib import Path
@@ -155,6 +157,45 @@ def claim_domain_id(first: int = 1, last: int = 100, lock_dir: str = '/tmp') -> 
     os.environ.pop('ROS_STATIC_PEERS', None)
     os.environ['ROS_DOMAIN_ID'] = str(domain)
     return domain, handle
+
+
+class _SigEvent(ctypes.Structure):
+    """glibc's ``struct sigevent`` (64 bytes) with SIGEV_THREAD's function and attributes."""
+
+    _fields_ = [('value', ctypes.c_void_p), ('signo', ctypes.c_int), ('notify', ctypes.c_int),
+                ('function', ctypes.c_void_p), ('attributes', ctypes.c_void_p),
+                ('_pad', ctypes.c_int * 8)]
+
+
+class _TimeSpec(ctypes.Structure):
+    _fields_ = [('sec', ctypes.c_long), ('nsec', ctypes.c_long)]
+
+
+class _ITimerSpec(ctypes.Structure):
+    _fields_ = [('interval', _TimeSpec), ('value', _TimeSpec)]
+
+
+_SIGEV_THREAD, _CLOCK_MONOTONIC = 2, 1
+
+
+def exit_later(seconds: float, code: int) -> None:
+    """End this process with exit code ``code`` in ``seconds`` s, whatever it is doing then.
+
+    A POSIX timer (``timer_create``, SIGEV_THREAD) calls libc's ``_exit(code)`` from a thread
+    of its own: unlike a Python timer thread it needs no GIL, so it ends a process whose main
+    thread hangs in a C call that holds the GIL (a middleware teardown seen to hang). Linux and
+    glibc; elsewhere OSError.
+    """
+    libc = ctypes.CDLL(ctypes.util.find_library('c'), use_errno=True)
+    event = _SigEvent(value=int(code), notify=_SIGEV_THREAD,
+                      function=ctypes.cast(libc._exit, ctypes.c_void_p).value)
+    timer = ctypes.c_void_p()
+    if libc.timer_create(_CLOCK_MONOTONIC, ctypes.byref(event), ctypes.byref(timer)) != 0:
+        raise OSError(ctypes.get_errno(), 'timer_create failed')
+    whole = int(seconds)
+    spec = _ITimerSpec(value=_TimeSpec(whole, int((seconds - whole) * 1e9)))
+    if libc.timer_settime(timer, 0, ctypes.byref(spec), None) != 0:
+        raise OSError(ctypes.get_errno(), 'timer_settime failed')
 
 
 def _die_with_parent() -> None:
