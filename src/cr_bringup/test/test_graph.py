@@ -145,13 +145,22 @@ def test_learner_killed_and_restarted_resumes_from_its_checkpoint(tmp_path):
     try:
         run.spin_until(lambda: len(run.ends) >= 3, 300, 'three trials')
         ckpt = tmp_path / 'cr1_learner.npz'
-        run.spin_until(ckpt.exists, 60, 'a checkpoint')
+
+        def at_trial_3() -> bool:
+            # the checkpoint of the start of trial 3, the one in progress (the learner writes
+            # it as it begins the trial; killed before, it would resume trial 2, which the
+            # simulator has ended: the run would wait for good; flaky once under load)
+            try:
+                return checkpoint.load_extra(ckpt).get('books', {}).get('next_trial') == 3
+            except (OSError, checkpoint.CheckpointError):
+                return False
+        run.spin_until(at_trial_3, 60, 'the checkpoint of the start of trial 3')
         run.group.kill('cr1/learner', signal.SIGKILL)
         saved = checkpoint.load(ckpt)
         run.group.forget('cr1/learner')
         spec = next(s for s in run.specs if s.name == 'cr1/learner')
         resumed = type(spec)(spec.name, spec.package, spec.executable, spec.namespace,
-                             {**spec.params, 'resume': True}, spec.remaps)
+                             {**spec.params, 'resume': True}, spec.remaps, spec.enclave)
         start_graph(run.group, [resumed], tmp_path / 'restart')
         run.wait_finished(timeout=600)
         assert sorted(run.ends) == list(range(8))
