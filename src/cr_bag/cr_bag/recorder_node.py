@@ -163,7 +163,7 @@ class Recorder(Node):
         if self.foreign is None:
             return
         for f in self.foreign.look():
-            self.get_logger().error(
+            self.get_logger().warning(
                 f'{f["topic"]}: a publisher of node {f["node"]} is not of this run '
                 f'({self.foreign.enclave}; that node name is in the enclave(s) {f["enclaves"]})'
                 '; its messages may be in the bag')
