@@ -261,13 +261,27 @@ def _run_local(tasks: list, workers: int, on_trials, on_done) -> None:
                 on_done(futures[f], f.result())
 
 
+#: Starts of a local Ray instance before its startup timeout is an error (:func:`ray_map`).
+RAY_START_ATTEMPTS = 3
+
+
 def ray_map(function, tasks: list, address: Optional[str], on_done) -> None:
     """``function(*args)`` of every ``(key, args)`` of ``tasks`` as Ray tasks (a local
     instance, or the cluster at ``address``); ``on_done(key, result)`` as each ends.
     """
     import ray
-    ray.init(address=address or None, ignore_reinit_error=True, log_to_driver=False,
-             include_dashboard=False)
+    for attempt in range(RAY_START_ATTEMPTS):
+        try:
+            ray.init(address=address or None, ignore_reinit_error=True, log_to_driver=False,
+                     include_dashboard=False)
+            break
+        except Exception as err:  # noqa: BLE001 -- Ray raises a bare Exception for this
+            # a local instance on a loaded machine: its raylet may take longer to register
+            # than the 30 s Ray waits; start it again (the suite met it under load)
+            if address or 'timed out during startup' not in str(err) \
+                    or attempt + 1 == RAY_START_ATTEMPTS:
+                raise
+            ray.shutdown()
     remote = ray.remote(function)
     refs = {remote.remote(*args): key for key, args in tasks}
     pending = list(refs)
