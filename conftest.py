@@ -61,6 +61,7 @@ def _shares_fixtures(path: str) -> bool:
         return False
 
 
+@pytest.hookimpl(optionalhook=True)     # a hook of pytest-xdist: without it, unused
 def pytest_xdist_make_scheduler(config, log):
     """pytest-xdist's workers (scripts/test.sh): the tests of a module that defines a shared
     fixture (one graph run, one batch of experiments) go to one worker together, so that the
