@@ -383,7 +383,12 @@ class GraphRun:
         """
         end = time.monotonic() + seconds
         self._hold(True, timeout=seconds)
-        while self.context.ok() and time.monotonic() < end and len(self.records) < len(self.ends):
+
+        def ended() -> int:
+            # the ENDs seen, or the trials the simulator says it ended: an END still in flight
+            # to this observer (lagging on a loaded machine) counts too
+            return max(len(self.ends), int(self.counter('/simulator', 'trials')))
+        while self.context.ok() and time.monotonic() < end and len(self.records) < ended():
             self.executor.spin_once(timeout_sec=0.05)
 
     def counter(self, node: str, key: str) -> float:
