@@ -85,7 +85,25 @@ def test_the_bag_is_continued_in_a_second_file_and_holds_every_trial(supervised)
     assert reader.closed
     assert reader.get_metadata().relative_file_paths == ['bag_0.mcap', 'bag_1.mcap']
     records = trial_records(reader)
-    assert records.tobytes() == supervised['run'].record_array()[0].tobytes()
+    assert records.tobytes() == supervised['run'].record_array()[0].tobytes(), \
+        trials_in_files(supervised['bag'])
+
+
+def trials_in_files(bag) -> str:
+    """For a failure's message: the trials of the ENDs and of each learner's books in each
+    file of the bag.
+    """
+    lines = []
+    for path in mcap_files(bag):
+        found: dict = {}
+        for record, channel, _ in BagScan(bag, [path], strict=False):
+            if channel is not None and channel.topic in (*BOOKS, EVENTS):
+                cls = TrialEvent if channel.topic == EVENTS else TrialBooks
+                msg = deserialize_message(bytes(record.data), cls)
+                if cls is TrialBooks or msg.kind == TrialEvent.END:
+                    found.setdefault(channel.topic, []).append(msg.trial)
+        lines.append(f'{path.name}: {found}')
+    return '\n'.join(lines)
 
 
 def recorded(bag) -> Counter:

@@ -51,6 +51,14 @@ the start of the next trial, with the books of the ended one; it is written befo
 are published, so a learner started again from it publishes them again (the simulator and the
 launcher may not have them yet) and is exactly where it was when its trial began.
 
+A learner started again from the checkpoint of trial n's start that gets the END of trial n
+before any state or START of it did not run the trial (it died after the simulator ended it,
+before its own END): its books would not be the trial's. It answers with its latest books (next
+trial n) stamped as that END, which the simulator takes as "place trial n again"
+(``trials_lost``). The other learner, already past that END, gets a START of trial n stamped
+later than it: it goes back to its state at trial n's start (kept one trial), and the trial runs
+again as it would have.
+
 A START of the trial in progress stamped later than a state the learner already took in it
 means the simulator placed the robots again for the same trial (a node of the graph died and
 was started again): the learner goes back to its state at the trial's start -- weights,
@@ -68,6 +76,7 @@ from __future__ import annotations
 from collections import deque
 import os
 import sys
+from typing import Optional
 
 from cr_common.node import (float_param, GraphNode, int_param, LATCHED_HISTORY, ns_stamp, param,
                             ParameterError, run, stamp_ns, STEP_QUEUE)
@@ -144,7 +153,9 @@ class LearnerNode(GraphNode):
             'a state (lockstep: less than one step)')
 
         last_books = None
+        resumed = False
         if resume and self.checkpoint_path and os.path.exists(self.checkpoint_path):
+            resumed = True
             try:
                 self.agent = checkpoint.load(self.checkpoint_path)
                 last_books = checkpoint.load_extra(self.checkpoint_path).get('books')
@@ -161,7 +172,8 @@ class LearnerNode(GraphNode):
             self.agent.begin_trial()          # trial 0
 
         self.counters = {'steps': 0, 'matings': 0, 'retransmitted': 0, 'stale': 0,
-                         'references_dropped': 0, 'books_repeated': 0, 'replaced': 0}
+                         'references_dropped': 0, 'books_repeated': 0, 'replaced': 0,
+                         'trials_lost': 0}
         self.counters.update({f'rejected_{why}': 0 for why in
                               (*STATE_REASONS, *EVENT_REASONS, *RESULT_REASONS)})
         self.trial = self.agent.n_trials - 1   # the trial this agent is in
@@ -175,6 +187,11 @@ class LearnerNode(GraphNode):
         self.first_stamp = None       # of the first state taken in the trial in progress
         self.last_books = last_books  # the books of the last ended trial (in checkpoints)
         self.events_seen = 0          # trial events taken since this process started
+        #: resumed from a checkpoint and nothing of its trial seen since (module doc)
+        self.may_have_lost = resumed
+        #: the trial before, to go back to (module doc): its number, the state at its start,
+        #: the books before it, and its END's stamp
+        self.previous: Optional[dict] = None
         self.stale_run = 0            # stale states in a row
 
         self.decision_pub = self.create_publisher(DecisionMsg, 'learner/decision', STEP_QUEUE)
@@ -230,6 +247,7 @@ class LearnerNode(GraphNode):
             self.reject('state', str(err))
             return
         self.counters['steps'] += 1
+        self.may_have_lost = False
         self.last_stamp = t
         if self.first_stamp is None:
             self.first_stamp = t
@@ -306,12 +324,18 @@ class LearnerNode(GraphNode):
         if self.refused(msg, ahead=STEP_SECONDS):
             return
         self.events_seen += 1
+        start = stamp_ns(msg.header.stamp)
         if msg.trial < self.trial:
             if msg.kind == TrialEvent.END:    # sent again: this learner has left that trial
                 self.answer_end(msg.trial)
+            elif self.previous is not None and msg.trial == self.previous['trial'] \
+                    and self.first_stamp is None and start > self.previous['end']:
+                self.go_back(start)           # the other learner lost it (module doc)
+                self.books_msg.header.stamp = msg.header.stamp
+                self.trial_pub.publish(self.books_msg)
             return
         if msg.kind == TrialEvent.START:
-            start = stamp_ns(msg.header.stamp)
+            self.may_have_lost = False
             if msg.trial > self.trial:
                 self.agent.begin_trial()
                 self.trial = msg.trial
@@ -323,10 +347,35 @@ class LearnerNode(GraphNode):
             self.books_msg.header.stamp = msg.header.stamp    # the answer (module doc)
             self.trial_pub.publish(self.books_msg)
             return
+        if self.may_have_lost and msg.trial == self.trial and self.first_stamp is None:
+            self.answer_lost(msg)
+            return
         self.trial = msg.trial
         if not msg.truncated and not self.mated:
             self.learn_mating()
-        self.finish_trial(msg.trial)
+        self.finish_trial(msg.trial, start)
+
+    def answer_lost(self, end: TrialEvent) -> None:
+        """The END of a trial this learner did not run (module doc): its latest books,
+        stamped as that END, ask the simulator to place the trial again.
+        """
+        self.counters['trials_lost'] += 1
+        self.get_logger().warn(f'trial {end.trial} ended while this learner was down: asking '
+                               'for it again', throttle_duration_sec=5.0)
+        self.books_msg.header.stamp = end.header.stamp
+        self.trial_pub.publish(self.books_msg)
+
+    def go_back(self, start: int) -> None:
+        """Back to the start of the trial before (module doc), placed again at ``start``;
+        checkpointed there.
+        """
+        previous, self.previous = self.previous, None
+        self.trial = previous['trial']
+        self.at_trial_start = previous['state']
+        self.books_msg, self.last_books = previous['books_msg'], previous['last_books']
+        self.begin_trial_again(start)
+        if self.checkpoint_path:
+            self.save_checkpoint()
 
     def begin_trial_again(self, start: int) -> None:
         """The trial in progress placed again at sim time ``start`` (module doc): back to the
@@ -343,8 +392,12 @@ class LearnerNode(GraphNode):
         self.waiting = True
         self.get_logger().warn(f'trial {self.trial} begins again from its start')
 
-    def finish_trial(self, trial: int) -> None:
-        """Checkpoint, then publish the books of ``trial``; begin the next one."""
+    def finish_trial(self, trial: int, end: int) -> None:
+        """Checkpoint, then publish the books of ``trial`` (its END stamped ``end``); begin
+        the next one.
+        """
+        self.previous = {'trial': trial, 'state': self.at_trial_start, 'end': end,
+                         'books_msg': self.books_msg, 'last_books': self.last_books}
         books = self.agent.books()
         self.pending_mating = None
         fields = {'trial': trial, 'next_trial': trial + 1, 'mated': self.mated,

@@ -39,7 +39,10 @@ have, whatever the order in which the START and the states arrive. Each is count
 trial, its draw indices, sim time) at every START and END; started again with
 ``resume:=true`` it goes on from there: a trial in progress is placed again, an ended one's END
 is sent again (until both learners' books are in), and sim time starts past anything the dead
-simulator could have stamped (the trial's start + ``trial.max_steps`` + 2 steps). A state file
+simulator could have stamped (the trial's start + ``trial.max_steps`` + 2 steps). A learner that
+answers an END with books of the trial before, stamped as that END, did not run the trial (it
+was started again after the END; cr_learner.learner_node): the ended trial is placed again,
+the same way, and counted once. A state file
 that cannot be read or is not one (``cr_sim.simulator.read_state``) stops the node at its
 start with one line naming it (exit code 2).
 
@@ -235,6 +238,7 @@ class SimulatorNode(GraphNode):
         self.done = False
         self.exit_code = 0
         self.ended_trial = -1
+        self.trial_lost: Optional[int] = None     # the learner that did not run the ended trial
         self.started_wall = time.monotonic()
         self.ready_since: Optional[float] = None
         self.create_timer(0.05, self.on_tick, clock=self.wall)
@@ -333,6 +337,12 @@ class SimulatorNode(GraphNode):
                 self.event_pub.publish(self.start_event)
             self.maybe_run_placed()
         elif self.phase == 'between_trials':
+            if self.trial_lost is not None:
+                i, self.trial_lost = self.trial_lost, None
+                self.counters['trials'] -= 1      # it ends again
+                self.replace_trial(f'{self.ns[i]}/learner did not run it (started again after '
+                                   'its END)')
+                return
             waited = time.monotonic() - self.end_sent_wall
             if waited > self.retransmit_after * (1 + self.end_retransmits):
                 self.end_retransmits += 1
@@ -403,7 +413,8 @@ class SimulatorNode(GraphNode):
                                    'started again')
             self.start_running(again=True)
             return
-        self.sim.restore(state['trial'], state['step'], state['frames'], begin=False)
+        self.sim.restore(state['trial'], state['step'], state['frames'], begin=False,
+                         start=(state.get('start_step'), state.get('start_frames')))
         self.counters['trials'] = int(state.get('trials', state['trial'] + 1))
         self.ended_trial = self.sim.trial
         self.end_event = TrialEvent(header=self.header(), kind=TrialEvent.END,
@@ -453,8 +464,10 @@ class SimulatorNode(GraphNode):
         trial, steps = self.sim.trial, self.sim.trial_steps
         self.end_event = TrialEvent(header=self.header(), kind=TrialEvent.END, trial=trial,
                                     steps=steps, truncated=truncated)
+        start = self.sim.counters()       # to place it again (a learner that lost it)
         self.save_state('between_trials', trial=trial, step=self.sim.step,
-                        frames=list(self.sim.frames), steps=steps, truncated=truncated)
+                        frames=list(self.sim.frames), steps=steps, truncated=truncated,
+                        start_step=start['step'], start_frames=start['frames'])
         self.event_pub.publish(self.end_event)
         self.end_sent_wall = time.monotonic()
         self.end_retransmits = 0
@@ -491,6 +504,9 @@ class SimulatorNode(GraphNode):
         if self.books[i] is None or msg.next_trial >= self.books[i].next_trial:
             self.books[i] = msg
         if self.phase == 'between_trials':
+            if msg.next_trial == self.ended_trial and \
+                    stamp_ns(msg.header.stamp) >= stamp_ns(self.end_event.header.stamp):
+                self.trial_lost = i       # placed again on the next tick (module doc)
             self.maybe_begin_next_trial()
         elif self.phase == 'placing':
             self.maybe_run_placed()

@@ -83,15 +83,19 @@ class Simulator:
         step, frames = self._at_trial_start
         return {'trial': self.trial, 'step': step, 'frames': list(frames)}
 
-    def restore(self, trial: int, step: int, frames, begin: bool = True) -> None:
+    def restore(self, trial: int, step: int, frames, begin: bool = True,
+                start=(None, None)) -> None:
         """Be at the start of ``trial`` with the draw indices it began with (``begin``: the
         robots placed as the trial places them), or just after it ended with these indices
-        (a simulator started again).
+        (a simulator started again), ``start`` being the step and frame indices it began with
+        (so that :meth:`replace_trial` can place it again).
         """
         self.step, self.frames = int(step), [int(f) for f in frames]
         self.trial = int(trial) - (1 if begin else 0)
         if begin:
             self.begin_trial()
+        elif start[0] is not None and start[1] is not None:
+            self._at_trial_start = (int(start[0]), [int(f) for f in start[1]])
 
     def replace_trial(self) -> None:
         """Abort the trial in progress and begin it again from its start: the same placement
@@ -184,14 +188,15 @@ def read_state(path: str) -> dict:
         if type(value) is not int or not 0 <= value <= _MAX_COUNT:
             raise ValueError(f'has {key} {value!r}, not a count (an integer >= 0)')
 
-    for key in ('clock_ns', 'trial', 'step', 'steps', 'trials', 'replaced'):
+    for key in ('clock_ns', 'trial', 'step', 'steps', 'trials', 'replaced', 'start_step'):
         if key in state:
             count(key, state[key])
-    frames = state['frames']
-    if not isinstance(frames, list) or len(frames) != 2:
-        raise ValueError(f'has frames {frames!r}, not one count per robot')
-    for f in frames:
-        count('frames', f)
+    for key in ('frames', 'start_frames'):
+        frames = state.get(key, [0, 0])
+        if not isinstance(frames, list) or len(frames) != 2:
+            raise ValueError(f'has {key} {frames!r}, not one count per robot')
+        for f in frames:
+            count(key, f)
     if phase == 'between_trials' and type(state['truncated']) is not bool:
         raise ValueError(f"has truncated {state['truncated']!r}, not true or false")
     return state

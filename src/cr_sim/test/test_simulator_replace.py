@@ -55,6 +55,27 @@ def test_a_new_simulator_restored_at_a_trial_start_places_it_as_the_first_did():
     assert run_steps(again, 9) == expected
 
 
+def test_an_ended_trial_is_placed_again_as_it_ran_by_its_simulator_or_a_restored_one():
+    """A learner that did not run a trial the simulator ended (it was started again after
+    the END) has it placed again: by the same simulator, or by a new one restored from the
+    state file of the END, which holds where the trial began.
+    """
+    sim = simulator()
+    sim.begin_trial()
+    run_steps(sim, 4)
+    sim.begin_trial()                      # trial 1, from step 4
+    start = sim.counters()
+    first = run_steps(sim, 10)             # ... then it ends
+    ended = (sim.trial, sim.step, list(sim.frames))
+    sim.replace_trial()
+    assert run_steps(sim, 10) == first
+    again = simulator()
+    again.restore(*ended, begin=False, start=(start['step'], start['frames']))
+    again.replace_trial()
+    assert (again.trial, again.step, again.frames) == (1, 4, [4, 4])
+    assert run_steps(again, 10) == first
+
+
 def simulator_at(trial: int) -> Simulator:
     sim = simulator()
     for _ in range(trial + 1):
@@ -65,7 +86,8 @@ def simulator_at(trial: int) -> Simulator:
 RUNNING = {'phase': 'running', 'clock_ns': 4_200_000_000, 'trials': 1, 'replaced': 0,
            'trial': 1, 'step': 7, 'frames': [7, 7]}
 ENDED = {'phase': 'between_trials', 'clock_ns': 6_600_000_000, 'trials': 2, 'replaced': 1,
-         'trial': 1, 'step': 19, 'frames': [19, 19], 'steps': 12, 'truncated': False}
+         'trial': 1, 'step': 19, 'frames': [19, 19], 'steps': 12, 'truncated': False,
+         'start_step': 7, 'start_frames': [7, 7]}
 
 
 @pytest.mark.parametrize('state', [RUNNING, ENDED])
@@ -92,6 +114,8 @@ def corrupt_files() -> dict:
         'a count a bool': (json.dumps({**RUNNING, 'replaced': True}).encode(), 'replaced True'),
         'three frames': (json.dumps({**RUNNING, 'frames': [1, 2, 3]}).encode(),
                          'frames [1, 2, 3]'),
+        'one start frame': (json.dumps({**ENDED, 'start_frames': [7]}).encode(),
+                            'start_frames [7]'),
         'truncated not a bool': (json.dumps({**ENDED, 'truncated': 'no'}).encode(),
                                  "truncated 'no'"),
     }
