@@ -333,7 +333,8 @@ class GraphRun:
                     if held:
                         self._hold(False)
                     raise NodeFailed(f'{", ".join(names)} did not come up again within '
-                                     f'{READY_TIMEOUT:.0f} s of being restarted')
+                                     f'{READY_TIMEOUT:.0f} s of being restarted: '
+                                     + '; '.join(self._not_ready(n, dead[n]) for n in names))
                 self.executor.spin_once(timeout_sec=0.05)
         settle = time.monotonic() + 0.5     # let the publishers match the new subscriptions
         while time.monotonic() < settle:
@@ -350,6 +351,21 @@ class GraphRun:
         if not wanted:      # died before its topics were known: any endpoint of its own
             return any(gids - dead_gids.get(key, set()) for key, gids in now.items())
         return all(now.get(key, set()) - dead_gids.get(key, set()) for key in wanted)
+
+    def _not_ready(self, name: str, dead_gids: dict) -> str:
+        """Why :meth:`_ready` is False: the step topics where ``name`` has no endpoint of its
+        new process, and which nodes the graph names on each (for the failure's message).
+        """
+        wanted = self._topics.get(name) or set(dead_gids)
+        now = self._endpoints(name)
+        missing = sorted(k for k in wanted if not now.get(k, set()) - dead_gids.get(k, set()))
+        seen = {}
+        for topic, kind in missing:
+            infos = (self.node.get_publishers_info_by_topic(topic) if kind == 'pub'
+                     else self.node.get_subscriptions_info_by_topic(topic))
+            seen[f'{topic} ({kind})'] = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                                               for i in infos)
+        return f'{name} lacks {seen or "an endpoint on any step topic"}'
 
     def _restart(self, name: str) -> None:
         """Start ``name`` again with ``resume:=true`` (``append`` for the recorder)."""

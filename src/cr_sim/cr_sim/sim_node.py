@@ -239,6 +239,7 @@ class SimulatorNode(GraphNode):
         self.exit_code = 0
         self.ended_trial = -1
         self.trial_lost: Optional[int] = None     # the learner that did not run the ended trial
+        self.ended_trial_start = -1               # the stamp of its START (-1: not known)
         self.started_wall = time.monotonic()
         self.ready_since: Optional[float] = None
         self.create_timer(0.05, self.on_tick, clock=self.wall)
@@ -478,6 +479,8 @@ class SimulatorNode(GraphNode):
             self.get_logger().info(text, throttle_duration_sec=5.0)
         self.phase = 'between_trials'
         self.ended_trial = trial
+        # an answer to its START (stamped as the START) never asks for the trial again
+        self.ended_trial_start = stamp_ns(self.start_event.header.stamp)
         self.maybe_begin_next_trial()
 
     def maybe_begin_next_trial(self) -> None:
@@ -501,11 +504,17 @@ class SimulatorNode(GraphNode):
             self.reject(why, f'{self.ns[i]} books of trial {msg.trial}, next {msg.next_trial}, '
                              f'in trial {trial}')
             return
-        if self.books[i] is None or msg.next_trial >= self.books[i].next_trial:
+        if self.phase == 'placing':
+            # only an answer to the START counts (a learner that went back answers with the
+            # books of the trial before the one it had ended: module doc)
+            if stamp_ns(msg.header.stamp) >= stamp_ns(self.start_event.header.stamp):
+                self.books[i] = msg
+        elif self.books[i] is None or msg.next_trial >= self.books[i].next_trial:
             self.books[i] = msg
         if self.phase == 'between_trials':
-            if msg.next_trial == self.ended_trial and \
-                    stamp_ns(msg.header.stamp) >= stamp_ns(self.end_event.header.stamp):
+            stamp = stamp_ns(msg.header.stamp)
+            if msg.next_trial == self.ended_trial and stamp >= stamp_ns(
+                    self.end_event.header.stamp) and stamp > self.ended_trial_start:
                 self.trial_lost = i       # placed again on the next tick (module doc)
             self.maybe_begin_next_trial()
         elif self.phase == 'placing':
