@@ -16,10 +16,8 @@ Outputs (:func:`run_batch` with ``out_dir``): the run folder of ``cr_study.resul
 """
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 import dataclasses
 from dataclasses import dataclass
-import queue as queue_mod
 import sys
 import time
 from typing import Optional
@@ -29,6 +27,7 @@ from cr_sim.config import Config, defaults
 from cr_sim.trial import TaskConfig, TrialBatch, VISION_MODES
 import numpy as np
 
+from . import pool
 from . import results as results_mod
 
 CONDITIONS = ('macros', 'no_macros')
@@ -94,32 +93,17 @@ def chunks(settings: BatchSettings) -> list[tuple[str, list[int]]]:
     return out
 
 
-_PROGRESS = None
-
-
-def init_worker(progress_queue):
-    """A pool worker's initializer: finished trials are reported on ``progress_queue``."""
-    global _PROGRESS
-    _PROGRESS = progress_queue
-
-
 def run_chunk(condition: str, experiments: list[int], settings: BatchSettings,
               on_trials=None) -> tuple[str, list[int], np.ndarray, float]:
     """One task: the experiments of one condition as one TrialBatch; (condition, experiments,
     records (len(experiments), trials), wall seconds).
     """
     t0 = time.perf_counter()
-    if on_trials is None and _PROGRESS is not None:
-        on_trials = _PROGRESS.put
+    on_trials = on_trials or pool.progress()
     batch = TrialBatch(settings.task(), settings.learners(condition), settings.base_seed,
                        experiments, settings.trials)
     records = batch.run(on_trials)
     return condition, experiments, records, time.perf_counter() - t0
-
-
-def run_task(args):
-    """:func:`run_chunk` of a tuple (a pool task)."""
-    return run_chunk(*args)
 
 
 def warm_up(settings: BatchSettings) -> None:
@@ -142,25 +126,11 @@ def run_experiments(settings: BatchSettings, progress: bool = True) -> dict:
             for condition, experiments in tasks:
                 done.append(run_chunk(condition, experiments, settings, bar.update))
         else:
-            import multiprocessing as mp
             warm_up(settings)
-            ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
-            q = ctx.Queue()
-            with ProcessPoolExecutor(max_workers=settings.workers, mp_context=ctx,
-                                     initializer=init_worker, initargs=(q,)) as pool:
-                futures = [pool.submit(run_task, (c, e, settings)) for c, e in tasks]
-                pending = set(futures)
-                while pending:
-                    try:
-                        bar.update(q.get(timeout=0.2))
-                        while True:
-                            bar.update(q.get_nowait())
-                    except queue_mod.Empty:
-                        pass
-                    pending = {f for f in pending if not f.done()}
-                done = [f.result() for f in futures]
-                bar.n = total
-                bar.refresh()
+            pool.pool_map(run_chunk, [(i, (c, e, settings)) for i, (c, e) in enumerate(tasks)],
+                          settings.workers, lambda _, result: done.append(result), bar.update)
+            bar.n = total
+            bar.refresh()
     finally:
         bar.close()
     out = {}

@@ -21,10 +21,8 @@ genomes at the end, per colony) and ``evolution.png``.
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 import os
 from pathlib import Path
-import queue as queue_mod
 import sys
 import time
 from typing import Optional, Sequence
@@ -34,14 +32,8 @@ from cr_evolution.config import load
 from cr_evolution.genome import GENE_NAMES
 import numpy as np
 
+from . import pool
 from . import results as results_mod
-
-_PROGRESS = None
-
-
-def _init(q) -> None:
-    global _PROGRESS
-    _PROGRESS = q
 
 
 def run_colonies(config, seed: int, colonies: list, steps: int, state: Optional[str],
@@ -50,8 +42,7 @@ def run_colonies(config, seed: int, colonies: list, steps: int, state: Optional[
     state; the rows, totals and live genomes.
     """
     t0 = time.perf_counter()
-    if on_steps is None and _PROGRESS is not None:
-        on_steps = _PROGRESS.put
+    on_steps = on_steps or pool.progress()
     batch = ColonyBatch(config, seed, colonies, steps)
     resumed = state is not None and batch.load(state)
     resumed_from = batch.step
@@ -67,10 +58,6 @@ def run_colonies(config, seed: int, colonies: list, steps: int, state: Optional[
     return {'colonies': colonies, 'rows': batch.rows(), 'totals': batch.totals(),
             'genomes': batch.living_genomes(), 'wall_seconds': time.perf_counter() - t0,
             'resumed_from': resumed_from}
-
-
-def _task(args):
-    return run_colonies(*args)
 
 
 def evolve(config, seed: int, colonies: int, steps: int, out: str, workers: int = 2,
@@ -97,23 +84,9 @@ def evolve(config, seed: int, colonies: int, steps: int, out: str, workers: int 
             for t in tasks:
                 done.append(run_colonies(*t, on_steps=bar.update))
         else:
-            import multiprocessing as mp
             ColonyBatch(config, seed, [0], 1).run()          # compile once, before forking
-            ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
-            q = ctx.Queue()
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init,
-                                     initargs=(q,)) as pool:
-                futures = [pool.submit(_task, t) for t in tasks]
-                pending = set(futures)
-                while pending:
-                    try:
-                        bar.update(q.get(timeout=0.2))
-                        while True:
-                            bar.update(q.get_nowait())
-                    except queue_mod.Empty:
-                        pass
-                    pending = {f for f in pending if not f.done()}
-                done = [f.result() for f in futures]
+            pool.pool_map(run_colonies, list(enumerate(tasks)), workers,
+                          lambda _, result: done.append(result), bar.update)
     finally:
         bar.close()
     wall = time.perf_counter() - t0

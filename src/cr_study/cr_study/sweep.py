@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import argparse
 import ast
-from concurrent.futures import ProcessPoolExecutor
 import csv
 from dataclasses import dataclass
 import hashlib
@@ -51,7 +50,6 @@ import itertools
 import json
 import os
 from pathlib import Path
-import queue as queue_mod
 import sys
 import time
 from typing import Optional, Sequence
@@ -62,6 +60,7 @@ import numpy as np
 import yaml
 
 from . import claims as claims_mod
+from . import pool
 from . import results as results_mod
 from .batch import BatchSettings, chunks, CONDITIONS, run_chunk, warm_up
 
@@ -240,27 +239,6 @@ def load_records(cell_dir: str) -> dict:
 
 
 # -- running ---------------------------------------------------------------------------------
-def _run_local(tasks: list, workers: int, on_trials, on_done) -> None:
-    import multiprocessing as mp
-    ctx = mp.get_context('fork' if 'fork' in mp.get_all_start_methods() else 'spawn')
-    q = ctx.Queue()
-    from . import batch as batch_mod
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                             initializer=batch_mod.init_worker, initargs=(q,)) as pool:
-        futures = {pool.submit(batch_mod.run_task, (c, e, s)): key for key, c, e, s in tasks}
-        pending = set(futures)
-        while pending:
-            try:
-                on_trials(q.get(timeout=0.2))
-                while True:
-                    on_trials(q.get_nowait())
-            except queue_mod.Empty:
-                pass
-            for f in [f for f in pending if f.done()]:
-                pending.discard(f)
-                on_done(futures[f], f.result())
-
-
 #: Starts of a local Ray instance before its startup timeout is an error (:func:`ray_map`).
 RAY_START_ATTEMPTS = 3
 
@@ -337,7 +315,8 @@ def run_sweep(spec: Spec, out: str, workers: int = 0, ray_address=False, progres
                 done(key, run_chunk(c, e, s, bar.update))
         elif tasks:
             warm_up(settings_of(next(iter(todo.values())), spec, chunk))
-            _run_local(tasks, workers, bar.update, done)
+            pool.pool_map(run_chunk, [(key, (c, e, s)) for key, c, e, s in tasks], workers,
+                          done, bar.update)
     finally:
         bar.close()
     wall = time.perf_counter() - started
