@@ -17,6 +17,7 @@ import unittest
 from cr_bag.reader import open_bag
 from cr_bag.schema import StorageFilter
 from cr_bringup.graph import graph_nodes
+from cr_common.node import EVENT_HISTORY
 from cr_common.processes import claim_domain_id
 from cr_interfaces.msg import TrialEvent
 import launch
@@ -49,7 +50,9 @@ class TestTheRun(unittest.TestCase):
         rclpy.init(context=context)
         node = rclpy.create_node('launch_test_observer', context=context)
         events = []
-        node.create_subscription(TrialEvent, '/trial_event', events.append, 1000)
+        # as a late joiner: the events sent before this reader matched the simulator's writer
+        # come from its history (a volatile reader could miss trial 0's START)
+        node.create_subscription(TrialEvent, '/trial_event', events.append, EVENT_HISTORY)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline = time.monotonic() + 900
@@ -60,7 +63,8 @@ class TestTheRun(unittest.TestCase):
         finally:
             node.destroy_node()
             rclpy.shutdown(context=context)
-        kinds = [(e.trial, e.kind) for e in events]
+        # an event sent again (a START or END the simulator repeats while it waits) counts once
+        kinds = list(dict.fromkeys((e.trial, e.kind) for e in events))
         self.assertEqual(kinds, [(t, k) for t in range(TRIALS)
                                  for k in (TrialEvent.START, TrialEvent.END)])
         self.assertTrue(all(e.steps > 0 for e in events if e.kind == TrialEvent.END))
@@ -90,5 +94,5 @@ class TestTheEnd(unittest.TestCase):
             topic, data, _ = reader.read_next()
             event = reader.decode(topic, data)
             kinds.append((event.trial, event.kind))
-        self.assertEqual(sorted(kinds), [(t, k) for t in range(TRIALS)
-                                         for k in (TrialEvent.START, TrialEvent.END)])
+        self.assertEqual(sorted(set(kinds)), [(t, k) for t in range(TRIALS)
+                                              for k in (TrialEvent.START, TrialEvent.END)])
