@@ -254,7 +254,7 @@ class GraphRun:
         for name in self.by_name:
             self._topics.setdefault(name, set()).update(every.get(self._node_of(name), {}))
 
-    def _hold(self, on: bool, timeout: float = 10.0) -> bool:
+    def hold(self, on: bool, timeout: float = 10.0) -> bool:
         """Hold or release the simulator (False when it does not answer)."""
         if 'simulator' in self.group.exited() or not self.hold_client.service_is_ready():
             return False
@@ -298,7 +298,7 @@ class GraphRun:
                 log = self.group.last_run_log(name)
                 if not self.restartable(name, code, log):
                     if held:
-                        self._hold(False)
+                        self.hold(False)
                     raise self._failure(name, code)
                 cause = exit_cause(name, code, log)
                 trial = max(self.starts) if self.starts else -1
@@ -309,7 +309,7 @@ class GraphRun:
                       f'{sum(r["node"] == name for r in self.restarts)} of at most '
                       f'{self.max_restarts})', file=sys.stderr, flush=True)
                 if not held and name != 'simulator':
-                    held = self._hold(True)
+                    held = self.hold(True)
                 for key, gids in self._endpoints(name).items():
                     dead.setdefault(name, {}).setdefault(key, set()).update(gids)
                 dead.setdefault(name, {})
@@ -317,7 +317,7 @@ class GraphRun:
                     self._restart(name)
                 except OSError as err:
                     if held:
-                        self._hold(False)
+                        self.hold(False)
                     cause = f'{cause}, and it could not be started again: {err}'
                     raise NodeFailed(cause, cause) from None
             # until every restarted node is up (its own endpoints on its topics), or one dies
@@ -331,7 +331,7 @@ class GraphRun:
                                               and time.monotonic() > deadline):
                     names = [n for n, g in dead.items() if not self._ready(n, g)]
                     if held:
-                        self._hold(False)
+                        self.hold(False)
                     raise NodeFailed(f'{", ".join(names)} did not come up again within '
                                      f'{READY_TIMEOUT:.0f} s of being restarted: '
                                      + '; '.join(self._not_ready(n, dead[n]) for n in names))
@@ -340,23 +340,32 @@ class GraphRun:
         while time.monotonic() < settle:
             self.executor.spin_once(timeout_sec=0.05)
         if held:
-            self._hold(False)
+            self.hold(False)
 
     def _ready(self, name: str, dead_gids: dict) -> bool:
         """The restarted node has an endpoint of its own on each step topic it had."""
         if name == 'simulator':
             return True         # it waits for the graph itself
-        wanted = self._topics.get(name) or set(dead_gids)
         now = self._endpoints(name)
-        if not wanted:      # died before its topics were known: any endpoint of its own
+        known = self._topics.get(name) or set(dead_gids)
+        if not known:       # died before its topics were known: any endpoint of its own
             return any(gids - dead_gids.get(key, set()) for key, gids in now.items())
-        return all(now.get(key, set()) - dead_gids.get(key, set()) for key in wanted)
+        return all(now.get(key, set()) - dead_gids.get(key, set())
+                   for key in self._wanted(known))
+
+    def _wanted(self, keys: set) -> set:
+        """Of a node's (topic, kind) endpoints, those it can have now: a subscription on a
+        topic that no process publishes any more (the simulator has ended) is none that a
+        recorder, which subscribes to the topics it finds published, could make.
+        """
+        return {(topic, kind) for topic, kind in keys
+                if kind != 'sub' or self.node.count_publishers(topic) > 0}
 
     def _not_ready(self, name: str, dead_gids: dict) -> str:
         """Why :meth:`_ready` is False: the step topics where ``name`` has no endpoint of its
         new process, and which nodes the graph names on each (for the failure's message).
         """
-        wanted = self._topics.get(name) or set(dead_gids)
+        wanted = self._wanted(self._topics.get(name) or set(dead_gids))
         now = self._endpoints(name)
         missing = sorted(k for k in wanted if not now.get(k, set()) - dead_gids.get(k, set()))
         seen = {}
@@ -398,7 +407,7 @@ class GraphRun:
         launcher drains.
         """
         end = time.monotonic() + seconds
-        self._hold(True, timeout=seconds)
+        self.hold(True, timeout=seconds)
 
         def ended() -> int:
             # the ENDs seen, or the trials the simulator says it ended: an END still in flight

@@ -149,6 +149,9 @@ def recorder_restarted(tmp_path_factory):
         while 1 not in run.ends or not all(1 in b for b in run.books):
             assert time.monotonic() < deadline, 'trial 1 did not end'
             run.executor.spin_once(timeout_sec=0.05)
+        # held until the recorder is back (supervision releases it), or the run could end
+        # before: a recorder started after the simulator has nothing to get its history from
+        assert run.hold(True)
         run.wait_finished(timeout=600)
     finally:
         codes = run.close(check=False)
