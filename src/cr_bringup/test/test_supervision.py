@@ -132,12 +132,14 @@ def test_the_bag_holds_each_message_once(supervised):
 
 @pytest.fixture(scope='module')
 def recorder_restarted(tmp_path_factory):
-    """A short recorded run whose recorder is killed in trial 1, once the bag holds the books
-    of trial 0, and started again only after trial 1 has ended: its END and books were sent
-    while no recorder was there.
+    """A recorded run whose recorder is killed in trial 1, once the bag holds the books of
+    trial 0, and started again only after trial 1 has ended: its END and books were sent
+    while no recorder was there. The run has no trial limit (it could otherwise end before
+    the recorder is back, and a recorder started after the simulator has nothing to get its
+    history from); it is stopped once trial 3 is complete.
     """
     out = tmp_path_factory.mktemp('recorder_restarted')
-    run = GraphRun(graph_nodes(seed=SEED, trials=3, run_dir=out, record=True, observers=1),
+    run = GraphRun(graph_nodes(seed=SEED, trials=0, run_dir=out, record=True, observers=1),
                    out, max_restarts=1)
     bag = out / 'bag'
     try:
@@ -149,10 +151,8 @@ def recorder_restarted(tmp_path_factory):
         while 1 not in run.ends or not all(1 in b for b in run.books):
             assert time.monotonic() < deadline, 'trial 1 did not end'
             run.executor.spin_once(timeout_sec=0.05)
-        # held until the recorder is back (supervision releases it), or the run could end
-        # before: a recorder started after the simulator has nothing to get its history from
-        assert run.hold(True)
-        run.wait_finished(timeout=600)
+        run.spin_until(lambda: run.restarts and len(run.records) > 3, 600,
+                       'trial 3, the recorder started again')
     finally:
         codes = run.close(check=False)
     return {'run': run, 'codes': codes, 'bag': bag}
@@ -171,5 +171,8 @@ def test_a_restarted_recorder_records_no_book_and_no_event_twice(recorder_restar
     assert {(t, n) for t in BOOKS for n in range(3)} <= books_in(bag)
     ends = {deserialize_message(data, TrialEvent).trial for topic, _, data in counts
             if topic == EVENTS and deserialize_message(data, TrialEvent).kind == TrialEvent.END}
-    assert ends == {0, 1, 2}                # also the END sent while the recorder was down
-    assert trial_records(reader).tobytes() == run.record_array()[0].tobytes()
+    assert {0, 1, 2} <= ends                # also the END sent while the recorder was down
+    # the trials complete in both when the run was stopped: the bag's are the run's
+    records, graph = trial_records(reader), run.record_array()[0]
+    n = min(len(records), len(graph))
+    assert n > 3 and records[:n].tobytes() == graph[:n].tobytes()
