@@ -40,6 +40,7 @@ from cr_common.node import float_param, int_param, param, ParameterError
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -148,12 +149,17 @@ class Replay(Node):
                 due = start + (log_time - first) / 1e9 / self.rate
                 while rclpy.ok() and time.monotonic() < due:
                     time.sleep(max(0.0, min(0.1, due - time.monotonic())))
-            if self.clock_pub is not None and log_time != last_clock:
-                stamp = Clock()
-                stamp.clock.sec, stamp.clock.nanosec = divmod(log_time, 1_000_000_000)
-                self.clock_pub.publish(stamp)
-                last_clock = log_time
-            self.publishers_by_topic[topic].publish(data)
+            try:
+                if self.clock_pub is not None and log_time != last_clock:
+                    stamp = Clock()
+                    stamp.clock.sec, stamp.clock.nanosec = divmod(log_time, 1_000_000_000)
+                    self.clock_pub.publish(stamp)
+                    last_clock = log_time
+                self.publishers_by_topic[topic].publish(data)
+            except _rclpy.RCLError:
+                if rclpy.ok():
+                    raise
+                return          # stopped between the check above and the publish
             self.published += 1
         if self.reader.problem:
             self.get_logger().warning(self.reader.problem)
@@ -165,7 +171,14 @@ class Replay(Node):
             if not self.loop:
                 break
         for pub in self.publishers_by_topic.values():
-            pub.wait_for_all_acked(Duration(seconds=5.0))
+            if not rclpy.ok():
+                break           # stopped (Ctrl-C, SIGTERM): no acknowledgement to wait for
+            try:
+                pub.wait_for_all_acked(Duration(seconds=5.0))
+            except _rclpy.RCLError:
+                if rclpy.ok():
+                    raise
+                break           # the stop came while it waited: the context is gone
         self.get_logger().info(f'replayed {self.published} messages from {self.path}')
 
 

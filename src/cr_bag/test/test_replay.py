@@ -134,11 +134,35 @@ def test_topic_selection_and_loop(tmp_path):
             listener.node.create_subscription(VisualState, '/b', lambda m: listener.got.append(
                 ('/b', m, time.monotonic())), QoSProfile(depth=1000))
             listener.spin_until(lambda: len(listener.got) >= 3 * N, 60.0)
-            group.stop()
+            codes = group.stop()
     finally:
         listener.close()
     assert len(listener.got) >= 3 * N   # looped at least three times
     assert {t for t, _, _ in listener.got} == {'/a'}
+    assert codes == {'replay': 0}
+
+
+@pytest.mark.parametrize('rate', [0.0, 1.0])
+def test_a_looping_replay_stopped_by_sigint_exits_cleanly(tmp_path, rate):
+    """Stopped while it publishes (rate 0: as fast as it can) or while it waits for the next
+    message's time: exit code 0 each time, never the error of a publisher whose context the
+    stop has just shut down (a replay once exited with code 1 that way).
+    """
+    write_bag(tmp_path / 'bag')
+    for k in range(3):
+        listener = Listener()         # a new one each time: no message of the replay before
+        try:
+            with ProcessGroup(tmp_path / f'logs{k}') as group:
+                group.start('replay', 'cr_bag', 'replay', ros_args(params={
+                    'bag': str(tmp_path / 'bag'), 'rate': rate, 'topics': ['/a'],
+                    'loop': True, 'wait_for_subscribers': 1}))
+                listener.subscribe([('/a', String)])
+                listener.spin_until(lambda: len(listener.got) > 1 + k * 7, 60.0)
+                assert listener.got, 'the replay played nothing'
+                codes = group.stop()
+        finally:
+            listener.close()
+        assert codes == {'replay': 0}, group.log_text('replay')[-3000:]
 
 
 @pytest.mark.parametrize('case', ['missing', 'garbage', 'truncated', 'empty'])
