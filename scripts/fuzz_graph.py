@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Fuzz campaign of the whole node graph: many batches of generated messages of every
-subscribed type (src/cr_bringup/test/graph_fuzz.py) published into one running graph of real processes.
+subscribed type (src/cr_bringup/test/graph_fuzz.py) published into one running graph of real
+processes.
 
 Every ``--check-every`` batches it waits (at most ``--stall-timeout`` s of wall time) for the
 simulator to have stepped since the last check: a graph that does not is a stall. A node
@@ -33,7 +34,7 @@ from hypothesis import strategies as st
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'cr_bringup' / 'test'))
-import graph_fuzz as fuzz  # noqa: E402 -- test tooling, beside the tests
+import graph_fuzz as fuzz  # noqa: E402,I100 -- test tooling, beside the tests
 
 #: Counters of the nodes that say how the graph got over bad input: steps and ENDs sent
 #: again, stale states, references dropped, realtime clock jumps not driven.
