@@ -17,6 +17,7 @@
   <exec_depend>cr_ir_link</exec_depend>
   <exec_depend>cr_vision</exec_depend>
   <exec_depend>python3-ray-pip</exec_depend>
+  <exec_depend>python3-optuna-pip</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -23,6 +23,7 @@ setup(
             'sweep = cr_study.sweep:main',
             'compare = cr_study.compare:main',
             'evolve = cr_study.evolve:main',
+            'calibrate = cr_study.calibrate:main',
         ],
     },
 )

@@ -25,6 +25,7 @@ ROSDEP_KEYS = {
     'mcap': 'python3-mcap-pip', 'mcap_ros2': 'python3-mcap-ros2-pip',
     'foxglove': 'python3-foxglove-sdk-pip', 'ray': 'python3-ray-pip',
     'pettingzoo': 'python3-pettingzoo-pip', 'gymnasium': 'python3-gymnasium-pip',
+    'optuna': 'python3-optuna-pip',
 }
 #: Dependencies a package needs without importing them in Python.
 NOT_IMPORTED = {'rosidl_default_runtime', 'ament_cmake', 'ament_cmake_python',
