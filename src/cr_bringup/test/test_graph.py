@@ -253,7 +253,7 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
 
 
 def test_realtime_graph_runs_asynchronously_and_mates(tmp_path):
-    """Wall clock, each robot's camera on its own 200 ms timer 100 ms apart, the hardware-like
+    """Wall clock, each robot's camera on its own 200 ms timer 130 ms apart, the hardware-like
     profile (stochastic IR over a wider cone, the 240 ms computational delay).
     """
     run = GraphRun(graph_nodes(seed=SEED, trials=2, mode='realtime', use_macros=True,

@@ -224,19 +224,24 @@ COLONY_ENTRIES: tuple[Entry, ...] = (
                  'offspring per parent per 5 min, so that survival, not only mating, counts'),
 )
 
-#: The hardware-like profile (sec. V-C): what it changes, each value argued in
-#: docs/configuration.md.
+#: The hardware-like profile (sec. V-C), each value argued in docs/configuration.md. The delay
+#: is Table II's and the vision noise is argued; the rest was fitted to the paper's with-macro
+#: hardware run only (``python -m cr_study.calibrate``; studies/hardware/calibration/, search
+#: trial 120 chosen on other seeds, rounded), within the ranges of cr_study.calibrate.PARAMETERS.
 PROFILES: dict[str, dict[str, Any]] = {
     'simulation': {},
     'hardware': {
         'control.delay': 0.24,             # Table II: the robot's computational delay
-        'control.receiver_phase': 0.1,     # asynchronous robots: half a period apart
-        'camera.loss_probability': 0.03,   # ~0.3 extra losses per ~10-frame mating (0.9 -> 0.6)
         'camera.bearing_noise': 0.02,      # about one pixel of the 160-pixel panorama
         'camera.scale_noise': 0.1,         # the blob area varies by about 20 %
-        'ir.half_angle': PI / 6,           # "wider angle range in the hardware"
-        'ir.range': 1.0,
-        'ir.success_probability': 0.7,     # "works after repeated communication attempts"
+        # fitted (range searched):
+        'control.receiver_phase': 0.13,    # asynchronous robots [0, 0.19] s
+        'camera.loss_probability': 0.015,  # "lose visual state information much easier" [0, 0.05]
+        'ir.half_angle': 0.72,             # "wider angle range in the hardware" [pi/9, pi/3]
+        'ir.range': 0.72,                  # [0.6, 1.5] m
+        'ir.success_probability': 0.99,    # "somewhat stochastic" [0.2, 1]
+        'world.arena_size': 1.57,          # not given [1.5, 4] m
+        'calibration.reference_distance': 1.15,   # "tuned for each robot" [0.6, 1.2] m
     },
 }
 

@@ -2,7 +2,7 @@
 
     python -m cr_study.calibrate search --out DIR [--budget N]      # Optuna TPE, macros only
     python -m cr_study.calibrate select --out DIR [--top K]         # the best K again, new seeds
-    python -m cr_study.calibrate sensitivity --out DIR              # +-steps around the point
+    python -m cr_study.calibrate sensitivity --out DIR              # +-steps around the profile
     python -m cr_study.calibrate predict --out DIR                  # the held-out test
 
 What is fitted (:data:`PARAMETERS`): the values of the hardware-like profile that the paper
@@ -68,6 +68,9 @@ MACRO_TRIALS = 300
 NO_MACRO_TRIALS = 83
 #: The cost of a term whose statistic cannot be computed.
 MISSING = 25.0
+#: The search's cap on control steps per trial (the profile's is 5000): a point whose trials
+#: reach 600 steps (120 s) is far from the paper's 10 s per trial, and would cost minutes.
+SEARCH_MAX_STEPS = 600
 
 
 @dataclass(frozen=True)
@@ -259,6 +262,7 @@ def search(out: str, budget: int, runs: int = 16, sampler_seed: int = 0,
     meta = {'sampler': 'optuna TPESampler(multivariate=True)', 'optuna': optuna.__version__,
             'sampler_seed': sampler_seed, 'startup_trials': startup, 'budget': budget,
             'evaluations': len(rows), 'runs': runs, 'trials': trials, 'seed': FIT_SEED,
+            'max_steps': (base or load(sets=['profile=hardware']))['trial.max_steps'],
             'conditions': ['macros'], 'targets': [dataclasses.asdict(t) for t in TARGETS],
             'parameters': [dataclasses.asdict(p) for p in parameters],
             'wall_s_this_session': time.perf_counter() - t0,
@@ -437,12 +441,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     s.add_argument('--runs', type=int, default=16, help='experiments per evaluation (16)')
     s.add_argument('--sampler-seed', type=int, default=0)
     s.add_argument('--startup', type=int, default=12, help='random points before TPE (12)')
+    s.add_argument('--max-steps', type=int, default=SEARCH_MAX_STEPS,
+                   help=f'steps per trial before it is truncated ({SEARCH_MAX_STEPS})')
     s = sub.add_parser('select', help='the best points of the search again, on new seeds')
     s.add_argument('--top', type=int, default=5)
     s.add_argument('--runs', type=int, default=32)
     s = sub.add_parser('sensitivity', help='one value at a time, -step and +step')
     s.add_argument('--runs', type=int, default=32)
-    s.add_argument('--point', help='point.json (default: OUT/point.json)')
+    s.add_argument('--point', help="a point.json (default: the hardware profile's values)")
     s = sub.add_parser('predict', help='the calibrated hardware profile, both conditions')
     s.add_argument('--runs', type=int, default=50)
     for s in sub.choices.values():
@@ -452,12 +458,18 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                        'trials per experiment (300)')
     args = p.parse_args(argv)
     if args.command == 'search':
-        search(args.out, args.budget, args.runs, args.sampler_seed, args.trials, args.startup)
+        base = load(sets=['profile=hardware', f'trial.max_steps={args.max_steps}'])
+        search(args.out, args.budget, args.runs, args.sampler_seed, args.trials, args.startup,
+               base=base)
     elif args.command == 'select':
         select(args.out, args.top, args.runs, args.trials)
     elif args.command == 'sensitivity':
-        with open(args.point or os.path.join(args.out, 'point.json')) as f:
-            values = json.load(f)['values']
+        if args.point:
+            with open(args.point) as f:
+                values = json.load(f)['values']
+        else:
+            profile = load(sets=['profile=hardware'])
+            values = {p.key: profile[p.key] for p in PARAMETERS}
         sensitivity(args.out, values, args.runs, args.trials)
     else:
         predict(args.out, args.runs)
