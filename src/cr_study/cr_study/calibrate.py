@@ -369,10 +369,14 @@ def held_out_statistics(records: np.ndarray) -> dict:
 def predict(out: str, runs: int = 50, workers: int = 1, n_boot: int = 2000) -> dict:
     """The calibrated ``hardware`` profile in both conditions: 50 x 300 with macros, 50 x 83
     without (the paper's hardware runs), seed :data:`PREDICT_SEED`; each a run folder of
-    ``cr_study.results`` under ``out``, and ``prediction.json``.
+    ``cr_study.results`` under ``out``, ``prediction.json`` and ``figures/`` (the Fig. 5 and
+    Fig. 6 analogues of both conditions).
     """
+    from .claims import evaluate as evaluate_claims
+    from .results import condition_data
     config = load(sets=['profile=hardware'])
     result = {'config': config.changed()}
+    data = {}
     for condition, trials in (('macros', MACRO_TRIALS), ('no_macros', NO_MACRO_TRIALS)):
         settings = BatchSettings(runs=runs, trials=trials, base_seed=PREDICT_SEED,
                                  conditions=(condition,), workers=workers, chunk=10,
@@ -380,9 +384,8 @@ def predict(out: str, runs: int = 50, workers: int = 1, n_boot: int = 2000) -> d
         batch = run_batch(settings, out_dir=os.path.join(out, condition), progress=False,
                           n_boot=n_boot)
         records = batch.records[condition]
-        entry = {'claims': [c for c in batch.claims if c.get('condition') in
-                            (condition, 'each')],
-                 'wall_s': batch.wall_seconds}
+        data[condition] = condition_data(condition, settings.experiments(), records)
+        entry = {'wall_s': batch.wall_seconds}
         if condition == 'macros':
             stats = statistics(records)
             entry['objective'] = {**stats, **loss_terms(stats)}
@@ -390,6 +393,12 @@ def predict(out: str, runs: int = 50, workers: int = 1, n_boot: int = 2000) -> d
         else:
             entry['held_out'] = held_out_statistics(records)
         result[condition] = entry
+    # the paper's hardware claims (H1-H7) on both runs; C1 compares the last 100 trials of
+    # each, which the 83-trial run does not have: left out
+    result['claims'] = [c for c in evaluate_claims(data, n_boot, profile='hardware')
+                        if c['key'] != 'C1']
+    from .plots import write_all
+    write_all(data, os.path.join(out, 'figures'), profile='hardware')   # Figs 5, 6 of both
     with open(os.path.join(out, 'prediction.json'), 'w') as f:
         json.dump(result, f, indent=1, default=_json_default)
     return result
