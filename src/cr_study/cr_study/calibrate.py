@@ -5,6 +5,9 @@
     python -m cr_study.calibrate sensitivity --out DIR              # +-steps around the profile
     python -m cr_study.calibrate predict --out DIR                  # the held-out test
 
+The defaults are those of the committed study (studies/hardware/calibrate.sh,
+studies/hardware/calibration/).
+
 What is fitted (:data:`PARAMETERS`): the values of the hardware-like profile that the paper
 leaves open, each searched over the physically plausible range argued in
 docs/configuration.md. Everything else is the ``hardware`` profile's (the 240 ms delay of
@@ -220,8 +223,8 @@ def _number(text: str):
             return text
 
 
-def search(out: str, budget: int, runs: int = 16, sampler_seed: int = 0,
-           trials: int = MACRO_TRIALS, startup: int = 12,
+def search(out: str, budget: int, runs: int = 24, sampler_seed: int = 0,
+           trials: int = MACRO_TRIALS, startup: int = 20,
            parameters: Sequence[Parameter] = PARAMETERS, base: Optional[Config] = None,
            log=print) -> dict:
     """Optuna TPE over ``parameters`` for ``budget`` evaluations (resumable: the study is a
@@ -273,7 +276,7 @@ def search(out: str, budget: int, runs: int = 16, sampler_seed: int = 0,
     return meta
 
 
-def select(out: str, top: int = 5, runs: int = 32, trials: int = MACRO_TRIALS,
+def select(out: str, top: int = 8, runs: int = 50, trials: int = MACRO_TRIALS,
            parameters: Sequence[Parameter] = PARAMETERS, base: Optional[Config] = None,
            log=print) -> dict:
     """The ``top`` points of ``search.csv`` again on ``runs`` experiments of
@@ -298,7 +301,7 @@ def select(out: str, top: int = 5, runs: int = 32, trials: int = MACRO_TRIALS,
     return point
 
 
-def sensitivity(out: str, values: Mapping[str, float], runs: int = 32,
+def sensitivity(out: str, values: Mapping[str, float], runs: int = 50,
                 trials: int = MACRO_TRIALS, parameters: Sequence[Parameter] = PARAMETERS,
                 base: Optional[Config] = None, log=print) -> list:
     """The point and each fitted value moved by -step and +step alone (clipped to its range),
@@ -446,17 +449,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(prog='calibrate', description=__doc__.split('\n\n')[0])
     sub = p.add_subparsers(dest='command', required=True)
     s = sub.add_parser('search', help='Optuna TPE on the macro condition')
-    s.add_argument('--budget', type=int, default=60, help='evaluations in all (60)')
-    s.add_argument('--runs', type=int, default=16, help='experiments per evaluation (16)')
+    s.add_argument('--budget', type=int, default=200, help='evaluations in all (200)')
+    s.add_argument('--runs', type=int, default=24, help='experiments per evaluation (24)')
     s.add_argument('--sampler-seed', type=int, default=0)
-    s.add_argument('--startup', type=int, default=12, help='random points before TPE (12)')
+    s.add_argument('--startup', type=int, default=20, help='random points before TPE (20)')
     s.add_argument('--max-steps', type=int, default=SEARCH_MAX_STEPS,
                    help=f'steps per trial before it is truncated ({SEARCH_MAX_STEPS})')
     s = sub.add_parser('select', help='the best points of the search again, on new seeds')
-    s.add_argument('--top', type=int, default=5)
-    s.add_argument('--runs', type=int, default=32)
+    s.add_argument('--top', type=int, default=8)
+    s.add_argument('--runs', type=int, default=50)
     s = sub.add_parser('sensitivity', help='one value at a time, -step and +step')
-    s.add_argument('--runs', type=int, default=32)
+    s.add_argument('--runs', type=int, default=50)
     s.add_argument('--point', help="a point.json (default: the hardware profile's values)")
     s = sub.add_parser('predict', help='the calibrated hardware profile, both conditions')
     s.add_argument('--runs', type=int, default=50)
