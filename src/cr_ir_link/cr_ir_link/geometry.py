@@ -19,7 +19,10 @@ outcome, whatever order frames arrive in.
 Profiles: :data:`SIMULATION_PROFILE` (paper Fig. 2: +-pi/9, 0.9 m, deterministic) and
 :data:`HARDWARE_PROFILE` (ours: a wider cone +-pi/6, 1.0 m, and each attempt succeeds with
 probability 0.7 -- "in certain situations the IR communication works after repeated
-communication attempts"). Poses are (x, y, yaw), m and rad, yaw CCW from +x.
+communication attempts"), the IR values of the hardware-like profile before its calibration;
+kept as a wide, stochastic example for the tests. The calibrated values are those of
+``cr_sim.config.PROFILES['hardware']``, which the batch engine and the graph use. Poses are
+(x, y, yaw), m and rad, yaw CCW from +x.
 """
 from __future__ import annotations
 

@@ -369,19 +369,22 @@ def held_out_statistics(records: np.ndarray) -> dict:
     }
 
 
-def predict(out: str, runs: int = 50, workers: int = 1, n_boot: int = 2000) -> dict:
+def predict(out: str, runs: int = 50, workers: int = 1, n_boot: int = 2000,
+            trials: tuple = (MACRO_TRIALS, NO_MACRO_TRIALS),
+            config: Optional[Config] = None) -> dict:
     """The calibrated ``hardware`` profile in both conditions: 50 x 300 with macros, 50 x 83
     without (the paper's hardware runs), seed :data:`PREDICT_SEED`; each a run folder of
     ``cr_study.results`` under ``out``, ``prediction.json`` and ``figures/`` (the Fig. 5 and
-    Fig. 6 analogues of both conditions).
+    Fig. 6 analogues of both conditions). ``trials`` (with macros, without) and ``config``
+    (instead of the ``hardware`` profile) are for tests.
     """
     from .claims import evaluate as evaluate_claims
     from .results import condition_data
-    config = load(sets=['profile=hardware'])
+    config = config if config is not None else load(sets=['profile=hardware'])
     result = {'config': config.changed()}
     data = {}
-    for condition, trials in (('macros', MACRO_TRIALS), ('no_macros', NO_MACRO_TRIALS)):
-        settings = BatchSettings(runs=runs, trials=trials, base_seed=PREDICT_SEED,
+    for condition, n in zip(('macros', 'no_macros'), trials):
+        settings = BatchSettings(runs=runs, trials=n, base_seed=PREDICT_SEED,
                                  conditions=(condition,), workers=workers, chunk=10,
                                  config=config)
         batch = run_batch(settings, out_dir=os.path.join(out, condition), progress=False,

@@ -144,3 +144,22 @@ def test_the_sensitivity_moves_one_value_at_a_time_within_its_range(tiny):
             if other.key != p.key:
                 assert r[other.key] == point['values'][other.key]
     assert 2 <= len(rows) - 1 <= 4
+
+
+def test_the_prediction_runs_both_conditions_and_reports_the_held_out_statistics(tmp_path):
+    config = load(sets=['profile=hardware', 'trial.max_steps=300'])
+    result = calibrate.predict(str(tmp_path), runs=2, n_boot=20, trials=(12, 8), config=config)
+    assert result['config']['profile'] == 'hardware'
+    assert set(result['macros']['objective']) >= {t.name for t in TARGETS} | {'loss'}
+    held = result['no_macros']['held_out']
+    assert held['trials'] == 8 and held['runs'] == 2
+    for key in ('reward_first_20', 'losses_last_20', 'actions_per_mating_last_20',
+                'learning_time_s', 'face_peak_last_20'):
+        assert len(held[key]) == 3                                   # mean, CI low, CI high
+    assert {c['key'] for c in result['claims']} >= {'H3', 'H5', 'H6', 'H7'}
+    assert 'C1' not in {c['key'] for c in result['claims']}
+    saved = json.loads((tmp_path / 'prediction.json').read_text())
+    assert saved['no_macros']['held_out']['trials'] == 8
+    assert (tmp_path / 'figures' / 'fig5_hardware.png').is_file()
+    for condition in ('macros', 'no_macros'):
+        assert (tmp_path / condition / 'trials.csv').is_file()
