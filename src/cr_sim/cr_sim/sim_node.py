@@ -47,111 +47,52 @@ that cannot be read or is not one (``cr_sim.simulator.read_state``) stops the no
 start with one line naming it (exit code 2).
 
 Two modes (parameter ``mode``), two small classes over the same shell, the node's
-``timekeeper``:
-
-* :class:`Lockstep` (``lockstep``, default): publishes ``/clock``; step k is sim time
-  k x 200 ms. Each step is a barrier: the node publishes both images of step k and advances
-  only when both wheel commands stamped k have arrived and the IR channel of the step is
-  quiet (each link has handled decision k, every frame it says it sent has arrived, every
-  frame relayed to it has been handled: ``ir/status``); a trial ends in a mating when the
-  receiver's link reports one in the step. Inputs are taken in a fixed order
-  whatever their arrival order, and nothing depends on a wall-clock timeout, so the same seed
-  gives the batch engine's trials (vision 'rendered'). A step still open after
-  ``retransmit_after`` s of wall time (then 2x, 3x ... that, at most ``retransmit_max``) is
-  sent again: its ``/clock``, both images, and every IR frame the channel passed in the step
-  (the nodes answer a repeated input with their outputs for it; a frame emitted again is
-  relayed again when it passed, never drawn twice). Messages are recognised by their step's
-  stamp, so a lost one only costs time and a duplicate is ignored: retransmission affects
-  liveness, never results. The /clock goes with them because the nodes refuse an input
-  stamped ahead of their clock: one whose /clock was lost (or set back by a forged one) gets
-  it again. Frames a link says it sent that have not come after ``CLAIM_PATIENCE`` repeats
-  were never sent (a forged status): they are dropped and counted (``rejected_claims``), so
-  that no message can hold a step forever.
-* :class:`Realtime` (``realtime``): the graph's clock, which the simulator publishes at
-  ``real_time_factor`` x the wall's pace. Each robot's camera fires on its own 200 ms timer
-  (the receiver ``control.receiver_phase`` behind), as on the asynchronous hardware; the world
-  moves continuously with the latest wheel command of each robot (it is advanced to the
-  present at every event, up to ``MAX_ADVANCE`` s at once: a longer jump of the clock moves
-  nothing and is counted as ``clock_jumps``); IR frames are relayed as they arrive.
+``timekeeper``: :class:`cr_sim.lockstep.Lockstep` (``lockstep``, default: sim time k x 200 ms,
+every step a barrier, the batch engine's trials) and :class:`cr_sim.realtime.Realtime`
+(``realtime``: the graph's clock at ``real_time_factor`` x the wall, asynchronous cameras);
+their modules say how each works.
 
     ros2 run cr_sim simulator --ros-args -p seed:=1 -p trials:=300
 """
 from __future__ import annotations
 
 from collections import deque
-import math
 import os
 import sys
 import time
 from typing import Optional
 
 from cr_common.faults import FAULTY_SUFFIX
-from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED, ns_stamp,
-                            param, ParameterError, run, stamp_ns, STEP_QUEUE)
-from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS, STEP_SECONDS
+from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED, param,
+                            ParameterError, run, stamp_ns, STEP_QUEUE)
+from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS
 from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE, STATUS_REASONS,
                                 validate_books, validate_frame, validate_ir_status,
-                                validate_matings, validate_stamp, validate_wheels)
+                                validate_matings, validate_wheels)
 from cr_interfaces.msg import IrFrame, IrStatus, TrialBooks, TrialEvent, WheelVelocities
 from cr_interfaces.srv import ResetTrial
-from cr_sim.config import Config, ENTRIES, load
-from cr_sim.simulator import (MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, read_state, REAL_TIME_FACTORS,
-                              Simulator, write_state)
+from cr_sim.lockstep import Lockstep
+from cr_sim.realtime import Realtime
+from cr_sim.simulator import (MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, read_state, Simulator,
+                              write_state)
+from cr_sim.startup import StartUp, world_configuration
+from cr_sim.views import pose_msg
 from geometry_msgs.msg import PoseStamped
-import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 from std_srvs.srv import SetBool
 
 MODES = ('lockstep', 'realtime')
 ROBOTS = (SENDER, RECEIVER)
-#: Repeats of a step after which frames an IR link claims to have sent, and that never came,
-#: are dropped (the link re-sends its frames with every repeat).
-CLAIM_PATIENCE = 4
-#: s of sim time the realtime world is moved at once at most (a longer jump of the clock is
-#: not driven: World.step's own bound).
-MAX_ADVANCE = 60.0
 #: IR frames relayed to each robot that its link may cite as the one that gave a mating.
 RECENT_RELAYED = 64
-#: s of wall time the graph must have stayed ready, with the recorder subscribed, before the
-#: first trial: endpoint discovery is told to each participant on its own, and the simulator's
-#: view of the recorder's subscriptions can be ahead of a publisher's (a vision node whose
-#: first blobs went out before it had matched the recorder: a step missing in the bag).
-RECORDER_SETTLE = 0.5
-#: The sections of the configuration (cr_sim.config) the simulator is made of; each entry is
-#: a parameter of the same name (``world.arena_size``, ``ir.half_angle``, ...).
-WORLD_SECTIONS = ('world', 'camera', 'calibration', 'ir', 'placement', 'trial')
 
 
-def world_configuration(node) -> Config:
-    """Declare the simulator's entries of the configuration as parameters (their ranges and
-    reasons from cr_sim.config) and validate them together.
-    """
-    values = {}
-    for e in ENTRIES:
-        if e.key.split('.')[0] not in WORLD_SECTIONS and e.key != 'control.receiver_phase':
-            continue
-        text = f'{e.reason} ({e.unit})' if e.unit else e.reason
-        if e.choices:
-            values[e.key] = param(node, e.key, e.default, text, e.choices)
-        elif isinstance(e.default, bool):
-            values[e.key] = param(node, e.key, e.default, text)
-        elif isinstance(e.default, int):
-            values[e.key] = int_param(node, e.key, e.default, e.low, e.high, text)
-        else:
-            values[e.key] = float_param(node, e.key, e.default, e.low, e.high, text)
-    try:
-        return load(data=values)
-    except ValueError as err:
-        raise ParameterError(str(err)) from None
-
-
-class SimulatorNode(GraphNode):
+class SimulatorNode(StartUp, GraphNode):
     """What both modes share: parameters, topics, the IR channel, trials and their books."""
 
     def __init__(self):
@@ -255,57 +196,6 @@ class SimulatorNode(GraphNode):
             self.timekeeper.set_clock(int(self.resumed['clock_ns'])
                                       + (self.sim.max_steps + 2) * STEP_NS)
             self.get_logger().info(f'resuming from {self.state_file}: {self.resumed}')
-
-    # -- start-up: wait until both robots' nodes are there -----------------------------------
-    def graph_ready(self) -> bool:
-        if any(not self.recorder_subscribes(t) for t in self.recorded_topics):
-            return False
-        subscribers = self.subscribers
-        for n in self.ns:
-            # vision, wheels, ir_link and learner of each robot: every link of a control step
-            if (subscribers(f'{n}/camera/image_raw') < 1 + self.recorded(f'{n}/camera/image_raw')
-                    or self.count_publishers(f'{n}/wheels/cmd') < 1
-                    or self.count_publishers(f'{n}/learner/decision') < 1
-                    or subscribers(f'{n}/learner/decision')
-                    < 2 + self.recorded(f'{n}/learner/decision')    # wheels, ir_link
-                    or self.count_publishers(f'{n}/ir/tx') < 1
-                    or self.count_publishers(f'{n}/ir/status') < 1
-                    or subscribers(f'{n}/ir/rx') < 1 + self.recorded(f'{n}/ir/rx')
-                    or subscribers(f'{n}/mating_result') < 1):
-                return False
-        if (subscribers('/trial_event')
-                < self.event_subscribers + self.recorded('/trial_event')):
-            return False
-        return all(b is not None for b in self.books)
-
-    def graph_settled(self) -> bool:
-        """Ready (graph_ready), and when recording, so for RECORDER_SETTLE without a break."""
-        if not self.graph_ready():
-            self.ready_since = None
-            return False
-        if not self.recorded_topics:
-            return True
-        now = time.monotonic()
-        if self.ready_since is None:
-            self.ready_since = now
-        return now - self.ready_since >= RECORDER_SETTLE
-
-    def subscribers(self, topic: str) -> int:
-        """Subscribers of ``topic``: when a fault proxy relays it, those of its relayed topic
-        (the proxy and any reader of the original, e.g. the recorder, count once).
-        """
-        n = self.count_subscribers(topic)
-        if topic in self.faulty_topics:
-            n += self.count_subscribers(topic + FAULTY_SUFFIX) - 1
-        return n
-
-    def recorded(self, topic: str) -> int:
-        """1 if the recorder subscribes to ``topic`` (it then counts among its subscribers)."""
-        return int(topic in self.recorded_topics)
-
-    def recorder_subscribes(self, topic: str) -> bool:
-        return any(f'{e.node_namespace.rstrip("/")}/{e.node_name}' == self.recorder
-                   for e in self.get_subscriptions_info_by_topic(topic))
 
     def on_tick(self) -> None:
         """Wall-clock housekeeping: the start, a trial placed again after a hold, and the END
@@ -621,367 +511,6 @@ class SimulatorNode(GraphNode):
         """
         self.event_pub.wait_for_all_acked(Duration(seconds=5.0))
         super().on_shutdown()
-
-
-class Lockstep:
-    """Sim time k x 200 ms; every step a barrier (module doc)."""
-
-    def __init__(self, node: SimulatorNode):
-        self.node = node
-        self.clock_pub = node.create_publisher(ClockMsg, '/clock', STEP_QUEUE)
-        self.step_ns = 0
-        self.open = False          # a step is being collected
-        self.sent_wall = 0.0
-        self.retransmits = 0
-        self.views = [None, None]
-        self.clear()
-        node.create_timer(0.05, self.on_retransmit_tick, clock=node.wall)
-
-    def clear(self) -> None:
-        """What the barrier of a step collects, per robot."""
-        self.commands = [None, None]       # the step's wheel command
-        self.decided = [False, False]      # its IR link handled the step's decision
-        self.seen = [set(), set()]         # frames that came from its IR link (seq, kind)
-        self.passed = [{}, {}]             # of those, the frames the channel passed: msg
-        self.sent = [set(), set()]         # frames its IR link says it sent (seq, kind)
-        self.relayed = [set(), set()]      # frames relayed to it (from, seq, kind)
-        self.handled = [set(), set()]      # frames its IR link says it handled
-        self.mated = False                 # the receiver's link verified the link
-
-    def stamp(self):
-        return ns_stamp(self.step_ns)
-
-    def clock_ns(self) -> int:
-        return self.step_ns
-
-    def set_clock(self, ns: int) -> None:
-        self.step_ns = int(ns)
-
-    def replace(self) -> None:
-        """Before a trial is placed again: a new stamp for its first step (the receiver's
-        matings so far are not this trial's: SimulatorNode.matings_seen_are_old).
-        """
-        self.open = False
-        self.step_ns += STEP_NS
-
-    def start_trial(self) -> None:
-        self.start_step()
-
-    def stop_trial(self) -> None:
-        self.open = False
-
-    def resend_clock(self) -> None:
-        """/clock again (with a START or an END sent again, and before the START of a trial
-        placed again): a node whose clock is behind (a forged /clock set it back, or the
-        graph's time moved on when the simulator was started again) would otherwise refuse
-        the event as one from the future.
-        """
-        self.clock_pub.publish(ClockMsg(clock=self.stamp()))
-
-    def start_step(self) -> None:
-        stamp = self.stamp()
-        self.clear()
-        self.clock_pub.publish(ClockMsg(clock=stamp))
-        self.views = [self.node.publish_view(i, stamp) for i in ROBOTS]
-        for i in ROBOTS:
-            self.node.sim.frame_taken(i)
-        self.open = True
-        self.sent_wall = time.monotonic()
-        self.retransmits = 0
-
-    def on_retransmit_tick(self) -> None:
-        node = self.node
-        if not self.open or time.monotonic() - self.sent_wall < min(
-                node.retransmit_after * (1 + self.retransmits), node.retransmit_max):
-            return
-        self.sent_wall = time.monotonic()
-        if self.retransmits == 0:
-            node.counters['steps_retransmitted'] += 1
-        self.retransmits += 1
-        node.counters['retransmits'] += 1
-        # the step's clock (module doc), the same images again, and the frames that passed
-        self.clock_pub.publish(ClockMsg(clock=self.stamp()))
-        for i in ROBOTS:
-            node.image_pubs[i].publish(self.views[i])
-        for i in ROBOTS:
-            for msg in self.passed[i].values():
-                node.rx_pubs[1 - i].publish(msg)
-        if self.retransmits >= CLAIM_PATIENCE:
-            self.drop_unmatched_claims()
-
-    def drop_unmatched_claims(self) -> None:
-        """Frames a link said it sent that have not come through so many repeats (in which
-        the link sends them again) were never sent: a forged status. Dropped and counted.
-        """
-        for i in ROBOTS:
-            missing = self.sent[i] - self.seen[i]
-            if missing:
-                self.node.counters['rejected_claims'] += len(missing)
-                self.node.get_logger().warn(
-                    f'{self.node.ns[i]}: frames {sorted(missing)} claimed, never sent: dropped',
-                    throttle_duration_sec=5.0)
-                self.sent[i] -= missing
-        self.maybe_advance()
-
-    def of_this_step(self, msg) -> bool:
-        if self.open and stamp_ns(msg.header.stamp) == self.step_ns:
-            return True
-        self.node.counters['stale'] += 1
-        return False
-
-    def on_command(self, i: int, msg: WheelVelocities) -> None:
-        if msg.watchdog:
-            return         # lockstep waits for the step's own command
-        v = self.node.valid_command(i, msg)
-        if v is None or not self.of_this_step(msg):
-            return
-        if self.commands[i] is None:
-            self.commands[i] = v
-            self.maybe_advance()
-
-    def on_ir_frame(self, i: int, msg: IrFrame) -> None:
-        """A frame emitted by robot i in this step: the channel passes it or drops it."""
-        if not self.of_this_step(msg):
-            return
-        key = (msg.sequence, msg.kind)
-        if key in self.seen[i]:    # the same frame again (sent again for a repeated step):
-            if key in self.passed[i]:      # relayed again, the channel drawn once
-                self.node.counters['ir_relayed_again'] += 1
-                self.node.rx_pubs[1 - i].publish(self.passed[i][key])
-            return
-        self.seen[i].add(key)
-        passed = self.node.sim.passes(i)
-        if passed:
-            self.relayed[1 - i].add((msg.from_id, msg.sequence, msg.kind))
-            self.passed[i][key] = msg
-        self.node.relay(i, msg, passed)
-        self.maybe_advance()
-
-    def on_ir_status(self, i: int, msg: IrStatus, mated: bool) -> None:
-        if not self.of_this_step(msg):
-            return
-        if i == RECEIVER and mated:
-            self.mated = True
-        if msg.input == IrStatus.DECISION:
-            self.decided[i] = True
-        elif msg.input == IrStatus.FRAME:
-            self.handled[i].add((msg.rx_from, msg.rx_sequence, msg.rx_kind))
-        self.sent[i].update(zip(msg.tx_sequences, msg.tx_kinds))
-        self.maybe_advance()
-
-    def ir_quiet(self) -> bool:
-        """Each link has handled the step's decision, every frame it sent has come to the
-        channel, every frame relayed to it has been handled (frames nobody relayed -- forged
-        ones -- do not hold the step up).
-        """
-        return all(self.decided[i] and self.sent[i] <= self.seen[i]
-                   and self.relayed[i] <= self.handled[i] for i in ROBOTS)
-
-    def maybe_advance(self) -> None:
-        if not self.open or None in self.commands or not self.ir_quiet():
-            return
-        self.open = False
-        node = self.node
-        node.counters['steps'] += 1
-        self.step_ns += STEP_NS
-        if self.mated:
-            node.end_trial(truncated=False)
-            return
-        node.sim.drive(self.commands, STEP_SECONDS)
-        if node.sim.at_step_cap:
-            node.end_trial(truncated=True)
-        else:
-            self.start_step()
-
-    def diagnostics(self) -> dict:
-        """What the open step waits for (all 0 when nothing holds it): robots whose wheel
-        command or IR link's handling of the decision is missing, frames a link claimed that
-        have not come, frames relayed to a link that it has not reported.
-        """
-        if not self.open:
-            return {'step_open': 0}
-        return {'step_open': 1, 'step_retransmits': self.retransmits,
-                'waiting_commands': sum(c is None for c in self.commands),
-                'waiting_decisions': sum(not d for d in self.decided),
-                'waiting_claimed_frames': sum(len(self.sent[i] - self.seen[i]) for i in ROBOTS),
-                'waiting_relayed_frames': sum(len(self.relayed[i] - self.handled[i])
-                                              for i in ROBOTS)}
-
-
-class Realtime:
-    """The graph's clock; asynchronous cameras; the world advanced at every event.
-
-    The simulator publishes ``/clock`` itself, ``real_time_factor`` times faster than the wall
-    (as Gazebo's real-time factor), in steps of ``clock_step`` seconds of sim time; every node of
-    the graph runs with ``use_sim_time``, so every timer, delay and timeout of the graph (the
-    cameras, the computational delay, the IR timeout, the wheels' watchdog) runs on that clock.
-    """
-
-    def __init__(self, node: SimulatorNode):
-        self.node = node
-        self.factor = float_param(node, 'real_time_factor', 1.0, *REAL_TIME_FACTORS,
-                                  "realtime: sim seconds per wall second of the graph's clock")
-        self.clock_step = float_param(node, 'clock_step', 0.005, 0.001, 0.05,
-                                      'realtime: s of sim time between two /clock messages')
-        self.clock_pub = node.create_publisher(ClockMsg, '/clock', STEP_QUEUE)
-        self.wall_start = time.monotonic_ns()
-        node.create_timer(self.clock_step / self.factor, self.publish_clock, clock=node.wall)
-        self.latest = [(0.0, 0.0), (0.0, 0.0)]
-        self.timing = [CommandTiming(), CommandTiming()]
-        self.cameras = [None, None]
-        self.last_ns = None
-        self.trial_start_ns = 0
-
-    def now_ns(self) -> int:
-        """The graph's time: the simulator makes it, so it reads it from the wall and the
-        factor, not from its own /clock (which reaches it late when the machine is busy).
-        """
-        return int((time.monotonic_ns() - self.wall_start) * self.factor)
-
-    def publish_clock(self) -> None:
-        self.clock_pub.publish(ClockMsg(clock=ns_stamp(self.now_ns())))
-
-    def clock_ns(self) -> int:
-        return int((time.monotonic_ns() - self.wall_start) * self.factor)
-
-    def set_clock(self, ns: int) -> None:
-        self.wall_start = time.monotonic_ns() - int(ns / self.factor)
-
-    def replace(self) -> None:
-        self.stop_trial()
-
-    def stamp(self):
-        return ns_stamp(self.now_ns())
-
-    def advance(self) -> None:
-        """Move the world from the last event to now with the commands in force."""
-        now = self.now_ns()
-        if self.last_ns is not None and now > self.last_ns and self.node.phase == 'running':
-            dt = (now - self.last_ns) / 1e9
-            if dt <= MAX_ADVANCE:
-                self.node.sim.drive(self.latest, dt)
-            else:                  # not a time the world can have moved through
-                self.node.counters['clock_jumps'] += 1
-        self.last_ns = now
-
-    def start_trial(self) -> None:
-        node = self.node
-        self.latest = [(0.0, 0.0), (0.0, 0.0)]
-        self.last_ns = self.trial_start_ns = self.now_ns()
-        for timing in self.timing:
-            timing.new_trial()
-        self.cameras[SENDER] = node.create_timer(STEP_SECONDS, lambda: self.view(SENDER))
-        receiver = node.create_timer(STEP_SECONDS, lambda: self.view(RECEIVER), autostart=False)
-        self.cameras[RECEIVER] = receiver
-
-        def first_receiver_frame():       # the receiver's cycle, camera_phase behind
-            if self.cameras[RECEIVER] is receiver:
-                receiver.reset()
-                self.view(RECEIVER)
-        node.create_oneshot(node.camera_phase, first_receiver_frame)
-        self.view(SENDER)
-
-    def resend_clock(self) -> None:
-        """Nothing: the realtime /clock never stops."""
-
-    def stop_trial(self) -> None:
-        for k, timer in enumerate(self.cameras):
-            if timer is not None:
-                timer.cancel()
-                self.node.destroy_timer(timer)
-                self.cameras[k] = None
-
-    def view(self, i: int) -> None:
-        node = self.node
-        if node.phase != 'running':
-            return
-        self.advance()
-        if i == SENDER and node.sim.at_step_cap:
-            node.end_trial(truncated=True)
-            return
-        node.publish_view(i, self.stamp())
-        node.sim.frame_taken(i)
-        if i == SENDER:
-            node.counters['steps'] += 1
-
-    def on_command(self, i: int, msg: WheelVelocities) -> None:
-        if msg.watchdog:
-            v = (0.0, 0.0)         # the robot's brain is silent: its wheels stop
-        else:
-            node = self.node
-            v = node.valid_command(i, msg)
-            if v is None:
-                return
-            why = validate_stamp(msg.header.stamp, self.now_ns(), node.future_tolerance)
-            if why is not None:
-                node.reject(why, f'{node.ns[i]} wheel command stamped '
-                                 f'{stamp_ns(msg.header.stamp)} ns, clock {self.now_ns()} ns')
-                return
-            stamp = stamp_ns(msg.header.stamp)
-            if node.phase == 'running' and stamp >= self.trial_start_ns:
-                # a control period of this trial, not a pause between two
-                self.timing[i].command(self.now_ns(), stamp)
-        self.advance()
-        self.latest[i] = v
-
-    def on_ir_frame(self, i: int, msg: IrFrame) -> None:
-        if self.node.phase != 'running':
-            return
-        self.advance()
-        self.node.relay(i, msg, self.node.sim.passes(i))
-
-    def on_ir_status(self, i: int, msg: IrStatus, mated: bool) -> None:
-        if i == RECEIVER and mated and self.node.phase == 'running':
-            self.node.end_trial(truncated=False)
-
-    def diagnostics(self) -> dict:
-        values = {}
-        for i, timing in enumerate(self.timing):
-            values.update({f'{self.node.ns[i].strip("/")}_{k}': v
-                           for k, v in timing.summary().items()})
-        return values
-
-
-class CommandTiming:
-    """Realtime: how long a camera frame takes to become a wheel command, and how regular the
-    commands are (the 200 ms control period of a robot as the world sees it).
-    """
-
-    def __init__(self, keep: int = 20000):
-        self.latency_ns = deque(maxlen=keep)
-        self.period_ns = deque(maxlen=keep)
-        self.last_ns = None
-
-    def new_trial(self) -> None:
-        """The pause between two trials is not a control period."""
-        self.last_ns = None
-
-    def command(self, now_ns: int, stamp_ns: int) -> None:
-        self.latency_ns.append(now_ns - stamp_ns)
-        if self.last_ns is not None:
-            self.period_ns.append(now_ns - self.last_ns)
-        self.last_ns = now_ns
-
-    def summary(self) -> dict:
-        if len(self.period_ns) < 2:
-            return {}
-        lat = np.array(self.latency_ns) / 1e6
-        per = np.array(self.period_ns) / 1e6
-        return {'latency_p50_ms': round(float(np.percentile(lat, 50)), 3),
-                'latency_p99_ms': round(float(np.percentile(lat, 99)), 3),
-                'period_mean_ms': round(float(per.mean()), 3),
-                'period_jitter_p99_ms': round(float(np.percentile(np.abs(per - 200.0), 99)), 3),
-                'commands': len(self.latency_ns)}
-
-
-def pose_msg(pose, stamp) -> PoseStamped:
-    x, y, yaw = (float(v) for v in pose)
-    msg = PoseStamped()
-    msg.header.stamp = stamp
-    msg.header.frame_id = 'map'
-    msg.pose.position.x, msg.pose.position.y = x, y
-    msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-    return msg
 
 
 def main(args=None):

@@ -1,0 +1,195 @@
+"""Realtime: asynchronous robots on the graph's clock; the timekeeper of cr_sim.sim_node.
+
+The simulator's ``realtime`` mode: the graph's clock, which the simulator publishes at
+``real_time_factor`` x the wall's pace. Each robot's camera fires on its own 200 ms timer
+(the receiver ``control.receiver_phase`` behind), as on the asynchronous hardware; the world
+moves continuously with the latest wheel command of each robot (it is advanced to the
+present at every event, up to ``MAX_ADVANCE`` s at once: a longer jump of the clock moves
+nothing and is counted as ``clock_jumps``); IR frames are relayed as they arrive.
+"""
+from __future__ import annotations
+
+from collections import deque
+import time
+from typing import TYPE_CHECKING
+
+from cr_common.node import float_param, ns_stamp, stamp_ns, STEP_QUEUE
+from cr_common.robots import RECEIVER, SENDER, STEP_SECONDS
+from cr_common.validate import validate_stamp
+from cr_interfaces.msg import IrFrame, IrStatus, WheelVelocities
+from cr_sim.simulator import REAL_TIME_FACTORS
+import numpy as np
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+if TYPE_CHECKING:
+    from cr_sim.sim_node import SimulatorNode
+
+#: s of sim time the realtime world is moved at once at most (a longer jump of the clock is
+#: not driven: World.step's own bound).
+MAX_ADVANCE = 60.0
+
+
+class Realtime:
+    """The graph's clock; asynchronous cameras; the world advanced at every event.
+
+    The simulator publishes ``/clock`` itself, ``real_time_factor`` times faster than the wall
+    (as Gazebo's real-time factor), in steps of ``clock_step`` seconds of sim time; every node of
+    the graph runs with ``use_sim_time``, so every timer, delay and timeout of the graph (the
+    cameras, the computational delay, the IR timeout, the wheels' watchdog) runs on that clock.
+    """
+
+    def __init__(self, node: 'SimulatorNode'):
+        self.node = node
+        self.factor = float_param(node, 'real_time_factor', 1.0, *REAL_TIME_FACTORS,
+                                  "realtime: sim seconds per wall second of the graph's clock")
+        self.clock_step = float_param(node, 'clock_step', 0.005, 0.001, 0.05,
+                                      'realtime: s of sim time between two /clock messages')
+        self.clock_pub = node.create_publisher(ClockMsg, '/clock', STEP_QUEUE)
+        self.wall_start = time.monotonic_ns()
+        node.create_timer(self.clock_step / self.factor, self.publish_clock, clock=node.wall)
+        self.latest = [(0.0, 0.0), (0.0, 0.0)]
+        self.timing = [CommandTiming(), CommandTiming()]
+        self.cameras = [None, None]
+        self.last_ns = None
+        self.trial_start_ns = 0
+
+    def now_ns(self) -> int:
+        """The graph's time: the simulator makes it, so it reads it from the wall and the
+        factor, not from its own /clock (which reaches it late when the machine is busy).
+        """
+        return int((time.monotonic_ns() - self.wall_start) * self.factor)
+
+    def publish_clock(self) -> None:
+        self.clock_pub.publish(ClockMsg(clock=ns_stamp(self.now_ns())))
+
+    def clock_ns(self) -> int:
+        return int((time.monotonic_ns() - self.wall_start) * self.factor)
+
+    def set_clock(self, ns: int) -> None:
+        self.wall_start = time.monotonic_ns() - int(ns / self.factor)
+
+    def replace(self) -> None:
+        self.stop_trial()
+
+    def stamp(self):
+        return ns_stamp(self.now_ns())
+
+    def advance(self) -> None:
+        """Move the world from the last event to now with the commands in force."""
+        now = self.now_ns()
+        if self.last_ns is not None and now > self.last_ns and self.node.phase == 'running':
+            dt = (now - self.last_ns) / 1e9
+            if dt <= MAX_ADVANCE:
+                self.node.sim.drive(self.latest, dt)
+            else:                  # not a time the world can have moved through
+                self.node.counters['clock_jumps'] += 1
+        self.last_ns = now
+
+    def start_trial(self) -> None:
+        node = self.node
+        self.latest = [(0.0, 0.0), (0.0, 0.0)]
+        self.last_ns = self.trial_start_ns = self.now_ns()
+        for timing in self.timing:
+            timing.new_trial()
+        self.cameras[SENDER] = node.create_timer(STEP_SECONDS, lambda: self.view(SENDER))
+        receiver = node.create_timer(STEP_SECONDS, lambda: self.view(RECEIVER), autostart=False)
+        self.cameras[RECEIVER] = receiver
+
+        def first_receiver_frame():       # the receiver's cycle, camera_phase behind
+            if self.cameras[RECEIVER] is receiver:
+                receiver.reset()
+                self.view(RECEIVER)
+        node.create_oneshot(node.camera_phase, first_receiver_frame)
+        self.view(SENDER)
+
+    def resend_clock(self) -> None:
+        """Nothing: the realtime /clock never stops."""
+
+    def stop_trial(self) -> None:
+        for k, timer in enumerate(self.cameras):
+            if timer is not None:
+                timer.cancel()
+                self.node.destroy_timer(timer)
+                self.cameras[k] = None
+
+    def view(self, i: int) -> None:
+        node = self.node
+        if node.phase != 'running':
+            return
+        self.advance()
+        if i == SENDER and node.sim.at_step_cap:
+            node.end_trial(truncated=True)
+            return
+        node.publish_view(i, self.stamp())
+        node.sim.frame_taken(i)
+        if i == SENDER:
+            node.counters['steps'] += 1
+
+    def on_command(self, i: int, msg: WheelVelocities) -> None:
+        if msg.watchdog:
+            v = (0.0, 0.0)         # the robot's brain is silent: its wheels stop
+        else:
+            node = self.node
+            v = node.valid_command(i, msg)
+            if v is None:
+                return
+            why = validate_stamp(msg.header.stamp, self.now_ns(), node.future_tolerance)
+            if why is not None:
+                node.reject(why, f'{node.ns[i]} wheel command stamped '
+                                 f'{stamp_ns(msg.header.stamp)} ns, clock {self.now_ns()} ns')
+                return
+            stamp = stamp_ns(msg.header.stamp)
+            if node.phase == 'running' and stamp >= self.trial_start_ns:
+                # a control period of this trial, not a pause between two
+                self.timing[i].command(self.now_ns(), stamp)
+        self.advance()
+        self.latest[i] = v
+
+    def on_ir_frame(self, i: int, msg: IrFrame) -> None:
+        if self.node.phase != 'running':
+            return
+        self.advance()
+        self.node.relay(i, msg, self.node.sim.passes(i))
+
+    def on_ir_status(self, i: int, msg: IrStatus, mated: bool) -> None:
+        if i == RECEIVER and mated and self.node.phase == 'running':
+            self.node.end_trial(truncated=False)
+
+    def diagnostics(self) -> dict:
+        values = {}
+        for i, timing in enumerate(self.timing):
+            values.update({f'{self.node.ns[i].strip("/")}_{k}': v
+                           for k, v in timing.summary().items()})
+        return values
+
+
+class CommandTiming:
+    """Realtime: how long a camera frame takes to become a wheel command, and how regular the
+    commands are (the 200 ms control period of a robot as the world sees it).
+    """
+
+    def __init__(self, keep: int = 20000):
+        self.latency_ns = deque(maxlen=keep)
+        self.period_ns = deque(maxlen=keep)
+        self.last_ns = None
+
+    def new_trial(self) -> None:
+        """The pause between two trials is not a control period."""
+        self.last_ns = None
+
+    def command(self, now_ns: int, stamp_ns: int) -> None:
+        self.latency_ns.append(now_ns - stamp_ns)
+        if self.last_ns is not None:
+            self.period_ns.append(now_ns - self.last_ns)
+        self.last_ns = now_ns
+
+    def summary(self) -> dict:
+        if len(self.period_ns) < 2:
+            return {}
+        lat = np.array(self.latency_ns) / 1e6
+        per = np.array(self.period_ns) / 1e6
+        return {'latency_p50_ms': round(float(np.percentile(lat, 50)), 3),
+                'latency_p99_ms': round(float(np.percentile(lat, 99)), 3),
+                'period_mean_ms': round(float(per.mean()), 3),
+                'period_jitter_p99_ms': round(float(np.percentile(np.abs(per - 200.0), 99)), 3),
+                'commands': len(self.latency_ns)}
