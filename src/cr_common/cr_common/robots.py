@@ -31,6 +31,10 @@ N_OPTIONS = 3
 MAX_WHEEL_SPEED = 0.25
 MAX_WHEEL_SPEED_RANGE = (0.2, 2.0)
 
+#: The distance between the two wheels, m (ours: the paper does not give it), the default of
+#: the configuration's ``world.wheel_base``: the kinematics of ``cr_common.diff_drive``.
+WHEEL_BASE = 0.12
+
 #: The size mapping constant A0 (pixels) of the simulated camera, s = exp(-A / A0): the
 #: calibration of ``cr_sim.camera.calibrate_a0`` (a partner face at 0.9 m gives s = 0.6).
 SIMULATION_A0 = 261.0

@@ -59,7 +59,7 @@ from typing import NamedTuple
 
 from cr_common.jit import jit
 from cr_common.observation import wrap_angle
-from cr_common.robots import MAX_WHEEL_SPEED, STEP_SECONDS
+from cr_common.robots import MAX_WHEEL_SPEED, STEP_SECONDS, WHEEL_BASE
 from cr_common.seeding import PLACEMENT, uniform, WORLD
 from cr_learner.actions import WHEELS_M_S
 import numpy as np
@@ -90,7 +90,7 @@ class WorldConfig:
 
     arena_size: float = 2.5            #: side L of the walled square, m (ours)
     body_radius: float = 0.11          #: disc radius r of a CR body, m (the CR is 22 cm long)
-    wheel_base: float = 0.12           #: b, distance between the wheels, m (ours)
+    wheel_base: float = WHEEL_BASE     #: b, distance between the wheels, m (ours)
     max_wheel_speed: float = MAX_WHEEL_SPEED  #: bound of a wheel's speed, m/s (cr_common.robots)
     max_substep_distance: float = 0.05  #: a sub-step moves no wheel farther than this, m
     placement: str = 'uniform'         #: 'uniform', 'random_moves' or 'none' (module doc)
