@@ -110,20 +110,33 @@ else
 fi
 set -u
 
+# ---- tf2_msgs: the environment's own, or the workspace's copy -------------------------------
+# /tf is tf2_msgs/msg/TFMessage. A full ROS 2 has tf2_msgs and its tools must use their own;
+# the PyPI wheels lack it, so src/tf2_msgs (upstream's TFMessage.msg, the same type hash) is
+# built only when the environment, this workspace's install left out, has none
+# (docs/tf2_msgs.md).
+tf2_msgs_origin=$(python -c \
+  'import tf2_msgs.msg, os; print(os.path.dirname(tf2_msgs.__file__))' 2>/dev/null || true)
+case "$tf2_msgs_origin" in
+  ''|"$PWD"/install/*) skip_args=() ; tf2_msgs_built=workspace ;;
+  *) skip_args=(--packages-skip tf2_msgs) ; tf2_msgs_built="$tf2_msgs_origin" ;;
+esac
+log "tf2_msgs: ${tf2_msgs_built}"
+
 # ---- colcon build, skipped when no build input changed -----------------------------------
 build_inputs() {
   find src -path '*/__pycache__' -prune -o \( -name package.xml -o -name setup.py -o -name setup.cfg \
     -o -name CMakeLists.txt -o -name '*.msg' -o -name '*.srv' -o -path '*/resource/*' \
     -o -path '*/launch/*' -o -path '*/config/*' \) -type f -print | LC_ALL=C sort
 }
-build_want=$( { echo "$want"; cat colcon.meta; build_inputs; build_inputs | xargs cat; } | sha256sum | cut -d' ' -f1)
+build_want=$( { echo "$want"; echo "tf2_msgs $tf2_msgs_built"; cat colcon.meta; build_inputs; build_inputs | xargs cat; } | sha256sum | cut -d' ' -f1)
 build_stamp=install/.cr-build-stamp
 if [ -f "$build_stamp" ] && [ "$(cat "$build_stamp")" = "$build_want" ] && [ -f install/setup.bash ]; then
   log "workspace build up to date"
 else
   log "colcon build"
   mkdir -p log
-  if ! colcon build --symlink-install --base-paths src > log/cr-colcon-build.txt 2>&1; then
+  if ! colcon build --symlink-install --base-paths src ${skip_args[@]+"${skip_args[@]}"} > log/cr-colcon-build.txt 2>&1; then
     cat log/cr-colcon-build.txt >&2
     echo "setup: colcon build failed (full log: log/cr-colcon-build.txt)" >&2
     exit 1

@@ -29,6 +29,9 @@
   <test_depend>std_msgs</test_depend>
   <test_depend>geometry_msgs</test_depend>
   <test_depend>sensor_msgs</test_depend>
+  <test_depend>ament_index_python</test_depend>
+  <test_depend>rosidl_adapter</test_depend>
+  <test_depend>rosidl_generator_type_description</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
