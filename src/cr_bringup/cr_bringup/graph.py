@@ -4,7 +4,8 @@ Both the experiment launcher (``cr_bringup.experiment``) and the launch file
 (``launch/mating.launch.py``) build their processes from :func:`graph_nodes`, so the two can
 never disagree on packages, executables, namespaces, parameters or remappings.
 
-The graph: one ``simulator`` (root namespace) and, per robot, ``vision``, ``learner``,
+The graph: one ``simulator`` (root namespace; ``sim=False`` leaves it out, for robots whose
+drivers speak the contract of docs/hardware.md) and, per robot, ``vision``, ``learner``,
 ``wheels`` and ``ir_link`` in the robot's namespace (/cr1 the sender, /cr2 the receiver);
 optionally the ``recorder`` and the ``foxglove_bridge`` (the live view; the graph never waits
 for it or its clients). Every node reads the shared parameter file
@@ -52,19 +53,20 @@ MODES = ('lockstep', 'realtime')
 ROBOT_NODES = (('vision', 'cr_vision', 'vision'), ('learner', 'cr_learner', 'learner'),
                ('wheels', 'cr_learner', 'wheels'), ('ir_link', 'cr_ir_link', 'ir_link'))
 #: Per robot (relative to its namespace), the topics of a control step and of the IR handshake.
-ROBOT_STEP_TOPICS = ('camera/image_raw', 'pose', 'vision/blobs', 'vision/state',
-                     'learner/decision', 'learner/trial', 'wheels/cmd', 'ir/tx', 'ir/rx',
-                     'ir/status', 'mating_result')
+ROBOT_STEP_TOPICS = ('camera/image_raw', 'camera/camera_info', 'pose', 'odom', 'vision/blobs',
+                     'vision/state', 'learner/decision', 'learner/trial', 'cmd_vel', 'ir/tx',
+                     'ir/rx', 'ir/status', 'mating_result')
 #: Bytes of a run's IR key.
 AUTH_KEY_BYTES = 32
 
 #: Per robot (relative to its namespace): each topic a node of the graph reads, its type, and
 #: the nodes (of the same robot; 'simulator' the root one) that read it.
 ROBOT_READS = (('camera/image_raw', 'sensor_msgs/msg/Image', ('vision',)),
+               ('camera/camera_info', 'sensor_msgs/msg/CameraInfo', ('vision',)),
                ('vision/state', 'cr_interfaces/msg/VisualState', ('learner',)),
                ('learner/decision', 'cr_interfaces/msg/Decision', ('wheels', 'ir_link')),
                ('learner/trial', 'cr_interfaces/msg/TrialBooks', ('simulator',)),
-               ('wheels/cmd', 'cr_interfaces/msg/WheelVelocities', ('simulator',)),
+               ('cmd_vel', 'geometry_msgs/msg/TwistStamped', ('simulator',)),
                ('ir/tx', 'cr_interfaces/msg/IrFrame', ('simulator',)),
                ('ir/rx', 'cr_interfaces/msg/IrFrame', ('ir_link',)),
                ('ir/status', 'cr_interfaces/msg/IrStatus', ('simulator',)),
@@ -155,7 +157,7 @@ def step_topics(mode: str = 'lockstep') -> list[str]:
     """Every topic whose messages make up the steps and trials of a run (``/clock`` only in
     lockstep mode): a recording must hold each of their messages.
     """
-    return (['/clock'] if mode == 'lockstep' else []) + ['/trial_event'] + [
+    return (['/clock'] if mode == 'lockstep' else []) + ['/trial_event', '/tf'] + [
         f'{ns}/{topic}' for ns, _, _ in ROBOTS for topic in ROBOT_STEP_TOPICS]
 
 
@@ -180,7 +182,7 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                 faults: Optional[Mapping[str, FaultSpec]] = None, fault_seed: int = 0,
                 retransmit_after: Optional[float] = None,
                 foxglove_port: Optional[int] = None,
-                enclave: Optional[str] = None) -> list[NodeSpec]:
+                enclave: Optional[str] = None, sim: bool = True) -> list[NodeSpec]:
     """Every process of one run. ``run_dir`` holds checkpoints, the simulator's state (what a
     restarted learner or simulator goes on from) and the bag when recording.
 
@@ -200,10 +202,15 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     run's ROS enclave, given to every node (None: a new one, :func:`new_run_enclave`; '':
     none); the recorder records only what publishers of that enclave send, and says in its bag
     whether any other ever published on a recorded topic. ValueError for a number the nodes
-    would refuse (:func:`check_run`).
+    would refuse (:func:`check_run`). ``sim=False``: every node but the simulator, for real
+    robots (docs/hardware.md): realtime mode only, every node on the wall clock (no /clock),
+    the robots' drivers giving images, camera info, odometry and /tf and taking cmd_vel.
     """
     if mode not in MODES:
         raise ValueError(f'mode must be one of {MODES}, got {mode!r}')
+    if not sim and mode == 'lockstep':
+        raise ValueError('sim=False runs real robots: mode realtime (lockstep steps the '
+                         "simulator's world)")
     check_run(seed=seed, experiment=experiment, trials=trials,
               real_time_factor=real_time_factor)
     config = config if config is not None else defaults()
@@ -235,7 +242,7 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
     recorded = [t for t in step_topics(mode) if not record_topics or t in record_topics]
     if recorder is not None and recorded:
         simulator.update(recorder=recorder.fully_qualified_name, recorded_topics=recorded)
-    nodes = [NodeSpec('simulator', 'cr_sim', 'simulator', '', simulator)]
+    nodes = [NodeSpec('simulator', 'cr_sim', 'simulator', '', simulator)] if sim else []
     if auth_key is None:
         auth_key = new_auth_key()
     for (ns, robot_id, role), learner_config, learner_params in zip(
@@ -253,12 +260,12 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
                     'wheels': dict(parameters['wheels']), 'ir_link': ir}
         for name, package, executable in ROBOT_NODES:
             nodes.append(NodeSpec(f'{ns.strip("/")}/{name}', package, executable, ns,
-                                  {'use_sim_time': True, **per_node[name]}))
+                                  {'use_sim_time': sim, **per_node[name]}))
     if recorder is not None:
         nodes.append(recorder)
     if foxglove_port is not None:
         nodes.append(NodeSpec('foxglove_bridge', 'cr_bringup', 'foxglove_bridge', '',
-                              {'port': int(foxglove_port), 'use_sim_time': True}))
+                              {'port': int(foxglove_port), 'use_sim_time': sim}))
     if retransmit_after is not None:
         nodes = [_with(n, params={'retransmit_after': retransmit_after}) if n.name == 'simulator'
                  else _with(n, params={'books_repeat': retransmit_after})

@@ -50,11 +50,12 @@ SEC = 1_000_000_000
 #: Per robot namespace: the topics its nodes subscribe to, their type and the subscriber.
 ROBOT_TARGETS = (
     ('camera/image_raw', 'sensor_msgs.msg.Image', 'vision'),
+    ('camera/camera_info', 'sensor_msgs.msg.CameraInfo', 'vision'),
     ('vision/state', 'cr_interfaces.msg.VisualState', 'learner'),
     ('mating_result', 'cr_interfaces.msg.MatingResult', 'learner'),
     ('learner/decision', 'cr_interfaces.msg.Decision', 'wheels'),   # and the ir_link
     ('ir/rx', 'cr_interfaces.msg.IrFrame', 'ir_link'),
-    ('wheels/cmd', 'cr_interfaces.msg.WheelVelocities', 'simulator'),
+    ('cmd_vel', 'geometry_msgs.msg.TwistStamped', 'simulator'),
     ('ir/tx', 'cr_interfaces.msg.IrFrame', 'simulator'),
     ('ir/status', 'cr_interfaces.msg.IrStatus', 'simulator'),
     ('learner/trial', 'cr_interfaces.msg.TrialBooks', 'simulator'),
@@ -76,6 +77,7 @@ LOSSY_TOPICS = LATCHED_TOPICS | {'/clock'}
 
 #: The graph's bound of a wheel command (the default configuration's).
 MAX_WHEEL_SPEED = defaults()['world.max_wheel_speed']
+WHEEL_BASE = defaults()['world.wheel_base']
 FRAMES = ('cr1/camera', 'cr2/camera', '', 'map', 'cr1/camera ', 'ÿ' * 3)
 
 
@@ -221,9 +223,15 @@ def _plausible(type_name: str, frame: str) -> dict:
             'beta': st.floats(0.0, 100.0), 'q_values': st.lists(st.floats(-2.0, 2.0),
                                                                 min_size=12, max_size=12),
             'td_error': st.floats(-1.0, 1.0), 'reward': st.sampled_from([0.0, -1.0])},
-        'cr_interfaces.msg.WheelVelocities': {
-            'header': header, 'right': st.floats(-0.25, 0.25), 'left': st.floats(-0.25, 0.25),
-            'watchdog': st.just(False)},
+        'geometry_msgs.msg.TwistStamped': {
+            'header': header, 'twist': st.builds(lambda x, z: ('geometry_msgs.msg.Twist', {
+                'linear': ('geometry_msgs.msg.Vector3', {'x': x}),
+                'angular': ('geometry_msgs.msg.Vector3', {'z': z})}),
+                st.floats(-0.1, 0.1), st.floats(-1.0, 1.0))},
+        'sensor_msgs.msg.CameraInfo': {
+            'header': header, 'width': st.just(160), 'height': st.just(120),
+            'k': st.builds(lambda f: [f, 0.0, 79.5, 0.0, f, 59.5, 0.0, 0.0, 1.0],
+                           st.floats(1.0, 500.0))},
         'cr_interfaces.msg.IrStatus': {
             'header': header, 'input': st.sampled_from([1, 2, 3]), 'rx_kind': kinds,
             'rx_from': st.sampled_from([1, 2]), 'rx_sequence': small, 'matings': small,
@@ -274,7 +282,8 @@ def message_specs():
     per_topic = []
     for topic, type_name, _ in TARGETS:
         ns = topic[1:].partition('/')[0]
-        frame = f'{ns}/camera' if ns in ('cr1', 'cr2') else ''
+        frame = '' if ns not in ('cr1', 'cr2') else (
+            f'{ns}/base_link' if topic.endswith('/cmd_vel') else f'{ns}/camera')
         spec = st.one_of(fields_of(type_name), _mutated(type_name, frame))
         if type_name == 'sensor_msgs.msg.Image':
             spec = st.one_of(spec, _whole_image(frame))
@@ -332,10 +341,13 @@ def must_reject(topic: str, msg) -> Optional[str]:
         return f'{ns}/decision' if bad else None    # the wheels and the IR link
     if rel == 'ir/rx':
         return f'{ns}/ir_link'        # no frame made up here carries a valid check value
-    if rel == 'wheels/cmd':
-        if msg.watchdog:
-            return None               # a stop, whatever its numbers
-        bad = v.validate_wheels(msg, MAX_WHEEL_SPEED) or v.validate_frame(msg.header, camera)
+    if rel == 'camera/camera_info':     # its size against the images': over-counted at most
+        bad = v.validate_frame(msg.header, camera) or v.validate_camera_info(msg, msg.width,
+                                                                             msg.height)
+        return f'{ns}/vision' if bad else None
+    if rel == 'cmd_vel':
+        bad = (v.validate_twist(msg, MAX_WHEEL_SPEED, WHEEL_BASE)
+               or v.validate_frame(msg.header, f'{ns.strip("/")}/base_link'))
         return '/simulator' if bad else None
     if rel == 'ir/status':
         return '/simulator' if v.validate_ir_status(msg) else None

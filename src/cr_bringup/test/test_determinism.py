@@ -51,19 +51,19 @@ def recorded_run(run_dir: Path, trials: int = TRIALS, faults=None) -> GraphRun:
 
 # -- the graph description (no processes) ------------------------------------------------------
 def test_faults_put_a_proxy_between_each_topic_and_its_readers():
-    faults = parse_faults(['drop=0.05', '/cr1/wheels/cmd:drop=0.2'], faultable_topics())
+    faults = parse_faults(['drop=0.05', '/cr1/cmd_vel:drop=0.2'], faultable_topics())
     specs = {s.name: s for s in graph_nodes(trials=3, faults=faults, fault_seed=4,
                                             retransmit_after=0.1)}
     proxy = specs['fault_proxy']
     assert sorted(proxy.params['topics']) == sorted(faultable_topics())
     assert proxy.params['seed'] == 4
-    k = proxy.params['topics'].index('/cr1/wheels/cmd')
+    k = proxy.params['topics'].index('/cr1/cmd_vel')
     assert proxy.params['faults'][k] == 'drop=0.2'
     assert proxy.params['latched'] == ['/cr1/learner/trial', '/cr2/learner/trial']
     sim = specs['simulator']
     assert set(sim.params['faulty_topics']) == set(faultable_topics())
     assert sim.params['retransmit_after'] == 0.1
-    assert sim.remaps['/cr1/wheels/cmd'] == '/cr1/wheels/cmd' + FAULTY_SUFFIX
+    assert sim.remaps['/cr1/cmd_vel'] == '/cr1/cmd_vel' + FAULTY_SUFFIX
     assert '/clock' not in sim.remaps             # the simulator publishes the clock
     assert specs['cr1/wheels'].remaps == {'/cr1/learner/decision': '/cr1/learner/decision'
                                           + FAULTY_SUFFIX, '/clock': '/clock' + FAULTY_SUFFIX}

@@ -39,7 +39,7 @@ GRAPH_TOPICS = step_topics('lockstep') + ['/diagnostics']
 EVERY_STEP = ['/clock', '/trial_event', '/diagnostics'] + [
     f'{ns}/{t}' for ns, _, _ in ROBOTS for t in (
         'camera/image_raw', 'pose', 'vision/blobs', 'vision/state', 'learner/decision',
-        'learner/trial', 'wheels/cmd', 'ir/status')]
+        'learner/trial', 'cmd_vel', 'ir/status')]
 
 
 class Reader(threading.Thread):

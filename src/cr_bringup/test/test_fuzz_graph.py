@@ -17,11 +17,12 @@ from builtin_interfaces.msg import Time
 from cr_bringup.graph import graph_nodes, ROBOTS
 from cr_bringup.graph_run import GraphRun, TimedOut
 from cr_common.node import ns_stamp
-from cr_interfaces.msg import Decision, VisualState, WheelVelocities
+from cr_interfaces.msg import Decision, VisualState
 from cr_learner import checkpoint
 from cr_learner.config import LearnerConfig
 from cr_sim.config import load
 from cr_sim.trial import run_trials
+from geometry_msgs.msg import TwistStamped
 import graph_fuzz as fuzz
 from hypothesis import given, HealthCheck, Phase, settings
 from hypothesis import strategies as st
@@ -117,11 +118,12 @@ def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp
         run.spin_until(injector.matched, 120, 'the subscribers of every input')
         # each single message below reaches its node only once that node has matched the
         # injector's publisher from its side: the handshake makes sure (graph_fuzz doc)
-        injector.handshake(run, ['/cr1/wheels/cmd', '/cr1/vision/state', '/cr1/learner/decision'])
+        injector.handshake(run, ['/cr1/cmd_vel', '/cr1/vision/state', '/cr1/learner/decision'])
         now = injector.now_ns
         frame = 'cr1/camera'
-        pub['/cr1/wheels/cmd'].publish(WheelVelocities(
-            header=Header(stamp=ns_stamp(now), frame_id=frame), right=1e9, left=1e9))
+        absurd = TwistStamped(header=Header(stamp=ns_stamp(now), frame_id='cr1/base_link'))
+        absurd.twist.linear.x = 1e9
+        pub['/cr1/cmd_vel'].publish(absurd)
         pub['/cr1/vision/state'].publish(VisualState(
             header=Header(stamp=ns_stamp(now + 10**6 * fuzz.SEC), frame_id=frame),
             feature=VisualState.FACE, angle=0.5, size=0.5, bearing=0.0, area=100.0))

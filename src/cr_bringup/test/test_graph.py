@@ -30,12 +30,14 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 SEED = 1
 #: Every topic of a robot namespace, with its type.
 ROBOT_TOPICS = (('camera/image_raw', 'sensor_msgs/msg/Image'),
+                ('camera/camera_info', 'sensor_msgs/msg/CameraInfo'),
+                ('odom', 'nav_msgs/msg/Odometry'),
                 ('pose', 'geometry_msgs/msg/PoseStamped'),
                 ('vision/blobs', 'cr_interfaces/msg/Blobs'),
                 ('vision/state', 'cr_interfaces/msg/VisualState'),
                 ('learner/decision', 'cr_interfaces/msg/Decision'),
                 ('learner/trial', 'cr_interfaces/msg/TrialBooks'),
-                ('wheels/cmd', 'cr_interfaces/msg/WheelVelocities'),
+                ('cmd_vel', 'geometry_msgs/msg/TwistStamped'),
                 ('ir/tx', 'cr_interfaces/msg/IrFrame'),
                 ('ir/rx', 'cr_interfaces/msg/IrFrame'),
                 ('ir/status', 'cr_interfaces/msg/IrStatus'),
@@ -108,6 +110,9 @@ def test_graph_has_every_node_and_topic_in_both_namespaces(macros_run):
     assert ('/', 'simulator') in macros_run.nodes
     assert macros_run.topics['/clock'] == ['rosgraph_msgs/msg/Clock']
     assert macros_run.topics['/trial_event'] == ['cr_interfaces/msg/TrialEvent']
+    for topic in ('/tf', '/tf_static'):
+        assert macros_run.topics[topic] == ['tf2_msgs/msg/TFMessage'], topic
+    assert macros_run.topics['/simulator/markers'] == ['visualization_msgs/msg/MarkerArray']
 
 
 def test_run_completes_and_every_node_stops_cleanly(macros_run):

@@ -40,9 +40,12 @@ PER_STEP = {f'{ns}/{topic}': type_name for ns in ('/cr1', '/cr2') for topic, typ
     ('vision/blobs', 'cr_interfaces/msg/Blobs'),
     ('vision/state', 'cr_interfaces/msg/VisualState'),
     ('learner/decision', 'cr_interfaces/msg/Decision'),
-    ('wheels/cmd', 'cr_interfaces/msg/WheelVelocities'))}
+    ('camera/camera_info', 'sensor_msgs/msg/CameraInfo'),
+    ('odom', 'nav_msgs/msg/Odometry'),
+    ('cmd_vel', 'geometry_msgs/msg/TwistStamped'))}
 TYPES = {**PER_STEP, '/clock': 'rosgraph_msgs/msg/Clock',
-         '/trial_event': 'cr_interfaces/msg/TrialEvent',
+         '/trial_event': 'cr_interfaces/msg/TrialEvent', '/tf': 'tf2_msgs/msg/TFMessage',
+         '/tf_static': 'tf2_msgs/msg/TFMessage',
          '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
 
 
@@ -70,7 +73,7 @@ def recorded(tmp_path_factory):
                                 for s in obj.status})
         elif topic == '/clock':
             copies[topic][stamp_ns(obj.clock)].append(data)
-        elif topic in PER_STEP and not getattr(obj, 'watchdog', False):
+        elif topic in PER_STEP:
             copies[topic][stamp_ns(obj.header.stamp)].append(data)
     return {'out': out, 'path': path, 'results': results, 'info': reader.get_metadata(),
             'events': events, 'simulator': diagnostics['/simulator'], 'copies': copies}

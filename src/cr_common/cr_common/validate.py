@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from typing import Optional, Sequence
 
+from cr_common.diff_drive import wheels_from_twist
 from cr_common.robots import N_OPTIONS, N_PRIMITIVES
 
 #: No Q-value, TD error, reward or inverse temperature of a learner comes near this: rewards
@@ -53,6 +54,7 @@ STAMP_REASONS = ('stamp', 'future')
 STATE_REASONS = ('state', 'frame', *STAMP_REASONS)
 DECISION_REASONS = ('action', 'decision', 'frame', *STAMP_REASONS)
 COMMAND_REASONS = ('command', 'frame', *STAMP_REASONS)
+CAMERA_INFO_REASONS = ('camera_info',)
 IMAGE_REASONS = ('frame', 'encoding', 'shape', 'size', *STAMP_REASONS)
 EVENT_REASONS = ('event', *STAMP_REASONS)
 RESULT_REASONS = STAMP_REASONS
@@ -147,6 +149,33 @@ def validate_wheels(msg, max_speed: float) -> Optional[str]:
     """'command' unless both wheel speeds are finite and within ``max_speed`` (m/s)."""
     if not all(_finite(v, max_speed) for v in (msg.right, msg.left)):
         return 'command'
+    return None
+
+
+def validate_twist(msg, max_speed: float, wheel_base: float) -> Optional[str]:
+    """'command' unless a TwistStamped's body twist is one a differential drive can follow:
+    every component finite, all but ``linear.x`` and ``angular.z`` zero, and both wheel
+    speeds it needs (:func:`cr_common.diff_drive.wheels_from_twist`) within ``max_speed``.
+    """
+    lin, ang = msg.twist.linear, msg.twist.angular
+    values = (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+    if not all(_finite(v) for v in values) or any(v != 0.0 for v in (lin.y, lin.z, ang.x,
+                                                                     ang.y)):
+        return 'command'
+    if not all(_finite(w, max_speed) for w in wheels_from_twist(lin.x, ang.z, wheel_base)):
+        return 'command'
+    return None
+
+
+def validate_camera_info(msg, width: int, height: int) -> Optional[str]:
+    """'camera_info' unless a CameraInfo describes an image of ``width`` x ``height`` (the
+    image it goes with) with finite intrinsics, fx and fy > 0.
+    """
+    k = list(msg.k)
+    if msg.width != width or msg.height != height or len(k) != 9 or min(width, height) < 1:
+        return 'camera_info'
+    if not all(_finite(v) for v in k) or not (k[0] > 0.0 and k[4] > 0.0):
+        return 'camera_info'
     return None
 
 

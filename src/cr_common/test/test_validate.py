@@ -119,6 +119,38 @@ def image(h=120, w=160, step=None, encoding='rgb8', data=None):
               data=bytes(h * step) if data is None else data)
 
 
+def twist(x=0.0, y=0.0, z=0.0, roll=0.0, pitch=0.0, yaw=0.0):
+    return NS(twist=NS(linear=NS(x=x, y=y, z=z), angular=NS(x=roll, y=pitch, z=yaw)))
+
+
+@pytest.mark.parametrize('kw', [{'x': math.nan}, {'yaw': math.inf}, {'x': 0.3}, {'yaw': 10.0},
+                                {'x': 0.2, 'yaw': 1.0}, {'y': 0.1}, {'z': 0.1}, {'roll': 0.1},
+                                {'pitch': -0.1}, {'x': 1e300}])
+def test_velocity_commands_a_differential_drive_cannot_follow_are_refused(kw):
+    assert v.validate_twist(twist(**kw), 0.25, 0.12) == 'command'
+
+
+def test_velocity_commands_within_the_wheels_bound_pass():
+    for kw in ({}, {'x': 0.25}, {'x': -0.15}, {'yaw': 0.25 / 0.06}, {'x': 0.15, 'yaw': 0.8}):
+        assert v.validate_twist(twist(**kw), 0.25, 0.12) is None, kw
+
+
+def camera_info(width=160, height=120, k=(50.9, 0.0, 79.5, 0.0, 114.6, 59.5, 0.0, 0.0, 1.0)):
+    return NS(width=width, height=height, k=list(k))
+
+
+@pytest.mark.parametrize('msg', [camera_info(width=320), camera_info(height=0, k=[0.0] * 9),
+                                 camera_info(k=[math.nan] * 9), camera_info(k=[0.0] * 9),
+                                 camera_info(k=[-1.0, 0, 0, 0, 1.0, 0, 0, 0, 1]),
+                                 camera_info(k=[1.0] * 4)])
+def test_camera_info_that_does_not_describe_the_images_is_refused(msg):
+    assert v.validate_camera_info(msg, 160, 120) == 'camera_info'
+
+
+def test_camera_info_of_the_images_passes():
+    assert v.validate_camera_info(camera_info(), 160, 120) is None
+
+
 @pytest.mark.parametrize('msg, why', [
     (image(encoding='bgr8'), 'encoding'), (image(encoding=''), 'encoding'),
     (image(h=0), 'shape'), (image(w=0), 'shape'), (image(step=100), 'shape'),

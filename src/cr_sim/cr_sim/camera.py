@@ -163,11 +163,16 @@ class CameraConfig:
             r[name] = getattr(self, name)
         r['a0'] = a0 if a0 is not None else (self.a0 if self.a0 is not None
                                              else calibrated_a0(self))
-        r['ku'] = self.width / self.horizontal_fov
-        r['kv'] = self.height / self.vertical_fov
-        r['cu'] = 0.5 * self.width - 0.5
-        r['cv'] = 0.5 * self.height - 0.5
+        r['ku'], r['kv'], r['cu'], r['cv'] = self.intrinsics()
         return r
+
+    def intrinsics(self) -> tuple[float, float, float, float]:
+        """(ku, kv, cu, cv) of the panoramic model: pixels per radian of bearing and of
+        elevation, and the pixel (column, row) of bearing 0 on the horizon -- a CameraInfo's
+        fx, fy, cx, cy (the simulator's ``camera/camera_info``).
+        """
+        return (self.width / self.horizontal_fov, self.height / self.vertical_fov,
+                0.5 * self.width - 0.5, 0.5 * self.height - 0.5)
 
 
 DEFAULT_CAMERA = CameraConfig()

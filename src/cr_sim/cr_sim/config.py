@@ -24,7 +24,7 @@ import math
 import sys
 from typing import Any, Mapping, Optional, Sequence
 
-from cr_common.robots import MAX_WHEEL_SPEED, MAX_WHEEL_SPEED_RANGE, STEP_SECONDS
+from cr_common.robots import MAX_WHEEL_SPEED, MAX_WHEEL_SPEED_RANGE, STEP_SECONDS, WHEEL_BASE
 from cr_learner.config import CHOICES, LearnerConfig, RANGES
 import yaml
 
@@ -99,7 +99,7 @@ ENTRIES: tuple[Entry, ...] = (
     # -- the world ----------------------------------------------------------------------------
     Entry('world.arena_size', 2.5, None, 1.0, 10.0, unit='m',
           reason='a walled square far larger than the 0.9 m IR range, small enough to meet'),
-    Entry('world.wheel_base', 0.12, None, 0.05, 0.5, unit='m',
+    Entry('world.wheel_base', WHEEL_BASE, None, 0.05, 0.5, unit='m',
           reason='a 5-step rotate (~72 deg) brings a target from the edge of view to the centre'),
     Entry('world.body_radius', 0.11, 'the CR is about 22 cm long (Fig. 1)', 0.05, 0.3, unit='m',
           reason='bodies are discs that collide with the walls and each other'),
@@ -359,7 +359,11 @@ class Config(Mapping):
             else:
                 p['compute_delay'] = delay
         vision = {'a0': float(task.camera.a0), 'fov': v['camera.field_of_view']}
-        wheels = {'max_wheel_speed': v['world.max_wheel_speed']}
+        wheels = {'max_wheel_speed': v['world.max_wheel_speed'],
+                  'wheel_base': v['world.wheel_base']}
+        if mode == 'lockstep':
+            # the simulator holds each step until its command: no watchdog (wheels_node doc)
+            wheels['watchdog_timeout'] = 0.0
         return {'simulator': sim, 'learner': learners, 'vision': vision, 'wheels': wheels}
 
 

@@ -26,7 +26,8 @@ from typing import TYPE_CHECKING
 
 from cr_common.node import ns_stamp, stamp_ns, STEP_QUEUE
 from cr_common.robots import RECEIVER, SENDER, STEP_NS, STEP_SECONDS
-from cr_interfaces.msg import IrFrame, IrStatus, WheelVelocities
+from cr_interfaces.msg import IrFrame, IrStatus
+from geometry_msgs.msg import TwistStamped
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 if TYPE_CHECKING:
@@ -144,9 +145,7 @@ class Lockstep:
         self.node.counters['stale'] += 1
         return False
 
-    def on_command(self, i: int, msg: WheelVelocities) -> None:
-        if msg.watchdog:
-            return         # lockstep waits for the step's own command
+    def on_command(self, i: int, msg: TwistStamped) -> None:
         v = self.node.valid_command(i, msg)
         if v is None or not self.of_this_step(msg):
             return
@@ -202,7 +201,7 @@ class Lockstep:
         if self.mated:
             node.end_trial(truncated=False)
             return
-        node.sim.drive(self.commands, STEP_SECONDS)
+        node.drive(self.commands, STEP_SECONDS)
         if node.sim.at_step_cap:
             node.end_trial(truncated=True)
         else:

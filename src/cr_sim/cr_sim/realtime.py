@@ -16,8 +16,9 @@ from typing import TYPE_CHECKING
 from cr_common.node import float_param, ns_stamp, stamp_ns, STEP_QUEUE
 from cr_common.robots import RECEIVER, SENDER, STEP_SECONDS
 from cr_common.validate import validate_stamp
-from cr_interfaces.msg import IrFrame, IrStatus, WheelVelocities
+from cr_interfaces.msg import IrFrame, IrStatus
 from cr_sim.simulator import REAL_TIME_FACTORS
+from geometry_msgs.msg import TwistStamped
 import numpy as np
 from rosgraph_msgs.msg import Clock as ClockMsg
 
@@ -80,7 +81,7 @@ class Realtime:
         if self.last_ns is not None and now > self.last_ns and self.node.phase == 'running':
             dt = (now - self.last_ns) / 1e9
             if dt <= MAX_ADVANCE:
-                self.node.sim.drive(self.latest, dt)
+                self.node.drive(self.latest, dt)
             else:                  # not a time the world can have moved through
                 self.node.counters['clock_jumps'] += 1
         self.last_ns = now
@@ -125,23 +126,23 @@ class Realtime:
         if i == SENDER:
             node.counters['steps'] += 1
 
-    def on_command(self, i: int, msg: WheelVelocities) -> None:
-        if msg.watchdog:
-            v = (0.0, 0.0)         # the robot's brain is silent: its wheels stop
-        else:
-            node = self.node
-            v = node.valid_command(i, msg)
-            if v is None:
-                return
-            why = validate_stamp(msg.header.stamp, self.now_ns(), node.future_tolerance)
-            if why is not None:
-                node.reject(why, f'{node.ns[i]} wheel command stamped '
-                                 f'{stamp_ns(msg.header.stamp)} ns, clock {self.now_ns()} ns')
-                return
-            stamp = stamp_ns(msg.header.stamp)
-            if node.phase == 'running' and stamp >= self.trial_start_ns:
-                # a control period of this trial, not a pause between two
-                self.timing[i].command(self.now_ns(), stamp)
+    def on_command(self, i: int, msg: TwistStamped) -> None:
+        """The robot's wheels from now on; a watchdog stop (a zero twist, when its brain is
+        silent) is a command as any other.
+        """
+        node = self.node
+        v = node.valid_command(i, msg)
+        if v is None:
+            return
+        why = validate_stamp(msg.header.stamp, self.now_ns(), node.future_tolerance)
+        if why is not None:
+            node.reject(why, f'{node.ns[i]} velocity command stamped '
+                             f'{stamp_ns(msg.header.stamp)} ns, clock {self.now_ns()} ns')
+            return
+        stamp = stamp_ns(msg.header.stamp)
+        if node.phase == 'running' and stamp >= self.trial_start_ns:
+            # a control period of this trial, not a pause between two
+            self.timing[i].command(self.now_ns(), stamp)
         self.advance()
         self.latest[i] = v
 

@@ -1,9 +1,13 @@
 """simulator: the world of the mating task as a node, standing in for the two robots' hardware.
 
 A thin shell on :class:`cr_sim.simulator.Simulator` (world, cameras, IR channel, trial clock).
-For each robot namespace (``robots``, sender first) it publishes ``<ns>/camera/image_raw``
-(sensor_msgs/Image rgb8, frame ``<ns>/camera``) and ``<ns>/pose`` (geometry_msgs/PoseStamped,
-frame ``map``, ground truth); takes ``<ns>/wheels/cmd`` (cr_interfaces/WheelVelocities); and
+For each robot namespace (``robots``, sender first) it publishes what the robot's driver would
+(docs/hardware.md; :mod:`cr_sim.views`): ``<ns>/camera/image_raw`` (sensor_msgs/Image rgb8,
+frame ``<ns>/camera``) with ``<ns>/camera/camera_info``, ``<ns>/odom`` (nav_msgs/Odometry),
+``/tf`` and ``/tf_static``, and ``<ns>/pose`` (geometry_msgs/PoseStamped, frame ``map``,
+ground truth); ``~/markers`` (visualization_msgs/MarkerArray) every ``markers_period`` s of
+wall time; takes ``<ns>/cmd_vel`` (geometry_msgs/TwistStamped, frame ``<ns>/base_link``,
+turned into wheel speeds by :func:`cr_common.diff_drive.wheels_from_twist`); and
 is the IR channel between ``<ns>/ir/tx`` and the partner's ``ir/rx``: a frame passes or is
 dropped by the IR geometry and the channel's draw of the step, nothing else -- the handshake
 is the IR links' business. The simulator plays the experimenter too: it announces the trials
@@ -17,9 +21,10 @@ publisher of the graph must also have matched them, or its first messages miss t
 ``~/reset_trial`` (cr_interfaces/ResetTrial) aborts the running trial.
 
 Every input is checked (:mod:`cr_common.validate`) before it is used, and a refused one is
-counted on ``/diagnostics`` as ``rejected_<why>``: a wheel command that is not finite or
-beyond ``world.max_wheel_speed`` (``command``) or that carries another robot's camera frame
-(``frame``); an IR status with an unknown input or impossible frames (``status``); a status
+counted on ``/diagnostics`` as ``rejected_<why>``: a velocity command that is not finite, has
+a component a differential drive cannot follow, or needs a wheel beyond
+``world.max_wheel_speed`` (``command``), or that carries another frame than the robot's
+base's (``frame``); an IR status with an unknown input or impossible frames (``status``); a status
 whose count of matings jumps or rises without a frame the channel relayed to that link
 credits no mating and is counted (``matings``: only a handshake the channel carried ends a
 trial in a mating), but still counts for its step's barrier; books that are
@@ -62,27 +67,27 @@ import sys
 import time
 from typing import Optional
 
+from cr_common.diff_drive import wheels_from_twist
 from cr_common.faults import FAULTY_SUFFIX
 from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED, param,
                             ParameterError, run, stamp_ns, STEP_QUEUE)
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS
 from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE, STATUS_REASONS,
                                 validate_books, validate_frame, validate_ir_status,
-                                validate_matings, validate_wheels)
-from cr_interfaces.msg import IrFrame, IrStatus, TrialBooks, TrialEvent, WheelVelocities
+                                validate_matings, validate_twist)
+from cr_interfaces.msg import IrFrame, IrStatus, TrialBooks, TrialEvent
 from cr_interfaces.srv import ResetTrial
 from cr_sim.lockstep import Lockstep
 from cr_sim.realtime import Realtime
 from cr_sim.simulator import (MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, read_state, Simulator,
                               write_state)
 from cr_sim.startup import StartUp, world_configuration
-from cr_sim.views import pose_msg
-from geometry_msgs.msg import PoseStamped
+from cr_sim.views import robot_frames, WorldViews
+from geometry_msgs.msg import TwistStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 from std_srvs.srv import SetBool
 
@@ -139,19 +144,20 @@ class SimulatorNode(StartUp, GraphNode):
         task = config.task('rendered')
         self.sim = Simulator(task, seed, experiment, trials)
         self.max_speed = task.world.max_wheel_speed
+        self.wheel_base = task.world.wheel_base
+        markers_period = float_param(self, 'markers_period', 0.5, 0.0, 60.0,
+                                     's of wall time between two ~/markers (0 = none)')
 
         self.ns = [r.rstrip('/') for r in robots]
-        self.frame_ids = [f'{n.strip("/")}/camera' for n in self.ns]
+        self.base_frames = [robot_frames(n)['base_link'] for n in self.ns]
         self.counters = {'steps': 0, 'trials': 0, 'retransmits': 0, 'steps_retransmitted': 0,
                          'ir_relayed': 0, 'ir_relayed_again': 0, 'ir_dropped': 0, 'stale': 0,
                          'clock_jumps': 0, 'rejected_claims': 0, 'replaced': 0}
         self.counters.update({f'rejected_{why}': 0 for why in
                               (*COMMAND_REASONS, *STATUS_REASONS, *BOOKS_REASONS)})
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self.image_pubs = [self.create_publisher(Image, f'{n}/camera/image_raw', STEP_QUEUE)
-                           for n in self.ns]
-        self.pose_pubs = [self.create_publisher(PoseStamped, f'{n}/pose', STEP_QUEUE)
-                          for n in self.ns]
+        self.views = WorldViews(self, self.ns, task, markers_period)
+        self.image_pubs = [r.image_pub for r in self.views.robots]
         self.rx_pubs = [self.create_publisher(IrFrame, f'{n}/ir/rx', STEP_QUEUE) for n in self.ns]
         self.event_pub = self.create_publisher(TrialEvent, '/trial_event', EVENT_HISTORY)
         self.books = [None, None]          # each learner's latest TrialBooks
@@ -161,7 +167,7 @@ class SimulatorNode(StartUp, GraphNode):
         self.link_seen = [0, 0]            # ... and the highest count it reported
         self.recent_relayed = [deque(maxlen=RECENT_RELAYED) for _ in ROBOTS]
         for i, n in enumerate(self.ns):
-            self.create_subscription(WheelVelocities, f'{n}/wheels/cmd',
+            self.create_subscription(TwistStamped, f'{n}/cmd_vel',
                                      lambda m, i=i: self.on_command(i, m), STEP_QUEUE)
             self.create_subscription(IrFrame, f'{n}/ir/tx',
                                      lambda m, i=i: self.on_ir_frame(i, m), STEP_QUEUE)
@@ -413,29 +419,33 @@ class SimulatorNode(StartUp, GraphNode):
         return response
 
     # -- the world's outputs and inputs ------------------------------------------------------
-    def publish_view(self, i: int, stamp) -> None:
-        """Robot i's camera image at the current poses (its next frame) and its pose."""
-        image = self.sim.image(i)
-        h, w = image.shape[:2]
-        msg = Image(height=h, width=w, encoding='rgb8', is_bigendian=0, step=3 * w)
-        msg.header.stamp = stamp
-        msg.header.frame_id = self.frame_ids[i]
-        msg.data = image.tobytes()
-        self.image_pubs[i].publish(msg)
-        self.pose_pubs[i].publish(pose_msg(self.sim.world.pose(i), stamp))
-        return msg
-
-    def valid_command(self, i: int, msg: WheelVelocities):
-        """(right, left) of robot i's wheel command, or None (counted) when it is not
-        physical or carries another robot's frame.
+    def publish_view(self, i: int, stamp):
+        """Robot i's camera image at the current poses (its next frame), with its camera
+        info, odometry, transforms and pose (cr_sim.views); the image message.
         """
-        why = validate_wheels(msg, self.max_speed) or validate_frame(msg.header,
-                                                                     self.frame_ids[i])
+        return self.views.publish(i, self.sim.image(i), self.sim.world.pose(i), stamp)
+
+    def drive(self, commands, dt: float) -> None:
+        """The world ``dt`` s on with the (right, left) wheel speeds of each robot, and each
+        robot's odometry with them.
+        """
+        self.sim.drive(commands, dt)
+        for views, (right, left) in zip(self.views.robots, commands):
+            views.drive(right, left, dt)
+
+    def valid_command(self, i: int, msg: TwistStamped):
+        """(right, left) wheel speeds of robot i's velocity command, or None (counted) when
+        it is not one its base can follow or carries another frame than its base's.
+        """
+        why = (validate_twist(msg, self.max_speed, self.wheel_base)
+               or validate_frame(msg.header, self.base_frames[i]))
+        lin, ang = msg.twist.linear, msg.twist.angular
         if why is not None:
-            self.reject(why, f'{self.ns[i]} wheel command ({msg.right}, {msg.left}) of frame '
-                             f'{msg.header.frame_id!r} (limit {self.max_speed} m/s)')
+            self.reject(why, f'{self.ns[i]} cmd_vel linear ({lin.x}, {lin.y}, {lin.z}) angular '
+                             f'({ang.x}, {ang.y}, {ang.z}) of frame {msg.header.frame_id!r} '
+                             f'(wheels within {self.max_speed} m/s)')
             return None
-        return (msg.right, msg.left)
+        return wheels_from_twist(lin.x, ang.z, self.wheel_base)
 
     def relay(self, i: int, msg: IrFrame, passed: bool) -> None:
         if passed:
@@ -493,7 +503,7 @@ class SimulatorNode(StartUp, GraphNode):
     def stop_trial(self) -> None:
         self.timekeeper.stop_trial()
 
-    def on_command(self, i: int, msg: WheelVelocities) -> None:
+    def on_command(self, i: int, msg: TwistStamped) -> None:
         self.timekeeper.on_command(i, msg)
 
     def on_ir_frame(self, i: int, msg: IrFrame) -> None:

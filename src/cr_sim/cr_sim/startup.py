@@ -50,7 +50,7 @@ class StartUp:
         for n in self.ns:
             # vision, wheels, ir_link and learner of each robot: every link of a control step
             if (subscribers(f'{n}/camera/image_raw') < 1 + self.recorded(f'{n}/camera/image_raw')
-                    or self.count_publishers(f'{n}/wheels/cmd') < 1
+                    or self.count_publishers(f'{n}/cmd_vel') < 1
                     or self.count_publishers(f'{n}/learner/decision') < 1
                     or subscribers(f'{n}/learner/decision')
                     < 2 + self.recorded(f'{n}/learner/decision')    # wheels, ir_link

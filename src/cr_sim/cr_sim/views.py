@@ -1,7 +1,54 @@
-"""The views of the world the simulator publishes: the messages made from its state."""
+"""The views of the world the simulator publishes: what a real robot's driver would report.
+
+Per robot, in its namespace, the standard interfaces of a differential-drive base with a
+camera (docs/hardware.md: the driver contract), made from the simulator's state:
+
+* ``camera/image_raw`` (sensor_msgs/Image rgb8) and ``camera/camera_info``
+  (sensor_msgs/CameraInfo) with the same stamp and frame ``<ns>/camera`` (the camera's optical
+  frame: z forward, x right, y down). The camera is panoramic (cr_sim.camera: column linear
+  in bearing, row linear in elevation), which no distortion model of ROS names: the info
+  says ``distortion_model: equirectangular`` and its K holds pixels per radian
+  (:meth:`cr_sim.camera.CameraConfig.intrinsics`);
+* ``odom`` (nav_msgs/Odometry, frame ``<ns>/odom``, child ``<ns>/base_link``): the pose
+  integrated from the wheel speeds the robot drove with (:class:`cr_common.diff_drive
+  .Odometry`; a collision is drift, as for wheel encoders) and the body twist;
+* ``pose`` (geometry_msgs/PoseStamped, frame ``map``): the ground truth.
+
+And for all robots: ``/tf`` (tf2_msgs/TFMessage) with ``map -> <ns>/odom`` (the
+simulator's perfect localisation: truth composed with the inverse of the odometry) and
+``<ns>/odom -> <ns>/base_link``, once per camera frame; ``/tf_static`` (transient local,
+once) with ``<ns>/base_link -> <ns>/camera_link -> <ns>/camera`` and ``<ns>/base_link ->
+<ns>/ir_port``; ``~/markers`` (visualization_msgs/MarkerArray in ``map``: the arena, the
+robots with their heading, the IR cones) every ``markers_period`` s of wall time, so the
+lockstep graph's steps carry no more than they need. REP-103 axes, REP-105 frames, SI units.
+"""
 import math
 
-from geometry_msgs.msg import PoseStamped
+from cr_common.diff_drive import compose, invert, Odometry, Pose2D, yaw_quaternion
+from cr_common.node import LATCHED, STEP_QUEUE
+from geometry_msgs.msg import Point, PoseStamped, TransformStamped
+from nav_msgs.msg import Odometry as OdometryMsg
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import ColorRGBA, Header
+from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import Marker, MarkerArray
+
+#: The rotation from a body frame (x forward, y left, z up) to an optical frame (z forward,
+#: x right, y down), as a quaternion (x, y, z, w).
+OPTICAL_ROTATION = (-0.5, 0.5, -0.5, 0.5)
+#: The camera image's distortion model (module doc).
+DISTORTION_MODEL = 'equirectangular'
+#: Segments of an IR cone's arc in the markers.
+CONE_SEGMENTS = 8
+
+
+def robot_frames(ns: str) -> dict:
+    """The frames of the robot in namespace ``ns``: odom, base_link, camera_link, camera (the
+    image's optical frame), ir_port.
+    """
+    prefix = ns.strip('/')
+    names = ('odom', 'base_link', 'camera_link', 'camera', 'ir_port')
+    return {k: f'{prefix}/{k}' for k in names}
 
 
 def pose_msg(pose, stamp) -> PoseStamped:
@@ -12,3 +59,148 @@ def pose_msg(pose, stamp) -> PoseStamped:
     msg.pose.position.x, msg.pose.position.y = x, y
     msg.pose.orientation.z, msg.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
     return msg
+
+
+def transform(parent: str, child: str, stamp, xyz=(0.0, 0.0, 0.0),
+              rotation=(0.0, 0.0, 0.0, 1.0)) -> TransformStamped:
+    """``child``'s pose in ``parent``: translation ``xyz`` (m), rotation (x, y, z, w)."""
+    t = TransformStamped(header=Header(stamp=stamp, frame_id=parent), child_frame_id=child)
+    t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = (
+        float(v) for v in xyz)
+    r = t.transform.rotation
+    r.x, r.y, r.z, r.w = (float(v) for v in rotation)
+    return t
+
+
+def planar(parent: str, child: str, stamp, pose: Pose2D) -> TransformStamped:
+    return transform(parent, child, stamp, (pose.x, pose.y, 0.0), yaw_quaternion(pose.yaw))
+
+
+def camera_info_msg(camera, frame: str) -> CameraInfo:
+    """The CameraInfo of the camera model ``camera`` (cr_sim.camera.CameraConfig), unstamped."""
+    ku, kv, cu, cv = camera.intrinsics()
+    return CameraInfo(header=Header(frame_id=frame), width=camera.width, height=camera.height,
+                      distortion_model=DISTORTION_MODEL, d=[],
+                      k=[ku, 0.0, cu, 0.0, kv, cv, 0.0, 0.0, 1.0],
+                      r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                      p=[ku, 0.0, cu, 0.0, 0.0, kv, cv, 0.0, 0.0, 0.0, 1.0, 0.0])
+
+
+class RobotViews:
+    """One robot's camera, odometry and ground truth, published as its driver would."""
+
+    def __init__(self, node, ns: str, task):
+        self.frames = robot_frames(ns)
+        self.image_pub = node.create_publisher(Image, f'{ns}/camera/image_raw', STEP_QUEUE)
+        self.info_pub = node.create_publisher(CameraInfo, f'{ns}/camera/camera_info',
+                                              STEP_QUEUE)
+        self.pose_pub = node.create_publisher(PoseStamped, f'{ns}/pose', STEP_QUEUE)
+        self.odom_pub = node.create_publisher(OdometryMsg, f'{ns}/odom', STEP_QUEUE)
+        self.info = camera_info_msg(task.camera, self.frames['camera'])
+        self.odometry = Odometry(task.world.wheel_base)
+        self.odom_msg = OdometryMsg(header=Header(frame_id=self.frames['odom']),
+                                    child_frame_id=self.frames['base_link'])
+
+    def drive(self, right: float, left: float, dt: float) -> None:
+        self.odometry.drive(right, left, dt)
+
+    def publish(self, image, pose, stamp) -> tuple[Image, list]:
+        """The robot's image (rgb8) and its camera info, odometry and ground-truth pose, all
+        stamped ``stamp``; returns the image message and the robot's /tf transforms.
+        """
+        h, w = image.shape[:2]
+        msg = Image(header=Header(stamp=stamp, frame_id=self.frames['camera']), height=h,
+                    width=w, encoding='rgb8', is_bigendian=0, step=3 * w, data=image.tobytes())
+        self.image_pub.publish(msg)
+        self.info.header.stamp = stamp
+        self.info_pub.publish(self.info)
+        truth = Pose2D(*(float(v) for v in pose))
+        self.pose_pub.publish(pose_msg(truth, stamp))
+        odom = self.odometry.pose
+        o = self.odom_msg
+        o.header.stamp = stamp
+        o.pose.pose.position.x, o.pose.pose.position.y = odom.x, odom.y
+        q = o.pose.pose.orientation
+        q.x, q.y, q.z, q.w = yaw_quaternion(odom.yaw)
+        o.twist.twist.linear.x, o.twist.twist.angular.z = self.odometry.twist
+        self.odom_pub.publish(o)
+        f = self.frames
+        return msg, [planar('map', f['odom'], stamp, compose(truth, invert(odom))),
+                     planar(f['odom'], f['base_link'], stamp, odom)]
+
+
+class WorldViews:
+    """The robots' views, /tf, /tf_static and the markers of the world."""
+
+    def __init__(self, node, namespaces, task, markers_period: float):
+        self.node = node
+        self.task = task
+        self.robots = [RobotViews(node, ns, task) for ns in namespaces]
+        self.tf_pub = node.create_publisher(TFMessage, '/tf', STEP_QUEUE)
+        static = node.create_publisher(TFMessage, '/tf_static', LATCHED)
+        cam, ir = task.camera, task.ir
+        now = node.get_clock().now().to_msg()
+        transforms = []
+        for r in self.robots:
+            f = r.frames
+            transforms += [
+                transform(f['base_link'], f['camera_link'], now, (0.0, 0.0, cam.camera_height)),
+                transform(f['camera_link'], f['camera'], now, rotation=OPTICAL_ROTATION),
+                transform(f['base_link'], f['ir_port'], now,
+                          (ir.forward_offset, -ir.right_offset, 0.5 * cam.body_height))]
+        static.publish(TFMessage(transforms=transforms))
+        self.marker_pub = None
+        if markers_period > 0.0:
+            self.marker_pub = node.create_publisher(MarkerArray, '~/markers', LATCHED)
+            node.create_timer(markers_period, self.publish_markers, clock=node.wall)
+
+    def publish(self, i: int, image, pose, stamp) -> Image:
+        msg, transforms = self.robots[i].publish(image, pose, stamp)
+        self.tf_pub.publish(TFMessage(transforms=transforms))
+        return msg
+
+    def publish_markers(self) -> None:
+        self.marker_pub.publish(world_markers(self.task, self.node.sim.world.poses,
+                                              self.node.timekeeper.stamp()))
+
+
+def world_markers(task, poses, stamp) -> MarkerArray:
+    """The arena's walls, each robot's body and heading, and its IR port's emission cone."""
+    world, cam, ir = task.world, task.camera, task.ir
+    header = Header(stamp=stamp, frame_id='map')
+    grey, body = ColorRGBA(r=0.6, g=0.6, b=0.6, a=1.0), ColorRGBA(r=0.8, g=0.8, b=0.8, a=1.0)
+    red, cone = ColorRGBA(r=0.9, g=0.1, b=0.1, a=1.0), ColorRGBA(r=0.9, g=0.6, b=0.1, a=0.35)
+    size = world.arena_size
+    walls = Marker(header=header, ns='arena', id=0, type=Marker.LINE_STRIP, color=grey,
+                   points=[Point(x=x, y=y) for x, y in ((0, 0), (size, 0), (size, size),
+                                                        (0, size), (0, 0))])
+    walls.scale.x = 0.02
+    walls.pose.orientation.w = 1.0
+    out = [walls]
+    for i, pose in enumerate(poses):
+        x, y, yaw = (float(v) for v in pose)
+        _, _, qz, qw = yaw_quaternion(yaw)
+        m = Marker(header=header, ns='robots', id=i, type=Marker.CYLINDER, color=body)
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = x, y, 0.5 * cam.body_height
+        m.pose.orientation.z, m.pose.orientation.w = qz, qw
+        m.scale.x = m.scale.y = 2.0 * world.body_radius
+        m.scale.z = cam.body_height
+        heading = Marker(header=header, ns='headings', id=i, type=Marker.ARROW, color=red)
+        heading.pose.position.x, heading.pose.position.y = x, y
+        heading.pose.position.z = cam.body_height
+        heading.pose.orientation.z, heading.pose.orientation.w = qz, qw
+        heading.scale.x, heading.scale.y, heading.scale.z = world.body_radius * 1.5, 0.02, 0.02
+        port = compose(Pose2D(x, y, yaw), Pose2D(ir.forward_offset, -ir.right_offset, 0.0))
+        fan = Marker(header=header, ns='ir_cones', id=i, type=Marker.TRIANGLE_LIST, color=cone)
+        fan.pose.orientation.w = 1.0
+        fan.scale.x = fan.scale.y = fan.scale.z = 1.0
+        apex = Point(x=port.x, y=port.y, z=0.01)
+        half = ir.emit_half_angle
+        rim = [Point(x=port.x + ir.max_range * math.cos(port.yaw + a),
+                     y=port.y + ir.max_range * math.sin(port.yaw + a), z=0.01)
+               for a in (-half + 2.0 * half * k / CONE_SEGMENTS
+                         for k in range(CONE_SEGMENTS + 1))]
+        for a, b in zip(rim, rim[1:]):
+            fan.points += [apex, a, b]
+        out += [m, heading, fan]
+    return MarkerArray(markers=out)

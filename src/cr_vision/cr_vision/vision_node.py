@@ -12,19 +12,27 @@ rgb8 (``encoding``), a size, row step and data that disagree (``shape``), more t
 ``max_pixels`` pixels (``size``), a stamp malformed (``stamp``) or more than
 ``future_tolerance`` ahead of the node's clock (``future``).
 
+It also takes ``camera/camera_info`` (sensor_msgs/CameraInfo, docs/hardware.md) and checks it
+against the images (:func:`cr_common.validate.validate_camera_info`): a CameraInfo of another
+frame, of another size than the latest image, or with intrinsics not finite or fx, fy <= 0
+is refused and counted as ``rejected_camera_info``; the latest accepted one is kept
+(``camera_info_ok`` on /diagnostics). The bearings come from the columns and ``fov`` (the
+panoramic model, whose K the simulator publishes), not from the info.
+
     ros2 run cr_vision vision --ros-args -r __ns:=/cr1 -p a0:=261.0
 """
 import math
 import sys
 
 from cr_common.node import float_param, GraphNode, int_param, run, STEP_QUEUE
-from cr_common.validate import IMAGE_REASONS, validate_frame, validate_image, validate_stamp
+from cr_common.validate import (CAMERA_INFO_REASONS, IMAGE_REASONS, validate_camera_info,
+                                validate_frame, validate_image, validate_stamp)
 from cr_interfaces.msg import Blob as BlobMsg
 from cr_interfaces.msg import Blobs, VisualState
 from cr_vision.blobs import BlobConfig, extract_blobs
 from cr_vision.visual_state import state_from_blobs
 import numpy as np
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CameraInfo, Image
 
 
 class VisionNode(GraphNode):
@@ -40,11 +48,28 @@ class VisionNode(GraphNode):
         self.future_tolerance = self.declare_future_tolerance('an image')
         self.blob_config = BlobConfig(fov=fov)
         self.camera_frame = self.declare_camera_frame('images')
-        self.counters = {'images': 0}
-        self.counters.update({f'rejected_{why}': 0 for why in IMAGE_REASONS})
+        self.counters = {'images': 0, 'camera_info_ok': 0}
+        reasons = (*IMAGE_REASONS, *CAMERA_INFO_REASONS)
+        self.counters.update({f'rejected_{why}': 0 for why in reasons})
+        self.image_size = None        # (width, height) of the latest image taken
+        self.camera_info = None       # the latest CameraInfo that matched them
         self.blobs_pub = self.create_publisher(Blobs, 'vision/blobs', STEP_QUEUE)
         self.state_pub = self.create_publisher(VisualState, 'vision/state', STEP_QUEUE)
         self.create_subscription(Image, 'camera/image_raw', self.on_image, STEP_QUEUE)
+        self.create_subscription(CameraInfo, 'camera/camera_info', self.on_camera_info,
+                                 STEP_QUEUE)
+
+    def on_camera_info(self, msg: CameraInfo) -> None:
+        """Kept when it describes the images (module doc), else refused and counted."""
+        size = self.image_size or (msg.width, msg.height)     # before the first image
+        why = ('camera_info' if validate_frame(msg.header, self.camera_frame) else None) or \
+            validate_camera_info(msg, *size)
+        if why is not None:
+            return self.reject(why, f'camera info of frame {msg.header.frame_id!r}, '
+                                    f'{msg.width}x{msg.height} (images {size[0]}x{size[1]}), '
+                                    f'K {list(msg.k)}')
+        self.camera_info = msg
+        self.counters['camera_info_ok'] = 1
 
     def on_image(self, msg: Image) -> None:
         why = (validate_frame(msg.header, self.camera_frame)
@@ -56,6 +81,7 @@ class VisionNode(GraphNode):
                                     f'{self.camera_frame!r}), {msg.encoding!r}, {msg.width}x'
                                     f'{msg.height}, step {msg.step}, {len(msg.data)} bytes')
         h, w, step = msg.height, msg.width, msg.step
+        self.image_size = (w, h)
         image = np.frombuffer(msg.data, np.uint8).reshape(h, step)[:, :3 * w].reshape(h, w, 3)
         blobs = extract_blobs(image, self.blob_config)
         state = state_from_blobs(blobs, self.a0)
