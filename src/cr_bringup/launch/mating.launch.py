@@ -9,6 +9,9 @@ Node action is named, so that the run's parameters are given to that node by nam
 outrank the file's sections. ``graph_nodes`` gives the two ir_links a new key for their
 IR frames at each launch.
 ``foxglove:=true`` (or ``foxglove:=PORT``) adds the live view, as ``experiment --foxglove``.
+``sim:=false`` starts everything but the simulator, for real robots whose drivers speak the
+contract of docs/hardware.md (realtime mode on the wall clock); the launch then runs until
+it is shut down.
 
 The launch ends with the run: when the simulator exits (its ``trials:=N`` done, or it failed)
 launch shuts the other nodes down (SIGINT; each exits 0). ``record:=true`` records to
@@ -42,6 +45,7 @@ ARGUMENTS = (
     ('observers', '0', 'nodes outside the graph that must see every /trial_event '
                        '(the simulator waits for them before the first trial)'),
     ('foxglove', 'false', f'live view in Foxglove: true (port {DEFAULT_PORT}) or a port'),
+    ('sim', 'true', 'start the simulator; false: real robots (docs/hardware.md), realtime'),
 )
 
 
@@ -65,23 +69,27 @@ def _nodes(context):
     params_file = arg['params_file'] or str(default_params_file())
     use_macros, record = _truthy(arg['use_macros']), _truthy(arg['record'])
     seed = int(arg['seed'])
+    sim = _truthy(arg['sim'])
+    mode = arg['mode'] if sim else 'realtime'     # real robots run on their own time
     condition = 'macros' if use_macros else 'no_macros'
     run_dir = arg['run_dir'] or None
     if record and run_dir is None:     # the launcher's layout: <run>/<condition>/bag
         run_dir = str(Path('runs') / run_name('launch', [condition], seed) / condition)
     run_info = {'condition': condition, 'seed': seed, 'experiment': int(arg['experiment']),
-                'trials': int(arg['trials']), 'mode': arg['mode']}
+                'trials': int(arg['trials']), 'mode': mode}
     specs = graph_nodes(seed=seed, experiment=int(arg['experiment']),
-                        trials=int(arg['trials']), mode=arg['mode'], use_macros=use_macros,
+                        trials=int(arg['trials']), mode=mode, use_macros=use_macros,
                         config=load(arg['config'] or None), run_dir=run_dir, record=record,
                         run_info=run_info, observers=int(arg['observers']),
                         real_time_factor=float(arg['real_time_factor']),
-                        foxglove_port=_foxglove_port(arg['foxglove']))
+                        foxglove_port=_foxglove_port(arg['foxglove']), sim=sim)
     nodes = [Node(package=spec.package, executable=spec.executable, name=spec.node_name,
                   namespace=spec.namespace or None, parameters=[params_file, spec.params],
                   remappings=list(spec.remaps.items()), output='screen',
                   ros_arguments=['--enclave', spec.enclave] if spec.enclave else None)
              for spec in specs]
+    if not sim:
+        return nodes
     simulator = nodes[[s.name for s in specs].index('simulator')]
     return nodes + [RegisterEventHandler(OnProcessExit(
         target_action=simulator, on_exit=[Shutdown(reason='the simulator has ended the run')]))]
