@@ -98,7 +98,8 @@ class Lockstep:
         stamp = self.stamp()
         self.clear()
         self.clock_pub.publish(ClockMsg(clock=stamp))
-        self.views = [self.node.publish_view(i, stamp) for i in ROBOTS]
+        self.views = [self.node.publish_view(i, stamp, tf=False) for i in ROBOTS]
+        self.node.views.publish_tf()          # both robots' transforms in one /tf
         for i in ROBOTS:
             self.node.sim.frame_taken(i)
         self.open = True

@@ -419,11 +419,11 @@ class SimulatorNode(StartUp, GraphNode):
         return response
 
     # -- the world's outputs and inputs ------------------------------------------------------
-    def publish_view(self, i: int, stamp):
+    def publish_view(self, i: int, stamp, tf: bool = True):
         """Robot i's camera image at the current poses (its next frame), with its camera
-        info, odometry, transforms and pose (cr_sim.views); the image message.
+        info, odometry, pose and (``tf``) transforms (cr_sim.views); the image message.
         """
-        return self.views.publish(i, self.sim.image(i), self.sim.world.pose(i), stamp)
+        return self.views.publish(i, self.sim.image(i), self.sim.world.pose(i), stamp, tf)
 
     def drive(self, commands, dt: float) -> None:
         """The world ``dt`` s on with the (right, left) wheel speeds of each robot, and each

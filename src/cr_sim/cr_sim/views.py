@@ -16,7 +16,8 @@ camera (docs/hardware.md: the driver contract), made from the simulator's state:
 
 And for all robots: ``/tf`` (tf2_msgs/TFMessage) with ``map -> <ns>/odom`` (the
 simulator's perfect localisation: truth composed with the inverse of the odometry) and
-``<ns>/odom -> <ns>/base_link``, once per camera frame; ``/tf_static`` (transient local,
+``<ns>/odom -> <ns>/base_link``, with each camera frame (lockstep: one /tf for both robots
+per step); ``/tf_static`` (transient local,
 once) with ``<ns>/base_link -> <ns>/camera_link -> <ns>/camera`` and ``<ns>/base_link ->
 <ns>/ir_port``; ``~/markers`` (visualization_msgs/MarkerArray in ``map``: the arena, the
 robots with their heading, the IR cones) every ``markers_period`` s of wall time, so the
@@ -137,6 +138,7 @@ class WorldViews:
         self.task = task
         self.robots = [RobotViews(node, ns, task) for ns in namespaces]
         self.tf_pub = node.create_publisher(TFMessage, '/tf', STEP_QUEUE)
+        self.pending_tf = []
         static = node.create_publisher(TFMessage, '/tf_static', LATCHED)
         cam, ir = task.camera, task.ir
         now = node.get_clock().now().to_msg()
@@ -154,10 +156,21 @@ class WorldViews:
             self.marker_pub = node.create_publisher(MarkerArray, '~/markers', LATCHED)
             node.create_timer(markers_period, self.publish_markers, clock=node.wall)
 
-    def publish(self, i: int, image, pose, stamp) -> Image:
+    def publish(self, i: int, image, pose, stamp, tf: bool = True) -> Image:
+        """Robot i's views (RobotViews.publish) and, with ``tf``, its /tf; without, its
+        transforms wait for :meth:`publish_tf` (one /tf for both robots of a lockstep step:
+        one message fewer per step for every subscriber and the recorder).
+        """
         msg, transforms = self.robots[i].publish(image, pose, stamp)
-        self.tf_pub.publish(TFMessage(transforms=transforms))
+        self.pending_tf += transforms
+        if tf:
+            self.publish_tf()
         return msg
+
+    def publish_tf(self) -> None:
+        if self.pending_tf:
+            self.tf_pub.publish(TFMessage(transforms=self.pending_tf))
+            self.pending_tf = []
 
     def publish_markers(self) -> None:
         self.marker_pub.publish(world_markers(self.task, self.node.sim.world.poses,
