@@ -163,6 +163,8 @@ def test_every_launch_argument_takes_effect(launch_module, tmp_path):
         'observers': ('2', lambda p: p['/simulator']['trial_event_subscribers']
                       == base['/simulator']['trial_event_subscribers'] + 2),
         'foxglove': ('9001', lambda p: '/foxglove_bridge' in p and '/foxglove_bridge' not in base),
+        'sim': ('false', lambda p: '/simulator' not in p
+                and p['/cr1/vision']['use_sim_time'] is False),
     }
     for name, (value, took_effect) in changed.items():
         assert took_effect(_params(launch_module, **{name: value})), name
@@ -195,6 +197,20 @@ def test_the_launch_ends_when_the_simulator_exits(launch_module):
     assert on_exit.kwargs['target_action'] is _by_name(_nodes_of(actions))['/simulator']
     (shutdown,) = on_exit.kwargs['on_exit']
     assert type(shutdown).__name__ == 'Shutdown'
+
+
+def test_sim_false_starts_every_node_but_the_simulator_on_the_wall_clock(launch_module):
+    actions = _launch_actions(launch_module, sim='false')
+    assert not [a for a in actions if isinstance(a, _RegisterEventHandler)]   # runs on
+    nodes = _by_name(_nodes_of(actions))
+    expected = {f'{ns}/{n}' for ns, _, _ in ROBOTS for n in ('vision', 'learner', 'wheels',
+                                                             'ir_link')}
+    assert set(nodes) == expected
+    for node in nodes.values():
+        assert node.kwargs['parameters'][1]['use_sim_time'] is False
+    learner = nodes['/cr1/learner'].kwargs['parameters'][1]
+    assert 'compute_delay' in learner and 'delay_steps' not in learner     # realtime
+    assert nodes['/cr1/wheels'].kwargs['parameters'][1].get('watchdog_timeout', 1.0) > 0
 
 
 def test_each_run_gives_both_ir_links_one_new_key():
