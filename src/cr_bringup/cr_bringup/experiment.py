@@ -38,7 +38,7 @@ results in the one schema of ``cr_study.results`` (``trials.csv``, ``summary.jso
 figures), then per condition the bag, the nodes' logs, parameters and checkpoints.
 
 ``--fault [TOPIC:]drop=P,delay=S,jitter=S,duplicate=P`` (repeatable) puts message faults on
-every topic a node reads (or on one, ``/cr1/wheels/cmd:drop=0.2``), through a fault proxy
+every topic a node reads (or on one, ``/cr1/cmd_vel:drop=0.2``), through a fault proxy
 (:mod:`cr_common.faults`); the lockstep graph retransmits what is lost (``--retransmit-after``)
 and gives the same trials as without faults.
 
@@ -357,7 +357,7 @@ def parse_args(argv=None):
                         "ROS_AUTOMATIC_DISCOVERY_RANGE as set, else ROS's defaults)")
     p.add_argument('--fault', action='append', default=[], metavar='[TOPIC:]SPEC',
                    help='message faults, e.g. drop=0.05 (every topic a node reads) or '
-                        '/cr1/wheels/cmd:drop=0.2,delay=0.01,jitter=0.01,duplicate=0.05')
+                        '/cr1/cmd_vel:drop=0.2,delay=0.01,jitter=0.01,duplicate=0.05')
     p.add_argument('--fault-seed', type=_integer(0, MAX_SEED), default=0,
                    help='seed of the fault draws (0)')
     p.add_argument('--retransmit-after', type=_real(0.01, 60.0), default=None, metavar='S',

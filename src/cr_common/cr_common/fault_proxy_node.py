@@ -8,8 +8,8 @@ dropped, delayed or duplicated as the topic's faults draw (seeded by ``seed``). 
 the per-step QoS (reliable, volatile, ``STEP_QUEUE``). Delays run on wall time. Counters per
 topic (``<topic>_relayed``, ``_dropped``, ``_duplicated``) go to ``/diagnostics``.
 
-    ros2 run cr_common fault_proxy --ros-args -p topics:="['/cr1/wheels/cmd']" \
-        -p types:="['cr_interfaces/msg/WheelVelocities']" -p faults:="['drop=0.1']"
+    ros2 run cr_common fault_proxy --ros-args -p topics:="['/cr1/cmd_vel']" \
+        -p types:="['geometry_msgs/msg/TwistStamped']" -p faults:="['drop=0.1']"
 """
 from __future__ import annotations
 

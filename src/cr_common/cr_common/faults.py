@@ -15,7 +15,7 @@ copy follows with its own delay. The draws are counter-based (``cr_common.seedin
 Specifications are text, as on the launcher's command line (``--fault``)::
 
     drop=0.05                                   every faultable topic
-    /cr1/wheels/cmd:drop=0.2,delay=0.01         one topic (overrides the all-topics one)
+    /cr1/cmd_vel:drop=0.2,delay=0.01         one topic (overrides the all-topics one)
     drop=0.05,duplicate=0.02,delay=0.005,jitter=0.02
 """
 from __future__ import annotations
