@@ -37,6 +37,9 @@
   <test_depend>python3-opencv</test_depend>
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>geometry_msgs</test_depend>
+  <test_depend>nav_msgs</test_depend>
+  <test_depend>sensor_msgs</test_depend>
+  <test_depend>tf2_msgs</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
   <test_depend>std_msgs</test_depend>
   <test_depend>launch_testing</test_depend>
