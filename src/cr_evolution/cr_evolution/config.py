@@ -9,11 +9,10 @@ in [2, 200] robots, got 1``).
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from typing import Mapping, Optional, Sequence
 
-from cr_sim.config import COLONY_ENTRIES, Config, Entry, load as load_config, table
+from cr_sim.config import COLONY_ENTRIES, Config, config_command, Entry, load as load_config
 
 SELECTIONS = ('embodied', 'centralized')
 INHERITANCES = ('darwinian', 'lamarckian')
@@ -62,22 +61,10 @@ def load(path: Optional[str] = None, sets: Sequence[str] = (),
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    p = argparse.ArgumentParser(prog='cr_evolution.config', description=__doc__.split('\n')[0])
-    p.add_argument('config', nargs='?', help='a configuration file to check')
-    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
-    p.add_argument('--table', action='store_true', help="the colony's and evolution's entries")
-    args = p.parse_args(argv)
-    if args.table:
-        print(table(ALL_ENTRIES))
-        return 0
-    try:
-        config = load(args.config, args.set)
-    except ValueError as err:
-        print(f'config: {err}', file=sys.stderr)
-        return 2
-    for key, value in sorted(config.changed().items()):
-        print(f'{key}: {value}')
-    return 0
+    def changed(config: Config) -> str:
+        return ''.join(f'{key}: {value}\n' for key, value in sorted(config.changed().items()))
+    return config_command(argv, 'cr_evolution.config', __doc__.split('\n')[0], load,
+                          ALL_ENTRIES, changed)
 
 
 if __name__ == '__main__':

@@ -486,22 +486,31 @@ def table(entries: Sequence[Entry] = ENTRIES) -> str:
     return '\n'.join(rows)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    p = argparse.ArgumentParser(prog='config', description=__doc__.split('\n\n')[0])
+def config_command(argv: Optional[Sequence[str]], prog: str, description: str, load_config,
+                   entries: Sequence[Entry], show) -> int:
+    """The command line of a configuration: check a file and ``--set`` overrides with
+    ``load_config`` and print the result with ``show``, or print the Markdown table of
+    ``entries`` (``--table``). A refused value is one line and exit code 2.
+    """
+    p = argparse.ArgumentParser(prog=prog, description=description)
     p.add_argument('config', nargs='?', help='a configuration file to check and print')
     p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE')
     p.add_argument('--table', action='store_true', help='the Markdown table of every entry')
     args = p.parse_args(argv)
     if args.table:
-        print(table())
+        print(table(entries))
         return 0
     try:
-        config = load(args.config, args.set)
+        config = load_config(args.config, args.set)
     except ValueError as err:
         print(f'config: {err}', file=sys.stderr)
         return 2
-    print(to_yaml(config), end='')
+    print(show(config), end='')
     return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    return config_command(argv, 'config', __doc__.split('\n\n')[0], load, ENTRIES, to_yaml)
 
 
 if __name__ == '__main__':
