@@ -336,7 +336,9 @@ def test_injected_frames_never_mate_and_are_counted(tmp_path, ros):
 
         # the next attempt mates: the 2**32-1 REQUEST blocked nothing
         channel.attempt(stamp=Time(sec=46))
-        spin_until(lambda: len(channel.results['/cr2']) == 2, 10.0, 'the second mating')
+        # both links' results: the receiver's may come before the sender's
+        spin_until(lambda: all(len(channel.results[ns]) == 2 for ns in ('/cr1', '/cr2')),
+                   10.0, "both links' results of the second mating")
         assert all(channel.results[ns][1].success for ns in ('/cr1', '/cr2'))
         assert channel.results['/cr2'][1].sequence == 2
         assert_clean_exit(group)
