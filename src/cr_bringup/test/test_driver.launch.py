@@ -15,7 +15,9 @@ IR link has sent a REQUEST (the test, not the driver, watches ``/cr1/ir/tx``).
     launch_test src/cr_bringup/test/test_driver.launch.py
 """
 import math
+import os
 import re
+import signal
 import time
 import unittest
 
@@ -43,9 +45,13 @@ _DOMAIN = claim_domain_id()        # an isolated domain for this test and the la
 
 @launch_testing.markers.keep_alive
 def generate_test_description():
+    # setsid: the test stops the graph as Ctrl-C in a terminal does (SIGINT to the group), and
+    # the launch has time to stop its nodes (launch_testing's own stop gives it 5 s, and a
+    # ros2 launch killed then leaves its nodes running in the domain)
     graph = launch.actions.ExecuteProcess(
-        cmd=['ros2', 'launch', 'cr_bringup', 'mating.launch.py', 'sim:=false', 'seed:=1'],
-        name='ros2_launch', output='screen')
+        cmd=['setsid', 'ros2', 'launch', 'cr_bringup', 'mating.launch.py', 'sim:=false',
+             'seed:=1'],
+        name='ros2_launch', output='screen', sigterm_timeout='60', sigkill_timeout='30')
     return launch.LaunchDescription([graph, launch_testing.actions.ReadyToTest()]), {
         'graph': graph}
 
@@ -130,9 +136,18 @@ class TestTheDriver(unittest.TestCase):
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline = time.monotonic() + TIMEOUT
+        # every node of the launch, the partner's too: a node still importing when the test
+        # stops the launch would end with a KeyboardInterrupt traceback
+        nodes = {(f'/{ns}', name) for ns in ('cr1', 'cr2')
+                 for name in ('vision', 'learner', 'wheels', 'ir_link')}
+
+        def all_up():
+            return nodes <= {(ns, n) for n, ns in node.get_node_names_and_namespaces()}
         try:
-            while time.monotonic() < deadline and not (requests and len(driver.commands) >= 5):
+            while time.monotonic() < deadline and not (
+                    requests and len(driver.commands) >= 5 and all_up()):
                 executor.spin_once(timeout_sec=0.05)
+            up = all_up()
         finally:
             node.destroy_node()
             rclpy.shutdown(context=context)
@@ -144,6 +159,11 @@ class TestTheDriver(unittest.TestCase):
             self.assertEqual((c.twist.linear.y, c.twist.angular.x), (0.0, 0.0))
         self.assertTrue(requests, 'the sender never attempted a mating')
         self.assertEqual(requests[0].from_id, 1)
+        self.assertTrue(up, 'not every node of the launch came up')
+        group = graph.process_details['pid']        # setsid: the group's leader
+        self.assertEqual(os.getpgid(group), group)
+        os.killpg(group, signal.SIGINT)
+        proc_info.assertWaitForShutdown(process=graph, timeout=300)
 
 
 @launch_testing.post_shutdown_test()

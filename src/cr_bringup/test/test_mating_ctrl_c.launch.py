@@ -37,7 +37,7 @@ def generate_test_description():
     mating = launch.actions.ExecuteProcess(
         cmd=['setsid', 'ros2', 'launch', 'cr_bringup', 'mating.launch.py', 'trials:=0',
              'seed:=2', 'record:=true', f'run_dir:={RUN_DIR}', 'observers:=1'],
-        name='ros2_launch', output='screen')
+        name='ros2_launch', output='screen', sigterm_timeout='60', sigkill_timeout='30')
     return launch.LaunchDescription([mating, launch_testing.actions.ReadyToTest()]), {
         'mating': mating}
 

@@ -38,7 +38,7 @@ def generate_test_description():
     mating = launch.actions.ExecuteProcess(
         cmd=['ros2', 'launch', 'cr_bringup', 'mating.launch.py', f'trials:={TRIALS}',
              'seed:=1', 'record:=true', f'run_dir:={RUN_DIR}', 'observers:=1'],
-        name='ros2_launch', output='screen')
+        name='ros2_launch', output='screen', sigterm_timeout='60', sigkill_timeout='30')
     return launch.LaunchDescription([mating, launch_testing.actions.ReadyToTest()]), {
         'mating': mating}
 
