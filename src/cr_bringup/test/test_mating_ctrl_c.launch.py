@@ -73,7 +73,11 @@ class TestTheEnd(unittest.TestCase):
     def test_every_node_stopped_cleanly(self, proc_info, proc_output, mating):
         launch_testing.asserts.assertExitCodes(proc_info, process=mating)
         text = ''.join(io.text.decode(errors='replace') for io in proc_output[mating])
-        self.assertIn('user interrupted with ctrl-c (SIGINT)', text)
+        # stopped by the SIGINT: launch says so, or -- its nodes got the same SIGINT, and the
+        # simulator (no trial limit here: it ends only when stopped) may be gone before launch
+        # handles its own -- launch shut down because the simulator it requires had ended
+        self.assertTrue('user interrupted with ctrl-c (SIGINT)' in text
+                        or 'process[simulator-1] was required: shutting down' in text, text)
         finished = sorted(re.findall(r'\[(\w+)-\d+\]: process has finished cleanly', text))
         self.assertEqual(finished, NODES, text[-5000:])
         for bad in ('process has died', 'Traceback', 'KeyboardInterrupt'):
