@@ -3,10 +3,13 @@
 ``tree(rev)`` extracts ``src/`` of git revision ``rev`` (``git archive``) into a cache folder
 under ``/tmp`` and returns it; ``env(rev)`` is an environment whose PYTHONPATH puts that
 revision's ROS-free packages first, so ``python -m cr_sim.reproduce`` (say) runs the old code
-with today's virtual environment.
+with today's virtual environment. ``workspace(rev)`` is that revision's whole tree, built
+(the old nodes and messages, for graph benchmarks), and ``sourced(tree, command)`` a command
+that runs in it.
 """
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
 import subprocess
@@ -41,3 +44,30 @@ def env(rev: str = BEFORE_ARRAY_CORE) -> dict:
     e['PYTHONPATH'] = os.pathsep.join(packages + [e.get('PYTHONPATH', '')])
     e.setdefault('MPLBACKEND', 'Agg')
     return e
+
+
+def workspace(rev: str) -> Path:
+    """The whole tree of ``rev`` (``git archive``), built by colcon in today's environment
+    (run from a shell with the virtual environment active), in a cache folder under
+    ``/tmp``: a workspace whose ``install/setup.bash`` runs the old graph (its nodes,
+    messages, launcher).
+    """
+    sha = subprocess.check_output(['git', 'rev-parse', rev], cwd=ROOT, text=True).strip()
+    out = Path(tempfile.gettempdir()) / f'cr_baseline_ws_{sha[:12]}'
+    if not (out / 'install' / 'setup.bash').exists():
+        out.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(['git', 'archive', sha], cwd=ROOT, check=True,
+                                 capture_output=True).stdout
+        with tarfile.open(fileobj=io.BytesIO(archive)) as t:
+            t.extractall(out, filter='data')
+        build = subprocess.run(['colcon', 'build', '--symlink-install', '--base-paths', 'src'],
+                               cwd=out, capture_output=True, text=True)
+        if build.returncode != 0:
+            raise RuntimeError(f'colcon build of {rev} failed:\n{build.stdout[-3000:]}')
+    return out
+
+
+def sourced(tree: Path, command: list[str]) -> list[str]:
+    """``command`` run by bash after sourcing ``tree``'s install/setup.bash."""
+    script = f'source {tree}/install/setup.bash >/dev/null && exec "$@"'
+    return ['bash', '-c', script, 'bash', *command]

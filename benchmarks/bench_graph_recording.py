@@ -22,7 +22,11 @@ import tempfile
 import time
 
 
-def one_run(run_dir: Path, trials: int, seed: int, record: bool) -> dict:
+def one_run(run_dir: Path, trials: int, seed: int, record: bool, composed: bool = False) -> dict:
+    """One run's steps, wall time of the trial phase and steps/s (and its bag's size).
+    ``composed``: every node in one process (a revision before the composed mode runs only
+    separate processes: it is never asked for it).
+    """
     from cr_bag.reader import open_bag
     from cr_bringup.graph import graph_nodes
     from cr_bringup.graph_run import GraphRun
@@ -30,7 +34,7 @@ def one_run(run_dir: Path, trials: int, seed: int, record: bool) -> dict:
 
     # two observers: GraphRun's own /trial_event subscription and the one timing the trials
     run = GraphRun(graph_nodes(seed=seed, trials=trials, run_dir=run_dir, record=record,
-                               observers=2), run_dir)
+                               observers=2), run_dir, **({'composed': True} if composed else {}))
     times = {}
     run.node.create_subscription(TrialEvent, '/trial_event', lambda m: times.setdefault(
         (m.kind, m.trial), time.monotonic()), 1000)

@@ -24,6 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             'experiment = cr_bringup.experiment:main',
+            'container = cr_bringup.container:main',
             'foxglove_bridge = cr_bringup.foxglove_bridge_node:main',
         ],
     },

@@ -93,8 +93,8 @@ def string_list(node: Node, name: str, description: str) -> list:
 class Recorder(Node):
     """Subscribes to the selected topics as they appear and writes them to one bag."""
 
-    def __init__(self):
-        super().__init__('recorder')
+    def __init__(self, **kwargs):
+        super().__init__('recorder', **kwargs)
         output = param(self, 'output', '', 'bag directory; default bags/rosbag2_<date-time>') \
             or os.path.join('bags', default_bag_name())
         self.topics = set(string_list(self, 'topics',
@@ -230,7 +230,7 @@ class Recorder(Node):
             return
         executor = self.executor       # the one cr_common.node.run spins this node with
         if executor is None:
-            executor = make_executor(context=self.context, node=self)
+            executor = make_executor(context=self.context, nodes=[self])
             executor.add_node(self)
         start = quiet_since = time.monotonic()
         count = self.writer.message_count

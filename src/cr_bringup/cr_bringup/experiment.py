@@ -23,7 +23,9 @@ Supervision (``--max-restarts``, default 5 per node; 0 = none): a node that dies
 again and the graph goes on with the trial it was in, placed again from its start
 (:mod:`cr_bringup.graph_run`): learners from their checkpoint, the simulator from its state
 file, the recorder in the next file of the same bag. Restarts and trials placed again are
-printed and kept in ``summary.json`` (``supervision``).
+printed and kept in ``summary.json`` (``supervision``). ``--composed`` runs every node in one
+process instead (cr_bringup.container: the same nodes, topics and parameters, about twice the
+steps per second on 2 cores); a node that dies there ends the run, so it has no supervision.
 
 Every stop keeps every finished trial. Ctrl-C (SIGINT), SIGTERM (``timeout``, systemd), a
 node that fails for good, ``--timeout`` and a full disk all stop every node the same way
@@ -194,7 +196,7 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   max_restarts: int = 0, report: Optional[dict] = None,
                   faults=None, fault_seed: int = 0,
                   retransmit_after: Optional[float] = None,
-                  foxglove_port: Optional[int] = None) -> np.ndarray:
+                  foxglove_port: Optional[int] = None, composed: bool = False) -> np.ndarray:
     """Run one condition's graph until ``trials`` trials have ended: its records (1, T).
 
     ``record``: to :func:`bag_dir` (``record_topics``: exact names, empty = all); an existing
@@ -206,7 +208,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     the run completed is appended to ``problems`` when it is given (the results stand), else
     raises NodeFailed. ``report`` gets the restarts, the trials placed again and the bag.
     ``faults``, ``fault_seed``, ``retransmit_after``: as :func:`cr_bringup.graph.graph_nodes`.
-    ``foxglove_port``: the live view's port (None: no live view).
+    ``foxglove_port``: the live view's port (None: no live view). ``composed``: every node in
+    one process (cr_bringup.container; no supervision).
     """
     if record:
         check_no_bag(out, [condition])
@@ -233,7 +236,7 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     try:
         STOP.check()
         run = GraphRun(specs, run_dir, params_file, on_record=on_trial,
-                       max_restarts=max_restarts, interrupt=STOP.check)
+                       max_restarts=max_restarts, interrupt=STOP.check, composed=composed)
         run.wait_finished(timeout)
     except TimedOut as err:
         stop = ('timeout', err.cause, '')
@@ -347,8 +350,12 @@ def parse_args(argv=None):
                    f'port of localhost ({DEFAULT_PORT} when no port is given)')
     p.add_argument('--timeout', type=_real(0.0, math.inf), default=0.0,
                    help='s per condition (0 = none)')
-    p.add_argument('--max-restarts', type=_integer(0, MAX_RESTARTS), default=5, metavar='N',
-                   help='a node that dies is started again, at most N times (5; 0 = never)')
+    p.add_argument('--max-restarts', type=_integer(0, MAX_RESTARTS), default=None, metavar='N',
+                   help='a node that dies is started again, at most N times (5; 0 = never; '
+                        'with --composed: 0)')
+    p.add_argument('--composed', action='store_true',
+                   help='every node in one process, as a component container (faster; a node '
+                        'that dies ends the run: no supervision)')
     p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.add_argument('--isolated-domain', action='store_true',
@@ -363,6 +370,11 @@ def parse_args(argv=None):
     p.add_argument('--retransmit-after', type=_real(0.01, 60.0), default=None, metavar='S',
                    help='s of wall time before an open step is sent again (simulator: 0.5)')
     args = p.parse_args(argv)
+    if args.composed and args.max_restarts:
+        p.error('--composed runs every node in one process: supervision (--max-restarts) '
+                'restarts one node at a time')
+    if args.max_restarts is None:
+        args.max_restarts = 0 if args.composed else 5
     if args.out is None:
         args.out = Path('runs') / results_mod.run_name('graph', args.conditions, args.seed)
     return args
@@ -490,7 +502,8 @@ def _run(args, config: Config, record: bool, faults) -> int:
                 config=config, experiment=args.experiment, problems=problems,
                 real_time_factor=args.real_time_factor, max_restarts=args.max_restarts,
                 report=report, faults=faults, fault_seed=args.fault_seed,
-                retransmit_after=args.retransmit_after, foxglove_port=args.foxglove)
+                retransmit_after=args.retransmit_after, foxglove_port=args.foxglove,
+                composed=args.composed)
         except RunStopped as err:
             stopped, records = err, err.records
         runs[condition] = (args.seed, [args.experiment], records)   # also none finished

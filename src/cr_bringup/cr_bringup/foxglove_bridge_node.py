@@ -37,8 +37,8 @@ VIEW_DEPTH = 10
 class FoxgloveBridge(GraphNode):
     """Offers every topic of the graph to Foxglove clients and forwards what they watch."""
 
-    def __init__(self):
-        super().__init__('foxglove_bridge')
+    def __init__(self, **kwargs):
+        super().__init__('foxglove_bridge', **kwargs)
         port = int_param(self, 'port', DEFAULT_PORT, 0, 65535, 'TCP port (0 = any free port)')
         address = param(self, 'address', '127.0.0.1', 'address to listen on')
         backlog = int_param(self, 'client_backlog', DEFAULT_BACKLOG, 1, 1_000_000,

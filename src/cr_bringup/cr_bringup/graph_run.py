@@ -31,9 +31,10 @@ import sys
 import time
 from typing import Callable, Optional, Sequence
 
+from cr_bringup.container import container_arguments, node_arguments
 from cr_bringup.graph import default_params_file, NodeSpec, ROBOTS, step_topics
 from cr_common.node import LATCHED_HISTORY
-from cr_common.processes import exit_cause, ProcessGroup, ros_args
+from cr_common.processes import exit_cause, ProcessGroup
 from cr_interfaces.msg import TrialBooks, TrialEvent
 from cr_sim.trial import TRIAL_DTYPE
 from cr_study.results import trial_record
@@ -68,24 +69,25 @@ NO_SPACE = 'No space left on device'
 READY_TIMEOUT = 120.0
 #: Bytes free below which the run folder counts as full.
 FULL_BELOW = 64 * 1024
+#: The process name of the composed mode's one process (every node of the graph).
+CONTAINER = 'container'
 
 
 def start_graph(group: ProcessGroup, specs: Sequence[NodeSpec], run_dir: Path,
-                params_file: Optional[Path] = None) -> None:
+                params_file: Optional[Path] = None, composed: bool = False) -> None:
     """Start every process of ``specs``: the shared parameter file, then the run's own (in
-    ``<run_dir>/params``, readable by the owner only: the ir_links' hold the run's IR key).
+    ``<run_dir>/params``, cr_bringup.container.write_run_params). ``composed``: every node in
+    one process, :data:`CONTAINER` (cr_bringup.container), each with the arguments it has in
+    a process of its own.
     """
     params_file = params_file or default_params_file()
+    if composed:
+        group.start(CONTAINER, 'cr_bringup', 'container',
+                    container_arguments(run_dir, specs, params_file))
+        return
     for spec in specs:
-        overrides = Path(run_dir) / 'params' / f'{spec.name.replace("/", "_")}.yaml'
-        overrides.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(overrides, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-        os.fchmod(fd, 0o600)     # also when the file was there before
-        with os.fdopen(fd, 'w') as out:
-            out.write(yaml.safe_dump(spec.params_yaml()))
-        group.start(spec.name, spec.package, spec.executable, ros_args(
-            namespace=spec.namespace or None, params_files=[params_file, overrides],
-            remaps=spec.remaps, enclave=spec.enclave or None))
+        group.start(spec.name, spec.package, spec.executable,
+                    node_arguments(spec, run_dir, params_file))
 
 
 def processes_of(run_dir: os.PathLike | str) -> dict[int, str]:
@@ -113,7 +115,13 @@ class GraphRun:
     def __init__(self, specs: Sequence[NodeSpec], run_dir: Path,
                  params_file: Optional[Path] = None,
                  on_record: Optional[Callable[[np.void], None]] = None,
-                 max_restarts: int = 0, interrupt: Optional[Callable[[], None]] = None):
+                 max_restarts: int = 0, interrupt: Optional[Callable[[], None]] = None,
+                 composed: bool = False):
+        if composed and max_restarts:
+            raise ValueError('supervision restarts one node at a time, but the composed mode '
+                             'runs every node in one process: max_restarts must be 0')
+        #: every node in one process (cr_bringup.container), named CONTAINER
+        self.composed = bool(composed)
         self.specs = list(specs)
         #: called at every turn of the loops that wait on the graph; raises to stop waiting
         #: (the launcher's SIGINT/SIGTERM)
@@ -157,7 +165,7 @@ class GraphRun:
         self._learned: set[int] = set()
         self._step_topics = set(step_topics('lockstep')) | set(step_topics('realtime'))
         try:
-            start_graph(self.group, self.specs, self.run_dir, params_file)
+            start_graph(self.group, self.specs, self.run_dir, params_file, composed)
         except BaseException:
             self.close(check=False)
             raise
@@ -204,8 +212,15 @@ class GraphRun:
             self.diagnostics_seen[status.name] = self.diagnostics_seen.get(status.name, 0) + 1
 
     def failed(self) -> dict[str, int]:
-        """Processes that ended although the run needs them (all but a simulator that is done)."""
-        return {n: c for n, c in self.group.exited().items() if n != 'simulator' or c != 0}
+        """Processes that ended although the run needs them (all but a simulator that is done;
+        composed, the container unless its simulator is done).
+        """
+        done = CONTAINER if self.composed else 'simulator'
+        return {n: c for n, c in self.group.exited().items() if n != done or c != 0}
+
+    def simulator_exited(self) -> Optional[int]:
+        """The simulator's exit code (composed: the container's); None while it runs."""
+        return self.group.exited().get(CONTAINER if self.composed else 'simulator')
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin the observer until ``predicate()``. A node that dies is started again
@@ -256,7 +271,7 @@ class GraphRun:
 
     def hold(self, on: bool, timeout: float = 10.0) -> bool:
         """Hold or release the simulator (False when it does not answer)."""
-        if 'simulator' in self.group.exited() or not self.hold_client.service_is_ready():
+        if self.simulator_exited() is not None or not self.hold_client.service_is_ready():
             return False
         future = self.hold_client.call_async(SetBool.Request(data=on))
         end = time.monotonic() + timeout
@@ -391,7 +406,7 @@ class GraphRun:
 
     def wait_finished(self, timeout: float = 0.0) -> None:
         """Until the simulator has run its trials and exited 0 (``timeout`` 0: no limit)."""
-        self.spin_until(lambda: self.group.exited().get('simulator') == 0, timeout,
+        self.spin_until(lambda: self.simulator_exited() == 0, timeout,
                         'the run to end')
         end = time.monotonic() + 5.0       # the last trial's records and diagnostics
         while time.monotonic() < end and len(self.records) < len(self.ends):

@@ -9,6 +9,9 @@ Node action is named, so that the run's parameters are given to that node by nam
 outrank the file's sections. ``graph_nodes`` gives the two ir_links a new key for their
 IR frames at each launch.
 ``foxglove:=true`` (or ``foxglove:=PORT``) adds the live view, as ``experiment --foxglove``.
+``composed:=true`` runs every node in one process (``cr_bringup container``, as a ROS 2
+component container: the same nodes, names, topics and parameters; the run's parameter files
+go to ``run_dir`` or a new temporary folder).
 ``sim:=false`` starts everything but the simulator, for real robots whose drivers speak the
 contract of docs/hardware.md (realtime mode on the wall clock); the launch then runs until
 it is shut down.
@@ -20,7 +23,9 @@ launch shuts the other nodes down (SIGINT; each exits 0). ``record:=true`` recor
 Every argument: ``ros2 launch cr_bringup mating.launch.py --show-args``.
 """
 from pathlib import Path
+import tempfile
 
+from cr_bringup.container import container_arguments
 from cr_bringup.foxglove_bridge import DEFAULT_PORT
 from cr_bringup.graph import default_params_file, graph_nodes
 from cr_sim.config import load
@@ -46,6 +51,7 @@ ARGUMENTS = (
                        '(the simulator waits for them before the first trial)'),
     ('foxglove', 'false', f'live view in Foxglove: true (port {DEFAULT_PORT}) or a port'),
     ('sim', 'true', 'start the simulator; false: real robots (docs/hardware.md), realtime'),
+    ('composed', 'false', 'every node in one process (cr_bringup container)'),
 )
 
 
@@ -83,6 +89,14 @@ def _nodes(context):
                         run_info=run_info, observers=int(arg['observers']),
                         real_time_factor=float(arg['real_time_factor']),
                         foxglove_port=_foxglove_port(arg['foxglove']), sim=sim)
+    if _truthy(arg['composed']):
+        folder = run_dir or tempfile.mkdtemp(prefix='cr_launch_')
+        composition, *ros_arguments = container_arguments(folder, specs, params_file)
+        container = Node(package='cr_bringup', executable='container', output='screen',
+                         arguments=[composition], ros_arguments=ros_arguments[1:] or None)
+        return [container] + ([] if not sim else [RegisterEventHandler(OnProcessExit(
+            target_action=container,
+            on_exit=[Shutdown(reason='the simulator has ended the run')]))])
     nodes = [Node(package=spec.package, executable=spec.executable, name=spec.node_name,
                   namespace=spec.namespace or None, parameters=[params_file, spec.params],
                   remappings=list(spec.remaps.items()), output='screen',

@@ -72,8 +72,11 @@ TARGETS = tuple((f'{ns}/{t}', ty, f'{ns}/{node}' if node != 'simulator' else '/s
 ROBOT_NODES = ('vision', 'learner', 'wheels', 'ir_link')
 #: Topics whose subscriptions keep one message (a burst may replace one unseen).
 LATCHED_TOPICS = {f'{ns}/learner/trial' for ns in NAMESPACES}
-#: ... and those where the nodes' subscriptions are also best effort (rclpy's time source).
-LOSSY_TOPICS = LATCHED_TOPICS | {'/clock'}
+#: Topics the nodes take best effort, keeping one message (rclpy's time source: /clock): the
+#: simulator's next clock may replace every forged one unseen, the faster the more often (a
+#: composed graph, thousands of steps a second). Their refusals are never required here;
+#: test_fuzz_graph's forged clocks are sent until every node has counted one.
+BEST_EFFORT_TOPICS = {'/clock'}
 
 #: The graph's bound of a wheel command (the default configuration's).
 MAX_WHEEL_SPEED = defaults()['world.max_wheel_speed']
@@ -507,12 +510,18 @@ class Injector:
 
     def required(self) -> dict[str, int]:
         """Per node, the rejections it must have counted: every message it must refuse, but
-        of a topic whose subscription may lose a message in a burst (:data:`LOSSY_TOPICS`)
-        one at least.
+        of a latched topic, whose subscription may lose a message in a burst
+        (:data:`LATCHED_TOPICS`), one at least, and of a best-effort one
+        (:data:`BEST_EFFORT_TOPICS`) none.
         """
         out: dict[str, int] = {}
         for (node, topic), n in self.expected.items():
-            out[node] = out.get(node, 0) + (min(n, 1) if topic in LOSSY_TOPICS else n)
+            if topic in BEST_EFFORT_TOPICS:
+                n = 0
+            elif topic in LATCHED_TOPICS:
+                n = min(n, 1)
+            if n:
+                out[node] = out.get(node, 0) + n
         return out
 
 

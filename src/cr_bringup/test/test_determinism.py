@@ -35,12 +35,16 @@ def expected():
     return run_trials(load().task('rendered'), learners, SEED, [0], TRIALS)[0]
 
 
-def recorded_run(run_dir: Path, trials: int = TRIALS, faults=None) -> GraphRun:
-    """A recorded lockstep run to its end; its records as followed and as in the bag."""
+def recorded_run(run_dir: Path, trials: int = TRIALS, faults=None,
+                 composed: bool = False) -> GraphRun:
+    """A recorded lockstep run to its end; its records as followed and as in the bag.
+    ``composed``: every node in one process (cr_bringup.container).
+    """
     run = GraphRun(graph_nodes(seed=SEED, trials=trials, use_macros=True, run_dir=run_dir,
                                observers=1, record=True, faults=faults,
                                retransmit_after=0.1 if faults else None,
-                               run_info={'seed': SEED, 'condition': 'macros'}), run_dir)
+                               run_info={'seed': SEED, 'condition': 'macros'}), run_dir,
+                   composed=composed)
     try:
         run.wait_finished(timeout=900)
     finally:
@@ -85,25 +89,27 @@ def test_the_launcher_refuses_bad_faults_before_anything_starts(capsys):
 @pytest.mark.slow
 def test_consecutive_recorded_runs_and_a_run_under_cpu_stress_equal_the_batch_engine(
         tmp_path, expected):
-    """Two runs in a row, then one with a busy process on every core: the same records as
+    """Runs in a row -- separate processes, then twice composed (every node in one
+    process) --, then one of each with a busy process on every core: the same records as
     followed, as in each bag, and as the batch engine's.
     """
-    for k in range(2):
-        run = recorded_run(tmp_path / f'run{k}')
-        assert all(c == 0 for c in run.codes.values()), run.codes
+    for k, composed in enumerate((False, True, True)):
+        run = recorded_run(tmp_path / f'run{k}', composed=composed)
+        assert all(c == 0 for c in run.codes.values()), (k, run.codes)
         assert run.record_array()[0].tobytes() == expected.tobytes(), k
         assert run.bag_records.tobytes() == expected.tobytes(), k
     busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
             for _ in range(os.cpu_count() or 1)]
     try:
-        run = recorded_run(tmp_path / 'stressed')
+        runs = [recorded_run(tmp_path / f'stressed{int(c)}', composed=c) for c in (False, True)]
     finally:
         for proc in busy:
             proc.kill()
             proc.wait()
-    assert all(c == 0 for c in run.codes.values()), run.codes
-    assert run.record_array()[0].tobytes() == expected.tobytes()
-    assert run.bag_records.tobytes() == expected.tobytes()
+    for run in runs:
+        assert all(c == 0 for c in run.codes.values()), run.codes
+        assert run.record_array()[0].tobytes() == expected.tobytes()
+        assert run.bag_records.tobytes() == expected.tobytes()
 
 
 @pytest.mark.ros

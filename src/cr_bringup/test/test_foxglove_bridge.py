@@ -1,7 +1,8 @@
 """The live view: the whole lockstep graph with ``foxglove_bridge``, watched over the Foxglove
 WebSocket protocol by two real clients (cr_bringup.foxglove_client, on the websockets
 package): one subscribed to every channel and reading everything, one subscribed to both
-cameras that never reads. Real processes, real DDS, an isolated domain.
+cameras that never reads. Composed (every node and the bridge in one real process,
+cr_bringup.container), real DDS, an isolated domain.
 
 The first trial starts only once the reading client has subscribed to every channel (the
 simulator counts the bridge's subscription to /trial_event, made on its behalf, among the
@@ -79,7 +80,7 @@ def live(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp('live')
     # observers: GraphRun's own, and the bridge's /trial_event for the reading client
     run = GraphRun(graph_nodes(seed=SEED, trials=TRIALS, use_macros=True, run_dir=run_dir,
-                               observers=2, foxglove_port=0), run_dir)
+                               observers=2, foxglove_port=0), run_dir, composed=True)
     reader = stalled = None
     try:
         run.spin_until(lambda: run.counter(BRIDGE, 'port') > 0, 120, "the bridge's port")
@@ -94,10 +95,14 @@ def live(tmp_path_factory):
         reader = Reader(watcher)
         reader.start()
         first_frames(stalled, CAMERAS, 300)       # then it reads nothing more until the end
+
+        def graph_topics():     # while the graph runs (composed, it ends with the simulator)
+            run.topics = dict(run.node.get_topic_names_and_types())
+            return set(GRAPH_TOPICS) <= set(run.topics)
+        run.spin_until(graph_topics, 120, "the graph's topics")
         run.wait_finished(timeout=900)
         run.spin_until(lambda: run.counter(BRIDGE, 'outbox_full') >= 1, 30,
                        "the bridge's report of the stalled client's dropped frames")
-        run.topics = dict(run.node.get_topic_names_and_types())
         run.bridge = dict(run.diagnostics[BRIDGE])
         run.stalled_images = 0            # what it can still read, now that it reads
         while stalled.receive(timeout=1.0) is not None:

@@ -1,6 +1,7 @@
 """Fuzz test of the whole node graph: generated messages of every subscribed type
-(graph_fuzz.py beside this file, hypothesis) published into a running lockstep graph of real
-processes.
+(graph_fuzz.py beside this file, hypothesis) published into a running lockstep graph
+(composed: every node in one real process, cr_bringup.container, the same nodes as separate
+processes; the injector is another).
 
 No single message may stall or poison the graph: after the injection the graph keeps
 stepping (trials keep ending), no node has died and every node stops cleanly, the learners'
@@ -52,7 +53,7 @@ def assert_clean_exits(run, codes) -> None:
 
 def test_generated_input_never_stalls_or_poisons_the_graph(tmp_path):
     run = GraphRun(graph_nodes(seed=2, trials=0, use_macros=True, run_dir=tmp_path,
-                               observers=1), tmp_path)
+                               observers=1), tmp_path, composed=True)
     injector = fuzz.Injector(run.node)
     try:
         run.spin_until(lambda: trials_ended(run) >= 1, 600, 'the first trial')
@@ -109,7 +110,7 @@ def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp
     """
     seed = 3
     run = GraphRun(graph_nodes(seed=seed, trials=0, use_macros=True, run_dir=tmp_path,
-                               observers=1), tmp_path)
+                               observers=1), tmp_path, composed=True)
     injector = fuzz.Injector(run.node)
     pub = injector.publishers
     try:
@@ -173,7 +174,7 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
     short run could end before a pair poisons it.
     """
     run = GraphRun(graph_nodes(seed=4, trials=0, use_macros=True, run_dir=tmp_path,
-                               observers=1), tmp_path)
+                               observers=1), tmp_path, composed=True)
     injector = fuzz.Injector(run.node)
     pub = injector.publishers
     try:
@@ -192,7 +193,7 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
                     header=Header(stamp=ahead, frame_id='cr1/camera'),
                     feature=VisualState.NONE, angle=math.nan, size=math.nan,
                     bearing=math.nan, area=math.nan))
-                next_send[0] = time.monotonic() + 10.0
+                next_send[0] = time.monotonic() + 2.0
             return False
         run.spin_until(poisoned_and_healed, 600, 'a forged reference dropped')
         healed_at = trials_ended(run)

@@ -2,8 +2,11 @@
 
 The simulator and, in /cr1 and /cr2, vision, learner, wheels and ir_link run as the installed
 executables, started exactly as the experiment launcher starts them. One 100-trial lockstep
-run with macros serves the checks that only watch; the tests that break things (SIGKILL, a
-NaN, forged IR frames) have short runs of their own.
+run with macros serves the checks that only watch: it runs composed (every node in one
+process, cr_bringup.container: the same nodes, a third of the CPU; the separate processes'
+trials are checked against the batch engine in test_determinism.py and test_supervision.py).
+The tests that break things (SIGKILL, a NaN, forged IR frames) have short runs of their own,
+in separate processes.
 """
 from __future__ import annotations
 
@@ -44,12 +47,13 @@ ROBOT_TOPICS = (('camera/image_raw', 'sensor_msgs/msg/Image'),
                 ('mating_result', 'cr_interfaces/msg/MatingResult'))
 
 
-def graph_run(run_dir: Path, trials: int, seed: int = SEED, observers: int = 1) -> GraphRun:
+def graph_run(run_dir: Path, trials: int, seed: int = SEED, observers: int = 1,
+              composed: bool = False) -> GraphRun:
     """A lockstep run with macros, with this test as an observer of every trial (the first
     trial starts once ``observers`` subscriptions of this test to /trial_event are there).
     """
     return GraphRun(graph_nodes(seed=seed, trials=trials, use_macros=True, run_dir=run_dir,
-                                observers=observers), run_dir)
+                                observers=observers), run_dir, composed=composed)
 
 
 def handshake(run: GraphRun, probed, timeout: float = 120.0) -> dict:
@@ -79,8 +83,8 @@ def handshake(run: GraphRun, probed, timeout: float = 120.0) -> dict:
 
 @pytest.fixture(scope='module')
 def macros_run(tmp_path_factory):
-    """100 lockstep trials with macros; what the graph looked like while it ran."""
-    run = graph_run(tmp_path_factory.mktemp('macros'), trials=100)
+    """100 lockstep trials with macros, composed; what the graph looked like while it ran."""
+    run = graph_run(tmp_path_factory.mktemp('macros'), trials=100, composed=True)
     try:
         expected = {('/', 'simulator')} | {(ns, name) for ns, _, _ in ROBOTS
                                            for name in ('vision', 'learner', 'wheels', 'ir_link')}

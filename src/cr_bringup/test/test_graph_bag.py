@@ -2,7 +2,8 @@
 analysed; and a recorder killed with SIGKILL in the middle of a run.
 
 The run is the experiment launcher's own (:func:`cr_bringup.experiment.run_condition` with
-``record=True``): every process installed, real DDS, an isolated domain.
+``record=True``), composed (every node in one process; the recorder killed is of separate
+processes): every process installed, real DDS, an isolated domain.
 """
 from __future__ import annotations
 
@@ -58,7 +59,7 @@ def recorded(tmp_path_factory):
     """The launcher's recorded run: its trial records, the bag, and what the bag holds."""
     out = tmp_path_factory.mktemp('recorded')
     results = run_condition('macros', TRIALS, SEED, 'lockstep', out, record=True,
-                            progress=False, timeout=900)
+                            progress=False, timeout=900, composed=True)
     path = bag_dir(out, 'macros')
     reader = open_bag(path)
     events, diagnostics = [], {}

@@ -175,7 +175,7 @@ def test_every_launch_argument_takes_effect(launch_module, tmp_path):
     for node in _launch_nodes(launch_module, params_file=str(params_file)):
         assert node.kwargs['parameters'][0] == str(params_file)
     arguments = {a.args[0] for a in launch_module.generate_launch_description().args[0][:-1]}
-    assert arguments == set(changed) | {'real_time_factor', 'params_file', 'config'}
+    assert arguments == set(changed) | {'real_time_factor', 'params_file', 'config', 'composed'}
 
 
 def test_a_recorded_launch_has_the_launchers_run_info(launch_module, tmp_path):
@@ -224,3 +224,26 @@ def test_each_run_gives_both_ir_links_one_new_key():
     assert len(bytes.fromhex(first['/cr1'])) == AUTH_KEY_BYTES
     assert set(keys(auth_key='').values()) == {''}                     # no authentication
     assert set(keys(auth_key='ab' * 16).values()) == {'ab' * 16}
+
+
+def test_composed_runs_the_same_nodes_in_one_container_that_ends_the_launch(
+        launch_module, tmp_path):
+    actions = _launch_actions(launch_module, composed='true', seed='4', trials='3',
+                              run_dir=str(tmp_path), record='true')
+    (node,) = _nodes_of(actions)
+    kw = node.kwargs
+    assert (kw['package'], kw['executable']) == ('cr_bringup', 'container')
+    assert find_executable('cr_bringup', 'container').is_file()
+    assert kw['ros_arguments'][0] == '--enclave'
+    (composition,) = kw['arguments']
+    assert Path(composition).parent == tmp_path / 'params'
+    nodes = yaml.safe_load(Path(composition).read_text())['nodes']
+    specs = graph_nodes(seed=4, trials=3, run_dir=tmp_path, record=True)
+    assert sorted(n['name'] for n in nodes) == sorted(s.name for s in specs)
+    learner = next(n for n in nodes if n['name'] == 'cr1/learner')
+    files = [learner['arguments'][i + 1] for i, a in enumerate(learner['arguments'])
+             if a == '--params-file']
+    params = yaml.safe_load(Path(files[1]).read_text())['/cr1/learner']['ros__parameters']
+    assert (params['seed'], params['role']) == (4, 'sender')
+    (handler,) = [a for a in actions if isinstance(a, _RegisterEventHandler)]
+    assert handler.args[0].kwargs['target_action'] is node

@@ -76,3 +76,31 @@ def test_ros2_run_and_ros2_param_drive_a_learner(tmp_path):
     text = (tmp_path / 'learner.log').read_text(errors='replace')
     assert code == 0, text[-3000:]
     assert 'Traceback' not in text and 'KeyboardInterrupt' not in text, text[-3000:]
+
+
+def test_ros2_launch_composed_runs_every_node_in_one_process(tmp_path):
+    """``composed:=true``: ros2 node and ros2 param see the nodes of the separate processes."""
+    log = open(tmp_path / 'launch.log', 'wb')
+    launch = subprocess.Popen(
+        ['ros2', 'launch', 'cr_bringup', 'mating.launch.py', 'composed:=true', 'seed:=2',
+         f'run_dir:={tmp_path}'],
+        stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        expected = [s.fully_qualified_name for s in graph_nodes()]
+        nodes = until('node', 'list', want=expected[-1]).stdout.split()
+        assert set(expected) <= set(nodes), nodes
+        seed = until('param', 'get', '/cr2/learner', 'seed', want='Integer value')
+        assert 'Integer value is: 2' in seed.stdout, seed.stdout + seed.stderr
+        role = until('param', 'get', '/cr2/learner', 'role', want='String value')
+        assert 'String value is: receiver' in role.stdout
+        assert launch.poll() is None, 'the launch ended while ros2 node and param queried it'
+        containers = [line for line in (tmp_path / 'launch.log').read_text().splitlines()
+                      if 'process started' in line]
+        assert len(containers) == 1 and 'container' in containers[0], containers
+    finally:
+        os.killpg(launch.pid, signal.SIGINT)     # Ctrl-C
+        code = launch.wait(120)
+        log.close()
+    text = (tmp_path / 'launch.log').read_text(errors='replace')
+    assert code == 0, text[-3000:]
+    assert 'Traceback' not in text, text[-3000:]

@@ -4,7 +4,9 @@ Seven launchers run at once, each in a ROS domain of its own (cr_common.processe
 another way: SIGTERM (what ``timeout`` and systemd send) after two trials, SIGINT in the
 start-up, SIGINT in the first trial (a summary of no trial), ``--timeout`` after 30 s, a
 simulator that refuses its parameters, a simulator killed outright with supervision off after
-two trials, and a full disk (a small tmpfs mounted as the run folder). Each must leave a
+two trials, and a full disk (a small tmpfs mounted as the run folder); the last three (the
+timeout, the full disk, SIGINT in the first trial) with every node in one process
+(``--composed``), the others in separate processes. Each must leave a
 closed, readable bag, a ``trials.csv`` holding the trials the bag holds, a ``summary.json``
 saying why the run stopped, the exit code of the module doc, and no node process behind.
 """
@@ -54,6 +56,7 @@ class Launch:
                  trials: int = 30, log_dir: Path | None = None, condition: str = 'macros'):
         self.kind, self.out, self.stop, self.after = kind, out, stop, after
         self.condition = condition
+        self.composed = '--composed' in extra
         self.stopped = False
         self.log = (log_dir or out.parent) / f'{kind}.log'
         args = [sys.executable, '-m', 'cr_bringup.experiment', '--trials', str(trials),
@@ -63,7 +66,9 @@ class Launch:
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
     def simulator_log(self) -> Path:
-        return self.out / self.condition / 'logs' / 'simulator.log'
+        """The simulator's log (composed: the one process's, cr_bringup.graph_run.CONTAINER)."""
+        return self.out / self.condition / 'logs' / (
+            'container.log' if self.composed else 'simulator.log')
 
     def due(self) -> bool:
         if self.after == 0:
@@ -132,15 +137,17 @@ def stops(tmp_path_factory):
         Launch('sigint', root / 'sigint', stop=signal_launcher(signal.SIGINT), after=0),
         # in its first trial, which cannot end: the receiver's IR port hears nothing
         Launch('sigint_in_trial', root / 'sigint_in_trial', '--fault', '/cr2/ir/rx:drop=1',
-               stop=signal_launcher(signal.SIGINT), after='graph ready', condition='no_macros'),
+               '--composed', stop=signal_launcher(signal.SIGINT), after='graph ready',
+               condition='no_macros'),
         # 300 trials take minutes even alone on a fast machine: the timeout comes first
-        Launch('timeout', root / 'timeout', '--timeout', '30', trials=300),
+        Launch('timeout', root / 'timeout', '--timeout', '30', '--composed', trials=300),
         Launch('sigterm', root / 'sigterm', stop=signal_launcher(signal.SIGTERM), after=2),
         Launch('killed', root / 'killed', '--max-restarts', '0', stop=kill_simulator,
                after=2),
     ]
     if mounted:
-        launches.append(Launch('full_disk', disk / 'run', trials=300, log_dir=root))
+        launches.append(Launch('full_disk', disk / 'run', '--composed', trials=300,
+                               log_dir=root))
     try:
         end = time.monotonic() + 1200
         while (not all([launch.poll() for launch in launches])  # noqa: C419 (see below)

@@ -25,8 +25,8 @@ from rclpy.parameter import Parameter
 class FaultProxyNode(GraphNode):
     """One relay per topic, each with its faults (module doc)."""
 
-    def __init__(self):
-        super().__init__('fault_proxy')
+    def __init__(self, **kwargs):
+        super().__init__('fault_proxy', **kwargs)
         self.seed = int_param(self, 'seed', 0, 0, 2**62, 'seed of the fault draws')
         lists = {}
         for name, text in (('topics', 'topics to relay to <topic>' + FAULTY_SUFFIX),

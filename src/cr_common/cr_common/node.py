@@ -29,7 +29,7 @@ import os
 import signal
 import sys
 import threading
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 from builtin_interfaces.msg import Time
 from cr_common.processes import exit_later
@@ -238,14 +238,14 @@ def executor_kind() -> str:
     return kind
 
 
-def make_executor(context=None, kind: str | None = None, node: Node | None = None):
+def make_executor(context=None, kind: str | None = None, nodes: Sequence[Node] = ()):
     """A new executor of ``kind`` (default :func:`executor_kind`) for ``context``.
 
-    rclpy's EventsExecutor does not support guard conditions: a ``node`` that has one (the
-    Foxglove bridge wakes its executor with one) gets the SingleThreadedExecutor.
+    rclpy's EventsExecutor does not support guard conditions: ``nodes`` of which one has one
+    (the Foxglove bridge wakes its executor with one) get the SingleThreadedExecutor.
     """
     kind = kind or executor_kind()
-    if kind == 'events' and not (node is not None and list(node.guards)):
+    if kind == 'events' and not any(list(node.guards) for node in nodes):
         return EventsExecutor(context=context)
     return SingleThreadedExecutor(context=context)
 
@@ -286,17 +286,28 @@ class _Profile:
         if self.profile is not None:
             self.profile.disable()
 
-    def dump(self, node: Node) -> None:
-        if self.profile is None or node is None:
+    def dump(self, nodes: Sequence[Node]) -> None:
+        if self.profile is None or not nodes:
             return
         os.makedirs(self.folder, exist_ok=True)
-        name = node.get_fully_qualified_name().strip('/').replace('/', '_')
+        name = ('container' if len(nodes) > 1
+                else nodes[0].get_fully_qualified_name().strip('/').replace('/', '_'))
         self.profile.dump_stats(os.path.join(self.folder, f'{name}.{os.getpid()}.prof'))
 
 
 def run(make_node: Callable[[], Node], args=None) -> int:
-    """Run one node until shutdown; see the module doc. Ends the process with the exit code
-    (an exception from ``make_node`` other than ParameterError propagates instead).
+    """Run one node until shutdown; see the module doc and :func:`run_nodes`."""
+    return run_nodes(lambda nodes: nodes.append(make_node()), args)
+
+
+def run_nodes(make_nodes: Callable[[list], None], args=None) -> int:
+    """Run the nodes ``make_nodes(nodes)`` creates (appending each to ``nodes``, so that those
+    made before one that fails are shut down too), in one executor, until shutdown; see the module
+    doc. Ends the process with the exit code (an exception from ``make_nodes`` other than
+    ParameterError propagates instead). Several nodes are one composed process
+    (cr_bringup.container): the first node that sets ``done`` ends them all; each node's
+    ``on_shutdown`` runs in the order the nodes were made; the exit code is the first
+    non-zero ``exit_code`` among them (0 if none).
 
     SIGINT and SIGTERM end the loop (within 0.1 s) while the ROS context is still valid, so
     ``on_shutdown`` may still publish. The stop is never cut short by the signals that follow:
@@ -331,26 +342,28 @@ def run(make_node: Callable[[], Node], args=None) -> int:
         print(f'[FATAL] cannot start: {err}; a string parameter holding YAML or JSON must be '
               "quoted: -p name:=\"'...'\"", file=sys.stderr)
         return 2
-    node = executor = None
+    nodes: list = []
+    executor = None
     code = 0
     profile = _Profile()
     try:
-        node = make_node()
-        executor = make_executor(node=node)
+        make_nodes(nodes)
+        executor = make_executor(nodes=nodes)
         handle_signals()     # the EventsExecutor takes SIGINT and SIGTERM for itself
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         with profile:
-            while rclpy.ok() and not stop and not getattr(node, 'done', False):
+            while rclpy.ok() and not stop and not any(getattr(n, 'done', False) for n in nodes):
                 executor.spin_once(timeout_sec=0.1)
-        code = getattr(node, 'exit_code', 0)
+        code = next((c for c in (getattr(n, 'exit_code', 0) for n in nodes) if c), 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as err:
         print(f'[FATAL] invalid {err}', file=sys.stderr)
         code = 2
     finally:
-        profile.dump(node)
-        if node is not None:
+        profile.dump(nodes)
+        for node in nodes:
             on_shutdown = getattr(node, 'on_shutdown', None)
             if on_shutdown is not None and rclpy.ok():
                 on_shutdown()
@@ -371,7 +384,7 @@ def run(make_node: Callable[[], Node], args=None) -> int:
             executor.shutdown()
             executor = None      # an EventsExecutor gone resets SIGINT, SIGTERM to the default
             handle_signals()
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
         if guard is not None:

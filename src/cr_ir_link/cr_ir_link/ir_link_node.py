@@ -94,8 +94,8 @@ class IrLinkNode(GraphNode):
 
     rejected_prefix = ('frames_rejected', 'rejected')
 
-    def __init__(self):
-        super().__init__('ir_link')
+    def __init__(self, **kwargs):
+        super().__init__('ir_link', **kwargs)
         robot_id = int_param(self, 'robot_id', 1, 1, 255,
                              'id of this robot (1 = sender, 2 = receiver)')
         partner_id = int_param(self, 'partner_id', 2, 1, 255,

@@ -118,8 +118,8 @@ _CONFIG_PARAMS = (
 
 class LearnerNode(GraphNode):
 
-    def __init__(self):
-        super().__init__('learner')
+    def __init__(self, **kwargs):
+        super().__init__('learner', **kwargs)
         role = param(self, 'role', 'sender', "the robot's role in the mating", ROLES)
         seed = int_param(self, 'seed', 0, 0, 2**62, "the study's seed (draw addresses)")
         experiment = int_param(self, 'experiment', 0, 0, 2**32 - 1,

@@ -39,8 +39,8 @@ from std_msgs.msg import Header
 
 class WheelsNode(GraphNode):
 
-    def __init__(self):
-        super().__init__('wheels')
+    def __init__(self, **kwargs):
+        super().__init__('wheels', **kwargs)
         self.max_speed = float_param(self, 'max_wheel_speed', MAX_WHEEL_SPEED,
                                      *MAX_WHEEL_SPEED_RANGE, "m/s, limit of each wheel's speed")
         self.wheel_base = float_param(self, 'wheel_base', WHEEL_BASE, 0.05, 0.5,

@@ -100,8 +100,8 @@ RECENT_RELAYED = 64
 class SimulatorNode(StartUp, GraphNode):
     """What both modes share: parameters, topics, the IR channel, trials and their books."""
 
-    def __init__(self):
-        super().__init__('simulator')
+    def __init__(self, **kwargs):
+        super().__init__('simulator', **kwargs)
         self.mode = param(self, 'mode', 'lockstep', 'how time advances', MODES)
         seed = int_param(self, 'seed', 0, 0, MAX_SEED, "the study's seed (draw addresses)")
         experiment = int_param(self, 'experiment', 0, 0, MAX_EXPERIMENT,

@@ -37,8 +37,8 @@ from sensor_msgs.msg import CameraInfo, Image
 
 class VisionNode(GraphNode):
 
-    def __init__(self):
-        super().__init__('vision')
+    def __init__(self, **kwargs):
+        super().__init__('vision', **kwargs)
         self.a0 = float_param(self, 'a0', 261.0, 1e-3, 1e9,
                               'px, size mapping constant of s = exp(-area / a0), per robot')
         fov = float_param(self, 'fov', math.pi, 1e-3, 2 * math.pi,
