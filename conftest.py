@@ -61,6 +61,23 @@ def _shares_fixtures(path: str) -> bool:
         return False
 
 
+def _scope(nodeid: str) -> str:
+    """The unit of scheduling of a test: its module when the module shares a fixture, else
+    the test itself.
+    """
+    path = nodeid.split('::', 1)[0]
+    return path if _shares_fixtures(path) else nodeid
+
+
+def pytest_collection_modifyitems(config, items):
+    """The slow tests (``@pytest.mark.slow``: graph runs, launchers) and the modules that hold
+    one run first, the rest after, each in its order: the longest work starts first, so that
+    no long test is left to run alone at the end while the other workers idle.
+    """
+    slow = {_scope(item.nodeid) for item in items if item.get_closest_marker('slow')}
+    items.sort(key=lambda item: _scope(item.nodeid) not in slow)
+
+
 @pytest.hookimpl(optionalhook=True)     # a hook of pytest-xdist: without it, unused
 def pytest_xdist_make_scheduler(config, log):
     """pytest-xdist's workers (scripts/test.sh): the tests of a module that defines a shared
@@ -72,6 +89,5 @@ def pytest_xdist_make_scheduler(config, log):
 
     class SharedFixtureScheduling(LoadScopeScheduling):
         def _split_scope(self, nodeid: str) -> str:
-            path = nodeid.split('::', 1)[0]
-            return path if _shares_fixtures(path) else nodeid
+            return _scope(nodeid)
     return SharedFixtureScheduling(config, log)

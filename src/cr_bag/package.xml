@@ -13,6 +13,7 @@
   <exec_depend>cr_learner</exec_depend>
   <exec_depend>cr_sim</exec_depend>
   <exec_depend>cr_study</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>

@@ -26,6 +26,7 @@ Parameters:
                    one that is not is logged, and the bag's ``custom_data`` holds
                    ``run_enclave`` and ``foreign_publishers`` (a JSON list; ``[]``: every
                    message in the bag is the run's own)
+  diagnostics      report on /diagnostics every second (default false; see below)
   chunk_size       bytes of uncompressed messages per zstd chunk (default 1 MiB)
   flush_period     s of wall time after which the chunk in progress is written anyway, so a
                    crash (SIGKILL) loses at most this much (default 1.0)
@@ -35,6 +36,14 @@ Parameters:
                    with a ``std_msgs/Header`` or a ``builtin_interfaces/Time`` (images,
                    states, decisions, /clock...), else the node's sim time at receipt. The
                    publish time is always the publisher's source timestamp.
+
+With ``diagnostics`` (the graph's recorder) it reports on ``/diagnostics`` every second
+(status ``/recorder``, recorded too, like every node's): ``messages`` written,
+its ``pid``, and ``heard``: the nodes whose own ``/diagnostics`` it has received, comma
+separated -- proof that each of them has matched the recorder from its side (DDS discovery is
+told to each participant on its own: a recorder started again can see a publisher long
+before that publisher sends it anything). A supervisor releases the graph only once a
+restarted recorder has heard every node (cr_bringup.graph_run).
 
 SIGINT or SIGTERM close the bag (summary, metadata.yaml) and exit 0, after writing what the
 subscriptions still hold (the messages already received, until none came for
@@ -57,14 +66,20 @@ from cr_bag.schema import (BagError, cdr_stamp, DEFAULT_CHUNK_SIZE, duration_dic
                            TopicMetadata)
 from cr_bag.segments import latched_messages, message_key
 from cr_bag.writer import default_bag_name, SequentialWriter
-from cr_common.node import float_param, int_param, make_executor, param, run, subscribe_with_info
+from cr_common.node import (diagnostics, float_param, int_param, make_executor, param, run,
+                            subscribe_with_info)
+from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
 
+#: The topic of every node's counters (GraphNode), and of the recorder's own report.
+DIAGNOSTICS = '/diagnostics'
 #: Depth of the recorder's subscriptions (history does not affect QoS compatibility).
 RECORD_DEPTH = 1000
 #: At shutdown: s without a new message after which the subscriptions count as drained...
@@ -154,7 +169,19 @@ class Recorder(Node):
             self.writer.custom_data.update(run_enclave=enclave, foreign_publishers=json.dumps(
                 self.foreign.foreign, sort_keys=True))
             self.create_timer(discovery_period, self.check_publishers)
+        #: the nodes whose /diagnostics this recorder has received (module doc)
+        self.heard: set[str] = set()
+        if param(self, 'diagnostics', False,
+                 'report on /diagnostics every second: messages, pid, the nodes heard'):
+            self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
+            self.create_timer(1.0, self.report, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.discovery = TopicDiscovery(self, self.subscribe, self.selected, discovery_period)
+
+    def report(self) -> None:
+        """This recorder's counters on /diagnostics (module doc)."""
+        self._diagnostics_pub.publish(diagnostics(self, {
+            'messages': self.writer.message_count, 'pid': os.getpid(),
+            'heard': ','.join(sorted(self.heard))}))
 
     def check_publishers(self, *_) -> None:
         """Every publisher of a recorded topic is of the run (run_enclave), or it is logged
@@ -196,6 +223,12 @@ class Recorder(Node):
     def on_message(self, topic: str, stamped: bool, data: bytes, info: dict) -> None:
         if self.done:
             return
+        if topic == DIAGNOSTICS:
+            try:
+                report = deserialize_message(data, DiagnosticArray)
+                self.heard.update(status.name for status in report.status)
+            except Exception:  # noqa: BLE001 -- a malformed one is recorded as it came
+                pass
         publish_time = info.get('source_timestamp') or time.time_ns()
         if topic in self.topics_before:     # a latched topic's history, handed over again?
             key = message_key(topic, publish_time, data)

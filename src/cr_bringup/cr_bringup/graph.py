@@ -228,7 +228,7 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
             'output': str(Path(run_dir) / 'bag'),
             'run_info': json.dumps(run_info or {}, sort_keys=True), 'use_sim_time': False,
             'flush_topics': ['/trial_event'] + [f'{ns}/learner/trial' for ns, _, _ in ROBOTS],
-            'run_enclave': enclave,
+            'run_enclave': enclave, 'diagnostics': True,     # what supervision reads
             **({'topics': list(record_topics)} if record_topics else {})})
     # every node runs on the graph's clock, which the simulator publishes (lockstep: one step
     # at a time; realtime: real_time_factor x the wall)

@@ -15,7 +15,9 @@ again, at most ``max_restarts`` times each, and the graph goes on with the trial
    next file of the same bag; an ir_link alone: its new session epoch makes its partner accept
    its frames, cr_ir_link.protocol);
 3. once the new process has an endpoint (of its own, not the dead one's, which DDS still lists
-   for a while) on each step topic the node had, the simulator is released: the trial that was
+   for a while) on each step topic the node had -- a recorder: and it has received the
+   /diagnostics of every running node, which proves they all matched it --, the simulator is
+   released: the trial that was
    stopped is placed again from its start (cr_sim.sim_node), the learners back where they were
    at its START -- the trial runs as it would have, and is counted (:attr:`replaced`).
 
@@ -358,15 +360,39 @@ class GraphRun:
             self.hold(False)
 
     def _ready(self, name: str, dead_gids: dict) -> bool:
-        """The restarted node has an endpoint of its own on each step topic it had."""
+        """The restarted node has an endpoint of its own on each step topic it had; a
+        recorder has also heard every running node (:meth:`_recorder_heard_all`).
+        """
         if name == 'simulator':
             return True         # it waits for the graph itself
+        if self.by_name[name].executable == 'recorder' and not self._recorder_heard_all(name):
+            return False
         now = self._endpoints(name)
         known = self._topics.get(name) or set(dead_gids)
         if not known:       # died before its topics were known: any endpoint of its own
             return any(gids - dead_gids.get(key, set()) for key, gids in now.items())
         return all(now.get(key, set()) - dead_gids.get(key, set())
                    for key in self._wanted(known))
+
+    def _recorder_heard_all(self, name: str) -> bool:
+        """The restarted recorder ``name`` reports (cr_bag.recorder_node, from its new process)
+        that it has received the /diagnostics of every node that runs: each of them has
+        matched it from its own side, so what they publish from now on reaches the bag. Seeing
+        the recorder's subscriptions from here proves only that this observer matched them
+        (after a restart, a publisher took seconds to, and the bag missed what it sent).
+        """
+        spec = self.by_name[name]
+        topics = spec.params.get('topics') or []
+        if not spec.params.get('diagnostics') or (topics and '/diagnostics' not in topics):
+            return True          # it does not report, or records no /diagnostics
+        report = self.diagnostics.get(spec.fully_qualified_name, {})
+        process = self.group.processes.get(name)
+        if process is None or report.get('pid') != str(process.pid):
+            return False
+        exited = self.group.exited()
+        running = {s.fully_qualified_name for s in self.specs
+                   if s.name != name and s.name not in exited}
+        return running <= set(report.get('heard', '').split(','))
 
     def _wanted(self, keys: set) -> set:
         """Of a node's (topic, kind) endpoints, those it can have now: a subscription on a
@@ -389,7 +415,12 @@ class GraphRun:
                      else self.node.get_subscriptions_info_by_topic(topic))
             seen[f'{topic} ({kind})'] = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
                                                for i in infos)
-        return f'{name} lacks {seen or "an endpoint on any step topic"}'
+        why = [f'{name} lacks {seen}'] if seen else []
+        if self.by_name[name].executable == 'recorder' and not self._recorder_heard_all(name):
+            report = self.diagnostics.get(self.by_name[name].fully_qualified_name, {})
+            why.append(f'{name} has heard only {report.get("heard") or "no node"} on '
+                       '/diagnostics (its new process)')
+        return '; '.join(why) or f'{name} lacks an endpoint on any step topic'
 
     def _restart(self, name: str) -> None:
         """Start ``name`` again with ``resume:=true`` (``append`` for the recorder)."""

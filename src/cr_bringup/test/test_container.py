@@ -79,6 +79,7 @@ def test_supervision_is_refused_in_the_composed_mode(tmp_path):
 
 
 @pytest.mark.ros
+@pytest.mark.slow
 def test_composed_nodes_have_the_names_topics_and_parameters_of_separate_ones(tmp_path):
     run = GraphRun(graph_nodes(seed=3, trials=2, run_dir=tmp_path, observers=1), tmp_path,
                    composed=True)

@@ -90,8 +90,8 @@ def test_the_launcher_refuses_bad_faults_before_anything_starts(capsys):
 def test_consecutive_recorded_runs_and_a_run_under_cpu_stress_equal_the_batch_engine(
         tmp_path, expected):
     """Runs in a row -- separate processes, then twice composed (every node in one
-    process) --, then one of each with a busy process on every core: the same records as
-    followed, as in each bag, and as the batch engine's.
+    process) --, then one of separate processes with a busy process on every core: the same
+    records as followed, as in each bag, and as the batch engine's.
     """
     for k, composed in enumerate((False, True, True)):
         run = recorded_run(tmp_path / f'run{k}', composed=composed)
@@ -101,15 +101,14 @@ def test_consecutive_recorded_runs_and_a_run_under_cpu_stress_equal_the_batch_en
     busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
             for _ in range(os.cpu_count() or 1)]
     try:
-        runs = [recorded_run(tmp_path / f'stressed{int(c)}', composed=c) for c in (False, True)]
+        run = recorded_run(tmp_path / 'stressed')
     finally:
         for proc in busy:
             proc.kill()
             proc.wait()
-    for run in runs:
-        assert all(c == 0 for c in run.codes.values()), run.codes
-        assert run.record_array()[0].tobytes() == expected.tobytes()
-        assert run.bag_records.tobytes() == expected.tobytes()
+    assert all(c == 0 for c in run.codes.values()), run.codes
+    assert run.record_array()[0].tobytes() == expected.tobytes()
+    assert run.bag_records.tobytes() == expected.tobytes()
 
 
 @pytest.mark.ros

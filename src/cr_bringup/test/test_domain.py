@@ -78,7 +78,8 @@ def test_isolated_domain_claims_a_domain_of_its_own(tmp_path):
     env = {**os.environ, 'ROS_DOMAIN_ID': '0', 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
     out = subprocess.run(
         [sys.executable, '-m', 'cr_bringup.experiment', '--isolated-domain', '--trials', '1',
-         '--conditions', 'macros', '--no-record', '--no-progress', '--out', str(tmp_path)],
+         '--conditions', 'macros', '--no-record', '--no-progress', '--composed',
+         '--out', str(tmp_path)],
         env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
     claimed = re.search(r'ROS_DOMAIN_ID=(\d+), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST',

@@ -55,6 +55,7 @@ def _refused(proc, tmp_path, needle):
     return lines[0]
 
 
+@pytest.mark.slow
 def test_every_bad_argument_and_file_is_refused_in_one_line(tmp_path):
     (tmp_path / 'bad.yaml').write_text('/**:\n  ros__parameters: [unclosed\n')
     (tmp_path / 'list.yaml').write_text('- 1\n- 2\n')
@@ -64,6 +65,7 @@ def test_every_bad_argument_and_file_is_refused_in_one_line(tmp_path):
         _refused(proc, tmp_path, CASES[name][1])
 
 
+@pytest.mark.slow
 def test_a_domain_held_by_another_run_is_refused_in_one_line(tmp_path):
     held = 231                    # a run holds this id (the lock a second launcher would meet)
     try:

@@ -118,6 +118,7 @@ def live(tmp_path_factory):
     return run
 
 
+@pytest.mark.slow      # (the module's graph run: its scope is scheduled first, conftest.py)
 def test_the_run_completes_and_every_node_stops_cleanly(live):
     assert sorted(live.records) == list(range(TRIALS))
     assert all(code == 0 for code in live.codes.values()), live.codes

@@ -193,7 +193,7 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
                     header=Header(stamp=ahead, frame_id='cr1/camera'),
                     feature=VisualState.NONE, angle=math.nan, size=math.nan,
                     bearing=math.nan, area=math.nan))
-                next_send[0] = time.monotonic() + 2.0
+                next_send[0] = time.monotonic() + 0.5
             return False
         run.spin_until(poisoned_and_healed, 600, 'a forged reference dropped')
         healed_at = trials_ended(run)

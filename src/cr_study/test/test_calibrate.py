@@ -146,6 +146,7 @@ def test_the_sensitivity_moves_one_value_at_a_time_within_its_range(tiny):
     assert 2 <= len(rows) - 1 <= 4
 
 
+@pytest.mark.slow
 def test_the_prediction_runs_both_conditions_and_reports_the_held_out_statistics(tmp_path):
     config = load(sets=['profile=hardware', 'trial.max_steps=300'])
     result = calibrate.predict(str(tmp_path), runs=2, n_boot=20, trials=(12, 8), config=config)

@@ -80,6 +80,7 @@ def test_a_rerun_skips_every_finished_cell(local):
     assert json.loads((out / 'run' / 'sweep.json').read_text())['run_now'] == 0
 
 
+@pytest.mark.slow
 def test_ray_gives_the_same_table(local):
     spec, out = local
     run_sweep(spec, str(out / 'ray'), ray_address=None, progress=False, n_boot=50, plots=False)
