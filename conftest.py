@@ -69,15 +69,6 @@ def _scope(nodeid: str) -> str:
     return path if _shares_fixtures(path) else nodeid
 
 
-def pytest_collection_modifyitems(config, items):
-    """The slow tests (``@pytest.mark.slow``: graph runs, launchers) and the modules that hold
-    one run first, the rest after, each in its order: the longest work starts first, so that
-    no long test is left to run alone at the end while the other workers idle.
-    """
-    slow = {_scope(item.nodeid) for item in items if item.get_closest_marker('slow')}
-    items.sort(key=lambda item: _scope(item.nodeid) not in slow)
-
-
 @pytest.hookimpl(optionalhook=True)     # a hook of pytest-xdist: without it, unused
 def pytest_xdist_make_scheduler(config, log):
     """pytest-xdist's workers (scripts/test.sh): the tests of a module that defines a shared

@@ -115,10 +115,12 @@ def test_consecutive_recorded_runs_and_a_run_under_cpu_stress_equal_the_batch_en
 @pytest.mark.slow
 def test_message_faults_on_every_topic_cost_time_not_trials(tmp_path, expected):
     """Drops, duplicates and reordering on every topic a node reads: the trials complete,
-    steps are retransmitted, and the records are the batch engine's.
+    steps are retransmitted, and the records are the batch engine's. Composed (the fault
+    proxy too: one process); benchmarks/faults.py runs separate processes at 1, 5 and 20 %.
     """
     trials = 4
-    run = recorded_run(tmp_path, trials, parse_faults([FAULTS], faultable_topics()))
+    run = recorded_run(tmp_path, trials, parse_faults([FAULTS], faultable_topics()),
+                       composed=True)
     assert all(c == 0 for c in run.codes.values()), run.codes
     assert run.record_array()[0].tobytes() == expected[:trials].tobytes()
     assert run.bag_records.tobytes() == expected[:trials].tobytes()

@@ -188,7 +188,8 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
     numbers, the MAC anyone can compute (as a CRC was), the 2**32-1 REQUEST that once blocked
     every later mating -- are refused and counted; the run goes on mating.
     """
-    run = graph_run(tmp_path, trials=4, observers=2)    # the second: once shaken hands
+    run = graph_run(tmp_path, trials=4, observers=2,    # the second: once shaken hands
+                    composed=True)
     try:
         far = 10**6   # a stamp newer than any real one, so the state is not merely stale
         bad_state = run.node.create_publisher(VisualState, '/cr1/vision/state', 10)
