@@ -14,18 +14,8 @@ from cr_bringup.graph_run import CONTAINER, GraphRun
 from cr_common.processes import find_executable
 import pytest
 from rclpy.parameter_client import AsyncParameterClient
+from test_graph import graph_seen, ROBOT_TOPICS   # the separate processes' test
 import yaml
-
-#: Every topic of a robot namespace, with its type (as test_graph.py's separate processes).
-ROBOT_TOPICS = (('camera/image_raw', 'sensor_msgs/msg/Image'),
-                ('camera/camera_info', 'sensor_msgs/msg/CameraInfo'),
-                ('odom', 'nav_msgs/msg/Odometry'),
-                ('vision/state', 'cr_interfaces/msg/VisualState'),
-                ('learner/decision', 'cr_interfaces/msg/Decision'),
-                ('learner/trial', 'cr_interfaces/msg/TrialBooks'),
-                ('cmd_vel', 'geometry_msgs/msg/TwistStamped'),
-                ('ir/tx', 'cr_interfaces/msg/IrFrame'),
-                ('mating_result', 'cr_interfaces/msg/MatingResult'))
 
 
 def test_the_composition_holds_every_node_with_its_own_arguments(tmp_path):
@@ -85,15 +75,7 @@ def test_composed_nodes_have_the_names_topics_and_parameters_of_separate_ones(tm
                    composed=True)
     try:
         assert list(run.group.processes) == [CONTAINER]
-        expected = {('/', 'simulator')} | {(ns, name) for ns, _, _ in ROBOTS
-                                           for name in ('vision', 'learner', 'wheels', 'ir_link')}
-
-        def graph_seen():
-            run.nodes = {(ns, name) for name, ns in run.node.get_node_names_and_namespaces()}
-            run.topics = dict(run.node.get_topic_names_and_types())
-            return expected <= run.nodes and all(
-                f'{ns}/{topic}' in run.topics for ns, _, _ in ROBOTS for topic, _ in ROBOT_TOPICS)
-        run.spin_until(graph_seen, 120, 'every node and topic of the graph')
+        run.spin_until(lambda: graph_seen(run), 120, 'every node and topic of the graph')
         for ns, _, _ in ROBOTS:
             for topic, type_name in ROBOT_TOPICS:
                 assert run.topics[f'{ns}/{topic}'] == [type_name], f'{ns}/{topic}'

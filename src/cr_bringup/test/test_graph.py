@@ -47,6 +47,18 @@ ROBOT_TOPICS = (('camera/image_raw', 'sensor_msgs/msg/Image'),
                 ('mating_result', 'cr_interfaces/msg/MatingResult'))
 
 
+def graph_seen(run: GraphRun) -> bool:
+    """The observer sees every node of the graph and every topic of both robots (kept in
+    ``run.nodes`` and ``run.topics``).
+    """
+    expected = {('/', 'simulator')} | {(ns, name) for ns, _, _ in ROBOTS
+                                       for name in ('vision', 'learner', 'wheels', 'ir_link')}
+    run.nodes = {(ns, name) for name, ns in run.node.get_node_names_and_namespaces()}
+    run.topics = dict(run.node.get_topic_names_and_types())
+    return expected <= run.nodes and all(
+        f'{ns}/{topic}' in run.topics for ns, _, _ in ROBOTS for topic, _ in ROBOT_TOPICS)
+
+
 def graph_run(run_dir: Path, trials: int, seed: int = SEED, observers: int = 1,
               composed: bool = False) -> GraphRun:
     """A lockstep run with macros, with this test as an observer of every trial (the first
@@ -86,15 +98,7 @@ def macros_run(tmp_path_factory):
     """100 lockstep trials with macros, composed; what the graph looked like while it ran."""
     run = graph_run(tmp_path_factory.mktemp('macros'), trials=100, composed=True)
     try:
-        expected = {('/', 'simulator')} | {(ns, name) for ns, _, _ in ROBOTS
-                                           for name in ('vision', 'learner', 'wheels', 'ir_link')}
-
-        def graph_seen():
-            run.nodes = {(ns, name) for name, ns in run.node.get_node_names_and_namespaces()}
-            run.topics = dict(run.node.get_topic_names_and_types())
-            return expected <= run.nodes and all(
-                f'{ns}/{topic}' in run.topics for ns, _, _ in ROBOTS for topic, _ in ROBOT_TOPICS)
-        run.spin_until(graph_seen, 120, 'every node and topic of the graph')
+        run.spin_until(lambda: graph_seen(run), 120, 'every node and topic of the graph')
         run.wait_finished(timeout=900)
         mated = sum(1 for e in run.ends.values() if not e.truncated)
         run.spin_until(lambda: all(run.counter(f'{ns}/{node}', 'matings') >= mated
