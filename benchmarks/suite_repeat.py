@@ -24,7 +24,8 @@ import sys
 import time
 
 ROOT = Path(__file__).resolve().parents[1]
-SUMMARY = re.compile(r'^=+ (.*(passed|failed|error).*) in [0-9.]+s.*=+$')
+#: pytest's last line, framed in '=' or not (-q)
+SUMMARY = re.compile(r'^=*\s*(\d+ .*\b(passed|failed|error)\b.*) in [0-9.]+s\b.*$')
 
 
 def _spin() -> None:
