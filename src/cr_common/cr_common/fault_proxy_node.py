@@ -5,10 +5,8 @@ For each topic ``T`` of ``topics`` (its type in ``types``, its faults in ``fault
 to ``T`` and republishes each message, serialized as it came (no decoding), on ``T/faulty``:
 dropped, delayed or duplicated as the topic's faults draw (seeded by ``seed``). Topics in
 ``latched`` keep the graph's latched QoS (reliable, transient local, depth 1); the others
-the per-step QoS (reliable, volatile, ``STEP_QUEUE``). Delays run on wall time, from one
-queue and one timer set to the earliest due message (a timer per delayed message was never
-freed by the executor: with images in them, a composed graph under load grew to 22 GB and was
-killed by the kernel). Counters per
+the per-step QoS (reliable, volatile, ``STEP_QUEUE``). Delays run on wall time
+(:meth:`cr_common.node.GraphNode.create_oneshot`). Counters per
 topic (``<topic>_relayed``, ``_dropped``, ``_duplicated``) go to ``/diagnostics``.
 
     ros2 run cr_common fault_proxy --ros-args -p topics:="['/cr1/cmd_vel']" \
@@ -16,9 +14,8 @@ topic (``<topic>_relayed``, ``_dropped``, ``_duplicated``) go to ``/diagnostics`
 """
 from __future__ import annotations
 
-import heapq
+import functools
 import importlib
-import itertools
 import sys
 
 from cr_common.faults import FAULTY_SUFFIX, parse_spec
@@ -47,11 +44,6 @@ class FaultProxyNode(GraphNode):
             raise ParameterError(f"parameters 'topics', 'types' and 'faults' must be of one "
                                  f'length, got {len(topics)}, {len(types)}, {len(specs)}')
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
-        #: the delayed messages: (due, n, publisher, CDR bytes), earliest first
-        self.pending: list = []
-        self._order = itertools.count()
-        self._due_timer = self.create_timer(1.0, self.publish_due, clock=self.wall)
-        self._due_timer.cancel()
         self.counters = {}
         self.keep = []
         for k, (topic, type_name, text) in enumerate(zip(topics, types, specs)):
@@ -72,25 +64,7 @@ class FaultProxyNode(GraphNode):
 
     def later(self, delay: float, publisher, data: bytes) -> None:
         """Publish ``data`` on ``publisher`` ``delay`` s of wall time from now."""
-        due = self.wall.now().nanoseconds + int(delay * 1e9)
-        heapq.heappush(self.pending, (due, next(self._order), publisher, data))
-        if self.pending[0][0] == due:
-            self._arm()
-
-    def publish_due(self) -> None:
-        """Publish every delayed message that is due; the timer then waits for the next."""
-        now = self.wall.now().nanoseconds
-        while self.pending and self.pending[0][0] <= now:
-            _, _, publisher, data = heapq.heappop(self.pending)
-            publisher.publish(data)
-        self._arm()
-
-    def _arm(self) -> None:
-        self._due_timer.cancel()
-        if self.pending:
-            wait = self.pending[0][0] - self.wall.now().nanoseconds
-            self._due_timer.timer_period_ns = max(wait, 100_000)
-            self._due_timer.reset()
+        self.create_oneshot(delay, functools.partial(publisher.publish, data), clock=self.wall)
 
 
 class Relay:

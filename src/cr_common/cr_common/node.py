@@ -25,6 +25,8 @@ condition, which it does not support, keeps the other) or ``single`` (rclpy's
 from __future__ import annotations
 
 import faulthandler
+import heapq
+import itertools
 import os
 import signal
 import sys
@@ -131,6 +133,43 @@ def diagnostics(node: Node, counters: dict, rejected_prefix: str = 'rejected',
             values=[KeyValue(key=k, value=str(v)) for k, v in counters.items()])])
 
 
+class OneShots:
+    """Callbacks due at given times of one clock, called in time order (FIFO at one time) by
+    one timer, set each time to the earliest that is due.
+    """
+
+    #: ns a call waits at least (it is never made from within :meth:`add`)
+    MIN_WAIT_NS = 100_000
+
+    def __init__(self, node: Node, clock: Clock):
+        self.clock = clock
+        #: (due ns, order, callback), earliest first
+        self.pending: list = []
+        self._order = itertools.count()
+        self.timer = node.create_timer(1.0, self.call_due, clock=clock, autostart=False)
+
+    def add(self, delay: float, callback: Callable[[], None]) -> None:
+        due = self.clock.now().nanoseconds + int(max(delay, 0.0) * 1e9)
+        heapq.heappush(self.pending, (due, next(self._order), callback))
+        if self.pending[0][0] == due:
+            self._arm()
+
+    def call_due(self) -> None:
+        """Make every call that is due; the timer then waits for the next."""
+        now = self.clock.now().nanoseconds
+        while self.pending and self.pending[0][0] <= now:
+            _, _, callback = heapq.heappop(self.pending)
+            callback()
+        self._arm()
+
+    def _arm(self) -> None:
+        self.timer.cancel()
+        if self.pending:
+            wait = self.pending[0][0] - self.clock.now().nanoseconds
+            self.timer.timer_period_ns = max(wait, self.MIN_WAIT_NS)
+            self.timer.reset()
+
+
 class GraphNode(Node):
     """A node of the graph: ``counters`` on ``/diagnostics`` (1 s of wall time, and at exit).
 
@@ -197,12 +236,17 @@ class GraphNode(Node):
                            f's {what} may be stamped ahead of the node clock')
 
     def create_oneshot(self, delay: float, callback, clock=None) -> None:
-        """Call ``callback`` once, ``delay`` s from now (on ``clock``, default the node's)."""
-        def fire():
-            timer.cancel()
-            self.destroy_timer(timer)
-            callback()
-        timer = self.create_timer(max(delay, 1e-3), fire, clock=clock)
+        """Call ``callback`` once, ``delay`` s from now (on ``clock``, default the node's).
+
+        The calls wait in one :class:`OneShots` queue per clock, served by one timer: a timer
+        per call, destroyed once it fired, is never freed under the EventsExecutor (10 000
+        of them grew a node by 500 MB).
+        """
+        clock = clock or self.get_clock()
+        queues = self.__dict__.setdefault('_oneshots', {})
+        if id(clock) not in queues:
+            queues[id(clock)] = OneShots(self, clock)
+        queues[id(clock)].add(delay, callback)
 
     def diagnostic_values(self) -> dict:
         return self.counters

@@ -51,6 +51,8 @@ class Realtime:
         self.latest = [(0.0, 0.0), (0.0, 0.0)]
         self.timing = [CommandTiming(), CommandTiming()]
         self.cameras = [None, None]
+        self.trials = 0
+        self.running = False
         self.last_ns = None
         self.trial_start_ns = 0
 
@@ -92,14 +94,17 @@ class Realtime:
         self.last_ns = self.trial_start_ns = self.now_ns()
         for timing in self.timing:
             timing.new_trial()
-        self.cameras[SENDER] = node.create_timer(STEP_SECONDS, lambda: self.view(SENDER))
-        receiver = node.create_timer(STEP_SECONDS, lambda: self.view(RECEIVER), autostart=False)
-        self.cameras[RECEIVER] = receiver
+        self.trials += 1
+        if self.cameras[SENDER] is None:    # made once: a destroyed timer is never freed
+            self.cameras = [node.create_timer(STEP_SECONDS, lambda i=i: self.view(i),
+                                              autostart=False) for i in (SENDER, RECEIVER)]
+        self.cameras[SENDER].reset()
 
-        def first_receiver_frame():       # the receiver's cycle, camera_phase behind
-            if self.cameras[RECEIVER] is receiver:
-                receiver.reset()
+        def first_receiver_frame(trial=self.trials):   # the receiver's cycle, camera_phase behind
+            if self.trials == trial and self.running:
+                self.cameras[RECEIVER].reset()
                 self.view(RECEIVER)
+        self.running = True
         node.create_oneshot(node.camera_phase, first_receiver_frame)
         self.view(SENDER)
 
@@ -107,11 +112,10 @@ class Realtime:
         """Nothing: the realtime /clock never stops."""
 
     def stop_trial(self) -> None:
-        for k, timer in enumerate(self.cameras):
+        self.running = False
+        for timer in self.cameras:
             if timer is not None:
                 timer.cancel()
-                self.node.destroy_timer(timer)
-                self.cameras[k] = None
 
     def view(self, i: int) -> None:
         node = self.node
