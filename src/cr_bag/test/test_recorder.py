@@ -50,10 +50,12 @@ def messages(reader) -> list:
     return out
 
 
-def readable_count(path) -> int:
-    """Messages readable so far from a bag being recorded (complete chunks only)."""
+def readable_count(path, topic=None) -> int:
+    """Messages (of ``topic``, if given: a bag of every topic has the nodes' /rosout and
+    /parameter_events too) readable so far from a bag being recorded (complete chunks only).
+    """
     try:
-        return len(messages(open_bag(path)))
+        return sum(topic in (None, t) for t, _, _ in messages(open_bag(path)))
     except BagError:
         return 0
 
@@ -107,7 +109,8 @@ def test_sigkill_leaves_a_readable_bag_that_reindex_rebuilds(tmp_path):
         streamer.wait_for_subscriber()
         sent = streamer.send(state, 0, 600)
         # everything sent so far is in complete chunks before the last burst
-        wait_for(lambda: readable_count(out) >= 600, 60.0, 'the first 600 messages in the bag')
+        wait_for(lambda: readable_count(out, '/stream/state') >= 600, 60.0,
+                 'the first 600 messages in the bag')
         streamer.send(state, sent, 50, period=0.0)
         group.kill('recorder', signal.SIGKILL)
 

@@ -89,11 +89,12 @@ def test_the_launcher_refuses_bad_faults_before_anything_starts(capsys):
 @pytest.mark.slow
 def test_consecutive_recorded_runs_and_a_run_under_cpu_stress_equal_the_batch_engine(
         tmp_path, expected):
-    """Runs in a row -- separate processes, then twice composed (every node in one
-    process) --, then one of separate processes with a busy process on every core: the same
-    records as followed, as in each bag, and as the batch engine's.
+    """Runs in a row -- twice composed (every node in one process) --, then one of separate
+    processes with a busy process on every core: the same records as followed, as in each
+    bag, and as the batch engine's. (An unloaded run of separate processes equals it in
+    test_supervision's runs.)
     """
-    for k, composed in enumerate((False, True, True)):
+    for k, composed in enumerate((True, True)):
         run = recorded_run(tmp_path / f'run{k}', composed=composed)
         assert all(c == 0 for c in run.codes.values()), (k, run.codes)
         assert run.record_array()[0].tobytes() == expected.tobytes(), k

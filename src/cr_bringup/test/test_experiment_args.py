@@ -1,7 +1,9 @@
 """The launcher checks its arguments, its files and its ROS domain before it starts anything:
 each refusal is one line on stderr and exit code 2, and no node, no run folder is made.
 
-Each case is a real ``python -m cr_bringup.experiment`` process; they run side by side.
+Every case runs ``cr_bringup.experiment.main`` in this process (the code that refuses is the
+same); a few of them, one of each way of refusing (argparse, the configuration, a file, the
+domain), also run as real ``python -m cr_bringup.experiment`` processes, side by side.
 """
 import os
 import subprocess
@@ -55,14 +57,48 @@ def _refused(proc, tmp_path, needle):
     return lines[0]
 
 
-@pytest.mark.slow
-def test_every_bad_argument_and_file_is_refused_in_one_line(tmp_path):
+def _files(tmp_path):
     (tmp_path / 'bad.yaml').write_text('/**:\n  ros__parameters: [unclosed\n')
     (tmp_path / 'list.yaml').write_text('- 1\n- 2\n')
     (tmp_path / 'flat.yaml').write_text('/cr1/learner:\n  checkpoint_every: 5\n')
-    procs = {name: _start(args, tmp_path) for name, (args, _) in CASES.items()}
+
+
+def _refused_in_process(args, tmp_path, needle, capsys):
+    from cr_bringup.experiment import main
+    argv = ['--no-progress', '--no-record', '--out', str(tmp_path / 'run'),
+            *[a.format(tmp=tmp_path) for a in args]]
+    try:
+        code = main(argv)
+    except SystemExit as stop:             # argparse's refusal
+        code = stop.code
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert code == 2, (code, out, err)
+    assert len(lines) == 1 and 'Traceback' not in err, err
+    assert needle in lines[0], lines[0]
+    assert out == '', out                        # nothing started, nothing announced
+    assert not (tmp_path / 'run').exists()
+
+
+@pytest.mark.parametrize('name', CASES)
+def test_a_bad_argument_or_file_is_refused_in_one_line(name, tmp_path, capsys):
+    _files(tmp_path)
+    args, needle = CASES[name]
+    _refused_in_process(args, tmp_path, needle, capsys)
+
+
+#: one case of each way of refusing, as real processes
+PROCESS_CASES = ('trials too large', 'fault on no topic', 'params file not yaml')
+
+
+@pytest.mark.slow
+def test_a_refusing_process_says_one_line_and_exits_2(tmp_path):
+    _files(tmp_path)
+    procs = {name: _start(CASES[name][0], tmp_path) for name in PROCESS_CASES}
+    procs['domain'] = _start(['--trials', '2'], tmp_path, {'ROS_DOMAIN_ID': '300'})
     for name, proc in procs.items():
-        _refused(proc, tmp_path, CASES[name][1])
+        _refused(proc, tmp_path, CASES[name][1] if name in CASES else
+                 'ROS_DOMAIN_ID must be an integer in [0, 232]')
 
 
 @pytest.mark.slow
@@ -84,11 +120,13 @@ def test_a_domain_held_by_another_run_is_refused_in_one_line(tmp_path):
 
 @pytest.mark.parametrize('variable', ['CR_ROS_DOMAIN_ID', 'ROS_DOMAIN_ID'])
 @pytest.mark.parametrize('value', ['abc', '300', '-1'])
-def test_a_domain_id_that_is_not_one_is_refused_in_one_line(tmp_path, variable, value):
+def test_a_domain_id_that_is_not_one_is_refused_in_one_line(
+        tmp_path, variable, value, monkeypatch, capsys):
     """The id --isolated-domain is given (CR_ROS_DOMAIN_ID), or the environment's."""
     isolated = ['--isolated-domain'] if variable == 'CR_ROS_DOMAIN_ID' else []
-    proc = _start(['--trials', '2', *isolated], tmp_path, {variable: value})
-    _refused(proc, tmp_path, 'ROS_DOMAIN_ID must be an integer in [0, 232]')
+    monkeypatch.setenv(variable, value)
+    _refused_in_process(['--trials', '2', *isolated], tmp_path,
+                        'ROS_DOMAIN_ID must be an integer in [0, 232]', capsys)
 
 
 def test_a_valid_params_file_passes_the_check(tmp_path):

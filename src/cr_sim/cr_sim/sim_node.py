@@ -42,14 +42,15 @@ its state at the trial's first START (cr_learner.learner_node), so the trial run
 have, whatever the order in which the START and the states arrive. Each is counted
 (``replaced`` on /diagnostics). With ``state_file`` set, the simulator writes where it is (the
 trial, its draw indices, sim time) at every START and END; started again with
-``resume:=true`` it goes on from there: a trial in progress is placed again, an ended one's END
-is sent again (until both learners' books are in), and sim time starts past anything the dead
-simulator could have stamped (the trial's start + ``trial.max_steps`` + 2 steps). A learner that
-answers an END with books of the trial before, stamped as that END, did not run the trial (it
-was started again after the END; cr_learner.learner_node): the ended trial is placed again,
-the same way, and counted once. A state file
-that cannot be read or is not one (``cr_sim.simulator.read_state``) stops the node at its
-start with one line naming it (exit code 2).
+``resume:=true`` it goes on from there: a trial in progress is placed again (after the END of
+the trial before it, sent again: a slower reader, the recorder, may have lost it with the
+killed simulator), an ended one's END is sent again (until both learners' books are in), and
+sim time starts past anything the dead simulator could have stamped (the trial's start +
+``trial.max_steps`` + 2 steps). A learner that answers an END with books of the trial
+before, stamped as that END, did not run the trial (it was started again after the END;
+cr_learner.learner_node): the ended trial is placed again, the same way, and counted once. A
+state file that cannot be read or is not one (``cr_sim.simulator.read_state``) stops the node
+at its start with one line naming it (exit code 2).
 
 Two modes (parameter ``mode``), two small classes over the same shell, the node's
 ``timekeeper``: :class:`cr_sim.lockstep.Lockstep` (``lockstep``, default: sim time k x 200 ms,
@@ -69,8 +70,8 @@ from typing import Optional
 
 from cr_common.diff_drive import wheels_from_twist
 from cr_common.faults import FAULTY_SUFFIX
-from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED, param,
-                            ParameterError, run, stamp_ns, STEP_QUEUE)
+from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED,
+                            ns_stamp, param, ParameterError, run, stamp_ns, STEP_QUEUE)
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS
 from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE, STATUS_REASONS,
                                 validate_books, validate_frame, validate_ir_status,
@@ -257,7 +258,11 @@ class SimulatorNode(StartUp, GraphNode):
         """Announce the trial the simulator is at (START) and run it; placed ``again``, only
         once both learners have answered its START (module doc).
         """
-        self.save_state('running', **self.sim.counters())
+        end = getattr(self, 'end_event', None)      # the END before it, for a successor
+        last = {} if end is None else {'last_end': {
+            'trial': int(end.trial), 'steps': int(end.steps), 'truncated': bool(end.truncated),
+            'stamp_ns': stamp_ns(end.header.stamp)}}
+        self.save_state('running', **self.sim.counters(), **last)
         self.start_event = TrialEvent(header=self.header(), kind=TrialEvent.START,
                                       trial=self.sim.trial)
         if again:       # the graph's time moved on: the nodes get it before the START
@@ -302,6 +307,15 @@ class SimulatorNode(StartUp, GraphNode):
         """Go on from the state a simulator before this one wrote (module doc)."""
         state, self.resumed = self.resumed, None
         if state['phase'] == 'running':
+            last = state.get('last_end')
+            if last is not None:
+                # the END before: a reader slower than the others (the recorder) may have
+                # lost it with the simulator killed just after it; a reader that has it
+                # answers it as the repeat it is
+                self.end_event = TrialEvent(
+                    header=Header(stamp=ns_stamp(last['stamp_ns'])), kind=TrialEvent.END,
+                    trial=last['trial'], steps=last['steps'], truncated=last['truncated'])
+                self.event_pub.publish(self.end_event)
             self.sim.restore(state['trial'], state['step'], state['frames'])
             self.timekeeper.replace()
             self.matings_seen_are_old()

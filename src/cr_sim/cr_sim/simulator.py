@@ -199,4 +199,15 @@ def read_state(path: str) -> dict:
             count(key, f)
     if phase == 'between_trials' and type(state['truncated']) is not bool:
         raise ValueError(f"has truncated {state['truncated']!r}, not true or false")
+    last = state.get('last_end')      # the END before a running trial (optional)
+    if last is not None:
+        if not isinstance(last, dict) or set(last) != {'trial', 'steps', 'truncated',
+                                                       'stamp_ns'}:
+            raise ValueError(f'has last_end {last!r}, not an END (trial, steps, truncated, '
+                             'stamp_ns)')
+        for key in ('trial', 'steps', 'stamp_ns'):
+            count(f'last_end {key}', last[key])
+        if type(last['truncated']) is not bool:
+            raise ValueError(f"has last_end truncated {last['truncated']!r}, not true or "
+                             'false')
     return state

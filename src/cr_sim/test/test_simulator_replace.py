@@ -84,7 +84,8 @@ def simulator_at(trial: int) -> Simulator:
 
 
 RUNNING = {'phase': 'running', 'clock_ns': 4_200_000_000, 'trials': 1, 'replaced': 0,
-           'trial': 1, 'step': 7, 'frames': [7, 7]}
+           'trial': 1, 'step': 7, 'frames': [7, 7],
+           'last_end': {'trial': 0, 'steps': 7, 'truncated': False, 'stamp_ns': 1_600_000_000}}
 ENDED = {'phase': 'between_trials', 'clock_ns': 6_600_000_000, 'trials': 2, 'replaced': 1,
          'trial': 1, 'step': 19, 'frames': [19, 19], 'steps': 12, 'truncated': False,
          'start_step': 7, 'start_frames': [7, 7]}
@@ -118,6 +119,14 @@ def corrupt_files() -> dict:
                             'start_frames [7]'),
         'truncated not a bool': (json.dumps({**ENDED, 'truncated': 'no'}).encode(),
                                  "truncated 'no'"),
+        'last END not one': (json.dumps({**RUNNING, 'last_end': [0, 7]}).encode(),
+                             'last_end [0, 7]'),
+        'last END a count negative': (json.dumps(
+            {**RUNNING, 'last_end': {**RUNNING['last_end'], 'steps': -1}}).encode(),
+            'last_end steps -1'),
+        'last END truncated not a bool': (json.dumps(
+            {**RUNNING, 'last_end': {**RUNNING['last_end'], 'truncated': 1}}).encode(),
+            'last_end truncated 1'),
     }
 
 
