@@ -21,7 +21,7 @@ Printed per case and robot, in wall ms (p50 / p99 / max):
 
     source install/setup.bash
     python benchmarks/bench_realtime_hops.py [--seconds 40] [--factors 1 5] \
-        [--profiles simulation hardware] [--record]
+        [--profiles simulation hardware] [--record] [--composed]
 """
 import argparse
 from collections import defaultdict
@@ -32,9 +32,9 @@ import time
 
 from cr_bringup.graph import graph_nodes
 from cr_bringup.graph_run import GraphRun
-from cr_common.node import stamp_ns, STEP_QUEUE, subscribe_with_info
+from cr_common.node import EVENT_HISTORY, stamp_ns, STEP_QUEUE, subscribe_with_info
 from cr_common.processes import claim_domain_id
-from cr_interfaces.msg import Decision, VisualState
+from cr_interfaces.msg import Decision, TrialEvent, VisualState
 from cr_sim.config import load
 from geometry_msgs.msg import TwistStamped
 import numpy as np
@@ -51,12 +51,19 @@ class HopWatch:
 
     def __init__(self, node):
         self.sent = {ns: {name: {} for name, _, _ in HOPS} for ns in ROBOTS}
+        #: the stamps of the trials' STARTs: a frame period across one is no control period
+        self.starts: list[int] = []
+        node.create_subscription(TrialEvent, '/trial_event', self.on_event, EVENT_HISTORY)
         for ns in ROBOTS:
             for name, topic, msg_type in HOPS:
                 subscribe_with_info(node, msg_type, f'{ns}/{topic}',
                                     lambda m, info, ns=ns, name=name: self.keep(ns, name, m,
                                                                                 info),
                                     STEP_QUEUE)
+
+    def on_event(self, msg) -> None:
+        if msg.kind == TrialEvent.START:
+            self.starts.append(stamp_ns(msg.header.stamp))
 
     def keep(self, ns, name, msg, info) -> None:
         self.sent[ns][name].setdefault(stamp_ns(msg.header.stamp), info['source_timestamp'])
@@ -70,7 +77,7 @@ def stats(values_ms) -> dict:
             'p99': round(float(np.percentile(v, 99)), 2), 'max': round(float(v.max()), 2)}
 
 
-def hop_figures(sent: dict, delay_ms: float, factor: float) -> dict:
+def hop_figures(sent: dict, starts, delay_ms: float, factor: float) -> dict:
     """Each hop of each frame that went the whole way, in wall ms; the frames that did not."""
     frames = sent['frame']
     out = {'frames': len(frames)}
@@ -89,22 +96,25 @@ def hop_figures(sent: dict, delay_ms: float, factor: float) -> dict:
             hops['frame->command'].append((times[3] - times[0]) / 1e6 - delay_ms / factor)
     stamps = np.array(sorted(frames), dtype=np.int64)
     periods = np.diff(np.array([frames[s] for s in stamps], dtype=np.int64)) / 1e6
-    # frame periods within a trial (a pause between trials is no period): stamps 200 ms apart
-    within = np.diff(stamps) < 1.5 * 200e6
+    # frame periods within a trial (a pause between trials is no period)
+    trial_of = np.searchsorted(np.sort(np.array(starts, dtype=np.int64)), stamps, 'right')
+    within = np.diff(trial_of) == 0
     out['frame_jitter_p99_ms'] = round(float(np.percentile(
         np.abs(periods[within] - 200.0 / factor), 99)), 2) if within.any() else None
     out.update({k: stats(v) for k, v in hops.items()})
     return out
 
 
-def run_case(profile: str, factor: float, seconds: float, record: bool, seed: int) -> dict:
+def run_case(profile: str, factor: float, seconds: float, record: bool, seed: int,
+             composed: bool = False) -> dict:
     config = load(None, [f'profile={profile}'])
     delay_ms = 1000.0 * config['control.delay']
     with tempfile.TemporaryDirectory(prefix='cr_hops_') as tmp:
         run_dir = Path(tmp)
         run = GraphRun(graph_nodes(seed=seed, trials=0, mode='realtime', use_macros=True,
                                    config=config, run_dir=run_dir, observers=1,
-                                   real_time_factor=factor, record=record), run_dir)
+                                   real_time_factor=factor, record=record), run_dir,
+                       composed=composed)
         try:
             watch = HopWatch(run.node)
             end = time.monotonic() + seconds
@@ -115,17 +125,19 @@ def run_case(profile: str, factor: float, seconds: float, record: bool, seed: in
             sim = dict(run.diagnostics['/simulator'])
         finally:
             run.close(check=False)
-    case = {'profile': profile, 'k': factor, 'record': record, 'delay_ms': delay_ms}
+    case = {'profile': profile, 'k': factor, 'record': record, 'delay_ms': delay_ms,
+            'composed': composed}
     for ns in ROBOTS:
         r = ns.strip('/')
-        case[r] = hop_figures(watch.sent[ns], delay_ms, factor)
+        case[r] = hop_figures(watch.sent[ns], watch.starts, delay_ms, factor)
         case[r]['simulator'] = {k[len(r) + 1:]: v for k, v in sim.items()
                                 if k.startswith(r + '_')}
     return case
 
 
 def print_case(case: dict) -> None:
-    print(f"\n== {case['profile']} profile, k = {case['k']:g}, recording "
+    print(f"\n== {case['profile']} profile, k = {case['k']:g}, "
+          f"{'composed' if case['composed'] else 'separate processes'}, recording "
           f"{'on' if case['record'] else 'off'} (delay {case['delay_ms']:.0f} ms, net) ==")
     for r in (ns.strip('/') for ns in ROBOTS):
         c = case[r]
@@ -148,6 +160,8 @@ def main() -> None:
     p.add_argument('--profiles', nargs='+', default=['simulation', 'hardware'])
     p.add_argument('--record', action='store_true', help='also each case with recording on')
     p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--composed', action='store_true',
+                   help='also each case with every node in one process (cr_bringup.container)')
     p.add_argument('--out', type=Path, default=None, help='JSON of every case')
     args = p.parse_args()
     _domain, _lock = claim_domain_id()
@@ -155,9 +169,11 @@ def main() -> None:
     for profile in args.profiles:
         for factor in args.factors:
             for record in ((False, True) if args.record else (False,)):
-                case = run_case(profile, factor, args.seconds, record, args.seed)
-                print_case(case)
-                cases.append(case)
+                for composed in ((False, True) if args.composed else (False,)):
+                    case = run_case(profile, factor, args.seconds, record, args.seed,
+                                    composed)
+                    print_case(case)
+                    cases.append(case)
     if args.out:
         args.out.write_text(json.dumps(cases, indent=1))
 

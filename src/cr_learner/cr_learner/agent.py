@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import math
 from typing import Any
 
-from cr_common.observation import Feature, VisualState
+from cr_common.observation import Feature, NOTHING_SEEN, VisualState
 from cr_common.robots import N_PRIMITIVES, ROLES
 import numpy as np
 
@@ -271,3 +271,21 @@ def _check_record(s: np.void, config: LearnerConfig) -> None:
     if (np.asarray(s['trial_face']) < 0).any() or np.asarray(s['trial_face']).shape != (
             FACE_BINS, FACE_BINS):
         raise ValueError('trial_face must be (5, 5) counts >= 0')
+
+
+def warm_up(config: LearnerConfig) -> None:
+    """Decisions, a mating and a new trial of a throwaway agent of ``config``, once.
+
+    The first decision of an agent would otherwise wait for numba to load every kernel it
+    uses from its cache (0.3 s in a node: its first decisions late by that much). The agent
+    that learns is not touched: its draws are its own, addressed by its seed.
+    """
+    agent = Agent(config, 0)
+    agent.begin_trial()
+    seen = (NOTHING_SEEN, VisualState(Feature.FACE, 0.5, 0.5),
+            VisualState(Feature.LED, 0.3, 0.8))
+    for k in range(12):
+        agent.step(seen[k % 3])
+    agent.mated()
+    agent.begin_trial()
+    agent.step(seen[1])

@@ -89,7 +89,7 @@ from cr_interfaces.msg import Decision as DecisionMsg
 from cr_interfaces.msg import MatingResult, TrialBooks, TrialEvent
 from cr_interfaces.msg import VisualState as VisualStateMsg
 from cr_learner import checkpoint
-from cr_learner.agent import Agent
+from cr_learner.agent import Agent, warm_up
 from cr_learner.config import LearnerConfig, LOSS_REWARD_MODES, POLICIES, SEARCHES
 from rclpy.clock import Clock, ClockType
 
@@ -170,6 +170,7 @@ class LearnerNode(GraphNode):
         else:
             self.agent = Agent(config, seed, experiment)
             self.agent.begin_trial()          # trial 0
+        warm_up(config)          # its first decisions on time (cr_learner.agent.warm_up)
 
         self.counters = {'steps': 0, 'matings': 0, 'retransmitted': 0, 'stale': 0,
                          'references_dropped': 0, 'books_repeated': 0, 'replaced': 0,

@@ -146,7 +146,7 @@ class Lockstep:
         self.node.counters['stale'] += 1
         return False
 
-    def on_command(self, i: int, msg: TwistStamped) -> None:
+    def on_command(self, i: int, msg: TwistStamped, info=None) -> None:
         v = self.node.valid_command(i, msg)
         if v is None or not self.of_this_step(msg):
             return

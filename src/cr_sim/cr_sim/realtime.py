@@ -130,9 +130,10 @@ class Realtime:
         if i == SENDER:
             node.counters['steps'] += 1
 
-    def on_command(self, i: int, msg: TwistStamped) -> None:
+    def on_command(self, i: int, msg: TwistStamped, info=None) -> None:
         """The robot's wheels from now on; a watchdog stop (a zero twist, when its brain is
-        silent) is a command as any other.
+        silent) is a command as any other. ``info``: the message's, its source timestamp
+        (when the wheels published it, wall time) for the last hop of the timing.
         """
         node = self.node
         v = node.valid_command(i, msg)
@@ -146,7 +147,9 @@ class Realtime:
         stamp = stamp_ns(msg.header.stamp)
         if node.phase == 'running' and stamp >= self.trial_start_ns:
             # a control period of this trial, not a pause between two
-            self.timing[i].command(self.now_ns(), stamp)
+            sent = (info or {}).get('source_timestamp')
+            self.timing[i].command(self.now_ns(), stamp,
+                                   None if not sent else time.time_ns() - sent)
         self.advance()
         self.latest[i] = v
 
@@ -176,14 +179,18 @@ class CommandTiming:
     def __init__(self, keep: int = 20000):
         self.latency_ns = deque(maxlen=keep)
         self.period_ns = deque(maxlen=keep)
+        #: wall ns from the command's publication (its source timestamp) to its use here
+        self.apply_ns = deque(maxlen=keep)
         self.last_ns = None
 
     def new_trial(self) -> None:
         """The pause between two trials is not a control period."""
         self.last_ns = None
 
-    def command(self, now_ns: int, stamp_ns: int) -> None:
+    def command(self, now_ns: int, stamp_ns: int, apply_ns=None) -> None:
         self.latency_ns.append(now_ns - stamp_ns)
+        if apply_ns is not None:
+            self.apply_ns.append(apply_ns)
         if self.last_ns is not None:
             self.period_ns.append(now_ns - self.last_ns)
         self.last_ns = now_ns
@@ -197,4 +204,7 @@ class CommandTiming:
                 'latency_p99_ms': round(float(np.percentile(lat, 99)), 3),
                 'period_mean_ms': round(float(per.mean()), 3),
                 'period_jitter_p99_ms': round(float(np.percentile(np.abs(per - 200.0), 99)), 3),
+                **({} if not self.apply_ns else {
+                    'apply_p50_ms': round(float(np.percentile(self.apply_ns, 50)) / 1e6, 3),
+                    'apply_p99_ms': round(float(np.percentile(self.apply_ns, 99)) / 1e6, 3)}),
                 'commands': len(self.latency_ns)}

@@ -71,7 +71,8 @@ from typing import Optional
 from cr_common.diff_drive import wheels_from_twist
 from cr_common.faults import FAULTY_SUFFIX
 from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED,
-                            ns_stamp, param, ParameterError, run, stamp_ns, STEP_QUEUE)
+                            ns_stamp, param, ParameterError, run, stamp_ns, STEP_QUEUE,
+                            subscribe_with_info)
 from cr_common.robots import NAMESPACES, RECEIVER, SENDER, STEP_NS
 from cr_common.validate import (BOOKS_REASONS, COMMAND_REASONS, FUTURE_TOLERANCE, STATUS_REASONS,
                                 validate_books, validate_frame, validate_ir_status,
@@ -144,6 +145,7 @@ class SimulatorNode(StartUp, GraphNode):
         self.camera_phase = config['control.receiver_phase']
         task = config.task('rendered')
         self.sim = Simulator(task, seed, experiment, trials)
+        self.sim.warm_up()         # its first frames on time (Simulator.warm_up)
         self.max_speed = task.world.max_wheel_speed
         self.wheel_base = task.world.wheel_base
         markers_period = float_param(self, 'markers_period', 0.5, 0.0, 60.0,
@@ -168,8 +170,8 @@ class SimulatorNode(StartUp, GraphNode):
         self.link_seen = [0, 0]            # ... and the highest count it reported
         self.recent_relayed = [deque(maxlen=RECENT_RELAYED) for _ in ROBOTS]
         for i, n in enumerate(self.ns):
-            self.create_subscription(TwistStamped, f'{n}/cmd_vel',
-                                     lambda m, i=i: self.on_command(i, m), STEP_QUEUE)
+            subscribe_with_info(self, TwistStamped, f'{n}/cmd_vel',
+                                lambda m, info, i=i: self.on_command(i, m, info), STEP_QUEUE)
             self.create_subscription(IrFrame, f'{n}/ir/tx',
                                      lambda m, i=i: self.on_ir_frame(i, m), STEP_QUEUE)
             self.create_subscription(IrStatus, f'{n}/ir/status',
@@ -526,8 +528,8 @@ class SimulatorNode(StartUp, GraphNode):
     def stop_trial(self) -> None:
         self.timekeeper.stop_trial()
 
-    def on_command(self, i: int, msg: TwistStamped) -> None:
-        self.timekeeper.on_command(i, msg)
+    def on_command(self, i: int, msg: TwistStamped, info=None) -> None:
+        self.timekeeper.on_command(i, msg, info)
 
     def on_ir_frame(self, i: int, msg: IrFrame) -> None:
         self.timekeeper.on_ir_frame(i, msg)

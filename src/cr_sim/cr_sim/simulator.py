@@ -149,6 +149,17 @@ class Simulator:
     def poses(self) -> np.ndarray:
         return self.world.poses
 
+    def warm_up(self) -> None:
+        """Render both cameras, draw both IR frames and move a copy of the world, once: the
+        first frames of a node would otherwise be late by numba loading the kernels from its
+        cache. Nothing of this simulator changes (the draws are addressed, not consumed).
+        """
+        for robot in (SENDER, RECEIVER):
+            self.image(robot)
+            self.state(robot)
+            self.passes(robot, 0)
+        World(self.world.config, self.world.poses.copy()).step(((0.1, 0.2), (0.2, 0.1)), 0.2)
+
 
 # -- the state file of a simulator started again (sim_node's ``state_file``) -----------------
 def write_state(path: str, state: Mapping) -> None:

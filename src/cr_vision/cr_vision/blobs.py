@@ -139,3 +139,16 @@ def visual_state_of_image(image: np.ndarray, a0: float,
                           config: BlobConfig = DEFAULT_BLOB_CONFIG) -> VisualState:
     """Shortcut: :func:`state_from_blobs` of :func:`extract_blobs` of an image."""
     return state_from_blobs(extract_blobs(image, config), a0)
+
+
+def warm_up(config: BlobConfig = DEFAULT_BLOB_CONFIG, a0: float = 261.0) -> VisualState:
+    """:func:`visual_state_of_image` of an image with a face and an LED blob, once.
+
+    The first image with a blob in it would otherwise wait for numba to load the compiled
+    state of :mod:`cr_vision.visual_state` from its cache (0.6 s in a node: its first frames
+    late by that much). Returns the state (a face, since it is larger).
+    """
+    image = np.full((40, 80, 3), 128, np.uint8)
+    image[10:30, 10:30] = (220, 30, 30)       # the simulated camera's face colour
+    image[15:25, 50:60] = (40, 220, 60)       # its LED colour
+    return visual_state_of_image(image, a0, config)

@@ -29,7 +29,7 @@ from cr_common.validate import (CAMERA_INFO_REASONS, IMAGE_REASONS, validate_cam
                                 validate_frame, validate_image, validate_stamp)
 from cr_interfaces.msg import Blob as BlobMsg
 from cr_interfaces.msg import Blobs, VisualState
-from cr_vision.blobs import BlobConfig, extract_blobs
+from cr_vision.blobs import BlobConfig, extract_blobs, warm_up
 from cr_vision.visual_state import state_from_blobs
 import numpy as np
 from sensor_msgs.msg import CameraInfo, Image
@@ -58,6 +58,7 @@ class VisionNode(GraphNode):
         self.create_subscription(Image, 'camera/image_raw', self.on_image, STEP_QUEUE)
         self.create_subscription(CameraInfo, 'camera/camera_info', self.on_camera_info,
                                  STEP_QUEUE)
+        warm_up(self.blob_config, self.a0)       # its first frames on time (blobs.warm_up)
 
     def on_camera_info(self, msg: CameraInfo) -> None:
         """Kept when it describes the images (module doc), else refused and counted."""
