@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
 """Where the realtime loop's time goes, hop by hop (issue 18, item 1).
 
-The realtime graph (separate processes, as robots would run it) runs for ``--seconds`` of
-wall time per case. A watcher in this process takes, for every camera frame of each robot,
-the moment each message it caused was *published*: the DDS source timestamp of the frame
-(``camera/image_raw``), of the vision state, of the learner's decision and of the wheels'
-``cmd_vel``, all stamped with the frame's stamp. Source timestamps are the publishers' own
-(one machine, one system clock), so the watcher's own lateness counts for nothing. The
-simulator adds the last hop: from the command's source timestamp to the moment it applied it.
+The realtime graph (separate processes, as robots would run it; ``--composed`` also in one
+process) runs for ``--seconds`` of wall time per case, in this tree and (``--old REV``) in an
+earlier revision's built workspace (``baseline.workspace``), alternately. A watcher in the
+run's process takes, for every camera frame of each robot, the moment each message it
+caused was *published*: the DDS source timestamp of the frame (``camera/image_raw``), of the
+vision state, of the learner's decision and of the wheels' ``cmd_vel``, all stamped with the
+frame's stamp. Source timestamps are the publishers' own (one machine, one system clock), so
+the watcher's own lateness counts for nothing. The simulator adds the last hop: from the
+command's source timestamp to the moment it applied it.
 
 Printed per case and robot, in wall ms (p50 / p99 / max):
 
@@ -17,56 +19,87 @@ Printed per case and robot, in wall ms (p50 / p99 / max):
 * the period jitter p99: |command period - 200 ms / k| of the commands as the simulator
   applied them, and of the frames as the camera published them;
 * frames that got no state, no decision or no command (a trial's last frame may get none:
-  the trial ended), and the simulator's own figures (sim time, cr_sim.realtime).
+  the trial ended), and the simulator's own figures (sim time, cr_sim.realtime);
+* a summary table, in sim ms: the reaction p99 and the period jitter p99 of the worse robot
+  by both measures, and whether the case keeps up (issue 18's budgets: reaction p99 <= 10 ms
+  over the profile's delay, period jitter p99 <= 5 ms).
 
     source install/setup.bash
     python benchmarks/bench_realtime_hops.py [--seconds 40] [--factors 1 5] \
-        [--profiles simulation hardware] [--record] [--composed]
+        [--profiles simulation hardware] [--record] [--composed] [--old 10cf708]
 """
 import argparse
 from collections import defaultdict
 import json
+import os
 from pathlib import Path
+import subprocess
+import sys
 import tempfile
 import time
 
-from cr_bringup.graph import graph_nodes
-from cr_bringup.graph_run import GraphRun
-from cr_common.node import EVENT_HISTORY, stamp_ns, STEP_QUEUE, subscribe_with_info
-from cr_common.processes import claim_domain_id
-from cr_interfaces.msg import Decision, TrialEvent, VisualState
-from cr_sim.config import load
-from geometry_msgs.msg import TwistStamped
 import numpy as np
-from sensor_msgs.msg import Image
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import baseline  # noqa: E402,I100 (benchmarks/ is on sys.path from the line above)
+
+ROOT = Path(__file__).resolve().parents[1]
+#: the revision to compare with: before the robot interfaces and this realtime work
+OLD = '10cf708'
 ROBOTS = ('/cr1', '/cr2')
-#: the loop's messages in order, each stamped with the camera frame's stamp
-HOPS = (('frame', 'camera/image_raw', Image), ('state', 'vision/state', VisualState),
-        ('decision', 'learner/decision', Decision), ('command', 'cmd_vel', TwistStamped))
+#: budgets of issue 18, ms at 1x (in sim time at k: wall ms x k)
+REACTION_BUDGET_MS = 10.0
+JITTER_BUDGET_MS = 5.0
+
+
+def hops():
+    """The loop's messages in order, each stamped with the camera frame's stamp: (name, topic,
+    type). The wheel command is ``cmd_vel`` (TwistStamped), or ``wheels/cmd`` in a revision
+    before the robot interfaces.
+    """
+    from cr_interfaces.msg import Decision, VisualState
+    from geometry_msgs.msg import TwistStamped
+    from sensor_msgs.msg import Image
+    try:
+        from cr_interfaces.msg import WheelVelocities
+        command = ('command', 'wheels/cmd', WheelVelocities)
+    except ImportError:
+        command = ('command', 'cmd_vel', TwistStamped)
+    return (('frame', 'camera/image_raw', Image), ('state', 'vision/state', VisualState),
+            ('decision', 'learner/decision', Decision), command)
 
 
 class HopWatch:
     """The source timestamp of every message of the loop, by robot, message and stamp."""
 
     def __init__(self, node):
-        self.sent = {ns: {name: {} for name, _, _ in HOPS} for ns in ROBOTS}
+        from cr_common.node import STEP_QUEUE, subscribe_with_info
+        from cr_interfaces.msg import TrialEvent
+        from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+        self.sent = {ns: {name: {} for name, _, _ in hops()} for ns in ROBOTS}
         #: the stamps of the trials' STARTs: a frame period across one is no control period
         self.starts: list[int] = []
-        node.create_subscription(TrialEvent, '/trial_event', self.on_event, EVENT_HISTORY)
+        self.start_kind = TrialEvent.START
+        node.create_subscription(TrialEvent, '/trial_event', self.on_event, QoSProfile(
+            depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
+            durability=QoSDurabilityPolicy.TRANSIENT_LOCAL))
         for ns in ROBOTS:
-            for name, topic, msg_type in HOPS:
+            for name, topic, msg_type in hops():
                 subscribe_with_info(node, msg_type, f'{ns}/{topic}',
                                     lambda m, info, ns=ns, name=name: self.keep(ns, name, m,
                                                                                 info),
                                     STEP_QUEUE)
 
     def on_event(self, msg) -> None:
-        if msg.kind == TrialEvent.START:
+        if msg.kind == self.start_kind:
             self.starts.append(stamp_ns(msg.header.stamp))
 
     def keep(self, ns, name, msg, info) -> None:
         self.sent[ns][name].setdefault(stamp_ns(msg.header.stamp), info['source_timestamp'])
+
+
+def stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def stats(values_ms) -> dict:
@@ -77,14 +110,17 @@ def stats(values_ms) -> dict:
             'p99': round(float(np.percentile(v, 99)), 2), 'max': round(float(v.max()), 2)}
 
 
+NAMES = ('frame', 'state', 'decision', 'command')
+
+
 def hop_figures(sent: dict, starts, delay_ms: float, factor: float) -> dict:
     """Each hop of each frame that went the whole way, in wall ms; the frames that did not."""
     frames = sent['frame']
     out = {'frames': len(frames)}
     hops = defaultdict(list)
     for stamp, t_frame in frames.items():
-        times = [t_frame] + [sent[name].get(stamp) for name, _, _ in HOPS[1:]]
-        for (name, _, _), t in zip(HOPS[1:], times[1:]):
+        times = [t_frame] + [sent[name].get(stamp) for name in NAMES[1:]]
+        for name, t in zip(NAMES[1:], times[1:]):
             if t is None:
                 out[f'no_{name}'] = out.get(f'no_{name}', 0) + 1
                 break
@@ -107,6 +143,10 @@ def hop_figures(sent: dict, starts, delay_ms: float, factor: float) -> dict:
 
 def run_case(profile: str, factor: float, seconds: float, record: bool, seed: int,
              composed: bool = False) -> dict:
+    """One window of the realtime graph of this process's workspace; its figures."""
+    from cr_bringup.graph import graph_nodes
+    from cr_bringup.graph_run import GraphRun
+    from cr_sim.config import load
     config = load(None, [f'profile={profile}'])
     delay_ms = 1000.0 * config['control.delay']
     with tempfile.TemporaryDirectory(prefix='cr_hops_') as tmp:
@@ -114,7 +154,7 @@ def run_case(profile: str, factor: float, seconds: float, record: bool, seed: in
         run = GraphRun(graph_nodes(seed=seed, trials=0, mode='realtime', use_macros=True,
                                    config=config, run_dir=run_dir, observers=1,
                                    real_time_factor=factor, record=record), run_dir,
-                       composed=composed)
+                       **({'composed': True} if composed else {}))
         try:
             watch = HopWatch(run.node)
             end = time.monotonic() + seconds
@@ -135,8 +175,51 @@ def run_case(profile: str, factor: float, seconds: float, record: bool, seed: in
     return case
 
 
+def summary(case: dict) -> dict:
+    """The worse robot's figures, in sim ms: reaction p99 (outside: frame published ->
+    command published; simulator: frame stamp -> command applied, both net of the delay),
+    period jitter p99 (outside: frames; simulator: commands applied), and whether both are in
+    the budgets.
+    """
+    k = case['k']
+    out = {}
+    rs = [case[ns.strip('/')] for ns in ROBOTS]
+    out['reaction_p99'] = max(r.get('frame->command', {}).get('p99', float('inf'))
+                              for r in rs) * k
+    out['sim_reaction_p99'] = max(float(r['simulator'].get('latency_p99_ms', 'inf'))
+                                  for r in rs) - case['delay_ms']
+    out['frame_jitter_p99'] = max(float(r['frame_jitter_p99_ms'] or 'inf') for r in rs) * k
+    out['sim_jitter_p99'] = max(float(r['simulator'].get('period_jitter_p99_ms', 'inf'))
+                                for r in rs)
+    out['missing'] = sum(r.get(f'no_{n}', 0) for r in rs for n in NAMES[1:])
+    out['keeps_up'] = (max(out['reaction_p99'], out['sim_reaction_p99']) <= REACTION_BUDGET_MS
+                       and max(out['frame_jitter_p99'], out['sim_jitter_p99'])
+                       <= JITTER_BUDGET_MS)
+    return {key: (round(v, 2) if isinstance(v, float) else v) for key, v in out.items()}
+
+
+def worker(args) -> int:
+    """One case in this process's workspace, as one JSON line."""
+    case = run_case(args.profiles[0], args.factors[0], args.seconds, args.record, args.seed,
+                    args.composed)
+    print(json.dumps(case), flush=True)
+    return 0
+
+
+def run_in(tree: Path, args, profile: str, factor: float, record: bool,
+           composed: bool) -> dict:
+    command = [sys.executable, str(Path(__file__).resolve()), '--worker', '--profiles',
+               profile, '--factors', str(factor), '--seconds', str(args.seconds), '--seed',
+               str(args.seed)] + ['--record'] * record + ['--composed'] * composed
+    out = subprocess.run(baseline.sourced(tree, command), capture_output=True, text=True,
+                         cwd=tree, timeout=args.seconds + 900)
+    if out.returncode != 0:
+        raise RuntimeError(f'a run in {tree} failed:\n{out.stdout[-2000:]}{out.stderr[-3000:]}')
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def print_case(case: dict) -> None:
-    print(f"\n== {case['profile']} profile, k = {case['k']:g}, "
+    print(f"\n== {case.get('tree', 'this tree')}: {case['profile']} profile, k = {case['k']:g}, "
           f"{'composed' if case['composed'] else 'separate processes'}, recording "
           f"{'on' if case['record'] else 'off'} (delay {case['delay_ms']:.0f} ms, net) ==")
     for r in (ns.strip('/') for ns in ROBOTS):
@@ -153,7 +236,7 @@ def print_case(case: dict) -> None:
         print('  simulator: ' + ', '.join(f'{k} {v}' for k, v in sorted(sim.items())))
 
 
-def main() -> None:
+def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--seconds', type=float, default=40.0, help='wall s per case (40)')
     p.add_argument('--factors', type=float, nargs='+', default=[1.0])
@@ -162,21 +245,48 @@ def main() -> None:
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--composed', action='store_true',
                    help='also each case with every node in one process (cr_bringup.container)')
+    p.add_argument('--old', default=None, metavar='REV',
+                   help=f'also each case in revision REV (e.g. {OLD}), side by side')
     p.add_argument('--out', type=Path, default=None, help='JSON of every case')
+    p.add_argument('--worker', action='store_true', help=argparse.SUPPRESS)
     args = p.parse_args()
-    _domain, _lock = claim_domain_id()
+    if args.worker:
+        return worker(args)
+    from cr_common.processes import claim_domain_id
+    _domain, _lock = claim_domain_id()          # the workers inherit the domain
+    trees = {'this tree': ROOT}
+    if args.old:
+        print(f'building {args.old} (once, cached under {tempfile.gettempdir()}) ...',
+              flush=True)
+        trees = {args.old: baseline.workspace(args.old), **trees}
     cases = []
     for profile in args.profiles:
         for factor in args.factors:
             for record in ((False, True) if args.record else (False,)):
-                for composed in ((False, True) if args.composed else (False,)):
-                    case = run_case(profile, factor, args.seconds, record, args.seed,
-                                    composed)
-                    print_case(case)
-                    cases.append(case)
+                for name, tree in trees.items():
+                    for composed in ((False, True) if args.composed and name == 'this tree'
+                                     else (False,)):
+                        case = run_in(tree, args, profile, factor, record, composed)
+                        case['tree'] = name
+                        case['summary'] = summary(case)
+                        print_case(case)
+                        cases.append(case)
+    print(f'\nsummary, sim ms, the worse robot (budgets: reaction p99 <= '
+          f'{REACTION_BUDGET_MS:g}, period jitter p99 <= {JITTER_BUDGET_MS:g}, by both '
+          'measures):')
+    print(f'{"tree":>9} {"processes":>9} {"profile":>10} {"k":>3} {"rec":>3} '
+          f'{"reaction p99 out/sim":>21} {"jitter p99 out/sim":>19} {"missing":>7} keeps up')
+    for c in cases:
+        m = c['summary']
+        print(f'{c["tree"]:>9} {"composed" if c["composed"] else "separate":>9} '
+              f'{c["profile"]:>10} {c["k"]:3g} {"on" if c["record"] else "off":>3} '
+              f'{m["reaction_p99"]:10.1f} /{m["sim_reaction_p99"]:8.1f} '
+              f'{m["frame_jitter_p99"]:9.1f} /{m["sim_jitter_p99"]:7.1f} {m["missing"]:7d} '
+              f'{"yes" if m["keeps_up"] else "no"}')
     if args.out:
-        args.out.write_text(json.dumps(cases, indent=1))
+        args.out.write_text(json.dumps(cases, indent=1) + '\n')
+    return 0
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -4,7 +4,8 @@
 Runs ``scripts/test.sh`` ``--quiet-runs`` times on the machine as it is, then ``--load-runs``
 times with every core kept busy by a load generator (``stress-ng --cpu N`` when it is
 installed, else N Python processes spinning), and prints one line per run (exit code, the
-pytest summary line, wall time) and a summary; ``--out`` writes them as JSON too. A run is
+pytest summary line, wall time, and the CPU time the hypervisor of a virtual machine took
+for others, steal) and a summary; ``--out`` writes them as JSON too. A run is
 green when its exit code is 0.
 
     python benchmarks/suite_repeat.py --quiet-runs 10 --load-runs 3
@@ -59,8 +60,28 @@ class Load:
             p.wait() if self.kind == 'stress-ng' else p.join()
 
 
+def cpu_times() -> tuple[int, int] | None:
+    """(steal, total) jiffies of every CPU since boot (Linux), or None."""
+    try:
+        with open('/proc/stat') as f:
+            fields = [int(v) for v in f.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return None
+    return fields[7], sum(fields)
+
+
+def steal_percent(before, after) -> float | None:
+    """The share of CPU time the hypervisor took for other guests between two cpu_times():
+    a virtual machine's runs are slower by it, whatever the suite does.
+    """
+    if before is None or after is None or after[1] == before[1]:
+        return None
+    return round(100.0 * (after[0] - before[0]) / (after[1] - before[1]), 1)
+
+
 def one_run(k: int, loaded: bool, extra: list[str], log_dir: Path) -> dict:
     log = log_dir / f'run_{k:02d}{"_load" if loaded else ""}.log'
+    cpu = cpu_times()
     t0 = time.monotonic()
     with open(log, 'wb') as f:
         code = subprocess.call([str(ROOT / 'scripts' / 'test.sh'), '-q', *extra], cwd=ROOT,
@@ -72,7 +93,8 @@ def one_run(k: int, loaded: bool, extra: list[str], log_dir: Path) -> dict:
         if m:
             summary = m.group(1)
     return {'run': k, 'load': loaded, 'code': code, 'summary': summary,
-            'wall_s': round(wall, 1), 'load_average': os.getloadavg()[0], 'log': str(log)}
+            'wall_s': round(wall, 1), 'load_average': os.getloadavg()[0],
+            'steal_percent': steal_percent(cpu, cpu_times()), 'log': str(log)}
 
 
 def main(argv=None) -> int:
@@ -96,7 +118,8 @@ def main(argv=None) -> int:
             r = one_run(k, False, args.extra, args.logs)
         runs.append(r)
         print(f'run {k:2d} {"load " if loaded else "quiet"} exit {r["code"]}  '
-              f'{r["wall_s"]:7.1f} s  load avg {r["load_average"]:.1f}  {r["summary"]}',
+              f'{r["wall_s"]:7.1f} s  load avg {r["load_average"]:.1f}  steal '
+              f'{r["steal_percent"]} %  {r["summary"]}',
               flush=True)
     green = [r for r in runs if r['code'] == 0]
     quiet = [r['wall_s'] for r in runs if not r['load']]
