@@ -54,19 +54,20 @@ JITTER_BUDGET_MS = 5.0
 
 def hops():
     """The loop's messages in order, each stamped with the camera frame's stamp: (name, topic,
-    type). The wheel command is ``cmd_vel`` (TwistStamped), or ``wheels/cmd`` in a revision
-    before the robot interfaces.
+    type). The wheel command is ``cmd_vel`` (TwistStamped), and in a revision before the robot
+    interfaces ``wheels/cmd`` (WheelVelocities): both are watched, as ``command``.
     """
     from cr_interfaces.msg import Decision, VisualState
     from geometry_msgs.msg import TwistStamped
     from sensor_msgs.msg import Image
+    loop = [('frame', 'camera/image_raw', Image), ('state', 'vision/state', VisualState),
+            ('decision', 'learner/decision', Decision), ('command', 'cmd_vel', TwistStamped)]
     try:
         from cr_interfaces.msg import WheelVelocities
-        command = ('command', 'wheels/cmd', WheelVelocities)
+        loop.append(('command', 'wheels/cmd', WheelVelocities))
     except ImportError:
-        command = ('command', 'cmd_vel', TwistStamped)
-    return (('frame', 'camera/image_raw', Image), ('state', 'vision/state', VisualState),
-            ('decision', 'learner/decision', Decision), command)
+        pass
+    return loop
 
 
 class HopWatch:
@@ -135,8 +136,17 @@ def hop_figures(sent: dict, starts, delay_ms: float, factor: float) -> dict:
     # frame periods within a trial (a pause between trials is no period)
     trial_of = np.searchsorted(np.sort(np.array(starts, dtype=np.int64)), stamps, 'right')
     within = np.diff(trial_of) == 0
+    deviation = np.abs(periods - 200.0 / factor)
     out['frame_jitter_p99_ms'] = round(float(np.percentile(
-        np.abs(periods[within] - 200.0 / factor), 99)), 2) if within.any() else None
+        deviation[within], 99)), 2) if within.any() else None
+    # the worst periods within a trial, to tell where they are: (stamp s, period ms, ms since
+    # its trial's START)
+    worst = [int(j) for j in np.argsort(-np.where(within, deviation, -1.0))[:3] if within[j]]
+    starts_sorted = np.sort(np.array(starts, dtype=np.int64))
+    out['worst_frame_periods'] = [
+        (round(stamps[j + 1] / 1e9, 3), round(float(periods[j]), 1),
+         round((stamps[j + 1] - starts_sorted[trial_of[j + 1] - 1]) / 1e6, 1)
+         if trial_of[j + 1] > 0 else None) for j in worst]
     out.update({k: stats(v) for k, v in hops.items()})
     return out
 
@@ -226,7 +236,8 @@ def print_case(case: dict) -> None:
         c = case[r]
         print(f'{r}: {c["frames"]} frames; without state/decision/command: '
               f'{c.get("no_state", 0)}/{c.get("no_decision", 0)}/{c.get("no_command", 0)}; '
-              f'frame period jitter p99 {c["frame_jitter_p99_ms"]} ms')
+              f'frame period jitter p99 {c["frame_jitter_p99_ms"]} ms (worst: stamp s, '
+              f'period ms, since START ms: {c["worst_frame_periods"]})')
         for hop in ('camera->vision', 'vision->learner', 'learner->wheels', 'frame->command'):
             s = c.get(hop, {'n': 0})
             if s['n']:

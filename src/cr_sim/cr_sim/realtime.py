@@ -2,7 +2,10 @@
 
 The simulator's ``realtime`` mode: the graph's clock, which the simulator publishes at
 ``real_time_factor`` x the wall's pace. Each robot's camera fires on its own 200 ms timer
-(the receiver ``control.receiver_phase`` behind), as on the asynchronous hardware; the world
+(the receiver ``control.receiver_phase`` behind), as on the asynchronous hardware: 200 ms / k
+of the wall's steady clock, since this node makes the graph's clock (its own /clock would
+reach it late, and in ``clock_step`` steps: a camera timer on it fired its second frame of a
+run 16 ms after the first, and every frame up to 5 ms late); the world
 moves continuously with the latest wheel command of each robot (it is advanced to the
 present at every event, up to ``MAX_ADVANCE`` s at once: a longer jump of the clock moves
 nothing and is counted as ``clock_jumps``); IR frames are relayed as they arrive.
@@ -36,7 +39,8 @@ class Realtime:
     The simulator publishes ``/clock`` itself, ``real_time_factor`` times faster than the wall
     (as Gazebo's real-time factor), in steps of ``clock_step`` seconds of sim time; every node of
     the graph runs with ``use_sim_time``, so every timer, delay and timeout of the graph (the
-    cameras, the computational delay, the IR timeout, the wheels' watchdog) runs on that clock.
+    computational delay, the IR timeout, the wheels' watchdog) runs on that clock; the
+    cameras run on the wall at its pace (module doc).
     """
 
     def __init__(self, node: 'SimulatorNode'):
@@ -96,7 +100,10 @@ class Realtime:
             timing.new_trial()
         self.trials += 1
         if self.cameras[SENDER] is None:    # made once: a destroyed timer is never freed
-            self.cameras = [node.create_timer(STEP_SECONDS, lambda i=i: self.view(i),
+            # on the wall, at the graph's clock's pace: this node makes that clock, and its
+            # own /clock reaches it late and in clock_step steps
+            self.cameras = [node.create_timer(STEP_SECONDS / self.factor,
+                                              lambda i=i: self.view(i), clock=node.wall,
                                               autostart=False) for i in (SENDER, RECEIVER)]
         self.cameras[SENDER].reset()
 
@@ -105,7 +112,8 @@ class Realtime:
                 self.cameras[RECEIVER].reset()
                 self.view(RECEIVER)
         self.running = True
-        node.create_oneshot(node.camera_phase, first_receiver_frame)
+        node.create_oneshot(node.camera_phase / self.factor, first_receiver_frame,
+                            clock=node.wall)
         self.view(SENDER)
 
     def resend_clock(self) -> None:
