@@ -446,21 +446,31 @@ class GraphRun:
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.05)
 
-    def drain(self, seconds: float = 2.0) -> None:
-        """Spin until every ended trial's records are in (the books follow the END), or for
-        ``seconds``: what a run that is being stopped still finished. The simulator is held
-        first: a fast graph would otherwise go on ending trials (into the bag) while the
-        launcher drains.
+    def drain(self, seconds: float = 10.0, quiet: float = 1.0) -> None:
+        """Spin until every ended trial's records are in (the books follow the END) and no
+        END or books have come for ``quiet`` s, or for ``seconds``: what a run that is being
+        stopped still finished. The simulator is held first: a fast graph would otherwise go
+        on ending trials (into the bag) while the launcher drains. An observer lagging on a
+        loaded machine may hold ENDs it has not taken yet, beyond what the simulator last
+        reported (a killed simulator reports nothing more): the quiet period takes them.
         """
         end = time.monotonic() + seconds
-        self.hold(True, timeout=seconds)
+        self.hold(True, timeout=min(seconds, 2.0))
 
         def ended() -> int:
             # the ENDs seen, or the trials the simulator says it ended: an END still in flight
-            # to this observer (lagging on a loaded machine) counts too
+            # to this observer counts too
             return max(len(self.ends), int(self.counter('/simulator', 'trials')))
-        while self.context.ok() and time.monotonic() < end and len(self.records) < ended():
+
+        def heard() -> int:
+            return len(self.ends) + sum(len(b) for b in self.books)
+        last, since = heard(), time.monotonic()
+        while self.context.ok() and time.monotonic() < end:
+            if len(self.records) >= ended() and time.monotonic() - since >= quiet:
+                break
             self.executor.spin_once(timeout_sec=0.05)
+            if heard() != last:
+                last, since = heard(), time.monotonic()
 
     def counter(self, node: str, key: str) -> float:
         """A value the node ``node`` (fully qualified name) reported on /diagnostics."""
