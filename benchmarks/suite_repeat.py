@@ -94,7 +94,7 @@ def one_run(k: int, loaded: bool, extra: list[str], log_dir: Path) -> dict:
             summary = m.group(1)
     return {'run': k, 'load': loaded, 'code': code, 'summary': summary,
             'wall_s': round(wall, 1), 'load_average': os.getloadavg()[0],
-            'steal_percent': steal_percent(cpu, cpu_times()), 'log': str(log)}
+            'steal_percent': steal_percent(cpu, cpu_times()), 'log': log.name}
 
 
 def main(argv=None) -> int:
