@@ -11,7 +11,8 @@ messages: when a client does not read fast enough (or no longer reads), its olde
 are dropped, and :meth:`FoxgloveServer.forward` never waits. The SDK says so in its log
 ("outbox for client ADDRESS full", at most once every 30 s in a process); the server counts
 these reports (``outbox_full``) and names the clients (``dropping_clients``). The SDK does
-not tell how many messages it dropped.
+not tell how many messages it dropped. Nor does such a client hold up the server's stop: it
+waits for the connections to close :data:`STOP_TIMEOUT` s at most.
 
 Clients subscribe to channels on their own; ``on_interest`` is called (from the server's
 thread) whenever the set of :meth:`FoxgloveServer.subscribed_topics` changes, so that its
@@ -32,6 +33,9 @@ from foxglove.websocket import ChannelView, Client, ServerListener
 DEFAULT_PORT = 8765
 #: Messages queued per client before its oldest are dropped.
 DEFAULT_BACKLOG = 256
+#: Seconds :meth:`FoxgloveServer.stop` waits for the connections to close. The SDK's own stop
+#: waits for every client's close handshake: about 48 s for a client that no longer reads.
+STOP_TIMEOUT = 2.0
 #: The SDK's report of a client whose queue was full (its oldest messages were dropped).
 _OUTBOX_FULL = re.compile(r'outbox for client (\S+) full')
 
@@ -139,10 +143,15 @@ class FoxgloveServer:
                     'forwarded': self.forwarded, 'outbox_full': self.outbox_full,
                     'dropping_clients': ' '.join(sorted(self._dropping))}
 
-    def stop(self) -> None:
-        """Close every connection and the port."""
-        self._server.stop()
+    def stop(self, timeout: float = STOP_TIMEOUT) -> bool:
+        """Close every connection and the port, waiting at most ``timeout`` s; False when a
+        client had not let its connection close by then (it is left to the process's exit).
+        """
+        stopper = threading.Thread(target=self._server.stop, name='foxglove-stop', daemon=True)
+        stopper.start()
+        stopper.join(timeout)
         logging.getLogger('foxglove').removeHandler(self._handler)
+        return not stopper.is_alive()
 
     def _subscription(self, client: int, topic: str, subscribed: bool) -> None:
         with self._lock:

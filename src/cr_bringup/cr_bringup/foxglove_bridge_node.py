@@ -27,7 +27,8 @@ import sys
 
 from cr_bag.discovery import import_message_type, request_qos, TopicDiscovery
 from cr_bag.schema import BagError, message_definition
-from cr_bringup.foxglove_bridge import DEFAULT_BACKLOG, DEFAULT_PORT, FoxgloveError, FoxgloveServer
+from cr_bringup.foxglove_bridge import (DEFAULT_BACKLOG, DEFAULT_PORT, FoxgloveError,
+                                        FoxgloveServer, STOP_TIMEOUT)
 from cr_common.node import float_param, GraphNode, int_param, param, run
 
 #: Depth of the bridge's subscriptions: a viewer keeps only the latest messages.
@@ -91,7 +92,10 @@ class FoxgloveBridge(GraphNode):
 
     def on_shutdown(self) -> None:
         super().on_shutdown()
-        self.server.stop()
+        if not self.server.stop():
+            self.get_logger().warning(
+                f'a client had not closed its connection after {STOP_TIMEOUT:.0f} s (it reads '
+                'nothing): left to the exit of the process')
 
 
 def main(args=None):

@@ -169,7 +169,12 @@ class FoxgloveClient:
             if isinstance(frame, Message):
                 on_message(frame)
 
-    def close(self) -> None:
+    def close(self, timeout: Optional[float] = None) -> None:
+        """Close the connection, waiting ``timeout`` s at most for the server's answer
+        (default: the websockets package's, 10 s).
+        """
+        if timeout is not None:
+            self.ws.close_timeout = timeout
         self.ws.close()
 
     def __enter__(self) -> 'FoxgloveClient':

@@ -211,6 +211,30 @@ def test_a_taken_port_is_one_error():
         first.stop()
 
 
+def test_a_client_that_never_reads_does_not_hold_up_the_servers_stop():
+    """The SDK's own stop waits about 48 s for such a client's close handshake; the run's
+    stop (the bridge's shutdown) waits for it ``timeout`` s at most.
+    """
+    server = FoxgloveServer(port=0)
+    server.add_channel('/image', 'std_msgs/msg/String', 'string data')
+    stalled = FoxgloveClient(server.url, max_queue=1)
+    try:
+        stalled.wait_for_topics(['/image'], 30)
+        stalled.subscribe(['/image'])
+        deadline = time.monotonic() + 30
+        while not server.subscribed_topics():
+            assert time.monotonic() < deadline, 'the client never subscribed'
+            time.sleep(0.05)
+        frame = bytes(160 * 120 * 3)
+        for _ in range(3000):          # more than the backlog and the socket buffers hold
+            server.forward('/image', frame)
+        begun = time.monotonic()
+        assert server.stop(timeout=1.0) is False
+        assert time.monotonic() - begun < 20.0
+    finally:
+        stalled.close(timeout=1.0)
+
+
 def test_the_layout_file_is_the_layout_and_shows_graph_topics():
     text = config_file(LAYOUT_FILE).read_text()
     assert text == layout_json()
