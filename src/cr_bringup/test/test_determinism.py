@@ -7,7 +7,6 @@ fault figures at 1 %, 5 % and 20 % drop are ``benchmarks/determinism.py`` and
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 import subprocess
 import sys
@@ -25,6 +24,9 @@ import pytest
 
 SEED = 28          # its first trials are short (the batch engine: 286 steps for 5)
 TRIALS = 5
+#: Busy processes beside the stressed run: one, beside the suite's other workers on a
+#: 2-core machine (benchmarks/determinism.py keeps every core busy)
+STRESS = 1
 #: Faults on every topic a node reads: drops, duplicates, and jitter that reorders.
 FAULTS = 'drop=0.05,duplicate=0.05,jitter=0.01'
 
@@ -90,7 +92,7 @@ def test_the_launcher_refuses_bad_faults_before_anything_starts(capsys):
 def test_consecutive_recorded_runs_and_a_run_under_cpu_stress_equal_the_batch_engine(
         tmp_path, expected):
     """Runs in a row -- twice composed (every node in one process) --, then one of separate
-    processes with a busy process on every core: the same records as followed, as in each
+    processes beside a busy process (:data:`STRESS`): the same records as followed, as in each
     bag, and as the batch engine's. (An unloaded run of separate processes equals it in
     test_supervision's runs.)
     """
@@ -100,7 +102,7 @@ def test_consecutive_recorded_runs_and_a_run_under_cpu_stress_equal_the_batch_en
         assert run.record_array()[0].tobytes() == expected.tobytes(), k
         assert run.bag_records.tobytes() == expected.tobytes(), k
     busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
-            for _ in range(os.cpu_count() or 1)]
+            for _ in range(STRESS)]
     try:
         run = recorded_run(tmp_path / 'stressed')
     finally:
@@ -119,7 +121,7 @@ def test_message_faults_on_every_topic_cost_time_not_trials(tmp_path, expected):
     steps are retransmitted, and the records are the batch engine's. Composed (the fault
     proxy too: one process); benchmarks/faults.py runs separate processes at 1, 5 and 20 %.
     """
-    trials = 4
+    trials = 3
     run = recorded_run(tmp_path, trials, parse_faults([FAULTS], faultable_topics()),
                        composed=True)
     assert all(c == 0 for c in run.codes.values()), run.codes

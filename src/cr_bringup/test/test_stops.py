@@ -2,7 +2,7 @@
 
 Seven launchers run at once, each in a ROS domain of its own (cr_common.processes), each stopped
 another way: SIGTERM (what ``timeout`` and systemd send) after two trials, SIGINT in the
-start-up, SIGINT in the first trial (a summary of no trial), ``--timeout`` after 30 s, a
+start-up, SIGINT in the first trial (a summary of no trial), ``--timeout`` after 15 s, a
 simulator that refuses its parameters, a simulator killed outright with supervision off after
 two trials, and a full disk (a small tmpfs mounted as the run folder); the last three (the
 timeout, the full disk, SIGINT in the first trial) with every node in one process
@@ -140,7 +140,7 @@ def stops(tmp_path_factory):
                '--composed', stop=signal_launcher(signal.SIGINT), after='graph ready',
                condition='no_macros'),
         # 300 trials take minutes even alone on a fast machine: the timeout comes first
-        Launch('timeout', root / 'timeout', '--timeout', '30', '--composed', trials=300),
+        Launch('timeout', root / 'timeout', '--timeout', '15', '--composed', trials=300),
         Launch('sigterm', root / 'sigterm', stop=signal_launcher(signal.SIGTERM), after=2),
         Launch('killed', root / 'killed', '--max-restarts', '0', stop=kill_simulator,
                after=2),
@@ -231,7 +231,7 @@ def test_a_simulator_that_refuses_its_parameters_fails_the_run(stops):
 def test_the_timeout_stops_the_run_and_keeps_the_finished_trials(stops):
     result = stops['timeout']
     check_kept(result, 'timeout', EXIT['timeout'])
-    assert 'FAILED: timed out after 30 s' in result['log']
+    assert 'FAILED: timed out after 15 s' in result['log']
 
 
 def test_a_full_disk_is_named_and_the_finished_trials_kept(stops):
