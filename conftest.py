@@ -61,6 +61,21 @@ def _shares_fixtures(path: str) -> bool:
         return False
 
 
+@functools.lru_cache(maxsize=None)
+def _cost(scope: str) -> int:
+    """How long a unit of scheduling takes, roughly: 3 for a module sharing a slow fixture
+    (a graph run), 2 for a test of a module with slow or ROS tests, 1 for the rest.
+    """
+    path = scope.split('::', 1)[0]
+    try:
+        text = (ROOT / path).read_text()
+    except OSError:
+        return 1
+    if scope == path and 'pytest.mark.slow' in text:
+        return 3
+    return 2 if 'pytest.mark.slow' in text or 'pytest.mark.ros' in text else 1
+
+
 def _scope(nodeid: str) -> str:
     """The unit of scheduling of a test: its module when the module shares a fixture, else
     the test itself.
@@ -74,11 +89,23 @@ def pytest_xdist_make_scheduler(config, log):
     """pytest-xdist's workers (scripts/test.sh): the tests of a module that defines a shared
     fixture (one graph run, one batch of experiments) go to one worker together, so that the
     fixture is made once; every other test goes alone to whichever worker is free. (xdist's own
-    ``loadgroup`` would do this with marks, but it does not group under pytest 9.)
+    ``loadgroup`` would do this with marks, but it does not group under pytest 9.) The longest
+    units go first (:func:`_cost`), so that the short ones fill the end and no worker is left
+    with a graph run when the others are done.
     """
     from xdist.scheduler import LoadScopeScheduling
 
     class SharedFixtureScheduling(LoadScopeScheduling):
+        ordered = False
+
         def _split_scope(self, nodeid: str) -> str:
             return _scope(nodeid)
+
+        def _assign_work_unit(self, node) -> None:
+            if not self.ordered:        # the queue is whole: longest first, else xdist's order
+                self.ordered = True
+                units = sorted(self.workqueue.items(), key=lambda unit: -_cost(unit[0]))
+                self.workqueue.clear()
+                self.workqueue.update(units)
+            super()._assign_work_unit(node)
     return SharedFixtureScheduling(config, log)
