@@ -101,3 +101,24 @@ def test_genomes_travel_as_the_handshakes_payload():
     _, sent = sender.on_frame(ack[0], 1)
     assert sent[0].success            # the link worked: the genome is what is refused
     assert decode_genome(sent[0].partner_payload) == (None, 'out_of_range')
+
+
+def test_any_two_colony_robots_exchange_genomes_and_a_refused_one_is_still_a_mating():
+    """The colony's handshake (cr_ir_link.peer): the initiator's genome in its REQUEST, the
+    responder's in its ACKNOWLEDGE; the link worked, a genome out of range is what is refused.
+    """
+    from cr_ir_link.peer import PeerHandshake
+    key = bytes(range(32))
+    mine, yours = TABLE_II.copy(), LOW + 0.5 * (HIGH - LOW)
+    bad = json.dumps({'v': 1, 'genes': [5.0] + list(TABLE_II[1:])}).encode()
+    for answer, expected in ((encode_genome(yours), (yours, '')), (bad, (None, 'out_of_range'))):
+        three = PeerHandshake(3, (1, 2, 3, 4), payload=encode_genome(mine), key=key, epoch=30)
+        one = PeerHandshake(1, (1, 2, 3, 4), payload=answer, key=key, epoch=10)
+        request, _ = three.on_attempt(0, 0)
+        ack, _ = one.on_frame(request[0], 0)
+        confirm, sent = three.on_frame(ack[0], 0)
+        _, received = one.on_frame(confirm[0], 0)
+        assert sent[0].success and received[0].success
+        genome, why = decode_genome(sent[0].partner_payload)
+        assert why == expected[1] and (genome is None or np.array_equal(genome, expected[0]))
+        assert np.array_equal(decode_genome(received[0].partner_payload)[0], mine)

@@ -49,6 +49,10 @@ ACKNOWLEDGE = 2
 CONFIRM = 3
 KIND_NAMES = {REQUEST: 'request', ACKNOWLEDGE: 'acknowledge', CONFIRM: 'confirm'}
 
+#: The address of a REQUEST to whichever robot hears it (a colony's handshake; robot ids
+#: are 1..255).
+BROADCAST = 0
+
 SENDER = 'sender'
 RECEIVER = 'receiver'
 ROLES = (SENDER, RECEIVER)
@@ -117,6 +121,28 @@ def sign(frame: Frame, key: bytes) -> Frame:
 def verify(frame: Frame, key: bytes) -> bool:
     """True when ``frame``'s MAC is the one :func:`sign` gives with ``key``."""
     return hmac.compare_digest(sign(frame, key).mac, bytes(frame.mac))
+
+
+def authentic_for(frame: Frame, key: bytes, robot_id: int, broadcast: bool = False) -> str | None:
+    """Why ``frame`` is no authentic frame for robot ``robot_id`` ('malformed', 'forged',
+    'bad_kind', 'not_addressed'), or None. ``broadcast``: a REQUEST may also be addressed to
+    every robot (:data:`BROADCAST`, a colony's handshake, cr_ir_link.peer).
+    """
+    try:
+        frame.signed_bytes()
+        if len(frame.mac) != MAC_SIZE:
+            return 'malformed'
+        valid = verify(frame, key)
+    except (struct.error, TypeError, ValueError):
+        return 'malformed'
+    if not valid:
+        return 'forged'
+    if frame.kind not in KIND_NAMES:
+        return 'bad_kind'
+    if frame.to_id != robot_id and not (broadcast and frame.kind == REQUEST
+                                        and frame.to_id == BROADCAST):
+        return 'not_addressed'
+    return None
 
 
 def parse_key(text: str) -> bytes:
@@ -200,7 +226,7 @@ class _Exchange:
 
 
 @dataclass
-class _Session:
+class Session:
     """The replay window of one session of the partner: its epoch and, per kind, the last
     sequence accepted in it.
     """
@@ -249,7 +275,7 @@ class Handshake:
         self.pending: _Exchange | None = None
         self._next_sequence = 1
         #: the partner's newest authenticated session and its replay window (None: none yet)
-        self.partner: _Session | None = None
+        self.partner: Session | None = None
 
     @property
     def authenticated(self) -> bool:
@@ -342,19 +368,9 @@ class Handshake:
         An authentic frame of the partner of a newer epoch than its newest known one starts
         that session's replay window (the partner restarted), whatever follows.
         """
-        try:
-            frame.signed_bytes()
-            if len(frame.mac) != MAC_SIZE:
-                return 'malformed'
-            valid = verify(frame, self.key)
-        except (struct.error, TypeError, ValueError):
-            return 'malformed'
-        if not valid:
-            return 'forged'
-        if frame.kind not in KIND_NAMES:
-            return 'bad_kind'
-        if frame.to_id != self.robot_id:
-            return 'not_addressed'
+        reason = authentic_for(frame, self.key, self.robot_id)
+        if reason is not None:
+            return reason
         if frame.from_id != self.partner_id:
             return 'foreign'
         if frame.kind not in ACCEPTS[self.role]:
@@ -362,7 +378,7 @@ class Handshake:
         if self.partner is not None and frame.epoch < self.partner.epoch:
             return 'stale_epoch'
         if self.partner is None or frame.epoch > self.partner.epoch:
-            self.partner = _Session(frame.epoch)
+            self.partner = Session(frame.epoch)
             self.counters.add('partner_epochs')
         if frame.sequence <= self.partner.last[frame.kind]:
             return 'replayed'
