@@ -169,12 +169,13 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
     """Found by the fuzz campaign: a /clock 10 s ahead, then a state stamped with it, made the
     learner take that state as its newest, so every real state was stale and the lockstep
     graph stalled for good. Sent until it happens (the /clock may come after the state, which
-    is then refused as from the future), one pair every 0.5 s, and no more once the learner
-    counts stale states (a later pair would poison it again); the learner drops the reference
-    after a few stale states (references_dropped), the IR link the decision it made of it
-    (the same rule), and the run goes on to end trials again. Unlimited trials: a short run
-    could end before a pair poisons it. Steps repeated after 0.1 s: each repeat is one more
-    stale state, whatever the period (0.5 s by default).
+    is then refused as from the future), one pair every 3 s: the learner drops the reference
+    after a few stale states (references_dropped) -- about 1.5 s with steps repeated after
+    0.1 s --, the IR link the decision it made of it (the same rule), and the run goes on to
+    end trials again; a pair sent before the drop was seen may poison it once more, which
+    costs time only. (Its count of stale states tells nothing: a repeated step is stale too.)
+    Unlimited trials: a short run could end before a pair poisons it. Steps repeated after
+    0.1 s: each repeat is one more stale state, whatever the period (0.5 s by default).
     """
     run = GraphRun(graph_nodes(seed=4, trials=0, use_macros=True, run_dir=tmp_path,
                                observers=1, retransmit_after=0.1), tmp_path, composed=True)
@@ -184,12 +185,10 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
         run.spin_until(lambda: run.counter('/cr1/learner', 'steps') > 0
                        and injector.now_ns > 0, 600, 'the first steps')
         run.spin_until(injector.matched, 120, 'the subscribers of every input')
-        stale = run.counter('/cr1/learner', 'stale')
         next_send = [0.0]
 
-        def poisoned():
-            if run.counter('/cr1/learner', 'references_dropped') >= 1 \
-                    or run.counter('/cr1/learner', 'stale') > stale:
+        def poisoned_and_healed():
+            if run.counter('/cr1/learner', 'references_dropped') >= 1:
                 return True
             if time.monotonic() >= next_send[0]:   # one pair at a time: one message each
                 ahead = ns_stamp(injector.now_ns + 10 * fuzz.SEC)
@@ -198,11 +197,9 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
                     header=Header(stamp=ahead, frame_id='cr1/camera'),
                     feature=VisualState.NONE, angle=math.nan, size=math.nan,
                     bearing=math.nan, area=math.nan))
-                next_send[0] = time.monotonic() + 0.5
+                next_send[0] = time.monotonic() + 3.0
             return False
-        run.spin_until(poisoned, 600, 'a forged reference taken')
-        run.spin_until(lambda: run.counter('/cr1/learner', 'references_dropped') >= 1, 120,
-                       'the forged reference dropped')
+        run.spin_until(poisoned_and_healed, 600, 'a forged reference dropped')
         healed_at = trials_ended(run)
         run.spin_until(lambda: trials_ended(run) >= healed_at + 2, 600,
                        'two more trials after the reference was dropped')
