@@ -44,8 +44,15 @@ experiment launcher and the launch file give both links a new one per run). The 
 the wall clock at the start of the process (ns since the Unix epoch), so a restarted link is
 a new, later session its partner accepts.
 
+A colony's robot (``role:=peer``, :mod:`cr_ir_link.peer`) has no fixed partner and no fixed
+side: ``colony`` lists every robot's id, its REQUEST goes to whichever robot hears it, crossed
+requests are settled by the lower id, and for ``refractory`` s after a mating it neither
+attempts nor answers; ``partner_id`` is then unused.
+
     ros2 run cr_ir_link ir_link --ros-args -r __ns:=/cr1 -p robot_id:=1 -p partner_id:=2 \
         -p role:=sender -p payload:="'{\"alpha\": 0.125}'" -p auth_key:="'<64 hex digits>'"
+    ros2 run cr_ir_link ir_link --ros-args -r __ns:=/cr3 -p robot_id:=3 -p role:=peer \
+        -p colony:="[1, 2, 3, 4]" -p refractory:=300.0 -p auth_key:="'<64 hex digits>'"
 """
 import sys
 import time
@@ -56,6 +63,7 @@ from cr_common.validate import (DECISION_REASONS, validate_decision, validate_fr
                                 validate_stamp)
 from cr_interfaces.msg import Decision, IrFrame, IrStatus, MatingResult
 from cr_ir_link import protocol
+from cr_ir_link.peer import PEER, PeerHandshake
 
 #: Steps whose outputs a link keeps to publish again: the newest decision's and those nearest
 #: to it (a frame of the next step may come before its decision).
@@ -90,7 +98,9 @@ def outcome_to_msg(outcome: protocol.Outcome) -> MatingResult:
 
 
 class IrLinkNode(GraphNode):
-    """Wires :class:`protocol.Handshake` to topics, a timeout timer and /diagnostics."""
+    """Wires :class:`protocol.Handshake` (or, ``role:=peer``, a colony's
+    :class:`cr_ir_link.peer.PeerHandshake`) to topics, a timeout timer and /diagnostics.
+    """
 
     rejected_prefix = ('frames_rejected', 'rejected')
 
@@ -100,8 +110,13 @@ class IrLinkNode(GraphNode):
                              'id of this robot (1 = sender, 2 = receiver)')
         partner_id = int_param(self, 'partner_id', 2, 1, 255,
                                'id of the partner robot, not robot_id')
-        role = param(self, 'role', protocol.SENDER, "this robot's side of the handshake",
-                     protocol.ROLES)
+        role = param(self, 'role', protocol.SENDER, "this robot's side of the handshake "
+                     f"({PEER}: a colony's robot, either side by turns)", (*protocol.ROLES, PEER))
+        colony = list(param(self, 'colony', [0], f'role {PEER}: the ids of every robot of the '
+                            'colony, this one among them'))
+        refractory = float_param(self, 'refractory', 0.0, 0.0, 1e6,
+                                 f'role {PEER}: s of the node clock after a mating in which '
+                                 'this robot neither attempts nor answers')
         timeout = float_param(self, 'timeout', 0.1, 0.001, 10.0,
                               's of the node clock to wait for an answer, in (0.001, 10]')
         payload = param(self, 'payload', '{}', "this robot's learning meta-parameters (a JSON "
@@ -114,10 +129,15 @@ class IrLinkNode(GraphNode):
         self.counters = {f'rejected_{why}': 0 for why in DECISION_REASONS}
         try:
             # this process's session: a new, later epoch at each start
-            self.link = protocol.Handshake(robot_id, partner_id, role, timeout,
-                                           protocol.encode_payload(payload),
-                                           key=protocol.parse_key(auth_key),
-                                           epoch=time.time_ns())
+            key, epoch = protocol.parse_key(auth_key), time.time_ns()
+            if role == PEER:
+                self.link = PeerHandshake(robot_id, colony, timeout,
+                                          protocol.encode_payload(payload), refractory,
+                                          key=key, epoch=epoch)
+            else:
+                self.link = protocol.Handshake(robot_id, partner_id, role, timeout,
+                                               protocol.encode_payload(payload), key=key,
+                                               epoch=epoch)
         except ValueError as err:
             raise ParameterError(str(err)) from None
 
@@ -138,7 +158,9 @@ class IrLinkNode(GraphNode):
         # checks the deadline of a pending exchange on the node clock; runs only while one is
         self._timeout_timer = self.create_timer(max(timeout / 10.0, 0.001), self._on_timer)
         self._timeout_timer.cancel()
-        self.get_logger().info(f'{role} {robot_id} <-> partner {partner_id}, timeout {timeout} s, '
+        partners = (f'colony {sorted(self.link.colony)}, refractory {refractory} s'
+                    if role == PEER else f'partner {partner_id}')
+        self.get_logger().info(f'{role} {robot_id} <-> {partners}, timeout {timeout} s, '
                                f'session epoch {self.link.epoch}')
         if self.link.authenticated:
             self.get_logger().info('IR frames authenticated: HMAC-SHA256, key id '
@@ -223,8 +245,8 @@ class IrLinkNode(GraphNode):
         stamp = stamp_ns(msg.header.stamp)
         rx = (msg.from_id, msg.sequence, msg.kind)
         key = ('frame', *rx, msg.to_id, msg.epoch, msg.peer_epoch, bytes(msg.mac))
-        partner = self.link.partner        # a copy from an older session is for the protocol
-        if partner is not None and msg.epoch == partner.epoch and self._repeated(key, stamp):
+        epoch = self.link.session_epoch(msg.from_id)   # an older session's: for the protocol
+        if epoch is not None and msg.epoch == epoch and self._repeated(key, stamp):
             return
         self.frames_received += 1
         self._input(key, stamp)

@@ -42,6 +42,8 @@ from cr_ir_link.protocol import (ACKNOWLEDGE, authentic_for, BROADCAST, CONFIRM,
                                  EVENTS, Frame, is_json, MAX_EPOCH, MIN_KEY_BYTES, Outcome,
                                  REJECT_REASONS, REQUEST, Session, sign)
 
+#: The role of a colony robot's link (the node's ``role`` parameter): both sides by turns.
+PEER = 'peer'
 #: What a colony's link counts besides the mating task's events.
 PEER_EVENTS = EVENTS + ('yielded', 'crossed', 'attempts_refractory', 'requests_refractory')
 
@@ -105,9 +107,19 @@ class PeerHandshake:
         self._next_sequence = 1
 
     @property
+    def authenticated(self) -> bool:
+        """Frames are authenticated: the link has a key."""
+        return bool(self.key)
+
+    @property
     def deadline_ns(self) -> int | None:
         """When the pending exchange times out, or None."""
         return None if self.pending is None else self.pending.deadline_ns
+
+    def session_epoch(self, robot_id: int) -> int | None:
+        """The newest authenticated session epoch of robot ``robot_id``, or None."""
+        session = self.sessions.get(robot_id)
+        return None if session is None else session.epoch
 
     def refractory(self, stamp_ns: int) -> bool:
         """An exchange stamped ``stamp_ns`` comes too soon after this robot's last mating."""

@@ -287,6 +287,10 @@ class Handshake:
         """When the pending exchange times out, or None."""
         return None if self.pending is None else self.pending.deadline_ns
 
+    def session_epoch(self, robot_id: int) -> int | None:
+        """The newest authenticated session epoch of robot ``robot_id``, or None."""
+        return self.partner.epoch if self.partner and robot_id == self.partner_id else None
+
     def _deadline(self, now_ns: int, stamp_ns: int) -> int:
         """When an exchange begun now for the attempt stamped ``stamp_ns`` times out.
 

@@ -58,48 +58,58 @@ def start_link(group, ns, path):
                 ['--ros-args', '-r', f'__ns:={ns}', '--params-file', str(path)])
 
 
+def to_the_other(source, msg, namespaces):
+    """The mating task's channel: what one robot emits reaches the other."""
+    return [ns for ns in namespaces if ns != source]
+
+
 class Channel(Node):
-    """The IR channel between the two robots, the sender's learner and an observer.
+    """The IR channel between the robots of ``namespaces`` (the two of the mating task by
+    default), their learners and an observer. ``route(source, msg, namespaces)``: the
+    namespaces that hear a frame emitted in ``source``.
 
     ``remote``: its publishers (and those of ``extra``: (type, topic), in :attr:`extra`) live
     in a :class:`PublisherProcess`, for a test that kills a link (:meth:`end_publishers`).
     """
 
-    def __init__(self, drop=lambda source, msg: False, remote: bool = False, extra=()):
+    def __init__(self, drop=lambda source, msg: False, remote: bool = False, extra=(),
+                 namespaces=('/cr1', '/cr2'), route=to_the_other):
         super().__init__('ir_channel')
-        self.drop = drop
-        self.frames = {'/cr1': [], '/cr2': []}   # what each robot transmitted
-        self.results = {'/cr1': [], '/cr2': []}
+        self.drop, self.route, self.namespaces = drop, route, tuple(namespaces)
+        n = len(self.namespaces)
+        self.frames = {ns: [] for ns in self.namespaces}    # what each robot transmitted
+        self.results = {ns: [] for ns in self.namespaces}
         self.diagnostics = {}                     # status name -> last DiagnosticStatus
         self.diagnostic_stamps = {}
-        specs = [*((IrFrame, f'{ns}/ir/rx') for ns in ('/cr1', '/cr2')),
-                 *((Decision, f'{ns}/learner/decision') for ns in ('/cr1', '/cr2')), *extra]
+        specs = [*((IrFrame, f'{ns}/ir/rx') for ns in self.namespaces),
+                 *((Decision, f'{ns}/learner/decision') for ns in self.namespaces), *extra]
         self.remote = PublisherProcess(specs, 'ir_channel_writers', depth=10) if remote else None
         publishers = self.remote.publishers if remote else [
             self.create_publisher(t, topic, 10) for t, topic in specs]
-        self.extra = publishers[4:]
-        self.rx = dict(zip(('/cr1', '/cr2'), publishers[:2]))
+        self.extra = publishers[2 * n:]
+        self.rx = dict(zip(self.namespaces, publishers[:n]))
         self.tx = [self.create_subscription(IrFrame, f'{ns}/ir/tx',
                                             lambda m, ns=ns: self._relay(ns, m), 10)
-                   for ns in ('/cr1', '/cr2')]
+                   for ns in self.namespaces]
         self.result_subs = [self.create_subscription(
             MatingResult, f'{ns}/mating_result', lambda m, ns=ns: self.results[ns].append(m), 10)
-            for ns in ('/cr1', '/cr2')]
-        #: each link's decisions: the sender learner's (``decision``), and the receiver's for
-        #: the handshake's probes
-        self.decisions = dict(zip(('/cr1', '/cr2'), publishers[2:4]))
-        self.decision = self.decisions['/cr1']
+            for ns in self.namespaces]
+        #: each link's decisions: the sender learner's (``decision``), and the others' for
+        #: the handshake's probes (and a colony's attempts)
+        self.decisions = dict(zip(self.namespaces, publishers[n:2 * n]))
+        self.decision = self.decisions[self.namespaces[0]]
         self.probes_sent = 0
-        self.statuses = {'/cr1': [], '/cr2': []}
+        self.statuses = {ns: [] for ns in self.namespaces}
         self.status_subs = [self.create_subscription(
             IrStatus, f'{ns}/ir/status', lambda m, ns=ns: self.statuses[ns].append(m), 10)
-            for ns in ('/cr1', '/cr2')]
+            for ns in self.namespaces]
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
 
     def _relay(self, source, msg):
         self.frames[source].append(msg)
         if not self.drop(source, msg):
-            self.rx['/cr2' if source == '/cr1' else '/cr1'].publish(msg)
+            for ns in self.route(source, msg, self.namespaces):
+                self.rx[ns].publish(msg)
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
@@ -120,10 +130,11 @@ class Channel(Node):
         subscriptions = [*self.tx, *self.result_subs]
         return (all(p.get_subscription_count() >= 1 for p in publishers)
                 and all(s.get_publisher_count() >= 1 for s in subscriptions)
-                and all(name in self.diagnostics for name in NODES))
+                and all(f'{ns}/ir_link' in self.diagnostics for ns in self.namespaces))
 
-    def handshake(self, spin_until, extra=(), namespaces=('/cr1', '/cr2')):
-        """Once :meth:`connected`: every link in ``namespaces`` has matched, from its own side,
+    def handshake(self, spin_until, extra=(), namespaces=None):
+        """Once :meth:`connected`: every link in ``namespaces`` (default: every one of the
+        channel) has matched, from its own side,
         each publisher that writes to it here (this channel's decisions and ir/rx, and
         ``extra``: (namespace, publisher, 'decision' | 'frame')), and its ir/status publisher
         has matched this channel's subscription. Each publisher sends a probe again every
@@ -139,6 +150,7 @@ class Channel(Node):
         status came) has matched those too, as DDS discovery is reliable and in order.
         """
         spin_until(self.connected, DISCOVERY_S, 'discovery')
+        namespaces = self.namespaces if namespaces is None else namespaces
         writers = [(ns, self.decisions[ns], 'decision') for ns in namespaces]
         writers += [(ns, self.rx[ns], 'frame') for ns in namespaces]
         writers += [w for w in extra if w[0] in namespaces]
@@ -189,9 +201,10 @@ class Channel(Node):
         n = self.probes_answered(ns) + rejected.get(PROBE_REJECT, 0)
         return {**rejected, PROBE_REJECT: n} if n else dict(rejected)
 
-    def attempt(self, stamp=STAMP, attempt=True):
-        self.decision.publish(Decision(header=Header(stamp=stamp, frame_id='cr1/camera'),
-                                       attempt=attempt, action=0, option=Decision.NO_OPTION))
+    def attempt(self, stamp=STAMP, attempt=True, ns='/cr1'):
+        header = Header(stamp=stamp, frame_id=f'{ns[1:]}/camera')
+        self.decisions[ns].publish(Decision(header=header, attempt=attempt, action=0,
+                                            option=Decision.NO_OPTION))
 
     def endpoints(self, ns):
         """Per topic of the ir_link in ``ns``, the gids of its DDS readers or writers."""
@@ -201,3 +214,11 @@ class Channel(Node):
                       for t in ('ir/tx', 'ir/status', 'mating_result')})
         return {t: {bytes(e.endpoint_gid) for e in infos if e.node_name == 'ir_link'}
                 for t, infos in found.items()}
+
+
+def assert_clean_exit(group):
+    codes = group.stop()
+    for name, code in codes.items():
+        log = group.log_path(name).read_text()
+        assert code == 0, (name, code, log)
+        assert 'Traceback' not in log, log

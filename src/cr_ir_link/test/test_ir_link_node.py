@@ -18,49 +18,14 @@ from cr_common.processes import ProcessGroup
 from cr_interfaces.msg import Decision, IrFrame, IrStatus
 from cr_ir_link import protocol
 from cr_ir_link.ir_link_node import frame_from_msg, frame_to_msg
-from ir_channel import (Channel, compact, DISCOVERY_S, KEY, MAX_U32, NODES, OTHER_KEY, PAYLOADS,
-                        STAMP, STAMP_NS, start_link, start_pair)
+from ir_channel import (assert_clean_exit, Channel, compact, DISCOVERY_S, KEY, MAX_U32, NODES,
+                        OTHER_KEY, PAYLOADS, STAMP, STAMP_NS, start_link, start_pair)
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
 pytestmark = pytest.mark.ros
-
-
-@pytest.fixture
-def ros():
-    rclpy.init()
-    executor = SingleThreadedExecutor()
-    nodes = []
-
-    def add(node):
-        nodes.append(node)
-        executor.add_node(node)
-        return node
-
-    def spin_until(predicate, timeout, what):
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-            executor.spin_once(timeout_sec=0.05)
-
-    yield add, spin_until
-    for node in nodes:
-        if isinstance(node, Channel):
-            node.end_publishers()
-        node.destroy_node()
-    rclpy.shutdown()
-
-
-def assert_clean_exit(group):
-    codes = group.stop()
-    for name, code in codes.items():
-        log = group.log_path(name).read_text()
-        assert code == 0, (name, code, log)
-        assert 'Traceback' not in log, log
 
 
 def test_kinds_match_the_message():
