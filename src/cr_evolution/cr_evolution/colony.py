@@ -104,6 +104,7 @@ class ColonyBatch:
 
     def _start(self, initial: str) -> None:
         genes = np.zeros(N_GENES)
+        events = engine.new_events(self.n_robots)
         self.CI[:, engine.COLONY] = self.colonies
         for row, colony in enumerate(self.colonies):
             if not place_uniform(self.poses[row], self.wp, self.seed, colony, 0):
@@ -120,7 +121,7 @@ class ColonyBatch:
                     random_genome(genes, LOW, HIGH, self.seed, colony, WORLD, i)
                 self.RF[row, i, engine.ENERGY] = self.config['colony.initial_energy']
                 engine.birth(row, i, genes, -1, self.bank.arrays(), self.RF, self.RI, self.CI,
-                             self.genomes, self.settings, self.n_robots)
+                             self.genomes, self.settings, self.n_robots, events)
         # the learners' draws are addressed by their colony, not by the row in this batch
         self.bank.params['experiment'] = np.repeat(self.colonies, 2 * self.n_robots)
         self.CI[:, engine.W_ALIVE_STEPS] = 0

@@ -37,6 +37,13 @@ PLACEMENT, trial 0), packs (BATTERY), the IR channel (IR_CHANNEL at (step, robot
 learners' own (owner :data:`LEARNER_OWNER` + 2 agent id + behaviour), and evolution's
 (world's EVOLUTION at (event, j), one event counter per colony). A colony's history is
 therefore the same alone or as one of K, in any process, and in any cut into calls.
+
+The stages are functions of their own (:func:`observe`, :func:`decide`, :func:`matings`,
+:func:`world_after`), and what an agent's learners do is apart from what the world does
+(:func:`decide`, :func:`agent_mated`, :func:`agent_captured`, :func:`birth_learners`), so
+that a colony's world and its agents can also run apart -- ``cr_evolution.world`` and
+``cr_evolution.agent``, as the colony's graph runs them -- with the same code; each step
+logs what happened to the agents, in order (:func:`new_events`).
 """
 from __future__ import annotations
 
@@ -56,6 +63,9 @@ from .genome import (ALPHA, BETA_MAX, C_BETA, crossover, GAMMA, genome_ok, HIGH,
                      MATE_THRESHOLD, mutate, N_GENES, W_FORAGE, W_MATE)
 
 FORAGE, MATE = 0, 1
+#: What a step's event log (:func:`new_events`) records, in order: a robot's mating (robot,
+#: agent, partner robot), a birth (robot, agent, parent robot or -1), a capture (robot, agent).
+EV_MATED, EV_BORN, EV_CAPTURED = 1, 2, 3
 #: Learner owners: agent a's behaviour m draws as owner LEARNER_OWNER + 2 a + m.
 LEARNER_OWNER = 256
 #: The largest agent id whose draws are distinct (owners are 24 bits).
@@ -89,6 +99,24 @@ SETTINGS_NAMES = ('embodied', 'lamarckian', 'crossover_rate', 'mutation_rate',
  S_BIRTH_ENERGY, S_TOURNAMENT, S_REPORT, S_CORRUPTION) = range(len(SETTINGS_NAMES))
 
 
+def new_events(n_robots: int) -> np.ndarray:
+    """An empty event log for one step of a colony of ``n_robots``: row 0 holds the count,
+    rows 1.. (kind, robot, agent, other) (:data:`EV_MATED` ...).
+    """
+    return np.zeros((6 * n_robots + 9, 4), np.int64)
+
+
+@jit
+def _log(events, kind, robot, agent, other):
+    n = events[0, 0]
+    if n + 1 < events.shape[0]:
+        events[n + 1, 0] = kind
+        events[n + 1, 1] = robot
+        events[n + 1, 2] = agent
+        events[n + 1, 3] = other
+        events[0, 0] = n + 1
+
+
 @jit
 def learner_index(k, i, m, n_robots):
     """The bank index of behaviour ``m`` of robot ``i`` of colony ``k``."""
@@ -106,13 +134,12 @@ def set_genes(P, n, genes):
 
 
 @jit
-def birth(k, slot, genes, parent, bank, RF, RI, CI, genomes, settings, n_robots):
-    """An agent with ``genes`` takes over robot ``slot``; ``parent`` (or -1) for its
-    generation and, when Lamarckian, its weights and visit counts.
+def birth_learners(k, slot, genes, parent, agent, bank, RF, RI, settings, n_robots):
+    """The agent's side of a birth: the two learners of agent ``agent`` with ``genes`` in
+    robot ``slot`` start afresh (zero weights and visit counts or, Lamarckian, those of robot
+    ``parent``), with no behaviour taken up yet.
     """
     S, P, theta, traces, visits = bank[0], bank[1], bank[2], bank[3], bank[4]
-    agent = CI[k, NEXT_AGENT]
-    CI[k, NEXT_AGENT] = agent + 1
     for m in range(2):
         n = learner_index(k, slot, m, n_robots)
         if settings[S_LAMARCKIAN] > 0.5 and parent >= 0:
@@ -132,9 +159,21 @@ def birth(k, slot, genes, parent, bank, RF, RI, CI, genomes, settings, n_robots)
         learner_begin_trial(S, traces, n)
         set_genes(P, n, genes)
         P[n].robot = LEARNER_OWNER + 2 * (agent % (MAX_AGENT_ID + 1)) + m
+    RI[k, slot, MODULE] = -1
+    RF[k, slot, POTENTIAL] = math.nan
+
+
+@jit
+def birth(k, slot, genes, parent, bank, RF, RI, CI, genomes, settings, n_robots, events):
+    """An agent with ``genes`` takes over robot ``slot``; ``parent`` (or -1) for its
+    generation and, when Lamarckian, its weights and visit counts.
+    """
+    agent = CI[k, NEXT_AGENT]
+    CI[k, NEXT_AGENT] = agent + 1
+    _log(events, EV_BORN, slot, agent, parent)
+    birth_learners(k, slot, genes, parent, agent, bank, RF, RI, settings, n_robots)
     genomes[k, slot] = genes
     RI[k, slot, ALIVE] = 1
-    RI[k, slot, MODULE] = -1
     RI[k, slot, AGENT] = agent
     RI[k, slot, GENERATION] = 0 if parent < 0 else RI[k, parent, GENERATION] + 1
     RI[k, slot, CAPTURES] = 0
@@ -197,18 +236,38 @@ def _offspring(k, own, received, settings, seed, CI, child):
 
 
 @jit
-def _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots, scratch):
+def agent_mated(k, r, bank, RF, RI, n_robots):
+    """The agent's side of a mating of robot ``r``: its mate learner, when active, gets its
+    +1 and ends its episode (``learner_mated``).
+    """
+    if RI[k, r, MODULE] == MATE:
+        S, P, theta, traces, phis = bank[0], bank[1], bank[2], bank[3], bank[5]
+        learner_mated(S, P, theta, traces, phis, learner_index(k, r, MATE, n_robots))
+        RF[k, r, POTENTIAL] = math.nan
+
+
+@jit
+def agent_captured(k, i, bank, RF, RI, n_robots):
+    """The agent's side of a capture by robot ``i``: its forage learner, when active, gets
+    its +1 and ends its episode.
+    """
+    if RI[k, i, MODULE] == FORAGE:
+        S, P, theta, traces, phis = bank[0], bank[1], bank[2], bank[3], bank[5]
+        learner_mated(S, P, theta, traces, phis, learner_index(k, i, FORAGE, n_robots))
+        RF[k, i, POTENTIAL] = math.nan
+
+
+@jit
+def _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots, scratch, events):
     """A mating of robots i and j (the module doc, step 4)."""
-    S, P, theta, traces, phis = bank[0], bank[1], bank[2], bank[3], bank[5]
     CI[k, N_MATINGS] += 1
     CI[k, W_MATINGS] += 1
     step = CI[k, STEP]
     for r in (i, j):
         RI[k, r, MATINGS] += 1
         RI[k, r, REFRACTORY] = step + cp.mating_refractory
-        if RI[k, r, MODULE] == MATE:
-            learner_mated(S, P, theta, traces, phis, learner_index(k, r, MATE, n_robots))
-            RF[k, r, POTENTIAL] = math.nan
+        _log(events, EV_MATED, r, RI[k, r, AGENT], j if r == i else i)
+        agent_mated(k, r, bank, RF, RI, n_robots)
     received = scratch[0]
     child = scratch[1]
     for side in range(2):
@@ -239,14 +298,14 @@ def _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots, scra
         if RI[k, slot, ALIVE] == 1:      # the oldest agent is replaced: it dies
             CI[k, DEATHS] += 1
             CI[k, W_DEATHS] += 1
-        birth(k, slot, child, p, bank, RF, RI, CI, genomes, settings, n_robots)
+        birth(k, slot, child, p, bank, RF, RI, CI, genomes, settings, n_robots, events)
         RF[k, p, ENERGY] = max(0.0, RF[k, p, ENERGY] - cp.mating_cost)
         CI[k, BIRTHS] += 1
         CI[k, W_BIRTHS] += 1
 
 
 @jit
-def _die(k, i, bank, RF, RI, CI, genomes, settings, seed, n_robots, scratch):
+def _die(k, i, bank, RF, RI, CI, genomes, settings, seed, n_robots, scratch, events):
     RI[k, i, ALIVE] = 0
     RI[k, i, MODULE] = -1
     RF[k, i, ENERGY] = 0.0
@@ -262,7 +321,7 @@ def _die(k, i, bank, RF, RI, CI, genomes, settings, seed, n_robots, scratch):
     if a < 0:
         return
     _offspring(k, genomes[k, a], genomes[k, b], settings, seed, CI, scratch[1])
-    birth(k, i, scratch[1], a, bank, RF, RI, CI, genomes, settings, n_robots)
+    birth(k, i, scratch[1], a, bank, RF, RI, CI, genomes, settings, n_robots, events)
     CI[k, BIRTHS] += 1
     CI[k, W_BIRTHS] += 1
 
@@ -319,62 +378,91 @@ def _report(k, RI, CI, CF, genomes, reports, n_robots):
 
 
 @jit
-def colony_step(k, bank, poses, commands, batteries, placements, RF, RI, CI, CF, genomes,
-                seen, reports, wp, cp, cam, irp, wheels, settings, seed, scratch):
-    """One 200 ms control step of colony ``k`` (the module doc's five stages)."""
+def decide(k, i, bank, RF, RI, genomes, out, wheels, commands):
+    """Stages 2 and 3 for live robot ``i`` of colony ``k``, what its agent does with what it
+    sees (``out``, :func:`cr_sim.colony.look`'s): the behaviour its energy selects, begun
+    afresh when taken up again; that learner's shaping reward and step; the robot's wheel
+    command and attempt (``RI[k, i, ATTEMPT]``). Returns the behaviour.
+    """
     S, P, theta, traces, visits, phis, q, rbf = bank
-    grids, pairs, work, boxes, blobs, features, genes, pair_cells = scratch
-    n_robots = poses.shape[1]
+    n_robots = RI.shape[1]
+    m = MATE if RF[k, i, ENERGY] >= genomes[k, i, MATE_THRESHOLD] else FORAGE
+    n = learner_index(k, i, m, n_robots)
+    if m != RI[k, i, MODULE]:
+        RI[k, i, MODULE] = m
+        learner_begin_trial(S, traces, n)
+        RF[k, i, POTENTIAL] = math.nan
+    if m == FORAGE:
+        if out[4] >= 0.0:
+            feature, angle, size = FACE, out[5], out[6]
+        else:
+            feature, angle, size = NONE, math.nan, math.nan
+        w = genomes[k, i, W_FORAGE]
+    else:
+        feature, angle, size = int(out[1]), out[2], out[3]
+        w = genomes[k, i, W_MATE]
+    phi = _potential(feature, size)
+    if w != 0.0 and not math.isnan(RF[k, i, POTENTIAL]):
+        learner_reward(S, n, w * (P[n].gamma * phi - RF[k, i, POTENTIAL]))
+    RF[k, i, POTENTIAL] = phi
+    learner_step(S, P, theta, traces, visits, phis, q, rbf, n, feature, angle, size)
+    a = S[n].action
+    commands[k, i, 0] = wheels[a, 0]
+    commands[k, i, 1] = wheels[a, 1]
+    if S[n].attempt:
+        RI[k, i, ATTEMPT] = 1
+    return m
+
+
+@jit
+def observe(k, poses, commands, batteries, RI, seen, cp, cam, seed, CI, scratch):
+    """Stage 1: the cells of robots and packs, and what every live robot sees (``seen``); a
+    dead robot's command is a stop. Every attempt is cleared.
+    """
+    grids, boxes, blobs, features = scratch[0], scratch[3], scratch[4], scratch[5]
     x = poses[k]
-    step = CI[k, STEP]
-    colony = CI[k, COLONY]
     build_grids(x, batteries[k], cp, grids)
-    # 1-3: look, select, learn and decide
-    for i in range(n_robots):
+    for i in range(poses.shape[1]):
         RI[k, i, ATTEMPT] = 0
         if RI[k, i, ALIVE] == 0:
             commands[k, i, 0] = 0.0
             commands[k, i, 1] = 0.0
             continue
-        out = seen[k, i]
-        look(x, RI[k, :, ALIVE], batteries[k], i, cp, cam, seed, colony, step, grids, boxes,
-             blobs, features, out)
-        m = MATE if RF[k, i, ENERGY] >= genomes[k, i, MATE_THRESHOLD] else FORAGE
-        n = learner_index(k, i, m, n_robots)
-        if m != RI[k, i, MODULE]:
-            RI[k, i, MODULE] = m
-            learner_begin_trial(S, traces, n)
-            RF[k, i, POTENTIAL] = math.nan
-        if m == FORAGE:
-            CI[k, W_FORAGE_STEPS] += 1
-            if out[4] >= 0.0:
-                feature, angle, size = FACE, out[5], out[6]
-            else:
-                feature, angle, size = NONE, math.nan, math.nan
-            w = genomes[k, i, W_FORAGE]
-        else:
-            feature, angle, size = int(out[1]), out[2], out[3]
-            w = genomes[k, i, W_MATE]
-        phi = _potential(feature, size)
-        if w != 0.0 and not math.isnan(RF[k, i, POTENTIAL]):
-            learner_reward(S, n, w * (P[n].gamma * phi - RF[k, i, POTENTIAL]))
-        RF[k, i, POTENTIAL] = phi
-        learner_step(S, P, theta, traces, visits, phis, q, rbf, n, feature, angle, size)
-        a = S[n].action
-        commands[k, i, 0] = wheels[a, 0]
-        commands[k, i, 1] = wheels[a, 1]
-        if S[n].attempt:
-            RI[k, i, ATTEMPT] = 1
-    # 4: matings
+        look(x, RI[k, :, ALIVE], batteries[k], i, cp, cam, seed, CI[k, COLONY], CI[k, STEP],
+             grids, boxes, blobs, features, seen[k, i])
+
+
+@jit
+def matings(k, bank, poses, RF, RI, CI, genomes, seen, settings, cp, irp, seed, scratch,
+            events):
+    """Stage 4: in robot order, each live robot that attempted mates with the live robot it
+    sees when the IR link works both ways and neither is refractory (:func:`_mate`).
+    """
+    n_robots = poses.shape[1]
+    step = CI[k, STEP]
     for i in range(n_robots):
         if RI[k, i, ATTEMPT] == 0 or RI[k, i, ALIVE] == 0 or step < RI[k, i, REFRACTORY]:
             continue
         j = int(seen[k, i, 0])
         if j < 0 or RI[k, j, ALIVE] == 0 or step < RI[k, j, REFRACTORY]:
             continue
-        if mating_link(x, i, j, irp, seed, colony, step):
-            _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots, genes)
-    # 5: drive, energy, captures, deaths
+        if mating_link(poses[k], i, j, irp, seed, CI[k, COLONY], step):
+            _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots,
+                  scratch[6], events)
+
+
+@jit
+def world_after(k, bank, poses, commands, batteries, placements, RF, RI, CI, CF, genomes,
+                seen, reports, wp, cp, settings, seed, scratch, events):
+    """Stage 5: the world drives one step; each live robot pays its energy, captures the pack
+    it saw if it touches it, and dies at zero energy; the step ends (and a report window).
+    """
+    grids, pairs, work, genes, pair_cells = (scratch[0], scratch[1], scratch[2], scratch[6],
+                                             scratch[7])
+    n_robots = poses.shape[1]
+    x = poses[k]
+    step = CI[k, STEP]
+    colony = CI[k, COLONY]
     reach = 2.0 * cp.body_radius + 2.0 * wp.max_wheel_speed * STEP_SECONDS
     m = neighbour_pairs(x, reach, grids[0], grids[1], pair_cells, pairs)
     drive_pairs(x, commands[k], STEP_SECONDS, wp, pairs, m, work)
@@ -392,12 +480,11 @@ def colony_step(k, bank, poses, commands, batteries, placements, RF, RI, CI, CF,
             CI[k, N_CAPTURES] += 1
             CI[k, W_CAPTURES] += 1
             RI[k, i, CAPTURES] += 1
-            if RI[k, i, MODULE] == FORAGE:
-                learner_mated(S, P, theta, traces, phis, learner_index(k, i, FORAGE, n_robots))
-                RF[k, i, POTENTIAL] = math.nan
+            _log(events, EV_CAPTURED, i, RI[k, i, AGENT], -1)
+            agent_captured(k, i, bank, RF, RI, n_robots)
         RF[k, i, ENERGY] = e
         if e <= 0.0:
-            _die(k, i, bank, RF, RI, CI, genomes, settings, seed, n_robots, genes)
+            _die(k, i, bank, RF, RI, CI, genomes, settings, seed, n_robots, genes, events)
         else:
             CI[k, W_ALIVE_STEPS] += 1
             CF[k, W_ENERGY] += e
@@ -407,22 +494,47 @@ def colony_step(k, bank, poses, commands, batteries, placements, RF, RI, CI, CF,
 
 
 @jit
+def colony_step(k, bank, poses, commands, batteries, placements, RF, RI, CI, CF, genomes,
+                seen, reports, wp, cp, cam, irp, wheels, settings, seed, scratch, events):
+    """One 200 ms control step of colony ``k`` (the module doc's five stages)."""
+    events[0, 0] = 0
+    observe(k, poses, commands, batteries, RI, seen, cp, cam, seed, CI, scratch)
+    for i in range(poses.shape[1]):     # 2, 3: select, learn and decide
+        if RI[k, i, ALIVE] == 1:
+            if decide(k, i, bank, RF, RI, genomes, seen[k, i], wheels, commands) == FORAGE:
+                CI[k, W_FORAGE_STEPS] += 1
+    matings(k, bank, poses, RF, RI, CI, genomes, seen, settings, cp, irp, seed, scratch,
+            events)
+    world_after(k, bank, poses, commands, batteries, placements, RF, RI, CI, CF, genomes,
+                seen, reports, wp, cp, settings, seed, scratch, events)
+
+
+@jit
+def new_scratch(n_robots, vision_cells, n_batteries, grid_cells):
+    """The work arrays of a colony's step (``grid_cells``: the side, in cells, of the
+    neighbour search's grid): (grids, pairs, work, boxes, blobs, features, genes, pair cells).
+    """
+    grids = (np.zeros(n_robots, np.int64), np.zeros(n_robots, np.int64),
+             np.zeros(vision_cells * vision_cells + 1, np.int64),
+             np.zeros(n_batteries, np.int64), np.zeros(n_batteries, np.int64),
+             np.zeros(vision_cells * vision_cells + 1, np.int64))
+    return (grids, np.zeros((8 * n_robots, 2), np.int64),
+            np.empty((n_robots, 6)), np.zeros((3, 4)), np.zeros((2, 5)),
+            np.zeros(2, np.int64), np.zeros((2, N_GENES)),
+            np.zeros(grid_cells * grid_cells + 1, np.int64))
+
+
+@jit
 def run_colonies(bank, poses, commands, batteries, placements, RF, RI, CI, CF, genomes, seen,
                  reports, wp, cp, cam, irp, wheels, settings, seed, steps, grid_cells):
     """Advance every colony ``steps`` control steps (``grid_cells``: the side, in cells, of
     the neighbour search's grid).
     """
     n_robots = poses.shape[1]
-    cells = grid_cells * grid_cells + 1
-    grids = (np.zeros(n_robots, np.int64), np.zeros(n_robots, np.int64),
-             np.zeros(cp.vision_cells * cp.vision_cells + 1, np.int64),
-             np.zeros(batteries.shape[1], np.int64), np.zeros(batteries.shape[1], np.int64),
-             np.zeros(cp.vision_cells * cp.vision_cells + 1, np.int64))
-    scratch = (grids, np.zeros((8 * n_robots, 2), np.int64),
-               np.empty((n_robots, 6)), np.zeros((3, 4)), np.zeros((2, 5)),
-               np.zeros(2, np.int64), np.zeros((2, N_GENES)), np.zeros(cells, np.int64))
+    scratch = new_scratch(n_robots, cp.vision_cells, batteries.shape[1], grid_cells)
+    events = np.zeros((6 * n_robots + 9, 4), np.int64)
     for k in range(poses.shape[0]):
         for _ in range(steps):
             colony_step(k, bank, poses, commands, batteries, placements, RF, RI, CI, CF,
                         genomes, seen, reports, wp, cp, cam, irp, wheels, settings, seed,
-                        scratch)
+                        scratch, events)

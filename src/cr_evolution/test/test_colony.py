@@ -86,8 +86,11 @@ def test_weights_are_inherited_only_when_lamarckian(inheritance):
     parent, child = 1, 3
     for m in range(2):
         b.bank.theta[engine.learner_index(0, parent, m, 6)] = 0.5 + m
+    events = engine.new_events(6)
     engine.birth(0, child, TABLE_II.copy(), parent, b.bank.arrays(), b.RF, b.RI, b.CI,
-                 b.genomes, b.settings, 6)
+                 b.genomes, b.settings, 6, events)
+    assert events[0, 0] == 1 and list(events[1]) == [engine.EV_BORN, child,
+                                                     b.RI[0, child, engine.AGENT], parent]
     for m in range(2):
         theta = b.bank.theta[engine.learner_index(0, child, m, 6)]
         assert (theta == (0.5 + m if inheritance == 'lamarckian' else 0.0)).all()
