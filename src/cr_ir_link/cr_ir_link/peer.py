@@ -39,7 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from cr_ir_link.protocol import (ACKNOWLEDGE, authentic_for, BROADCAST, CONFIRM, Counters,
-                                 EVENTS, Frame, is_json, MAX_EPOCH, MIN_KEY_BYTES, Outcome,
+                                 EVENTS, Frame, is_json, Link, MAX_EPOCH, MIN_KEY_BYTES, Outcome,
                                  REJECT_REASONS, REQUEST, Session, sign)
 
 #: The role of a colony robot's link (the node's ``role`` parameter): both sides by turns.
@@ -83,7 +83,7 @@ class _PeerExchange:
     partner_epoch: int = 0
 
 
-class PeerHandshake:
+class PeerHandshake(Link):
     """The IR link of one colony robot (module doc): ``colony`` lists every robot's id, this
     one's among them. Times are integer nanoseconds of the caller's clock; every method
     returns what to transmit and what ended, as :class:`cr_ir_link.protocol.Handshake` does.
@@ -105,16 +105,6 @@ class PeerHandshake:
         self.refractory_until_ns: int | None = None  # no exchange stamped before this
         self._last_attempt_stamp_ns = None
         self._next_sequence = 1
-
-    @property
-    def authenticated(self) -> bool:
-        """Frames are authenticated: the link has a key."""
-        return bool(self.key)
-
-    @property
-    def deadline_ns(self) -> int | None:
-        """When the pending exchange times out, or None."""
-        return None if self.pending is None else self.pending.deadline_ns
 
     def session_epoch(self, robot_id: int) -> int | None:
         """The newest authenticated session epoch of robot ``robot_id``, or None."""
@@ -149,10 +139,8 @@ class PeerHandshake:
 
     def on_frame(self, frame: Frame, now_ns: int) -> tuple[list[Frame], list[Outcome]]:
         """A frame the channel delivered to this robot."""
-        outcomes = self.on_time(now_ns)
-        reason = self._rejection(frame)
-        if reason is not None:
-            self.counters.reject(reason)
+        outcomes, admitted = self._admit(frame, now_ns)
+        if not admitted:
             return [], outcomes
         self.sessions[frame.from_id].last[frame.kind] = frame.sequence
         if frame.kind == REQUEST:

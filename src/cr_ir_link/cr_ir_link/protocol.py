@@ -254,7 +254,36 @@ def validate_config(robot_id, partner_id, role, timeout_s, key, epoch) -> None:
         raise ValueError(f'the session epoch must be an integer in 1..2**64-1, got {epoch!r}')
 
 
-class Handshake:
+class Link:
+    """What both handshakes (:class:`Handshake`, ``cr_ir_link.peer.PeerHandshake``) share:
+    their ``key`` and ``pending`` exchange.
+    """
+
+    key: bytes = b''
+    pending = None
+
+    @property
+    def authenticated(self) -> bool:
+        """Frames are authenticated: the link has a key."""
+        return bool(self.key)
+
+    @property
+    def deadline_ns(self) -> int | None:
+        """When the pending exchange times out, or None."""
+        return None if self.pending is None else self.pending.deadline_ns
+
+    def _admit(self, frame: Frame, now_ns: int) -> tuple[list, bool]:
+        """Expire a pending exchange that is due, then check ``frame`` (``_rejection``):
+        (the outcomes so far, whether it advances a handshake); a refused frame is counted.
+        """
+        outcomes = self.on_time(now_ns)
+        reason = self._rejection(frame)
+        if reason is not None:
+            self.counters.reject(reason)
+        return outcomes, reason is None
+
+
+class Handshake(Link):
     """The IR link of one robot: its side of the handshake with its one partner.
 
     ``key``: the experiment's key (b'' = no authentication); ``epoch``: this link's session
@@ -276,16 +305,6 @@ class Handshake:
         self._next_sequence = 1
         #: the partner's newest authenticated session and its replay window (None: none yet)
         self.partner: Session | None = None
-
-    @property
-    def authenticated(self) -> bool:
-        """Frames are authenticated: the link has a key."""
-        return bool(self.key)
-
-    @property
-    def deadline_ns(self) -> int | None:
-        """When the pending exchange times out, or None."""
-        return None if self.pending is None else self.pending.deadline_ns
 
     def session_epoch(self, robot_id: int) -> int | None:
         """The newest authenticated session epoch of robot ``robot_id``, or None."""
@@ -326,10 +345,8 @@ class Handshake:
 
     def on_frame(self, frame: Frame, now_ns: int) -> tuple[list[Frame], list[Outcome]]:
         """A frame the channel delivered to this robot."""
-        outcomes = self.on_time(now_ns)
-        reason = self._rejection(frame)
-        if reason is not None:
-            self.counters.reject(reason)
+        outcomes, admitted = self._admit(frame, now_ns)
+        if not admitted:
             return [], outcomes
         self.partner.last[frame.kind] = frame.sequence
         if frame.kind == REQUEST:  # receiver: a new exchange replaces a half-open one
