@@ -91,16 +91,16 @@ def test_the_launcher_refuses_bad_faults_before_anything_starts(capsys):
 @pytest.mark.slow
 def test_consecutive_recorded_runs_and_a_run_under_cpu_stress_equal_the_batch_engine(
         tmp_path, expected):
-    """Runs in a row -- twice composed (every node in one process) --, then one of separate
-    processes beside a busy process (:data:`STRESS`): the same records as followed, as in each
-    bag, and as the batch engine's. (An unloaded run of separate processes equals it in
-    test_supervision's runs.)
+    """Runs in a row -- one composed (every node in one process), then one of separate
+    processes beside a busy process (:data:`STRESS`) --: the same records as followed, as in
+    each bag, and as the batch engine's. (The same seed's composed run with the Foxglove
+    bridge is test_foxglove_bridge's; an unloaded run of separate processes equals the batch
+    engine in test_supervision's.)
     """
-    for k, composed in enumerate((True, True)):
-        run = recorded_run(tmp_path / f'run{k}', composed=composed)
-        assert all(c == 0 for c in run.codes.values()), (k, run.codes)
-        assert run.record_array()[0].tobytes() == expected.tobytes(), k
-        assert run.bag_records.tobytes() == expected.tobytes(), k
+    run = recorded_run(tmp_path / 'composed', composed=True)
+    assert all(c == 0 for c in run.codes.values()), run.codes
+    assert run.record_array()[0].tobytes() == expected.tobytes()
+    assert run.bag_records.tobytes() == expected.tobytes()
     busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
             for _ in range(STRESS)]
     try:

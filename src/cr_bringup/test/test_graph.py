@@ -5,19 +5,18 @@ executables, started exactly as the experiment launcher starts them. One 100-tri
 run with macros serves the checks that only watch: it runs composed (every node in one
 process, cr_bringup.container: the same nodes, a third of the CPU; the separate processes'
 trials are checked against the batch engine in test_determinism.py and test_supervision.py).
-The tests that break things (SIGKILL, a NaN, forged IR frames) have short runs of their own,
-in separate processes.
+The tests that break things (a NaN, forged IR frames) have short runs of their own; a learner
+killed and resumed from its checkpoint is test_supervision's.
 """
 from __future__ import annotations
 
 from collections import Counter
 import math
 from pathlib import Path
-import signal
 import time
 
 from cr_bringup.graph import graph_nodes, ROBOTS
-from cr_bringup.graph_run import GraphRun, start_graph
+from cr_bringup.graph_run import GraphRun
 from cr_interfaces.msg import IrFrame, TrialEvent, VisualState
 from cr_ir_link import protocol
 from cr_ir_link.ir_link_node import frame_to_msg
@@ -151,40 +150,6 @@ def test_first_100_trials_equal_the_batch_engine(macros_run):
     batch = run_trials(load().task('rendered'), learners, SEED, [0], 100)[0]
     graph = macros_run.record_array()[0]
     assert graph.tobytes() == batch.tobytes()
-
-
-def test_learner_killed_and_restarted_resumes_from_its_checkpoint(tmp_path):
-    run = graph_run(tmp_path, trials=8)
-    try:
-        run.spin_until(lambda: len(run.ends) >= 3, 300, 'three trials')
-        ckpt = tmp_path / 'cr1_learner.npz'
-
-        def at_trial_3() -> bool:
-            # the checkpoint of the start of trial 3, the one in progress (the learner writes
-            # it as it begins the trial; killed before, it would resume trial 2, which the
-            # simulator has ended: the run would wait for good; flaky once under load)
-            try:
-                return checkpoint.load_extra(ckpt).get('books', {}).get('next_trial') == 3
-            except (OSError, checkpoint.CheckpointError):
-                return False
-        run.spin_until(at_trial_3, 60, 'the checkpoint of the start of trial 3')
-        run.group.kill('cr1/learner', signal.SIGKILL)
-        saved = checkpoint.load(ckpt)
-        run.group.forget('cr1/learner')
-        spec = next(s for s in run.specs if s.name == 'cr1/learner')
-        resumed = type(spec)(spec.name, spec.package, spec.executable, spec.namespace,
-                             {**spec.params, 'resume': True}, spec.remaps, spec.enclave)
-        start_graph(run.group, [resumed], tmp_path / 'restart')
-        run.wait_finished(timeout=600)
-        assert sorted(run.ends) == list(range(8))
-        log = run.group.log_text('cr1/learner')
-        assert f'resumed from {ckpt} at step {saved.n_steps}' in log
-        final = checkpoint.load(ckpt)
-        assert final.n_steps > saved.n_steps
-        assert all(math.isfinite(v) for v in final.theta.flat)
-    finally:
-        codes = run.close(check=False)
-    assert all(code == 0 for code in codes.values()), codes
 
 
 def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):

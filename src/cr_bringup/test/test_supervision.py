@@ -2,12 +2,13 @@
 
 One recorded lockstep run; in six of its trials one node is killed outright (SIGKILL): a
 learner, the recorder, the simulator, an IR link, a vision node, a wheels node -- one of each
-type. Each comes back (the learner from its checkpoint, the recorder in the next file of the
-bag, the simulator from its state file, the IR link in a new session its partner accepts),
-the trial it broke is placed again, and the run ends with all its trials, every node stopping
-cleanly and a closed bag holding them all. Every trial is the batch engine's, bit for bit: a
-trial placed again runs as it would have. The campaign -- every node type killed three times
-at random moments, through the launcher -- is ``benchmarks/bench_supervision.py``.
+type. Each comes back (the learner from the checkpoint its log names, the recorder in the
+next file of the bag, the simulator from its state file, the IR link in a new session its
+partner accepts), the trial it broke is placed again, and the run ends with all its trials,
+every node stopping cleanly and a closed bag holding them all. Every trial is the batch
+engine's, bit for bit: a trial placed again runs as it would have. The campaign -- every node
+type killed three times at random moments, through the launcher -- is
+``benchmarks/bench_supervision.py``.
 
 A recorder restarted records nothing twice: the latched topics' history (the learners' books,
 ``/rosout``) that DDS hands the new recorder holds what its predecessor already wrote.
@@ -15,6 +16,7 @@ A recorder restarted records nothing twice: the latched topics' history (the lea
 from __future__ import annotations
 
 from collections import Counter
+import re
 import signal
 import time
 
@@ -24,9 +26,11 @@ from cr_bag.reader import BagScan, open_bag
 from cr_bringup.graph import graph_nodes
 from cr_bringup.graph_run import GraphRun
 from cr_interfaces.msg import TrialBooks, TrialEvent
+from cr_learner import checkpoint
 from cr_learner.config import LearnerConfig
 from cr_sim.config import load
 from cr_sim.trial import run_trials
+import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 
@@ -59,7 +63,7 @@ def supervised(tmp_path_factory):
         run.wait_finished(timeout=900)
     finally:
         codes = run.close(check=False)
-    return {'run': run, 'codes': codes, 'killed': killed, 'bag': out / 'bag'}
+    return {'run': run, 'codes': codes, 'killed': killed, 'bag': out / 'bag', 'out': out}
 
 
 def test_every_killed_node_is_restarted_and_the_run_completes(supervised):
@@ -71,6 +75,19 @@ def test_every_killed_node_is_restarted_and_the_run_completes(supervised):
     assert sorted(run.records) == list(range(TRIALS))
     assert run.replaced <= len(KILLS)            # at most one trial placed again per kill
     assert all(code == 0 for code in supervised['codes'].values()), supervised['codes']
+
+
+def test_the_killed_learner_resumed_from_its_checkpoint(supervised):
+    """Its new process took the checkpoint its predecessor wrote as the trial began, and
+    learned on from there: more steps in the end, finite weights.
+    """
+    log = supervised['run'].group.last_run_log('cr1/learner')
+    resumed = re.search(r'resumed from (\S+) at step (\d+)', log)
+    path = supervised['out'] / 'cr1_learner.npz'
+    assert resumed and resumed[1] == str(path), log[-2000:]
+    final = checkpoint.load(path)
+    assert final.n_steps > int(resumed[2])
+    assert np.isfinite(final.theta).all() and np.isfinite(final.traces).all()
 
 
 def test_every_trial_is_the_batch_engines(supervised):
