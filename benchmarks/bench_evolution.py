@@ -2,7 +2,7 @@
 """The colony engine's speed (issue 19) and the mating engine's, old and new side by side.
 
     source install/setup.bash
-    python benchmarks/bench_evolution.py              # both parts, about 2 min
+    python benchmarks/bench_evolution.py              # the three parts, about 3 min
     python benchmarks/bench_evolution.py --pairs 40   # more old/new alternations
 
 1. Microseconds per robot-step of the compiled colony engine (``cr_evolution``: world,
@@ -16,6 +16,9 @@
    ``--pairs`` times: microseconds per experiment-step (best and median) and the speed ratio
    today / 10cf708 (>= 0.95 wanted). The best of many alternations is robust to a machine
    that others load at the same time.
+3. The colony engine of today against ``--colony-old`` (3eacc7e, before its stages were split
+   so that a colony's world and its agents can run apart), the same way: microseconds per
+   robot-step of 4 colonies x 10 robots x 10 000 steps.
 """
 from __future__ import annotations
 
@@ -33,6 +36,8 @@ import baseline  # noqa: E402,I100 (benchmarks/ is on sys.path from the line abo
 
 #: The revision before the N-body world core (issue 19).
 BEFORE_N_BODIES = '10cf708'
+#: The colony engine before its stages were split for the graph (issue 20).
+COLONY_BEFORE = '3eacc7e'
 
 _MATING = """
 import sys, time
@@ -49,18 +54,37 @@ for line in sys.stdin:
 """
 
 
-class Engine:
-    """A process holding one revision's mating engine, measuring on demand."""
+_COLONY = """
+import sys, time
+from cr_evolution.colony import ColonyBatch
+from cr_evolution.config import load
+config = load(sets=['colony.robots=10', 'evolution.report_steps=1000'])
+ColonyBatch(config, 0, [0], 1000).run()
+print('ready', flush=True)
+for line in sys.stdin:
+    b = ColonyBatch(config, 0, list(range(4)), 10000)
+    t0 = time.perf_counter()
+    b.run(chunk=10000)
+    print((time.perf_counter() - t0) / (4 * 10 * 10000) * 1e6, flush=True)
+"""
 
-    def __init__(self, old: bool):
-        env = baseline.env(BEFORE_N_BODIES) if old else dict(os.environ)
-        self.p = subprocess.Popen([sys.executable, '-c', _MATING], env=env, text=True,
+
+class Engine:
+    """A process holding one revision's engine (``rev``; None: today's), measuring on demand
+    (``code``: :data:`_MATING` or :data:`_COLONY`).
+    """
+
+    def __init__(self, rev, code: str = _MATING):
+        env = baseline.env(rev) if rev else dict(os.environ)
+        self.p = subprocess.Popen([sys.executable, '-c', code], env=env, text=True,
                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         if self.p.stdout.readline().strip() != 'ready':
             raise RuntimeError('the engine did not start')
 
     def measure(self) -> float:
-        """Microseconds per experiment-step of one batch of 64 x 20 trials."""
+        """Microseconds per experiment-step of one batch of 64 x 20 trials (or per
+        robot-step of 4 colonies x 10 robots x 10 000 steps).
+        """
         self.p.stdin.write('go\n')
         self.p.stdin.flush()
         return float(self.p.stdout.readline())
@@ -96,6 +120,8 @@ def main(argv=None) -> int:
     p.add_argument('--robot-steps', type=int, default=2_000_000,
                    help='robot-steps per colony size (part 1)')
     p.add_argument('--skip-old', action='store_true', help='part 1 only')
+    p.add_argument('--colony-old', default=COLONY_BEFORE, metavar='REV',
+                   help=f'the colony engine to compare with in part 3 ({COLONY_BEFORE})')
     args = p.parse_args(argv)
     print('== 1. colony engine, one process: microseconds per robot-step')
     print('     N   colonies x steps   us/robot-step   live at the end')
@@ -113,24 +139,32 @@ def main(argv=None) -> int:
         return 0
     print(f'\n== 2. mating engine, 64 experiments x 20 trials: today vs {BEFORE_N_BODIES}, '
           f'{args.pairs} alternations in two live processes')
-    old, new = Engine(True), Engine(False)
+    side_by_side(BEFORE_N_BODIES, _MATING, args.pairs, 'us per experiment-step')
+    print(f'\n== 3. colony engine, 4 colonies x 10 robots x 10 000 steps: today vs '
+          f'{args.colony_old}, {args.pairs} alternations in two live processes')
+    side_by_side(args.colony_old, _COLONY, args.pairs, 'us per robot-step')
+    return 0
+
+
+def side_by_side(rev: str, code: str, pairs: int, unit: str) -> None:
+    """Today's engine and ``rev``'s, measured in turn ``pairs`` times; best, median, ratio."""
+    old, new = Engine(rev, code), Engine(None, code)
     times = {'old': [], 'new': []}
     try:
-        for _ in range(args.pairs):
+        for _ in range(pairs):
             times['old'].append(old.measure())
             times['new'].append(new.measure())
     finally:
         old.close()
         new.close()
     ratios = [o / n for o, n in zip(times['old'], times['new'])]
-    print(f'  {BEFORE_N_BODIES}: best {min(times["old"]):.3f}, median '
-          f'{statistics.median(times["old"]):.3f} us per experiment-step')
+    print(f'  {rev}: best {min(times["old"]):.3f}, median '
+          f'{statistics.median(times["old"]):.3f} {unit}')
     print(f'  today:   best {min(times["new"]):.3f}, median '
-          f'{statistics.median(times["new"]):.3f} us per experiment-step')
-    print(f'  speed today / {BEFORE_N_BODIES}: {min(times["old"]) / min(times["new"]):.3f} '
+          f'{statistics.median(times["new"]):.3f} {unit}')
+    print(f'  speed today / {rev}: {min(times["old"]) / min(times["new"]):.3f} '
           f'(best against best), median of the pairs {statistics.median(ratios):.3f} '
           f'(goal >= 0.95)')
-    return 0
 
 
 if __name__ == '__main__':
