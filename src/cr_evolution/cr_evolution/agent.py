@@ -23,7 +23,7 @@ import numpy as np
 
 from . import engine
 from .colony import settings_array
-from .genome import N_GENES
+from .genome import check_genome, N_GENES
 
 
 class ColonyAgent:
@@ -57,6 +57,9 @@ class ColonyAgent:
 
     def born(self, genes, agent: int) -> None:
         """Agent ``agent`` with ``genes`` starts in this robot: zero weights and visit counts."""
+        reason = check_genome(genes)
+        if reason is not None:
+            raise ValueError(f'genome refused ({reason}): {list(genes)!r}')
         genes = np.asarray(genes, dtype=float)
         self.genomes[0, 0] = genes
         self.agent = int(agent)
@@ -69,10 +72,14 @@ class ColonyAgent:
         """
         if self.agent < 0:
             raise RuntimeError('no agent born in this robot yet')
+        view = np.asarray(seen, dtype=float)
+        if view.shape != (8,) or not 0.0 <= energy <= 1.0:
+            raise ValueError(f'a step needs an energy in [0, 1] and the 8 values of a view, '
+                             f'got {energy!r} and shape {view.shape}')
         self.RF[0, 0, engine.ENERGY] = energy
         self.RI[0, 0, engine.ATTEMPT] = 0
         m = engine.decide(0, 0, self.bank.arrays(), self.RF, self.RI, self.genomes,
-                          np.asarray(seen, dtype=float), WHEELS_M_S, self.commands)
+                          view, WHEELS_M_S, self.commands)
         action = int(self.bank.state[m]['action'])
         return action, bool(self.RI[0, 0, engine.ATTEMPT]), int(m)
 

@@ -99,9 +99,11 @@ SETTINGS_NAMES = ('embodied', 'lamarckian', 'crossover_rate', 'mutation_rate',
  S_BIRTH_ENERGY, S_TOURNAMENT, S_REPORT, S_CORRUPTION) = range(len(SETTINGS_NAMES))
 
 
-def new_events(n_robots: int) -> np.ndarray:
+@jit
+def new_events(n_robots):
     """An empty event log for one step of a colony of ``n_robots``: row 0 holds the count,
-    rows 1.. (kind, robot, agent, other) (:data:`EV_MATED` ...).
+    rows 1.. (kind, robot, agent, other) (:data:`EV_MATED` ...). A step logs at most 6 N
+    events (N matings of 2 mated and 2 births, N captures, N deaths' births).
     """
     return np.zeros((6 * n_robots + 9, 4), np.int64)
 
@@ -532,7 +534,7 @@ def run_colonies(bank, poses, commands, batteries, placements, RF, RI, CI, CF, g
     """
     n_robots = poses.shape[1]
     scratch = new_scratch(n_robots, cp.vision_cells, batteries.shape[1], grid_cells)
-    events = np.zeros((6 * n_robots + 9, 4), np.int64)
+    events = new_events(n_robots)
     for k in range(poses.shape[0]):
         for _ in range(steps):
             colony_step(k, bank, poses, commands, batteries, placements, RF, RI, CI, CF,

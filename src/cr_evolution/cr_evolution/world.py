@@ -68,6 +68,12 @@ class ColonyWorld:
             raise ValueError(f'one decision per live robot {sorted(alive)}, got '
                              f'{sorted(r for r, _, _, _ in decided)}')
         for robot, action, attempt, behaviour in decided:
+            if not (isinstance(action, (int, np.integer)) and 0 <= action < len(WHEELS_M_S)
+                    and behaviour in (engine.FORAGE, engine.MATE)):
+                raise ValueError(f'robot {robot}: action must be in 0..{len(WHEELS_M_S) - 1} '
+                                 f'and behaviour forage (0) or mate (1), got {action!r}, '
+                                 f'{behaviour!r}')
+        for robot, action, attempt, behaviour in decided:
             b.commands[0, robot] = WHEELS_M_S[action]
             b.RI[0, robot, engine.ATTEMPT] = int(attempt)
             b.RI[0, robot, engine.MODULE] = behaviour

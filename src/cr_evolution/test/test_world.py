@@ -67,3 +67,28 @@ def test_lamarckian_inheritance_needs_the_array_engine():
         ColonyWorld(config, 1, 0, 10)
     with pytest.raises(ValueError, match='Darwinian'):
         ColonyAgent(config, 1, 0)
+
+
+def test_bad_input_is_refused_with_its_reason():
+    config = load(sets=SETS)
+    world = ColonyWorld(config, 1, 0, 10)
+    agent = ColonyAgent(config, 1, 0)
+    robot, agent_id, genes = world.agents_born()[0]
+    bad = genes.copy()
+    bad[0] = 5.0                                           # alpha out of its range
+    with pytest.raises(ValueError, match='out_of_range'):
+        agent.born(bad, agent_id)
+    with pytest.raises(RuntimeError, match='no agent'):
+        agent.step(0.5, np.zeros(8))
+    agent.born(genes, agent_id)
+    with pytest.raises(ValueError, match='8 values'):
+        agent.step(0.5, np.zeros(5))
+    with pytest.raises(ValueError, match='energy'):
+        agent.step(float('nan'), np.zeros(8))
+    views = world.observe()
+    decided = [(i, 0, False, engine.FORAGE) for i, _, _ in views]
+    decided[0] = (decided[0][0], -1, False, engine.FORAGE)
+    with pytest.raises(ValueError, match='action must be'):
+        world.decisions(decided)
+    with pytest.raises(ValueError, match='one decision per live robot'):
+        world.decisions(decided[1:])
