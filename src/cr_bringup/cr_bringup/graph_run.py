@@ -19,7 +19,14 @@ again, at most ``max_restarts`` times each, and the graph goes on with the trial
    /diagnostics of every running node, which proves they all matched it --, the simulator is
    released: the trial that was
    stopped is placed again from its start (cr_sim.sim_node), the learners back where they were
-   at its START -- the trial runs as it would have, and is counted (:attr:`replaced`).
+   at its START -- the trial runs as it would have, and is counted (:attr:`replaced`). A
+   restarted node that is not up within ``start_again_after`` s is stopped and started once
+   more (:attr:`started_again`): a new process sometimes fails to hear, or to be heard by,
+   one that lives on, and another new one does not.
+
+A node that lives on but is deaf to the simulator -- the open step sent again and again, the
+other robot's vision counting each repeat and this one's none (cr_bringup.deafness) -- is
+killed and goes the same way.
 
 A node that cannot start (exit code 2: its parameters are refused), that failed for want of
 disk space, or that died more than ``max_restarts`` times fails the run: :class:`NodeFailed`,
@@ -29,11 +36,14 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import signal
+import subprocess
 import sys
 import time
 from typing import Callable, Optional, Sequence
 
 from cr_bringup.container import container_arguments, node_arguments
+from cr_bringup.deafness import DeafWatch
 from cr_bringup.graph import default_params_file, NodeSpec, ROBOTS, step_topics
 from cr_common.node import LATCHED_HISTORY
 from cr_common.processes import exit_cause, ProcessGroup
@@ -69,6 +79,10 @@ class TimedOut(NodeFailed):
 NO_SPACE = 'No space left on device'
 #: s a restarted node has to come up (its endpoints seen) before the run fails.
 READY_TIMEOUT = 120.0
+#: s after which a restarted node that is not up yet is started once more: a new process can
+#: fail to hear, or to be heard by, a process that lives on (cr_bringup.deafness), and a
+#: second new one does (a restarted recorder missed one ir_link's /diagnostics for 120 s).
+START_AGAIN_AFTER = 20.0
 #: Bytes free below which the run folder counts as full.
 FULL_BELOW = 64 * 1024
 #: The process name of the composed mode's one process (every node of the graph).
@@ -118,7 +132,7 @@ class GraphRun:
                  params_file: Optional[Path] = None,
                  on_record: Optional[Callable[[np.void], None]] = None,
                  max_restarts: int = 0, interrupt: Optional[Callable[[], None]] = None,
-                 composed: bool = False):
+                 composed: bool = False, start_again_after: float = START_AGAIN_AFTER):
         if composed and max_restarts:
             raise ValueError('supervision restarts one node at a time, but the composed mode '
                              'runs every node in one process: max_restarts must be 0')
@@ -130,8 +144,11 @@ class GraphRun:
         self.interrupt = interrupt
         self.by_name = {spec.name: spec for spec in self.specs}
         self.max_restarts = int(max_restarts)
+        self.start_again_after = float(start_again_after)
         #: every restart: node, its exit code, the cause, the trial in progress
         self.restarts: list[dict] = []
+        #: every restarted node started once more because it did not come up (_start_again)
+        self.started_again: list[dict] = []
         #: the stamps of each trial's STARTs (one per placement; a START sent again has its
         #: placement's stamp)
         self.starts: dict[int, set] = {}
@@ -161,6 +178,11 @@ class GraphRun:
                                           LATCHED_HISTORY)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         self.hold_client = self.node.create_client(SetBool, '/simulator/hold')
+        #: supervision: the vision nodes that hear none of the simulator's repeats of a step
+        self._deaf = DeafWatch({s.fully_qualified_name: 'images' for s in self.specs
+                                if s.executable == 'vision'}) if self.max_restarts else None
+        self._deaf_check = 0.0
+        self._deafened: dict[str, str] = {}     # name -> why it was killed, until restarted
         self.group = ProcessGroup(self.run_dir / 'logs')
         self.started = time.monotonic()
         self._topics: dict[str, set] = {}       # per node: the step topics it has endpoints on
@@ -236,6 +258,7 @@ class GraphRun:
             if failed:
                 self.recover(failed, deadline)
                 continue
+            self._kill_deaf()
             if deadline is not None and time.monotonic() > deadline:
                 raise TimedOut(f'timed out after {timeout:.0f} s waiting for {what}')
             self.executor.spin_once(timeout_sec=0.05)
@@ -244,6 +267,25 @@ class GraphRun:
                 self._learn_topics()
 
     # -- supervision -------------------------------------------------------------------------
+    def _kill_deaf(self) -> None:
+        """Kill a reader deaf to the simulator (cr_bringup.deafness), for :meth:`recover` to
+        start it again; at most every 0.5 s.
+        """
+        if self._deaf is None or time.monotonic() < self._deaf_check:
+            return
+        self._deaf_check = time.monotonic() + 0.5
+        sim = self.by_name.get('simulator')
+        report = self.diagnostics.get(sim.fully_qualified_name, {}) if sim else {}
+        for fqn in self._deaf.update(report, self.diagnostics):
+            name = next(s.name for s in self.specs if s.fully_qualified_name == fqn)
+            if self.group.processes[name].poll() is not None:
+                continue
+            why = (f'{name} heard none of the {self._deaf.repeats} repeats of the open step '
+                   "that the other robot's vision heard (deaf to the simulator)")
+            print(f'graph: {why}; killing it', file=sys.stderr, flush=True)
+            self._deafened[name] = why
+            self.group.kill(name, signal.SIGKILL)
+
     def _node_of(self, name: str) -> tuple[str, str]:
         spec = self.by_name[name]
         return spec.node_name, spec.namespace or '/'
@@ -299,6 +341,8 @@ class GraphRun:
     def _failure(self, name: str, code: int) -> NodeFailed:
         log = self.group.last_run_log(name)
         cause = exit_cause(name, code, log)
+        if name in self._deafened:
+            cause = f'{self._deafened[name]}, then {cause}'
         if NO_SPACE not in cause and self.disk_full():
             cause += f': {NO_SPACE} (the file system of {self.run_dir} is full)'
         return NodeFailed(f'{cause}\n(during the run; the end of its log:)\n{log[-3000:]}', cause)
@@ -318,9 +362,12 @@ class GraphRun:
                         self.hold(False)
                     raise self._failure(name, code)
                 cause = exit_cause(name, code, log)
+                deaf = self._deafened.pop(name, '')
+                if deaf:
+                    cause = f'{deaf}, then {cause}'
                 trial = max(self.starts) if self.starts else -1
                 self.restarts.append({'node': name, 'code': code, 'cause': cause,
-                                      'trial': trial,
+                                      'trial': trial, 'deaf': bool(deaf),
                                       'at_s': round(time.monotonic() - self.started, 1)})
                 print(f'graph: {cause}; starting it again (trial {trial}, restart '
                       f'{sum(r["node"] == name for r in self.restarts)} of at most '
@@ -339,11 +386,16 @@ class GraphRun:
                     raise NodeFailed(cause, cause) from None
             # until every restarted node is up (its own endpoints on its topics), or one dies
             end = time.monotonic() + READY_TIMEOUT
+            again = {n: time.monotonic() + self.start_again_after for n in dead}
             pending = {}
             while not pending and not all(self._ready(n, g) for n, g in dead.items()):
                 if self.interrupt is not None:
                     self.interrupt()
                 pending = self.failed()
+                for n in [n for n in dead if time.monotonic() > again[n]]:
+                    again[n] = time.monotonic() + self.start_again_after
+                    if not pending and not self._ready(n, dead[n]):
+                        self._start_again(n, dead[n])
                 if time.monotonic() > end or (deadline is not None
                                               and time.monotonic() > deadline):
                     names = [n for n, g in dead.items() if not self._ready(n, g)]
@@ -358,6 +410,29 @@ class GraphRun:
             self.executor.spin_once(timeout_sec=0.05)
         if held:
             self.hold(False)
+
+    def _start_again(self, name: str, dead_gids: dict) -> None:
+        """A restarted node that is not up ``start_again_after`` s on (a recorder that has not
+        heard every node, a node without its endpoints; :data:`START_AGAIN_AFTER`): stop it
+        (SIGINT, and SIGCONT for one that is stopped; SIGKILL after 5 s) and start it once
+        more, as a new DDS participant. Not counted against ``max_restarts``; listed in
+        :attr:`started_again`.
+        """
+        why = self._not_ready(name, dead_gids)
+        self.started_again.append({'node': name, 'why': why,
+                                   'trial': max(self.starts) if self.starts else -1})
+        print(f'graph: {name} is not up {self.start_again_after:.0f} s after it was started again '
+              f'({why}); starting it once more', file=sys.stderr, flush=True)
+        for key, gids in self._endpoints(name).items():
+            dead_gids.setdefault(key, set()).update(gids)
+        proc = self.group.processes[name]
+        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signal.SIGCONT)
+        try:
+            proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            self.group.kill(name, signal.SIGKILL)
+        self._restart(name)
 
     def _ready(self, name: str, dead_gids: dict) -> bool:
         """The restarted node has an endpoint of its own on each step topic it had; a

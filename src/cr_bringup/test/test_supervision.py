@@ -5,13 +5,18 @@ learner, the recorder, the simulator, an IR link, a vision node, a wheels node -
 type. Each comes back (the learner from the checkpoint its log names, the recorder in the
 next file of the bag, the simulator from its state file, the IR link in a new session its
 partner accepts), the trial it broke is placed again, and the run ends with all its trials,
-every node stopping cleanly and a closed bag holding them all. Every trial is the batch
+every node stopping cleanly and a closed bag holding them all. In a seventh, a vision node is
+frozen (SIGSTOP): it hears none of the repeats of the step that the other robot's vision
+hears, as a node deaf to a restarted simulator does (cr_bringup.deafness), and the supervisor
+kills it and starts it again. Every trial is the batch
 engine's, bit for bit: a trial placed again runs as it would have. The campaign -- every node
 type killed three times at random moments, through the launcher -- is
 ``benchmarks/bench_supervision.py``.
 
 A recorder restarted records nothing twice: the latched topics' history (the learners' books,
-``/rosout``) that DDS hands the new recorder holds what its predecessor already wrote.
+``/rosout``) that DDS hands the new recorder holds what its predecessor already wrote. Its new
+process is frozen at once (SIGSTOP), so that it hears no node: the supervisor starts it once
+more, as it would one that a DDS fault kept from hearing them.
 """
 from __future__ import annotations
 
@@ -44,6 +49,10 @@ EVENTS = '/trial_event'
 #: (trial, node): the node killed shortly after that trial began
 KILLS = ((1, 'cr1/learner'), (3, 'recorder'), (5, 'simulator'), (7, 'cr2/ir_link'),
          (9, 'cr1/vision'), (11, 'cr2/wheels'))
+#: s after which a restarted node not up yet is started once more (GraphRun)
+START_AGAIN_AFTER = 5.0
+#: (trial, node): the node frozen (SIGSTOP) shortly after that trial began: deaf
+FROZEN = (10, 'cr2/vision')
 
 
 @pytest.fixture(scope='module')
@@ -53,11 +62,13 @@ def supervised(tmp_path_factory):
                                observers=1), out, max_restarts=2)
     killed = []
     try:
-        for trial, name in KILLS:
+        for trial, name in sorted((*KILLS, FROZEN)):
             run.spin_until(lambda: trial in run.starts, 600, f'trial {trial}')
             moment = time.monotonic() + 0.3
             run.spin_until(lambda: time.monotonic() > moment, 0, 'the moment')
-            if run.group.processes[name].poll() is None:
+            if (trial, name) == FROZEN:
+                run.group.processes[name].send_signal(signal.SIGSTOP)
+            elif run.group.processes[name].poll() is None:
                 run.group.kill(name, signal.SIGKILL)
                 killed.append((max(run.starts), name))
         run.wait_finished(timeout=900)
@@ -69,11 +80,14 @@ def supervised(tmp_path_factory):
 def test_every_killed_node_is_restarted_and_the_run_completes(supervised):
     run = supervised['run']
     assert [k for _, k in supervised['killed']] == [name for _, name in KILLS]
-    assert [r['node'] for r in run.restarts] == [name for _, name in KILLS]
+    assert [r['node'] for r in run.restarts if not r['deaf']] == [name for _, name in KILLS]
+    deaf = [r for r in run.restarts if r['deaf']]
+    assert FROZEN[1] in [r['node'] for r in deaf], run.restarts
+    assert all('deaf to the simulator' in r['cause'] for r in deaf)
     assert all(r['code'] == -signal.SIGKILL for r in run.restarts)
     assert sorted(run.ends) == list(range(TRIALS))
     assert sorted(run.records) == list(range(TRIALS))
-    assert run.replaced <= len(KILLS)            # at most one trial placed again per kill
+    assert run.replaced <= len(run.restarts)     # at most one trial placed again per restart
     assert all(code == 0 for code in supervised['codes'].values()), supervised['codes']
 
 
@@ -100,10 +114,17 @@ def test_every_trial_is_the_batch_engines(supervised):
 def test_the_bag_is_continued_in_a_second_file_and_holds_every_trial(supervised):
     reader = open_bag(supervised['bag'])
     assert reader.closed
-    assert reader.get_metadata().relative_file_paths == ['bag_0.mcap', 'bag_1.mcap']
+    again = sum(r['node'] == 'recorder' for r in supervised['run'].started_again)
+    files = reader.get_metadata().relative_file_paths
+    assert 2 <= len(files) <= 2 + again and files == bag_files(len(files)), files
     records = trial_records(reader)
     assert records.tobytes() == supervised['run'].record_array()[0].tobytes(), \
         trials_in_files(supervised['bag'])
+
+
+def bag_files(n: int) -> list:
+    """The names of a bag's first ``n`` files, in order."""
+    return [f'bag_{i}.mcap' for i in range(n)]
 
 
 def trials_in_files(bag) -> str:
@@ -156,8 +177,17 @@ def recorder_restarted(tmp_path_factory):
     history from); it is stopped once trial 3 is complete.
     """
     out = tmp_path_factory.mktemp('recorder_restarted')
+    frozen = []
+
+    def freeze_the_restarted_recorder():
+        proc = run.group.processes['recorder']
+        if run.restarts and not frozen:
+            proc.send_signal(signal.SIGSTOP)
+            frozen.append(proc.pid)
+
     run = GraphRun(graph_nodes(seed=SEED, trials=0, run_dir=out, record=True, observers=1),
-                   out, max_restarts=1)
+                   out, max_restarts=1, interrupt=freeze_the_restarted_recorder,
+                   start_again_after=START_AGAIN_AFTER)
     bag = out / 'bag'
     try:
         run.spin_until(lambda: 1 in run.starts, 600, 'trial 1')
@@ -178,10 +208,16 @@ def recorder_restarted(tmp_path_factory):
 def test_a_restarted_recorder_records_no_book_and_no_event_twice(recorder_restarted):
     run, bag = recorder_restarted['run'], recorder_restarted['bag']
     assert [r['node'] for r in run.restarts] == ['recorder']
+    # its new process, frozen at once, never heard the graph: it was started once more
+    # (once more if the next new one too was slow to hear them all on a loaded machine)
+    again = [r['node'] for r in run.started_again]
+    assert again and set(again) == {'recorder'}, run.started_again
+    assert 'has heard only' in run.started_again[0]['why']
     assert all(code == 0 for code in recorder_restarted['codes'].values())
     reader = open_bag(bag)
     assert reader.closed
-    assert reader.get_metadata().relative_file_paths == ['bag_0.mcap', 'bag_1.mcap']
+    files = reader.get_metadata().relative_file_paths
+    assert 2 <= len(files) <= 2 + len(again) and files == bag_files(len(files)), files
     counts = recorded(bag)
     twice = {k[:2]: n for k, n in counts.items() if n > 1}
     assert not twice, twice
