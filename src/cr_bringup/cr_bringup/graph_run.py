@@ -393,9 +393,11 @@ class GraphRun:
                     self.interrupt()
                 pending = self.failed()
                 for n in [n for n in dead if time.monotonic() > again[n]]:
-                    again[n] = time.monotonic() + self.start_again_after
                     if not pending and not self._ready(n, dead[n]):
                         self._start_again(n, dead[n])
+                    # twice as long each time: a node that is only slow to come up does
+                    times = sum(r['node'] == n for r in self.started_again)
+                    again[n] = time.monotonic() + self.start_again_after * 2 ** times
                 if time.monotonic() > end or (deadline is not None
                                               and time.monotonic() > deadline):
                     names = [n for n, g in dead.items() if not self._ready(n, g)]
@@ -413,10 +415,10 @@ class GraphRun:
 
     def _start_again(self, name: str, dead_gids: dict) -> None:
         """A restarted node that is not up ``start_again_after`` s on (a recorder that has not
-        heard every node, a node without its endpoints; :data:`START_AGAIN_AFTER`): stop it
-        (SIGINT, and SIGCONT for one that is stopped; SIGKILL after 5 s) and start it once
-        more, as a new DDS participant. Not counted against ``max_restarts``; listed in
-        :attr:`started_again`.
+        heard every node, a node without its endpoints; :data:`START_AGAIN_AFTER`, twice as
+        long after each time): stop it (SIGINT, and SIGCONT for one that is stopped; SIGKILL
+        after 5 s) and start it once more, as a new DDS participant. Not counted against
+        ``max_restarts``; listed in :attr:`started_again`.
         """
         why = self._not_ready(name, dead_gids)
         self.started_again.append({'node': name, 'why': why,
