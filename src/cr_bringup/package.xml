@@ -16,6 +16,7 @@
   <exec_depend>cr_ir_link</exec_depend>
   <exec_depend>cr_sim</exec_depend>
   <exec_depend>cr_bag</exec_depend>
+  <exec_depend>cr_colony</exec_depend>
   <exec_depend>cr_study</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
@@ -31,6 +32,7 @@
   <!-- foxglove-sdk comes from PyPI (requirements/python.txt); rosdep has no key -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>cr_evolution</test_depend>  <!-- test/test_colony_graph.py: the array engine -->
   <test_depend>python3-hypothesis</test_depend>  <!-- test/graph_fuzz.py: the fuzz test and campaign -->
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

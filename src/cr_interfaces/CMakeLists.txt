@@ -16,6 +16,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrialEvent.msg"
   "msg/TrialBooks.msg"
   "msg/IrStatus.msg"
+  "msg/ColonyView.msg"
+  "msg/ColonyDecision.msg"
+  "msg/ColonyEvent.msg"
+  "msg/Population.msg"
   "srv/ResetTrial.srv"
   DEPENDENCIES std_msgs
 )

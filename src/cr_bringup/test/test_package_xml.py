@@ -37,11 +37,15 @@ PACKAGES = sorted(p.name for p in SRC.iterdir() if (p / 'setup.py').is_file())
 
 
 def launched(package: str, tmp: Path) -> set:
-    """The packages whose executables ``package`` starts (cr_bringup: the whole graph)."""
+    """The packages whose executables ``package`` starts (cr_bringup: the whole graph, and a
+    colony's).
+    """
     if package != 'cr_bringup':
         return set()
+    from cr_bringup.colony_graph import colony_nodes
     from cr_bringup.graph import graph_nodes
-    return {s.package for s in graph_nodes(record=True, run_dir=tmp)}
+    return {s.package for s in (*graph_nodes(record=True, run_dir=tmp),
+                                *colony_nodes(2, 0, 1, tmp))}
 
 
 def imported(paths) -> set:

@@ -1,0 +1,66 @@
+"""A colony's graph: the colony's simulator and one agent per robot namespace (cr_colony).
+
+:func:`colony_nodes` gives the processes of a colony of ``robots`` robots (/cr1 ... /crN):
+``colony_sim`` in the root namespace, ``colony_agent`` in each robot's, all with the same
+configuration (a colony study's, cr_evolution.config), seed and colony, so that the graph runs
+the array engine's colony of that seed. :func:`run_colony` starts them, waits for the
+simulator to finish its steps, and stops the agents (each writes its learners on the way out).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import time
+from typing import Callable, Optional, Sequence
+
+from cr_bringup.graph import config_file, NodeSpec
+from cr_bringup.graph_run import start_graph
+from cr_common.processes import exit_cause, ProcessGroup
+
+SIMULATOR = 'colony_sim'
+
+
+def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colony: int = 0,
+                 sets: Sequence[str] = (), config: str = '') -> list[NodeSpec]:
+    """The simulator and the ``robots`` agents; their state files in ``run_dir``."""
+    run_dir = Path(run_dir)
+    shared = {'config': str(config), 'sets': [f'colony.robots={robots}', *sets],
+              'seed': int(seed), 'colony': int(colony)}
+    specs = [NodeSpec(SIMULATOR, 'cr_colony', 'colony_sim', '', params={
+        **shared, 'steps': int(steps), 'state_file': str(run_dir / 'world.npz')})]
+    for i in range(robots):
+        specs.append(NodeSpec(f'cr{i + 1}/colony_agent', 'cr_colony', 'colony_agent',
+                              f'/cr{i + 1}', params={
+                                  **shared, 'state_file': str(run_dir / f'cr{i + 1}_agent.npz')}))
+    return specs
+
+
+def run_colony(specs: Sequence[NodeSpec], run_dir: os.PathLike,
+               timeout: Optional[float] = None,
+               tick: Optional[Callable[[], None]] = None) -> dict[str, int]:
+    """Run the graph until the simulator has done its steps; every process's exit code.
+    RuntimeError naming the cause when a node ends before the simulator or the run takes more
+    than ``timeout`` s. ``tick`` is called every 50 ms meanwhile.
+    """
+    run_dir = Path(run_dir)
+    group = ProcessGroup(run_dir / 'logs')
+    end = None if timeout is None else time.monotonic() + timeout
+    try:
+        start_graph(group, specs, run_dir, config_file('colony.yaml'))
+        while True:
+            exited = group.exited()
+            if exited.get(SIMULATOR) == 0:
+                break
+            if exited:
+                name, code = next(iter(exited.items()))
+                raise RuntimeError(f'{exit_cause(name, code, group.last_run_log(name))}\n'
+                                   f'{group.last_run_log(name)[-3000:]}')
+            if end is not None and time.monotonic() > end:
+                raise RuntimeError(f'the colony did not finish within {timeout:.0f} s:\n'
+                                   f'{group.last_run_log(SIMULATOR)[-3000:]}')
+            if tick is not None:
+                tick()
+            time.sleep(0.05)
+    finally:
+        codes = group.stop()
+    return codes

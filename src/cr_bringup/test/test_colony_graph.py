@@ -1,0 +1,105 @@
+"""A colony's graph (cr_colony: the simulator and one agent node per robot, in lockstep over
+DDS) runs the array engine's colony of the same seed: the same poses, energies, captures,
+matings, births and genomes, and each agent's learners those of the engine's bank. Run
+twice: the same every time, the second time with forged input all through the run -- a
+newborn's genome out of range, a view for another agent and one with an impossible energy, a
+decision of another agent --, which is refused, counted, and changes nothing.
+"""
+import json
+
+from cr_bringup.colony_graph import colony_nodes, run_colony
+from cr_common.node import EVENT_HISTORY, STEP_QUEUE
+from cr_evolution import engine
+from cr_evolution.colony import ColonyBatch
+from cr_evolution.config import load
+from cr_evolution.genome import N_GENES
+from cr_interfaces.msg import ColonyDecision, ColonyEvent, ColonyView
+import numpy as np
+import pytest
+import rclpy
+from rclpy.node import Node
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+ROBOTS, SEED, COLONY, STEPS = 4, 4, 0, 2000
+SETS = ['colony.mating_refractory=100', 'evolution.report_steps=500']
+ARRAYS = ('poses', 'commands', 'batteries', 'placements', 'RI', 'CI', 'CF', 'genomes',
+          'reports')
+
+
+@pytest.fixture(scope='module')
+def engine_run():
+    config = load(sets=[f'colony.robots={ROBOTS}', *SETS])
+    return ColonyBatch(config, SEED, [COLONY], STEPS).run(chunk=STEPS)
+
+
+class Forger:
+    """Publishes forged colony input every tick: a BORN with genes out of range for each of
+    /cr2's next event numbers, a view to /cr3 for agent 999 and one with energy 2, a decision
+    of agent 999 from /cr1.
+    """
+
+    def __init__(self):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node('forger', context=self.context)
+        self.born = self.node.create_publisher(ColonyEvent, '/cr2/colony/event', EVENT_HISTORY)
+        self.view = self.node.create_publisher(ColonyView, '/cr3/colony/view', STEP_QUEUE)
+        self.decision = self.node.create_publisher(ColonyDecision, '/cr1/colony/decision',
+                                                   STEP_QUEUE)
+        self.ticks = 0
+
+    def __call__(self):
+        self.ticks += 1
+        if self.ticks % 4:
+            return
+        bad = [1e6] * N_GENES
+        for seq in range(1, 200):
+            self.born.publish(ColonyEvent(sequence=seq, kind=ColonyEvent.BORN, agent=999,
+                                          other=-1, genome=bad))
+        self.view.publish(ColonyView(step=10 ** 9, agent=999, energy=0.5, robot_seen=-1,
+                                     battery_seen=-1))
+        self.view.publish(ColonyView(step=10 ** 9 + 1, agent=0, energy=2.0, robot_seen=-1,
+                                     battery_seen=-1))
+        for step in range(0, STEPS, 7):
+            self.decision.publish(ColonyDecision(step=step, agent=999, action=3))
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def counters(path) -> dict:
+    return json.loads(str(np.load(path)['counters']))
+
+
+@pytest.mark.parametrize('forged', [False, True])
+def test_the_colony_graph_is_the_array_engine(tmp_path, engine_run, forged):
+    forger = Forger() if forged else None
+    try:
+        codes = run_colony(colony_nodes(ROBOTS, SEED, STEPS, tmp_path, COLONY, SETS), tmp_path,
+                           timeout=600, tick=forger)
+    finally:
+        if forger is not None:
+            forger.close()
+    assert all(code == 0 for code in codes.values()), codes
+    world = np.load(tmp_path / 'world.npz')
+    if forged:
+        assert counters(tmp_path / 'world.npz').get('rejected_wrong_agent', 0) > 0
+        assert counters(tmp_path / 'cr2_agent.npz').get('rejected_genome', 0) > 0
+        cr3 = counters(tmp_path / 'cr3_agent.npz')
+        assert cr3.get('rejected_view', 0) > 0, cr3
+    batch = engine_run
+    for name in ARRAYS:
+        assert np.array_equal(world[name], getattr(batch, name), equal_nan=True), name
+    assert np.array_equal(world['energy'], batch.RF[..., engine.ENERGY])
+    totals = batch.totals()
+    assert totals['matings'][0] > 0 and totals['captures'][0] > 0, totals
+    for i in range(ROBOTS):
+        agent = np.load(tmp_path / f'cr{i + 1}_agent.npz')
+        assert int(agent['agent']) == batch.RI[0, i, engine.AGENT]
+        assert np.array_equal(agent['genome'], batch.genomes[0, i])
+        for m in (engine.FORAGE, engine.MATE):
+            n = engine.learner_index(0, i, m, ROBOTS)
+            assert np.array_equal(agent['theta'][m], batch.bank.theta[n]), (i, m)
+            assert agent['n_steps'][m] == batch.bank.state[n]['n_steps'], (i, m)

@@ -1,0 +1,101 @@
+"""The order of a colony robot's inputs: ROS-free.
+
+A robot hears two streams from the colony's simulator: its views, one per step, and its
+events (mated, captured, born), numbered from 1. DDS keeps each stream in order but not the
+two against each other, and a view's decision depends on every event before it (a newborn
+decides with its new genome, a learner that mated has ended its episode). Each view therefore
+says how many events came before it (``ColonyView.events``); :class:`Inbox` applies the
+events strictly in sequence, once each, and tells when a view may be acted on.
+
+:class:`Barrier` is the simulator's side of a step: the agent each live robot carries, the
+decisions in, and why one is refused.
+"""
+from __future__ import annotations
+
+from typing import Callable, Optional
+
+#: The behaviours of a decision (ColonyDecision.FORAGE, .MATE; cr_evolution.engine).
+BEHAVIOURS = (0, 1)
+#: Primitive actions (cr_learner.actions: the paper's 9).
+N_ACTIONS = 9
+
+
+class Inbox:
+    """Events applied in sequence, each once; later ones wait their turn.
+
+    ``apply(event)`` returns whether it took the event: one it refused (a forged genome, say)
+    does not use up its sequence number, so the simulator's event of that number still comes
+    through; only an event taken is counted as applied.
+    """
+
+    def __init__(self, apply: Callable[[object], bool]):
+        self.apply = apply
+        self.applied = 0
+        self.waiting: dict[int, list] = {}
+        self.repeated = 0
+
+    def put(self, sequence: int, event) -> None:
+        if sequence <= self.applied:
+            self.repeated += 1          # the simulator's history handed again: applied once
+            return
+        self.waiting.setdefault(sequence, []).append(event)
+        while self.applied + 1 in self.waiting:
+            candidates = self.waiting[self.applied + 1]
+            took = False
+            while candidates and not took:
+                took = bool(self.apply(candidates.pop(0)))
+            if not took:
+                del self.waiting[self.applied + 1]
+                return                  # refused: the simulator's own of that number comes
+            self.applied += 1
+            self.repeated += len(self.waiting.pop(self.applied))
+
+    def ready_for(self, events_before: int) -> bool:
+        """Every event sent before a view that says ``events_before`` has been applied."""
+        return self.applied >= events_before
+
+
+class Barrier:
+    """One step of the colony's lockstep: a decision from each live robot's agent."""
+
+    def __init__(self):
+        self.step = -1
+        self.agents: dict[int, int] = {}        # robot -> the agent expected to decide
+        self.decided: dict[int, tuple] = {}     # robot -> (action, attempt, behaviour)
+
+    def begin(self, step: int, agents: dict[int, int]) -> None:
+        self.step, self.agents, self.decided = int(step), dict(agents), {}
+
+    @property
+    def missing(self) -> list[int]:
+        return [r for r in self.agents if r not in self.decided]
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.agents) and not self.missing
+
+    def offer(self, robot: int, step: int, agent: int, action: int, attempt: bool,
+              behaviour: int) -> Optional[str]:
+        """Take robot ``robot``'s decision; the reason it is refused, or None.
+
+        Reasons: ``stale`` (another step's: a retransmission answered twice), ``foreign``
+        (no live robot of the colony), ``wrong_agent`` (not the agent living in it),
+        ``action`` / ``behaviour`` (out of range). A decision repeated for the open step is
+        taken once (``None``, the first stays).
+        """
+        if step != self.step:
+            return 'stale'
+        if robot not in self.agents:
+            return 'foreign'
+        if agent != self.agents[robot]:
+            return 'wrong_agent'
+        if not 0 <= action < N_ACTIONS:
+            return 'action'
+        if behaviour not in BEHAVIOURS:
+            return 'behaviour'
+        self.decided.setdefault(robot, (int(action), bool(attempt), int(behaviour)))
+        return None
+
+    def decisions(self) -> list[tuple[int, int, bool, int]]:
+        """(robot, action, attempt, behaviour) of every live robot, in robot order."""
+        return [(r, *self.decided[r]) for r in sorted(self.agents)]

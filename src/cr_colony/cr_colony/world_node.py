@@ -1,0 +1,238 @@
+"""colony_sim: the world of a colony of N Cyber Rodents, stepped in lockstep with its agents.
+
+The world is ``cr_evolution.world.ColonyWorld`` (the array engine's own stages: what each
+robot sees; matings; drive, energy, captures, deaths and births); each robot's agent is a
+``colony_agent`` node in the robot's namespace (/cr1 ... /crN). Per robot::
+
+    colony/view      cr_interfaces/ColonyView      what it sees and its energy, one per step
+    battery_state    sensor_msgs/BatteryState      its battery (percentage = energy, 0..1;
+                                                   present = a live agent in it)
+    colony/decision  cr_interfaces/ColonyDecision  <- its agent's answer to the view
+    colony/event     cr_interfaces/ColonyEvent     mated, captured, born (with the genome), in
+                                                   order; reliable, transient local: an agent
+                                                   that joins late gets every one
+
+and for the colony ``/colony/population`` (cr_interfaces/Population, latched: every
+``evolution.report_steps`` steps and at the end) and ``/clock`` (the step's time, 0.2 s a
+step). A step is sent when every live robot's agent has answered the last one; a view not
+answered within ``retransmit_after`` s is sent again (then 2, 3 ... times as late, at most
+5 s), and the answers to repeats are taken once (an answer to an older step is counted as
+``stale``). A decision that names another agent than the robot's, or holds an action or
+behaviour out of range, is refused and counted (``rejected_<why>``, cr_colony.inbox.Barrier).
+After ``steps`` steps the node writes the world's arrays and its counters to ``state_file``
+(npz) and ends: the agents' decisions were the array engine's for the same seed and colony,
+so these arrays are the engine's too.
+
+    ros2 run cr_colony colony_sim --ros-args -p steps:=2000 -p sets:="['colony.robots=4']"
+"""
+from __future__ import annotations
+
+import json
+import time
+
+from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED,
+                            ns_stamp, param, run, STEP_QUEUE)
+from cr_common.robots import STEP_NS
+from cr_evolution import engine
+from cr_evolution.genome import GENE_NAMES
+from cr_evolution.world import ColonyWorld
+from cr_interfaces.msg import ColonyDecision, ColonyEvent, ColonyView, Population
+import numpy as np
+from rclpy.duration import Duration
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import BatteryState
+from std_msgs.msg import Header
+
+from .inbox import Barrier
+from .params import colony_configuration, namespaces
+
+#: The world's arrays the state file holds.
+STATE_ARRAYS = ('poses', 'commands', 'batteries', 'placements', 'RI', 'CI', 'CF', 'genomes',
+                'reports')
+RETRANSMIT_MAX = 5.0
+
+
+class ColonySimNode(GraphNode):
+
+    def __init__(self, **kwargs):
+        super().__init__('colony_sim', **kwargs)
+        config, seed, colony = colony_configuration(self)
+        self.steps = int_param(self, 'steps', 2000, 1, 10 ** 9,
+                               'control steps to run, then the node ends')
+        self.retransmit_after = float_param(self, 'retransmit_after', 0.5, 0.01, 60.0,
+                                            's without every answer before a view is resent')
+        self.state_file = param(self, 'state_file', '',
+                                "npz the world's arrays are written to at the end ('' = none)")
+        self.world = ColonyWorld(config, seed, colony, self.steps)
+        self.report_steps = int(config['evolution.report_steps'])
+        self.robots = namespaces(self.world.n_robots)
+        self.counters.update(steps=0, retransmits=0, stale=0, matings=0, births=0,
+                             captures=0)
+        self.view_pubs, self.battery_pubs, self.event_pubs = [], [], []
+        for i, ns in enumerate(self.robots):
+            self.view_pubs.append(self.create_publisher(ColonyView, f'{ns}/colony/view',
+                                                        STEP_QUEUE))
+            self.battery_pubs.append(self.create_publisher(BatteryState, f'{ns}/battery_state',
+                                                           STEP_QUEUE))
+            self.event_pubs.append(self.create_publisher(ColonyEvent, f'{ns}/colony/event',
+                                                         EVENT_HISTORY))
+            self.create_subscription(ColonyDecision, f'{ns}/colony/decision',
+                                     lambda msg, i=i: self.on_decision(i, msg), STEP_QUEUE)
+        self.population_pub = self.create_publisher(Population, '/colony/population', LATCHED)
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self.sent = [0] * len(self.robots)       # events sent to each robot
+        self.barrier = Barrier()
+        self.views: dict[int, ColonyView] = {}
+        self.started = False
+        self.done = False
+        self.sent_wall = 0.0
+        self.repeats = 0
+        self.create_timer(0.01, self.on_tick)
+        self.get_logger().info(f'colony of {len(self.robots)} robots ({", ".join(self.robots)}),'
+                               f' seed {seed}, colony {colony}, {self.steps} steps: waiting '
+                               'for every agent')
+
+    # -- start ------------------------------------------------------------------------------
+    def graph_ready(self) -> bool:
+        """Every robot's agent reads its views and events and publishes its decisions."""
+        return all(v.get_subscription_count() > 0 and e.get_subscription_count() > 0
+                   and self.count_publishers(f'{ns}/colony/decision') > 0
+                   for v, e, ns in zip(self.view_pubs, self.event_pubs, self.robots))
+
+    def on_tick(self) -> None:
+        if self.done:
+            return
+        if not self.started:
+            if self.graph_ready():
+                self.started = True
+                self.get_logger().info('every agent is there: the colony starts')
+                for robot, agent, genes in self.world.agents_born():
+                    self.send_event(robot, engine.EV_BORN, agent, -1, genes)
+                self.open_step()
+            return
+        wait = min(self.retransmit_after * (1 + self.repeats), RETRANSMIT_MAX)
+        if self.barrier.missing and time.monotonic() - self.sent_wall > wait:
+            self.repeats += 1
+            self.counters['retransmits'] += 1
+            self.sent_wall = time.monotonic()
+            for robot in self.barrier.missing:
+                self.view_pubs[robot].publish(self.views[robot])
+
+    # -- a step -----------------------------------------------------------------------------
+    @property
+    def step(self) -> int:
+        return int(self.world.batch.CI[0, engine.STEP])
+
+    def stamp(self):
+        return ns_stamp(self.step * STEP_NS)
+
+    def open_step(self) -> None:
+        """What each robot sees and its battery; the barrier waits for each live agent."""
+        while True:
+            stamp = self.stamp()
+            self.clock_pub.publish(Clock(clock=stamp))
+            seen = {robot: (energy, view) for robot, energy, view in self.world.observe()}
+            ri = self.world.batch.RI[0]
+            rf = self.world.batch.RF[0]
+            for i, ns in enumerate(self.robots):
+                self.battery_pubs[i].publish(BatteryState(
+                    header=Header(stamp=stamp, frame_id=f'{ns.strip("/")}/base_link'),
+                    voltage=float('nan'), current=float('nan'), charge=float('nan'),
+                    capacity=float('nan'), design_capacity=float('nan'),
+                    temperature=float('nan'), percentage=float(rf[i, engine.ENERGY]),
+                    power_supply_status=BatteryState.POWER_SUPPLY_STATUS_DISCHARGING,
+                    power_supply_health=(BatteryState.POWER_SUPPLY_HEALTH_GOOD if i in seen
+                                         else BatteryState.POWER_SUPPLY_HEALTH_DEAD),
+                    power_supply_technology=BatteryState.POWER_SUPPLY_TECHNOLOGY_UNKNOWN,
+                    present=i in seen, location=ns))
+            self.views = {}
+            for robot, (energy, v) in seen.items():
+                self.views[robot] = ColonyView(
+                    header=Header(stamp=stamp, frame_id=f'{self.robots[robot].strip("/")}'
+                                                        '/camera_link'),
+                    step=self.step, agent=int(ri[robot, engine.AGENT]),
+                    events=self.sent[robot], energy=energy, robot_seen=int(v[0]),
+                    feature=int(v[1]), angle=float(v[2]), size=float(v[3]),
+                    battery_seen=int(v[4]), battery_angle=float(v[5]),
+                    battery_size=float(v[6]), reserved=float(v[7]))
+                self.view_pubs[robot].publish(self.views[robot])
+            self.barrier.begin(self.step, {r: int(ri[r, engine.AGENT]) for r in seen})
+            self.sent_wall = time.monotonic()
+            self.repeats = 0
+            if seen:
+                return
+            if not self.advance([]):       # a colony without a live agent goes on alone
+                return
+
+    def on_decision(self, robot: int, msg: ColonyDecision) -> None:
+        why = self.barrier.offer(robot, int(msg.step), int(msg.agent), int(msg.action),
+                                 bool(msg.attempt), int(msg.behaviour))
+        if why == 'stale':
+            self.counters['stale'] += 1
+        elif why is not None:
+            self.reject(why, f'{self.robots[robot]}: step {msg.step}, agent {msg.agent}, '
+                             f'action {msg.action}, behaviour {msg.behaviour}')
+        elif self.barrier.complete and self.advance(self.barrier.decisions()):
+            self.open_step()
+
+    def advance(self, decisions) -> bool:
+        """The step's matings, drive, energy, captures, deaths and births; what happened to
+        each agent goes to its robot. False when the run is over.
+        """
+        for kind, robot, agent, other in self.world.decisions(decisions):
+            genes = self.world.genome(robot) if kind == engine.EV_BORN else ()
+            self.send_event(robot, kind, agent, other, genes)
+            key = {engine.EV_MATED: 'matings', engine.EV_BORN: 'births',
+                   engine.EV_CAPTURED: 'captures'}[kind]
+            self.counters[key] += 1
+        self.counters['steps'] = self.step
+        if self.step % self.report_steps == 0:
+            self.publish_population()
+        if self.step >= self.steps:
+            self.finish()
+            return False
+        return True
+
+    def send_event(self, robot: int, kind: int, agent: int, other: int, genes=()) -> None:
+        self.sent[robot] += 1
+        self.event_pubs[robot].publish(ColonyEvent(
+            header=Header(stamp=self.stamp()), step=self.step, sequence=self.sent[robot],
+            kind=kind, agent=int(agent), other=int(other),
+            genome=[float(g) for g in genes]))
+
+    def publish_population(self) -> None:
+        b = self.world.batch
+        ci = b.CI[0]
+        self.population_pub.publish(Population(
+            header=Header(stamp=self.stamp()), step=self.step, robots=self.robots,
+            agent=[int(a) for a in b.RI[0, :, engine.AGENT]],
+            alive=[bool(a) for a in b.RI[0, :, engine.ALIVE]],
+            energy=[float(e) for e in b.RF[0, :, engine.ENERGY]],
+            gene_names=list(GENE_NAMES), genomes=[float(g) for g in b.genomes[0].ravel()],
+            matings=int(ci[engine.N_MATINGS]), births=int(ci[engine.BIRTHS]),
+            deaths=int(ci[engine.DEATHS]), captures=int(ci[engine.N_CAPTURES]),
+            genomes_rejected=int(ci[engine.REJECTED])))
+
+    def finish(self) -> None:
+        b = self.world.batch
+        if self.state_file:
+            np.savez(self.state_file, energy=b.RF[..., engine.ENERGY],
+                     counters=json.dumps(self.counters),
+                     **{name: getattr(b, name) for name in STATE_ARRAYS})
+        self.publish_population()
+        ci = b.CI[0]
+        self.get_logger().info(
+            f'{self.step} steps done: {int(ci[engine.N_MATINGS])} matings, '
+            f'{int(ci[engine.BIRTHS])} births, {int(ci[engine.DEATHS])} deaths, '
+            f'{int(ci[engine.N_CAPTURES])} captures, population '
+            f'{int(b.RI[0, :, engine.ALIVE].sum())}')
+        self.done = True
+
+    def on_shutdown(self) -> None:
+        for pub in (*self.event_pubs, self.population_pub):
+            pub.wait_for_all_acked(Duration(seconds=2.0))
+        super().on_shutdown()
+
+
+def main(args=None):
+    return run(ColonySimNode, args)
