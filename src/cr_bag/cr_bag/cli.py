@@ -26,7 +26,12 @@ from cr_bag.schema import BagError, StorageOptions
 
 
 def _print_analysis(summary: dict) -> None:
-    for name, stats in summary['conditions'].items():
+    if summary['run'].get('kind') == 'colony_bags':
+        final = summary['final']
+        print(f"{summary['run']['colonies']} colony bag(s): last report windows' mean "
+              f"population {final['population']['mean']}, energy {final['energy']['mean']}, "
+              f"matings per robot-hour {final['matings_per_robot_hour']['mean']}")
+    for name, stats in summary.get('conditions', {}).items():
         reward = stats['reward_all_trials']['mean']
         print(f'{name}: {stats["runs"]} run(s), {stats["trials"]} trials, '
               f'{stats["mated_trials"]} mated, mean sender reward per trial '

@@ -8,6 +8,7 @@ simulator to finish its steps, and stops the agents (each writes its learners on
 """
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 import time
@@ -20,14 +21,31 @@ from cr_common.processes import exit_cause, ProcessGroup
 SIMULATOR = 'colony_sim'
 
 
+def recorded_topics(robots: int) -> list[str]:
+    """What a colony's recorder must subscribe before the first step."""
+    return ['/colony/population', *(f'/cr{i + 1}/{t}' for i in range(robots) for t in (
+        'colony/view', 'colony/event', 'colony/decision', 'battery_state'))]
+
+
 def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colony: int = 0,
-                 sets: Sequence[str] = (), config: str = '') -> list[NodeSpec]:
-    """The simulator and the ``robots`` agents; their state files in ``run_dir``."""
+                 sets: Sequence[str] = (), config: str = '',
+                 record: bool = False) -> list[NodeSpec]:
+    """The simulator and the ``robots`` agents, their state files in ``run_dir``; ``record``:
+    and the recorder (cr_bag), its bag ``run_dir/bag``, which the simulator waits for.
+    """
     run_dir = Path(run_dir)
     shared = {'config': str(config), 'sets': [f'colony.robots={robots}', *sets],
               'seed': int(seed), 'colony': int(colony)}
-    specs = [NodeSpec(SIMULATOR, 'cr_colony', 'colony_sim', '', params={
-        **shared, 'steps': int(steps), 'state_file': str(run_dir / 'world.npz')})]
+    sim = {**shared, 'steps': int(steps), 'state_file': str(run_dir / 'world.npz')}
+    recorder = []
+    if record:
+        recorder = [NodeSpec('recorder', 'cr_bag', 'recorder', '', {
+            'output': str(run_dir / 'bag'), 'flush_topics': ['/colony/population'],
+            'run_info': json.dumps({'kind': 'colony', 'robots': robots, 'seed': seed,
+                                    'colony': colony, 'steps': steps, 'sets': list(sets)},
+                                   sort_keys=True)})]
+        sim.update(recorder='/recorder', recorded_topics=recorded_topics(robots))
+    specs = [NodeSpec(SIMULATOR, 'cr_colony', 'colony_sim', '', params=sim), *recorder]
     for i in range(robots):
         specs.append(NodeSpec(f'cr{i + 1}/colony_agent', 'cr_colony', 'colony_agent',
                               f'/cr{i + 1}', params={

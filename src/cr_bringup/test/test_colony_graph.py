@@ -1,12 +1,16 @@
 """A colony's graph (cr_colony: the simulator and one agent node per robot, in lockstep over
 DDS) runs the array engine's colony of the same seed: the same poses, energies, captures,
-matings, births and genomes, and each agent's learners those of the engine's bank. Run
-twice: the same every time, the second time with forged input all through the run -- a
-newborn's genome out of range, a view for another agent and one with an impossible energy, a
-decision of another agent --, which is refused, counted, and changes nothing.
+matings, births and genomes, and each agent's learners those of the engine's bank -- with
+forged input all through the run (a newborn's genome out of range, a view for another agent
+and one with an impossible energy, a decision of another agent), which is refused, counted,
+and changes nothing. The run is recorded: ``cr_bag analyze`` turns its bag into the array
+engine's table of the colony. ``benchmarks/bench_colony_graph.py --check`` repeats the
+comparison for every run it times (N = 2, 4, 8), optionally under load.
 """
+import csv
 import json
 
+from cr_bag.analysis import analyze
 from cr_bringup.colony_graph import colony_nodes, run_colony
 from cr_common.node import EVENT_HISTORY, STEP_QUEUE
 from cr_evolution import engine
@@ -73,22 +77,28 @@ def counters(path) -> dict:
     return json.loads(str(np.load(path)['counters']))
 
 
-@pytest.mark.parametrize('forged', [False, True])
-def test_the_colony_graph_is_the_array_engine(tmp_path, engine_run, forged):
-    forger = Forger() if forged else None
+def test_the_colony_graph_is_the_array_engine(tmp_path, engine_run):
+    forger = Forger()
     try:
-        codes = run_colony(colony_nodes(ROBOTS, SEED, STEPS, tmp_path, COLONY, SETS), tmp_path,
-                           timeout=600, tick=forger)
+        codes = run_colony(colony_nodes(ROBOTS, SEED, STEPS, tmp_path, COLONY, SETS,
+                                        record=True), tmp_path, timeout=600, tick=forger)
     finally:
-        if forger is not None:
-            forger.close()
+        forger.close()
     assert all(code == 0 for code in codes.values()), codes
     world = np.load(tmp_path / 'world.npz')
-    if forged:
-        assert counters(tmp_path / 'world.npz').get('rejected_wrong_agent', 0) > 0
-        assert counters(tmp_path / 'cr2_agent.npz').get('rejected_genome', 0) > 0
-        cr3 = counters(tmp_path / 'cr3_agent.npz')
-        assert cr3.get('rejected_view', 0) > 0, cr3
+    summary = analyze([str(tmp_path / 'bag')], str(tmp_path / 'analysis'), plots=False)
+    assert summary['run']['kind'] == 'colony_bags'
+    rows = list(csv.DictReader(open(tmp_path / 'analysis' / 'generations.csv')))
+    engine_rows = engine_run.rows()
+    assert len(rows) == len(engine_rows) == STEPS // 500
+    for row, expected in zip(rows, engine_rows):
+        for key, value in expected.items():
+            assert row[key] == ('' if value is None else str(
+                round(value, 6) if isinstance(value, float) else value)), (key, row)
+    assert counters(tmp_path / 'world.npz').get('rejected_wrong_agent', 0) > 0
+    assert counters(tmp_path / 'cr2_agent.npz').get('rejected_genome', 0) > 0
+    cr3 = counters(tmp_path / 'cr3_agent.npz')
+    assert cr3.get('rejected_view', 0) > 0, cr3
     batch = engine_run
     for name in ARRAYS:
         assert np.array_equal(world[name], getattr(batch, name), equal_nan=True), name

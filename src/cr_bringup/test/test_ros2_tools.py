@@ -12,6 +12,9 @@ import subprocess
 import time
 
 from cr_bringup.graph import default_params_file, graph_nodes
+from cr_evolution.colony import ColonyBatch
+from cr_evolution.config import load
+import numpy as np
 import pytest
 
 #: Set by .ci/run: the tools must be there, a missing one fails instead of skipping.
@@ -104,3 +107,19 @@ def test_ros2_launch_composed_runs_every_node_in_one_process(tmp_path):
     text = (tmp_path / 'launch.log').read_text(errors='replace')
     assert code == 0, text[-3000:]
     assert 'Traceback' not in text, text[-3000:]
+
+
+def test_ros2_launch_colony_runs_four_robots_as_the_array_engine_does(tmp_path):
+    """``colony.launch.py robots:=4``: the colony's graph runs its steps, the launch ends by
+    itself, and the world it leaves is the array engine's colony of the same seed.
+    """
+    steps = 1000
+    out = ros2('launch', 'cr_bringup', 'colony.launch.py', 'robots:=4', 'seed:=3',
+               f'steps:={steps}', f'run_dir:={tmp_path}', timeout=300)
+    text = out.stdout + out.stderr
+    assert out.returncode == 0, text[-3000:]
+    assert f'{steps} steps done' in text and 'Traceback' not in text, text[-3000:]
+    world = np.load(tmp_path / 'world.npz')
+    batch = ColonyBatch(load(sets=['colony.robots=4']), 3, [0], steps).run(chunk=steps)
+    for name in ('poses', 'RI', 'CI', 'genomes'):
+        assert np.array_equal(world[name], getattr(batch, name)), name

@@ -49,8 +49,10 @@ EVENTS = '/trial_event'
 #: (trial, node): the node killed shortly after that trial began
 KILLS = ((1, 'cr1/learner'), (3, 'recorder'), (5, 'simulator'), (7, 'cr2/ir_link'),
          (9, 'cr1/vision'), (11, 'cr2/wheels'))
+#: s after which the simulator repeats a step that is not answered (the default is 0.5)
+RETRANSMIT_AFTER = 0.2
 #: s after which a restarted node not up yet is started once more (GraphRun)
-START_AGAIN_AFTER = 5.0
+START_AGAIN_AFTER = 3.0
 #: (trial, node): the node frozen (SIGSTOP) shortly after that trial began: deaf
 FROZEN = (10, 'cr2/vision')
 
@@ -58,8 +60,10 @@ FROZEN = (10, 'cr2/vision')
 @pytest.fixture(scope='module')
 def supervised(tmp_path_factory):
     out = tmp_path_factory.mktemp('supervised')
+    # steps repeated after 0.2 s (not 0.5): the frozen vision is found deaf in 2 s, not 7
     run = GraphRun(graph_nodes(seed=SEED, trials=TRIALS, run_dir=out, record=True,
-                               observers=1), out, max_restarts=2)
+                               observers=1, retransmit_after=RETRANSMIT_AFTER), out,
+                   max_restarts=2)
     killed = []
     try:
         for trial, name in sorted((*KILLS, FROZEN)):

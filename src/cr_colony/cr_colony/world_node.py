@@ -12,8 +12,9 @@ robot sees; matings; drive, energy, captures, deaths and births); each robot's a
                                                    order; reliable, transient local: an agent
                                                    that joins late gets every one
 
-and for the colony ``/colony/population`` (cr_interfaces/Population, latched: every
-``evolution.report_steps`` steps and at the end) and ``/clock`` (the step's time, 0.2 s a
+and for the colony ``/colony/population`` (cr_interfaces/Population, latched with history:
+when a report window closes, every ``evolution.report_steps`` steps, with the window's row
+of the array engine's report, and at the end) and ``/clock`` (the step's time, 0.2 s a
 step). A step is sent when every live robot's agent has answered the last one; a view not
 answered within ``retransmit_after`` s is sent again (then 2, 3 ... times as late, at most
 5 s), and the answers to repeats are taken once (an answer to an older step is counted as
@@ -30,13 +31,14 @@ from __future__ import annotations
 import json
 import time
 
-from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED,
-                            ns_stamp, param, run, STEP_QUEUE)
+from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param,
+                            LATCHED_HISTORY, ns_stamp, param, run, STEP_QUEUE)
 from cr_common.robots import STEP_NS
 from cr_evolution import engine
 from cr_evolution.genome import GENE_NAMES
 from cr_evolution.world import ColonyWorld
 from cr_interfaces.msg import ColonyDecision, ColonyEvent, ColonyView, Population
+from cr_sim.startup import RECORDER_SETTLE
 import numpy as np
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
@@ -50,6 +52,9 @@ from .params import colony_configuration, namespaces
 STATE_ARRAYS = ('poses', 'commands', 'batteries', 'placements', 'RI', 'CI', 'CF', 'genomes',
                 'reports')
 RETRANSMIT_MAX = 5.0
+#: The columns of a report row (ColonyBatch.rows).
+REPORT_COLUMNS = [*engine.REPORT_NAMES, *(f'{g}_mean' for g in GENE_NAMES),
+                  *(f'{g}_sd' for g in GENE_NAMES)]
 
 
 class ColonySimNode(GraphNode):
@@ -63,8 +68,12 @@ class ColonySimNode(GraphNode):
                                             's without every answer before a view is resent')
         self.state_file = param(self, 'state_file', '',
                                 "npz the world's arrays are written to at the end ('' = none)")
+        self.recorder = param(self, 'recorder', '',
+                              "the recorder's node (fully qualified) to wait for ('' = none)")
+        self.recorded_topics = [t for t in param(self, 'recorded_topics', [''],
+                                                 'topics the recorder must subscribe first')
+                                if t]
         self.world = ColonyWorld(config, seed, colony, self.steps)
-        self.report_steps = int(config['evolution.report_steps'])
         self.robots = namespaces(self.world.n_robots)
         self.counters.update(steps=0, retransmits=0, stale=0, matings=0, births=0,
                              captures=0)
@@ -78,12 +87,14 @@ class ColonySimNode(GraphNode):
                                                          EVENT_HISTORY))
             self.create_subscription(ColonyDecision, f'{ns}/colony/decision',
                                      lambda msg, i=i: self.on_decision(i, msg), STEP_QUEUE)
-        self.population_pub = self.create_publisher(Population, '/colony/population', LATCHED)
+        self.population_pub = self.create_publisher(Population, '/colony/population',
+                                                    LATCHED_HISTORY)
         self.clock_pub = self.create_publisher(Clock, '/clock', 10)
         self.sent = [0] * len(self.robots)       # events sent to each robot
         self.barrier = Barrier()
         self.views: dict[int, ColonyView] = {}
         self.started = False
+        self.ready_since = None
         self.done = False
         self.sent_wall = 0.0
         self.repeats = 0
@@ -94,10 +105,21 @@ class ColonySimNode(GraphNode):
 
     # -- start ------------------------------------------------------------------------------
     def graph_ready(self) -> bool:
-        """Every robot's agent reads its views and events and publishes its decisions."""
-        return all(v.get_subscription_count() > 0 and e.get_subscription_count() > 0
-                   and self.count_publishers(f'{ns}/colony/decision') > 0
-                   for v, e, ns in zip(self.view_pubs, self.event_pubs, self.robots))
+        """Every robot's agent reads its views and events and publishes its decisions; the
+        recorder, when there is one, subscribes to every recorded topic, and has for
+        RECORDER_SETTLE s (cr_sim.startup).
+        """
+        ready = all(v.get_subscription_count() > 0 and e.get_subscription_count() > 0
+                    and self.count_publishers(f'{ns}/colony/decision') > 0
+                    for v, e, ns in zip(self.view_pubs, self.event_pubs, self.robots))
+        ready = ready and all(
+            any(f'{i.node_namespace.rstrip("/")}/{i.node_name}' == self.recorder
+                for i in self.get_subscriptions_info_by_topic(t)) for t in self.recorded_topics)
+        if not ready or not self.recorder:
+            self.ready_since = None
+            return ready
+        self.ready_since = self.ready_since or time.monotonic()
+        return time.monotonic() - self.ready_since >= RECORDER_SETTLE
 
     def on_tick(self) -> None:
         if self.done:
@@ -179,6 +201,7 @@ class ColonySimNode(GraphNode):
         """The step's matings, drive, energy, captures, deaths and births; what happened to
         each agent goes to its robot. False when the run is over.
         """
+        windows = int(self.world.batch.CI[0, engine.REPORTS])
         for kind, robot, agent, other in self.world.decisions(decisions):
             genes = self.world.genome(robot) if kind == engine.EV_BORN else ()
             self.send_event(robot, kind, agent, other, genes)
@@ -186,10 +209,11 @@ class ColonySimNode(GraphNode):
                    engine.EV_CAPTURED: 'captures'}[kind]
             self.counters[key] += 1
         self.counters['steps'] = self.step
-        if self.step % self.report_steps == 0:
-            self.publish_population()
+        closed = int(self.world.batch.CI[0, engine.REPORTS]) > windows
+        if closed:
+            self.publish_population(report=True)
         if self.step >= self.steps:
-            self.finish()
+            self.finish(published=closed)
             return False
         return True
 
@@ -200,9 +224,13 @@ class ColonySimNode(GraphNode):
             kind=kind, agent=int(agent), other=int(other),
             genome=[float(g) for g in genes]))
 
-    def publish_population(self) -> None:
+    def publish_population(self, report: bool = False) -> None:
+        """The colony's agents, energies, genomes and totals; ``report``: with the row of the
+        report window that has just closed.
+        """
         b = self.world.batch
         ci = b.CI[0]
+        windows = int(ci[engine.REPORTS])
         self.population_pub.publish(Population(
             header=Header(stamp=self.stamp()), step=self.step, robots=self.robots,
             agent=[int(a) for a in b.RI[0, :, engine.AGENT]],
@@ -211,15 +239,18 @@ class ColonySimNode(GraphNode):
             gene_names=list(GENE_NAMES), genomes=[float(g) for g in b.genomes[0].ravel()],
             matings=int(ci[engine.N_MATINGS]), births=int(ci[engine.BIRTHS]),
             deaths=int(ci[engine.DEATHS]), captures=int(ci[engine.N_CAPTURES]),
-            genomes_rejected=int(ci[engine.REJECTED])))
+            genomes_rejected=int(ci[engine.REJECTED]), windows=windows,
+            report_names=REPORT_COLUMNS,
+            report=[float(v) for v in b.reports[0, windows - 1]] if report else []))
 
-    def finish(self) -> None:
+    def finish(self, published: bool) -> None:
         b = self.world.batch
         if self.state_file:
             np.savez(self.state_file, energy=b.RF[..., engine.ENERGY],
                      counters=json.dumps(self.counters),
                      **{name: getattr(b, name) for name in STATE_ARRAYS})
-        self.publish_population()
+        if not published:
+            self.publish_population()
         ci = b.CI[0]
         self.get_logger().info(
             f'{self.step} steps done: {int(ci[engine.N_MATINGS])} matings, '

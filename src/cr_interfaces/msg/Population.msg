@@ -14,3 +14,8 @@ uint64 births
 uint64 deaths
 uint64 captures
 uint64 genomes_rejected    # genomes received in a mating and refused (out of range)
+uint32 windows             # report windows closed so far (one each evolution.report_steps)
+string[] report_names      # the columns of a report row: cr_evolution.engine.REPORT_NAMES,
+                           # then <gene>_mean and <gene>_sd of every gene over the live agents
+float64[] report           # the row of the window that closed at this step, as the array
+                           # engine's report (NaN: no live agent); empty when none closed
