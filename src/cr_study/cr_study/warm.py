@@ -47,6 +47,21 @@ def main() -> int:
     pose_a, pose_b = (0.0, 0.0, 0.0), (0.5, 0.0, 3.14)
     transmit(pose_a, pose_b, HARDWARE_PROFILE, 0.5)
     in_cone(pose_a, pose_b)
+    # a colony: the array engine, and its world and agents apart (the colony's graph)
+    from cr_evolution.agent import ColonyAgent
+    from cr_evolution.colony import ColonyBatch
+    from cr_evolution.config import load
+    from cr_evolution.world import ColonyWorld
+    colony = load(sets=['colony.robots=2'])
+    ColonyBatch(colony, 0, [0], 5).run(chunk=5)
+    world = ColonyWorld(colony, 0, 0, 5)
+    agents = [ColonyAgent(colony, 0, 0) for _ in range(world.n_robots)]
+    for robot, agent, genes in world.agents_born():
+        agents[robot].born(genes, agent)
+    for _ in range(2):
+        world.decisions([(i, *agents[i].step(e, v)) for i, e, v in world.observe()])
+    agents[0].mated()
+    agents[0].captured()
     print(f'warm: compiled kernels ready in {time.perf_counter() - t0:.1f} s')
     return 0
 
