@@ -23,7 +23,7 @@ SIMULATOR = 'colony_sim'
 
 def recorded_topics(robots: int) -> list[str]:
     """What a colony's recorder must subscribe before the first step."""
-    return ['/colony/population', *(f'/cr{i + 1}/{t}' for i in range(robots) for t in (
+    return ['/colony/population', '/clock', *(f'/cr{i + 1}/{t}' for i in range(robots) for t in (
         'colony/view', 'colony/event', 'colony/decision', 'battery_state'))]
 
 

@@ -2,8 +2,8 @@
 DDS) runs the array engine's colony of the same seed: the same poses, energies, captures,
 matings, births and genomes, and each agent's learners those of the engine's bank -- with
 forged input all through the run (a newborn's genome out of range, a view for another agent
-and one with an impossible energy, a decision of another agent), which is refused, counted,
-and changes nothing. The run is recorded: ``cr_bag analyze`` turns its bag into the array
+and one with an impossible energy, a decision for a step not sent yet), which is refused,
+counted, and changes nothing. The run is recorded: ``cr_bag analyze`` turns its bag into the array
 engine's table of the colony. ``benchmarks/bench_colony_graph.py --check`` repeats the
 comparison for every run it times (N = 2, 4, 8), optionally under load.
 """
@@ -11,6 +11,7 @@ import csv
 import json
 
 from cr_bag.analysis import analyze
+from cr_bag.reader import open_bag
 from cr_bringup.colony_graph import colony_nodes, run_colony
 from cr_common.node import EVENT_HISTORY, STEP_QUEUE
 from cr_evolution import engine
@@ -38,9 +39,9 @@ def engine_run():
 
 
 class Forger:
-    """Publishes forged colony input every tick: a BORN with genes out of range for each of
+    """Publishes forged colony input every 0.2 s: a BORN with genes out of range for each of
     /cr2's next event numbers, a view to /cr3 for agent 999 and one with energy 2, a decision
-    of agent 999 from /cr1.
+    of agent 999 from /cr1 for a step not sent yet.
     """
 
     def __init__(self):
@@ -65,8 +66,7 @@ class Forger:
                                      battery_seen=-1))
         self.view.publish(ColonyView(step=10 ** 9 + 1, agent=0, energy=2.0, robot_seen=-1,
                                      battery_seen=-1))
-        for step in range(0, STEPS, 7):
-            self.decision.publish(ColonyDecision(step=step, agent=999, action=3))
+        self.decision.publish(ColonyDecision(step=10 ** 9, agent=999, action=3))
 
     def close(self):
         self.node.destroy_node()
@@ -86,6 +86,10 @@ def test_the_colony_graph_is_the_array_engine(tmp_path, engine_run):
         forger.close()
     assert all(code == 0 for code in codes.values()), codes
     world = np.load(tmp_path / 'world.npz')
+    counts = {t.topic_metadata.name: t.message_count
+              for t in open_bag(tmp_path / 'bag').get_metadata().topics_with_message_count}
+    for topic in ('/clock', *(f'/cr{i + 1}/battery_state' for i in range(ROBOTS))):
+        assert counts[topic] == STEPS, (topic, counts)      # every step's, none lost
     summary = analyze([str(tmp_path / 'bag')], str(tmp_path / 'analysis'), plots=False)
     assert summary['run']['kind'] == 'colony_bags'
     rows = list(csv.DictReader(open(tmp_path / 'analysis' / 'generations.csv')))
@@ -95,7 +99,7 @@ def test_the_colony_graph_is_the_array_engine(tmp_path, engine_run):
         for key, value in expected.items():
             assert row[key] == ('' if value is None else str(
                 round(value, 6) if isinstance(value, float) else value)), (key, row)
-    assert counters(tmp_path / 'world.npz').get('rejected_wrong_agent', 0) > 0
+    assert counters(tmp_path / 'world.npz').get('rejected_future', 0) > 0
     assert counters(tmp_path / 'cr2_agent.npz').get('rejected_genome', 0) > 0
     cr3 = counters(tmp_path / 'cr3_agent.npz')
     assert cr3.get('rejected_view', 0) > 0, cr3

@@ -78,13 +78,16 @@ class Barrier:
               behaviour: int) -> Optional[str]:
         """Take robot ``robot``'s decision; the reason it is refused, or None.
 
-        Reasons: ``stale`` (another step's: a retransmission answered twice), ``foreign``
-        (no live robot of the colony), ``wrong_agent`` (not the agent living in it),
-        ``action`` / ``behaviour`` (out of range). A decision repeated for the open step is
-        taken once (``None``, the first stays).
+        Reasons: ``stale`` (an earlier step's: a retransmission answered twice, not a fault),
+        ``future`` (a step not sent yet), ``foreign`` (no live robot of the colony),
+        ``wrong_agent`` (not the agent living in it), ``action`` / ``behaviour`` (out of
+        range). A decision repeated for the open step is taken once (``None``, the first
+        stays).
         """
-        if step != self.step:
+        if step < self.step:
             return 'stale'
+        if step > self.step:
+            return 'future'
         if robot not in self.agents:
             return 'foreign'
         if agent != self.agents[robot]:

@@ -18,8 +18,9 @@ of the array engine's report, and at the end) and ``/clock`` (the step's time, 0
 step). A step is sent when every live robot's agent has answered the last one; a view not
 answered within ``retransmit_after`` s is sent again (then 2, 3 ... times as late, at most
 5 s), and the answers to repeats are taken once (an answer to an older step is counted as
-``stale``). A decision that names another agent than the robot's, or holds an action or
-behaviour out of range, is refused and counted (``rejected_<why>``, cr_colony.inbox.Barrier).
+``stale``). A decision for a step not sent yet, naming another agent than the robot's, or
+holding an action or behaviour out of range, is refused and counted (``rejected_<why>``,
+cr_colony.inbox.Barrier).
 After ``steps`` steps the node writes the world's arrays and its counters to ``state_file``
 (npz) and ends: the agents' decisions were the array engine's for the same seed and colony,
 so these arrays are the engine's too.
@@ -89,7 +90,7 @@ class ColonySimNode(GraphNode):
                                      lambda msg, i=i: self.on_decision(i, msg), STEP_QUEUE)
         self.population_pub = self.create_publisher(Population, '/colony/population',
                                                     LATCHED_HISTORY)
-        self.clock_pub = self.create_publisher(Clock, '/clock', 10)
+        self.clock_pub = self.create_publisher(Clock, '/clock', STEP_QUEUE)
         self.sent = [0] * len(self.robots)       # events sent to each robot
         self.barrier = Barrier()
         self.views: dict[int, ColonyView] = {}

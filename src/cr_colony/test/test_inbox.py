@@ -31,6 +31,7 @@ def test_the_barrier_takes_one_decision_per_live_robot_and_refuses_the_rest():
     barrier.begin(7, {0: 10, 2: 12})
     assert barrier.missing == [0, 2] and not barrier.complete
     assert barrier.offer(0, 6, 10, 1, False, 0) == 'stale'
+    assert barrier.offer(0, 8, 10, 1, False, 0) == 'future'
     assert barrier.offer(1, 7, 11, 1, False, 0) == 'foreign'
     assert barrier.offer(0, 7, 12, 1, False, 0) == 'wrong_agent'
     assert barrier.offer(0, 7, 10, 9, False, 0) == 'action'
