@@ -28,6 +28,10 @@ import rclpy
 
 #: The launch's processes, as ros2 launch names them in its output (executable-N).
 NODES = sorted(spec.executable for spec in graph_nodes(record=True, run_dir='.'))
+#: Python's report, in launch's own (unprefixed) output, of a KeyboardInterrupt that arrived
+#: while it ran a callback it cannot raise from (a weakref's): the SIGINT the test sent
+IGNORED_INTERRUPT = re.compile(r'^Exception ignored in: .*?^KeyboardInterrupt:[^\n]*\n?',
+                               re.MULTILINE | re.DOTALL)
 RUN_DIR = Path(tempfile.mkdtemp(prefix='cr_launch_test_'))
 _DOMAIN = claim_domain_id()        # an isolated domain for this test and the launch's nodes
 
@@ -80,6 +84,10 @@ class TestTheEnd(unittest.TestCase):
                         or 'process[simulator-1] was required: shutting down' in text, text)
         finished = sorted(re.findall(r'\[(\w+)-\d+\]: process has finished cleanly', text))
         self.assertEqual(finished, NODES, text[-5000:])
+        # the nodes' own output, and launch's but for the one report Python may print of
+        # the very SIGINT sent to it (it landed in a weakref callback: "Exception ignored
+        # in ... KeyboardInterrupt", launch's interpreter, not a node)
+        checked = IGNORED_INTERRUPT.sub('', text)
         for bad in ('process has died', 'Traceback', 'KeyboardInterrupt'):
-            self.assertNotIn(bad, text)
+            self.assertNotIn(bad, checked, text[-5000:])
         self.assertIn('[recorder]: closed ', text)        # the recorder's last word

@@ -42,9 +42,11 @@ from .params import colony_configuration
 
 
 def view_values(msg: ColonyView) -> np.ndarray:
-    """The 8 values of ``cr_sim.colony.look`` a view carries."""
+    """The 8 values of ``cr_sim.colony.look`` from a view (the eighth, which look leaves at 0
+    and no agent reads, is not sent).
+    """
     return np.array([msg.robot_seen, msg.feature, msg.angle, msg.size, msg.battery_seen,
-                     msg.battery_angle, msg.battery_size, msg.reserved], dtype=float)
+                     msg.battery_angle, msg.battery_size, 0.0], dtype=float)
 
 
 class ColonyAgentNode(GraphNode):

@@ -177,7 +177,7 @@ class ColonySimNode(GraphNode):
                     events=self.sent[robot], energy=energy, robot_seen=int(v[0]),
                     feature=int(v[1]), angle=float(v[2]), size=float(v[3]),
                     battery_seen=int(v[4]), battery_angle=float(v[5]),
-                    battery_size=float(v[6]), reserved=float(v[7]))
+                    battery_size=float(v[6]))
                 self.view_pubs[robot].publish(self.views[robot])
             self.barrier.begin(self.step, {r: int(ri[r, engine.AGENT]) for r in seen})
             self.sent_wall = time.monotonic()
@@ -261,8 +261,10 @@ class ColonySimNode(GraphNode):
         self.done = True
 
     def on_shutdown(self) -> None:
+        """The events and the population acknowledged by their readers (2 s at most in all)."""
+        end = time.monotonic() + 2.0
         for pub in (*self.event_pubs, self.population_pub):
-            pub.wait_for_all_acked(Duration(seconds=2.0))
+            pub.wait_for_all_acked(Duration(seconds=max(0.0, end - time.monotonic())))
         super().on_shutdown()
 
 

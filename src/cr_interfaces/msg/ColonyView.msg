@@ -17,4 +17,3 @@ float64 size            # its size state exp(-A / A0), (0, 1]
 int32 battery_seen      # index of the battery pack seen, -1 for none
 float64 battery_angle   # the pack's normalized bearing
 float64 battery_size    # the pack's size state
-float64 reserved        # the view's eighth value (cr_sim.colony.look), unused
