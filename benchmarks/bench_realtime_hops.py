@@ -152,7 +152,7 @@ def hop_figures(sent: dict, starts, delay_ms: float, factor: float) -> dict:
 
 
 def run_case(profile: str, factor: float, seconds: float, record: bool, seed: int,
-             composed: bool = False) -> dict:
+             composed: bool = False, rt_priority: int = 0) -> dict:
     """One window of the realtime graph of this process's workspace; its figures."""
     from cr_bringup.graph import graph_nodes
     from cr_bringup.graph_run import GraphRun
@@ -164,7 +164,8 @@ def run_case(profile: str, factor: float, seconds: float, record: bool, seed: in
         run = GraphRun(graph_nodes(seed=seed, trials=0, mode='realtime', use_macros=True,
                                    config=config, run_dir=run_dir, observers=1,
                                    real_time_factor=factor, record=record), run_dir,
-                       **({'composed': True} if composed else {}))
+                       **({'composed': True} if composed else {}),
+                       **({'rt_priority': rt_priority} if rt_priority else {}))
         try:
             watch = HopWatch(run.node)
             end = time.monotonic() + seconds
@@ -176,7 +177,7 @@ def run_case(profile: str, factor: float, seconds: float, record: bool, seed: in
         finally:
             run.close(check=False)
     case = {'profile': profile, 'k': factor, 'record': record, 'delay_ms': delay_ms,
-            'composed': composed}
+            'composed': composed, 'rt_priority': rt_priority}
     for ns in ROBOTS:
         r = ns.strip('/')
         case[r] = hop_figures(watch.sent[ns], watch.starts, delay_ms, factor)
@@ -211,16 +212,17 @@ def summary(case: dict) -> dict:
 def worker(args) -> int:
     """One case in this process's workspace, as one JSON line."""
     case = run_case(args.profiles[0], args.factors[0], args.seconds, args.record, args.seed,
-                    args.composed)
+                    args.composed, args.rt_priority)
     print(json.dumps(case), flush=True)
     return 0
 
 
 def run_in(tree: Path, args, profile: str, factor: float, record: bool,
-           composed: bool) -> dict:
+           composed: bool, rt_priority: int = 0) -> dict:
     command = [sys.executable, str(Path(__file__).resolve()), '--worker', '--profiles',
                profile, '--factors', str(factor), '--seconds', str(args.seconds), '--seed',
-               str(args.seed)] + ['--record'] * record + ['--composed'] * composed
+               str(args.seed)] + ['--record'] * record + ['--composed'] * composed + \
+        ['--rt-priority', str(rt_priority)] * bool(rt_priority)
     out = subprocess.run(baseline.sourced(tree, command), capture_output=True, text=True,
                          cwd=tree, timeout=args.seconds + 900)
     if out.returncode != 0:
@@ -230,7 +232,9 @@ def run_in(tree: Path, args, profile: str, factor: float, record: bool,
 
 def print_case(case: dict) -> None:
     print(f"\n== {case.get('tree', 'this tree')}: {case['profile']} profile, k = {case['k']:g}, "
-          f"{'composed' if case['composed'] else 'separate processes'}, recording "
+          f"{'composed' if case['composed'] else 'separate processes'}"
+          f"{', SCHED_FIFO ' + str(case['rt_priority']) if case.get('rt_priority') else ''}"
+          ', recording '
           f"{'on' if case['record'] else 'off'} (delay {case['delay_ms']:.0f} ms, net) ==")
     for r in (ns.strip('/') for ns in ROBOTS):
         c = case[r]
@@ -258,6 +262,12 @@ def main() -> int:
                    help='also each case with every node in one process (cr_bringup.container)')
     p.add_argument('--old', default=None, metavar='REV',
                    help=f'also each case in revision REV (e.g. {OLD}), side by side')
+    p.add_argument('--rt-priority', type=int, default=0, metavar='P',
+                   help='also each case of this tree with its nodes under SCHED_FIFO at P '
+                        '(GraphRun rt_priority; root or ulimit -r)')
+    p.add_argument('--load', type=int, default=0, metavar='N',
+                   help='N processes spinning at normal priority during every case (the '
+                        "machine's other work)")
     p.add_argument('--out', type=Path, default=None, help='JSON of every case')
     p.add_argument('--worker', action='store_true', help=argparse.SUPPRESS)
     args = p.parse_args()
@@ -271,32 +281,50 @@ def main() -> int:
               flush=True)
         trees = {args.old: baseline.workspace(args.old), **trees}
     cases = []
+    spinners = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+                for _ in range(args.load)]
+    try:
+        run_cases(args, trees, cases)
+    finally:
+        for spinner in spinners:
+            spinner.kill()
+    if args.load:
+        print(f'\n(every case with {args.load} processes spinning at normal priority)')
+    print_summary(cases)
+    if args.out:
+        args.out.write_text(json.dumps(cases, indent=1) + '\n')
+    return 0
+
+
+def run_cases(args, trees: dict, cases: list) -> None:
     for profile in args.profiles:
         for factor in args.factors:
             for record in ((False, True) if args.record else (False,)):
                 for name, tree in trees.items():
-                    for composed in ((False, True) if args.composed and name == 'this tree'
-                                     else (False,)):
-                        case = run_in(tree, args, profile, factor, record, composed)
-                        case['tree'] = name
-                        case['summary'] = summary(case)
-                        print_case(case)
-                        cases.append(case)
+                    new = name == 'this tree'
+                    for composed in (False, True) if args.composed and new else (False,):
+                        for rt in (0, args.rt_priority) if args.rt_priority and new else (0,):
+                            case = run_in(tree, args, profile, factor, record, composed, rt)
+                            case['tree'] = name
+                            case['summary'] = summary(case)
+                            print_case(case)
+                            cases.append(case)
+
+
+def print_summary(cases: list) -> None:
     print(f'\nsummary, sim ms, the worse robot (budgets: reaction p99 <= '
           f'{REACTION_BUDGET_MS:g}, period jitter p99 <= {JITTER_BUDGET_MS:g}, by both '
           'measures):')
-    print(f'{"tree":>9} {"processes":>9} {"profile":>10} {"k":>3} {"rec":>3} '
+    print(f'{"tree":>9} {"processes":>9} {"fifo":>4} {"profile":>10} {"k":>3} {"rec":>3} '
           f'{"reaction p99 out/sim":>21} {"jitter p99 out/sim":>19} {"missing":>7} keeps up')
     for c in cases:
         m = c['summary']
         print(f'{c["tree"]:>9} {"composed" if c["composed"] else "separate":>9} '
+              f'{c.get("rt_priority") or "-":>4} '
               f'{c["profile"]:>10} {c["k"]:3g} {"on" if c["record"] else "off":>3} '
               f'{m["reaction_p99"]:10.1f} /{m["sim_reaction_p99"]:8.1f} '
               f'{m["frame_jitter_p99"]:9.1f} /{m["sim_jitter_p99"]:7.1f} {m["missing"]:7d} '
               f'{"yes" if m["keeps_up"] else "no"}')
-    if args.out:
-        args.out.write_text(json.dumps(cases, indent=1) + '\n')
-    return 0
 
 
 if __name__ == '__main__':

@@ -4,7 +4,10 @@
 # factor K; then each bag analysed alone (cr_bag analyze) and compared with the batch study of
 # the same profile (compare --bands).
 #
-#   studies/hardware/realtime.sh [K] [OUT]      (defaults: K=2, OUT=runs/hardware_realtime)
+#   studies/hardware/realtime.sh [K] [OUT] [EXPERIMENT ARGUMENTS...]
+#       defaults: K=2, OUT=runs/hardware_realtime; the arguments go to every run of
+#       cr_bringup.experiment, e.g. --rt-priority 10 (every node under SCHED_FIFO, so that
+#       the machine's other work does not delay a control period) or --composed
 #
 # The batch study it is compared with:
 #   python -m cr_study.reproduce --profile hardware --runs 50 --trials 300 --out OUT/batch
@@ -14,6 +17,7 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 K=${1:-2}
 OUT=${2:-$ROOT/runs/hardware_realtime}
+shift $(( $# < 2 ? $# : 2 ))
 set +u; source "$ROOT/install/setup.bash"; set -u
 mkdir -p "$OUT"
 [ -f "$OUT/batch/trials.csv" ] || python -m cr_study.reproduce --profile hardware --runs 50 \
@@ -24,7 +28,8 @@ for e in 0 1 2; do                     # interleaved: both conditions have runs 
     run="$OUT/${cond}_e$e"
     [ -f "$run/trials.csv" ] && continue
     python -m cr_bringup.experiment --mode realtime --profile hardware --real-time-factor "$K" --conditions "$cond" \
-      --trials "$trials" --seed 0 --experiment "$e" --out "$run" --no-progress --isolated-domain
+      --trials "$trials" --seed 0 --experiment "$e" --out "$run" --no-progress --isolated-domain \
+      "$@"
   done
 done
 for run in "$OUT"/macros_e* "$OUT"/no_macros_e*; do

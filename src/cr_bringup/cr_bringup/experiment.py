@@ -66,11 +66,9 @@ Exit codes:
 """
 from __future__ import annotations
 
-import argparse
 import contextlib
 import errno
 import json
-import math
 import os
 from pathlib import Path
 import signal
@@ -83,22 +81,18 @@ from cr_bag.info import bag_files_in, format_summary
 from cr_bag.reader import open_bag
 from cr_bag.schema import BagError
 from cr_bag.segments import close_bag
-from cr_bringup.foxglove_bridge import DEFAULT_PORT
+from cr_bringup.experiment_args import check_params_file, parse_args
 from cr_bringup.foxglove_layout import LAYOUT_FILE
-from cr_bringup.graph import config_file, faultable_topics, graph_nodes, MODES
+from cr_bringup.graph import config_file, faultable_topics, graph_nodes
 from cr_bringup.graph_run import GraphRun, NO_SPACE, NodeFailed, TimedOut
 from cr_common.faults import parse_faults
 from cr_common.processes import claim_domain_id, DomainBusy, parse_domain_id
 from cr_sim.config import Config, load
-from cr_sim.simulator import MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, REAL_TIME_FACTORS
 from cr_sim.trial import TRIAL_DTYPE
 from cr_study import results as results_mod
-from cr_study.batch import CONDITIONS
 import numpy as np
 
 USE_MACROS = {'macros': True, 'no_macros': False}
-#: The most restarts of a node --max-restarts takes.
-MAX_RESTARTS = 10 ** 6
 #: Exit codes (module doc), by the kind of stop.
 EXIT = {'completed': 0, 'node_failed': 1, 'configuration': 2, 'timeout': 3, 'no_space': 4,
         'SIGINT': 130, 'SIGTERM': 143}
@@ -196,7 +190,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                   max_restarts: int = 0, report: Optional[dict] = None,
                   faults=None, fault_seed: int = 0,
                   retransmit_after: Optional[float] = None,
-                  foxglove_port: Optional[int] = None, composed: bool = False) -> np.ndarray:
+                  foxglove_port: Optional[int] = None, composed: bool = False,
+                  rt_priority: int = 0) -> np.ndarray:
     """Run one condition's graph until ``trials`` trials have ended: its records (1, T).
 
     ``record``: to :func:`bag_dir` (``record_topics``: exact names, empty = all); an existing
@@ -209,7 +204,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     raises NodeFailed. ``report`` gets the restarts, the trials placed again and the bag.
     ``faults``, ``fault_seed``, ``retransmit_after``: as :func:`cr_bringup.graph.graph_nodes`.
     ``foxglove_port``: the live view's port (None: no live view). ``composed``: every node in
-    one process (cr_bringup.container; no supervision).
+    one process (cr_bringup.container; no supervision). ``rt_priority``: every node under
+    SCHED_FIFO at this priority (0: the normal scheduler; cr_common.processes).
     """
     if record:
         check_no_bag(out, [condition])
@@ -236,7 +232,8 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
     try:
         STOP.check()
         run = GraphRun(specs, run_dir, params_file, on_record=on_trial,
-                       max_restarts=max_restarts, interrupt=STOP.check, composed=composed)
+                       max_restarts=max_restarts, interrupt=STOP.check, composed=composed,
+                       rt_priority=rt_priority)
         run.wait_finished(timeout)
     except TimedOut as err:
         stop = ('timeout', err.cause, '')
@@ -265,8 +262,10 @@ def run_condition(condition: str, trials: int, seed: int, mode: str, out: Path,
                     report['bag'] = bag_note
     records = run.record_array() if run is not None else np.zeros((1, 0), TRIAL_DTYPE)
     if report is not None and run is not None:
+        # the simulator's last /diagnostics: its counters, and in realtime its command timing
         report.update(restarts=list(run.restarts), replaced=run.replaced,
-                      trials_finished=int(records.shape[1]))
+                      trials_finished=int(records.shape[1]),
+                      simulator=dict(run.diagnostics.get('/simulator', {})))
     if stop is not None:
         raise RunStopped(stop[0], stop[1], records, stop[2])
     if records.shape[1] < trials:
@@ -312,124 +311,11 @@ def print_summary(summary: dict) -> None:
         print(f'{label:<32}' + ''.join(cells))
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse, with a refused argument said in one line (exit code 2)."""
-
-    def error(self, message):
-        self.exit(2, f'{self.prog}: {message} (--help for the usage)\n')
-
-
-def parse_args(argv=None):
-    p = _Parser(prog='experiment', description=__doc__.split('\n\n')[0])
-    p.add_argument('--trials', type=_integer(1, MAX_TRIALS), default=300,
-                   help='trials per condition (300)')
-    p.add_argument('--seed', type=_integer(0, MAX_SEED), default=0, help="the study's seed (0)")
-    p.add_argument('--experiment', type=_integer(0, MAX_EXPERIMENT), default=0,
-                   help='the experiment of the study: (seed, experiment) address the draws (0)')
-    p.add_argument('--conditions', nargs='+', choices=list(CONDITIONS),
-                   default=list(CONDITIONS), help='which conditions, in order (both)')
-    p.add_argument('--mode', choices=MODES, default='lockstep',
-                   help='lockstep (default) or realtime')
-    p.add_argument('--real-time-factor', type=_real(*REAL_TIME_FACTORS), default=1.0,
-                   metavar='K',
-                   help="realtime: the graph's clock runs K times faster than the wall (1)")
-    p.add_argument('--config', metavar='FILE', default=None,
-                   help='the configuration of the world and the learners (YAML, cr_sim.config)')
-    p.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
-                   help='override one configuration value, e.g. --set control.delay=0.24')
-    p.add_argument('--profile', choices=('simulation', 'hardware'), default=None,
-                   help='start from the simulation (default) or the hardware-like values')
-    p.add_argument('--out', type=Path, default=None,
-                   help='run folder (runs/graph__<conditions>__seed<seed>__<time>)')
-    p.add_argument('--no-record', action='store_true',
-                   help='do not record (default: each condition to <out>/<condition>/bag)')
-    p.add_argument('--record-topics', nargs='+', default=[], metavar='TOPIC',
-                   help='topics to record (exact names; default: every topic)')
-    p.add_argument('--foxglove', type=_integer(1, 65535), nargs='?', const=DEFAULT_PORT,
-                   default=None, metavar='PORT', help='serve the live view to Foxglove on this '
-                   f'port of localhost ({DEFAULT_PORT} when no port is given)')
-    p.add_argument('--timeout', type=_real(0.0, math.inf), default=0.0,
-                   help='s per condition (0 = none)')
-    p.add_argument('--max-restarts', type=_integer(0, MAX_RESTARTS), default=None, metavar='N',
-                   help='a node that dies is started again, at most N times (5; 0 = never; '
-                        'with --composed: 0)')
-    p.add_argument('--composed', action='store_true',
-                   help='every node in one process, as a component container (faster; a node '
-                        'that dies ends the run: no supervision)')
-    p.add_argument('--params-file', type=Path, default=None, help='parameter YAML')
-    p.add_argument('--no-progress', action='store_true', help='no progress bar')
-    p.add_argument('--isolated-domain', action='store_true',
-                   help='claim a free ROS_DOMAIN_ID with localhost-only discovery instead of '
-                        "the environment's (default: ROS_DOMAIN_ID and "
-                        "ROS_AUTOMATIC_DISCOVERY_RANGE as set, else ROS's defaults)")
-    p.add_argument('--fault', action='append', default=[], metavar='[TOPIC:]SPEC',
-                   help='message faults, e.g. drop=0.05 (every topic a node reads) or '
-                        '/cr1/cmd_vel:drop=0.2,delay=0.01,jitter=0.01,duplicate=0.05')
-    p.add_argument('--fault-seed', type=_integer(0, MAX_SEED), default=0,
-                   help='seed of the fault draws (0)')
-    p.add_argument('--retransmit-after', type=_real(0.01, 60.0), default=None, metavar='S',
-                   help='s of wall time before an open step is sent again (simulator: 0.5)')
-    args = p.parse_args(argv)
-    if args.composed and args.max_restarts:
-        p.error('--composed runs every node in one process: supervision (--max-restarts) '
-                'restarts one node at a time')
-    if args.max_restarts is None:
-        args.max_restarts = 0 if args.composed else 5
-    if args.out is None:
-        args.out = Path('runs') / results_mod.run_name('graph', args.conditions, args.seed)
-    return args
-
-
 def domain_text() -> str:
     """The ROS domain and discovery range the graph runs in, as the environment sets them."""
     domain = os.environ.get('ROS_DOMAIN_ID') or '0 (unset)'
     scope = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'SUBNET (unset)'
     return f'ROS_DOMAIN_ID={domain}, ROS_AUTOMATIC_DISCOVERY_RANGE={scope}'
-
-
-def _integer(lo: int, hi: int):
-    """An argparse type: an integer in [lo, hi]."""
-    def parse(text):
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f'must be an integer in [{lo}, {hi}], got '
-                                             f'{text!r}') from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f'must be an integer in [{lo}, {hi}], got {v}')
-        return v
-    parse.__name__ = 'integer'
-    return parse
-
-
-def _real(lo: float, hi: float):
-    """An argparse type: a finite number in [lo, hi]."""
-    def parse(text):
-        try:
-            v = float(text)
-        except ValueError:
-            v = math.nan
-        if not (math.isfinite(v) and lo <= v <= hi):
-            raise argparse.ArgumentTypeError(f'must be a finite number in [{lo}, {hi}], got '
-                                             f'{text!r}')
-        return v
-    parse.__name__ = 'number'
-    return parse
-
-
-def check_params_file(path: Path) -> None:
-    """Check ``path`` as a ROS 2 parameter file, read as the nodes read it (ValueError)."""
-    from rclpy.parameter import parameter_dict_from_yaml_file
-    import yaml
-    try:
-        parameter_dict_from_yaml_file(str(path))
-    except OSError as err:
-        raise ValueError(f'{path}: {err.strerror or err}') from None
-    except yaml.YAMLError as err:
-        raise ValueError(f'{path}: not valid YAML: {" ".join(str(err).split())}') from None
-    except (RuntimeError, TypeError, AttributeError, ValueError) as err:
-        raise ValueError(f'{path}: not a ROS 2 parameter file (node: ros__parameters: ...): '
-                         f'{" ".join(str(err).split()) or type(err).__name__}') from None
 
 
 def main(argv=None) -> int:
@@ -503,7 +389,7 @@ def _run(args, config: Config, record: bool, faults) -> int:
                 real_time_factor=args.real_time_factor, max_restarts=args.max_restarts,
                 report=report, faults=faults, fault_seed=args.fault_seed,
                 retransmit_after=args.retransmit_after, foxglove_port=args.foxglove,
-                composed=args.composed)
+                composed=args.composed, rt_priority=args.rt_priority)
         except RunStopped as err:
             stopped, records = err, err.records
         runs[condition] = (args.seed, [args.experiment], records)   # also none finished

@@ -42,9 +42,9 @@ import secrets
 from typing import Mapping, Optional, Sequence
 
 from cr_common.faults import FaultSpec, FAULTY_SUFFIX
-from cr_common.robots import IR_IDS, NAMESPACES, ROLES
+from cr_common.robots import IR_IDS, NAMESPACES, REAL_TIME_FACTORS, ROLES
 from cr_sim.config import Config, defaults
-from cr_sim.simulator import MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS, REAL_TIME_FACTORS
+from cr_sim.simulator import MAX_EXPERIMENT, MAX_SEED, MAX_TRIALS
 
 #: Namespace, IR id and role of the two robots, sender first (cr_common.robots).
 ROBOTS = tuple(zip(NAMESPACES, IR_IDS, ROLES))
@@ -249,6 +249,8 @@ def graph_nodes(seed: int = 0, trials: int = 0, mode: str = 'lockstep', use_macr
             ROBOTS, config.learners(use_macros), parameters['learner']):
         learner = {'seed': seed, 'experiment': experiment, 'role': role,
                    'use_macros': use_macros, 'resume': resume, **learner_params}
+        if not lockstep:                  # its computational delay runs at the clock's pace
+            learner['real_time_factor'] = real_time_factor
         if run_dir is not None:   # the start of each trial (a restarted learner begins it again)
             learner['checkpoint'] = str(Path(run_dir) / f'{ns.strip("/")}_learner.npz')
             learner['checkpoint_every'] = 0

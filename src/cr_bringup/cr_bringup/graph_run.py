@@ -46,7 +46,7 @@ from cr_bringup.container import container_arguments, node_arguments
 from cr_bringup.deafness import DeafWatch
 from cr_bringup.graph import default_params_file, NodeSpec, ROBOTS, step_topics
 from cr_common.node import LATCHED_HISTORY
-from cr_common.processes import exit_cause, ProcessGroup
+from cr_common.processes import check_rt_priority, exit_cause, ProcessGroup
 from cr_interfaces.msg import TrialBooks, TrialEvent
 from cr_sim.trial import TRIAL_DTYPE
 from cr_study.results import trial_record
@@ -132,7 +132,9 @@ class GraphRun:
                  params_file: Optional[Path] = None,
                  on_record: Optional[Callable[[np.void], None]] = None,
                  max_restarts: int = 0, interrupt: Optional[Callable[[], None]] = None,
-                 composed: bool = False, start_again_after: float = START_AGAIN_AFTER):
+                 composed: bool = False, start_again_after: float = START_AGAIN_AFTER,
+                 rt_priority: int = 0):
+        check_rt_priority(rt_priority)        # before anything is made
         if composed and max_restarts:
             raise ValueError('supervision restarts one node at a time, but the composed mode '
                              'runs every node in one process: max_restarts must be 0')
@@ -183,7 +185,8 @@ class GraphRun:
                                 if s.executable == 'vision'}) if self.max_restarts else None
         self._deaf_check = 0.0
         self._deafened: dict[str, str] = {}     # name -> why it was killed, until restarted
-        self.group = ProcessGroup(self.run_dir / 'logs')
+        # rt_priority: every node under SCHED_FIFO (cr_common.processes.check_rt_priority)
+        self.group = ProcessGroup(self.run_dir / 'logs', rt_priority=rt_priority)
         self.started = time.monotonic()
         self._topics: dict[str, set] = {}       # per node: the step topics it has endpoints on
         self._learned: set[int] = set()

@@ -130,7 +130,7 @@ def test_a_domain_id_that_is_not_one_is_refused_in_one_line(
 
 
 def test_a_valid_params_file_passes_the_check(tmp_path):
-    from cr_bringup.experiment import check_params_file
+    from cr_bringup.experiment_args import check_params_file
     from cr_bringup.graph import default_params_file
     check_params_file(default_params_file())
     with pytest.raises(ValueError, match='No such file'):

@@ -17,7 +17,7 @@ import time
 
 from cr_bag.discovery import import_message_type
 from cr_bag.schema import message_definition
-from cr_bringup.experiment import parse_args
+from cr_bringup.experiment_args import parse_args
 from cr_bringup.foxglove_bridge import DEFAULT_PORT, FoxgloveError, FoxgloveServer
 from cr_bringup.foxglove_client import decoder, FoxgloveClient, Message
 from cr_bringup.foxglove_layout import LAYOUT_FILE, layout_json

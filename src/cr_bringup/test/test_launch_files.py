@@ -175,7 +175,8 @@ def test_every_launch_argument_takes_effect(launch_module, tmp_path):
     for node in _launch_nodes(launch_module, params_file=str(params_file)):
         assert node.kwargs['parameters'][0] == str(params_file)
     arguments = {a.args[0] for a in launch_module.generate_launch_description().args[0][:-1]}
-    assert arguments == set(changed) | {'real_time_factor', 'params_file', 'config', 'composed'}
+    assert arguments == set(changed) | {'real_time_factor', 'params_file', 'config',
+                                        'composed', 'rt_priority'}
 
 
 def test_a_recorded_launch_has_the_launchers_run_info(launch_module, tmp_path):
@@ -247,3 +248,23 @@ def test_composed_runs_the_same_nodes_in_one_container_that_ends_the_launch(
     assert (params['seed'], params['role']) == (4, 'sender')
     (handler,) = [a for a in actions if isinstance(a, _RegisterEventHandler)]
     assert handler.args[0].kwargs['target_action'] is node
+
+
+def test_rt_priority_runs_every_process_under_sched_fifo(launch_module, monkeypatch):
+    import cr_common.processes as processes
+    monkeypatch.setattr(processes.os, 'geteuid', lambda: 0)      # as root: allowed
+    assert {n.kwargs['prefix'] for n in _launch_nodes(launch_module)} == {None}
+    nodes = _launch_nodes(launch_module, rt_priority='10')
+    assert len(nodes) == 9 and {n.kwargs['prefix'] for n in nodes} == {'chrt -f 10'}
+    (container,) = _launch_nodes(launch_module, rt_priority='10', composed='true')
+    assert container.kwargs['prefix'] == 'chrt -f 10'
+    with pytest.raises(ValueError, match='rt_priority must be an integer in'):
+        _launch_nodes(launch_module, rt_priority='99')
+
+
+def test_the_learners_delay_runs_at_the_realtime_clocks_pace(launch_module):
+    nodes = _by_name(_launch_nodes(launch_module, mode='realtime', real_time_factor='2.5'))
+    for ns, _, _ in ROBOTS:
+        assert nodes[f'{ns}/learner'].kwargs['parameters'][1]['real_time_factor'] == 2.5
+    lockstep = _by_name(_launch_nodes(launch_module))
+    assert 'real_time_factor' not in lockstep['/cr1/learner'].kwargs['parameters'][1]

@@ -20,7 +20,6 @@ import sys
 
 from cr_common.faults import FAULTY_SUFFIX, parse_spec
 from cr_common.node import GraphNode, int_param, LATCHED, ParameterError, run, STEP_QUEUE
-from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
 
 
@@ -43,7 +42,6 @@ class FaultProxyNode(GraphNode):
         if not (len(topics) == len(types) == len(specs)):
             raise ParameterError(f"parameters 'topics', 'types' and 'faults' must be of one "
                                  f'length, got {len(topics)}, {len(types)}, {len(specs)}')
-        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.counters = {}
         self.keep = []
         for k, (topic, type_name, text) in enumerate(zip(topics, types, specs)):

@@ -182,9 +182,10 @@ class GraphNode(Node):
     def __init__(self, name: str, **kwargs):
         super().__init__(name, **kwargs)
         self.counters: dict = {}
+        #: the wall's steady clock (the node's own clock is the graph's: sim time)
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_timer(1.0, self.publish_diagnostics,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(1.0, self.publish_diagnostics, clock=self.wall)
 
     # The per-step topics carry hundreds of messages a second; rclpy's default QoS event
     # handlers (incompatible QoS/type warnings) add two entities each to every wait of the

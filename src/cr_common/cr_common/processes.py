@@ -5,9 +5,11 @@ ROS-free (no rclpy): used by the experiment launcher, the tests and ``scripts/ro
 * :func:`find_executable` looks ``lib/<package>/<executable>`` up in every prefix of
   ``AMENT_PREFIX_PATH``, the way ``ros2 run`` does.
 * :func:`ros_args` builds the ``--ros-args`` part of a command line.
-* :class:`ProcessGroup` starts processes (each in its own session, output to a log file, and
-  told to end with its parent), reports one that died, starts it again (:meth:`restart`, the
-  supervisor's respawn), and stops them all: SIGINT, then SIGTERM, then SIGKILL.
+* :class:`ProcessGroup` starts processes (each in its own session, output to a log file,
+  told to end with its parent, and, with ``rt_priority``, under the real-time scheduler
+  ``SCHED_FIFO``: :func:`check_rt_priority`), reports one that died, starts it again
+  (:meth:`restart`, the supervisor's respawn), and stops them all: SIGINT, then SIGTERM,
+  then SIGKILL.
 * :func:`exit_cause` says why a process ended, in one line: its exit code or signal, and the
   last error its log shows (``No space left on device``, an invalid parameter...).
 * :func:`claim_domain_id` picks a ``ROS_DOMAIN_ID`` that no other run on this machine holds
@@ -209,10 +211,47 @@ def _die_with_parent() -> None:
         pass
 
 
-class ProcessGroup:
-    """A set of node processes started together and stopped together, never orphaned."""
+#: The SCHED_FIFO priorities a group may give its processes (0: the normal scheduler).
+RT_PRIORITIES = (0, 98)
 
-    def __init__(self, log_dir: str | os.PathLike, env: Mapping[str, str] | None = None):
+
+def check_rt_priority(priority: int) -> None:
+    """ValueError, saying why, unless this process may start processes at real-time
+    ``priority`` (SCHED_FIFO; 0: the normal scheduler, always allowed): root, or an
+    ``RLIMIT_RTPRIO`` of at least ``priority`` (``ulimit -r``; /etc/security/limits.conf
+    ``@realtime - rtprio 98``, as the ROS 2 real-time guides set it up).
+    """
+    lo, hi = RT_PRIORITIES
+    if isinstance(priority, bool) or not isinstance(priority, int) or not lo <= priority <= hi:
+        raise ValueError(f'rt_priority must be an integer in [{lo}, {hi}], got {priority!r}')
+    if priority == 0 or os.geteuid() == 0:
+        return
+    import resource
+    soft = resource.getrlimit(resource.RLIMIT_RTPRIO)[0]
+    if soft != resource.RLIM_INFINITY and soft < priority:
+        raise ValueError(f'rt_priority {priority} needs an RLIMIT_RTPRIO of at least '
+                         f'{priority} (ulimit -r is {soft}): see docs/hardware.md, real time')
+
+
+def _real_time(priority: int):
+    """In the child, before exec: SCHED_FIFO at ``priority`` (its threads inherit it)."""
+    def preexec() -> None:
+        _die_with_parent()
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    return preexec
+
+
+class ProcessGroup:
+    """A set of node processes started together and stopped together, never orphaned.
+
+    ``rt_priority`` > 0: every process runs under SCHED_FIFO at that priority, ahead of every
+    normal process of the machine (:func:`check_rt_priority`).
+    """
+
+    def __init__(self, log_dir: str | os.PathLike, env: Mapping[str, str] | None = None,
+                 rt_priority: int = 0):
+        check_rt_priority(rt_priority)
+        self.rt_priority = rt_priority
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ if env is None else env)
@@ -236,7 +275,8 @@ class ProcessGroup:
         self.commands[name] = list(command)
         self.processes[name] = subprocess.Popen(
             command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            env=self.env, start_new_session=True, preexec_fn=_die_with_parent)
+            env=self.env, start_new_session=True,
+            preexec_fn=_real_time(self.rt_priority) if self.rt_priority else _die_with_parent)
         return self.processes[name]
 
     def restart(self, name: str, args: Sequence[str] | None = None) -> subprocess.Popen:

@@ -17,6 +17,9 @@ IR_IDS = (1, 2)
 
 #: The control period, s (Table II: "time step 200 ms").
 STEP_SECONDS = 0.2
+#: The range of the realtime mode's real-time factor: sim seconds per wall second of the
+#: graph's clock.
+REAL_TIME_FACTORS = (0.1, 50.0)
 #: The control period in integer nanoseconds (stamps of the lockstep graph).
 STEP_NS = 200_000_000
 

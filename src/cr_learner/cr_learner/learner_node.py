@@ -26,7 +26,8 @@ namespace:
   books (the first ones too, before trial 0) costs time, not the run.
 
 The computational delay: ``compute_delay`` (s, realtime) publishes each decision that much
-later; ``delay_steps`` (lockstep) publishes at step k the action and attempt chosen at step
+later, on the wall's steady clock at the graph clock's pace (``real_time_factor``);
+``delay_steps`` (lockstep) publishes at step k the action and attempt chosen at step
 k - delay_steps (stop before the first), as the batch engine's trial procedure does.
 
 Bad input is rejected before it reaches the agent and counted on ``/diagnostics`` as
@@ -81,7 +82,7 @@ from typing import Optional
 from cr_common.node import (float_param, GraphNode, int_param, LATCHED_HISTORY, ns_stamp, param,
                             ParameterError, run, stamp_ns, STEP_QUEUE)
 from cr_common.observation import Feature, VisualState
-from cr_common.robots import ROLES, STEP_SECONDS
+from cr_common.robots import REAL_TIME_FACTORS, ROLES, STEP_SECONDS
 from cr_common.validate import (EVENT_REASONS, RESULT_REASONS, STATE_REASONS,
                                 validate_frame, validate_stamp, validate_trial_event,
                                 validate_visual_state)
@@ -142,6 +143,10 @@ class LearnerNode(GraphNode):
         resume = param(self, 'resume', False, 'continue from the checkpoint file when it exists')
         self.compute_delay = float_param(self, 'compute_delay', 0.0, 0.0, 10.0,
                                          's between a state and its decision (Table II: 0.24)')
+        self.real_time_factor = float_param(
+            self, 'real_time_factor', 1.0, *REAL_TIME_FACTORS,
+            "realtime: the graph's clock's pace (sim s per wall s): the computational delay "
+            "runs on the wall's steady clock, compute_delay / real_time_factor")
         self.delay_steps = int_param(self, 'delay_steps', 0, 0, 10,
                                      'lockstep: control steps between a decision and its '
                                      'command (the computational delay in whole steps)')
@@ -266,9 +271,12 @@ class LearnerNode(GraphNode):
                                else (0, False))
             self.last_decision.action, self.last_decision.attempt = action, attempt
         if self.compute_delay > 0.0:
-            # the paper's robot took 240 ms from a state to its action
-            self.create_oneshot(self.compute_delay,
-                                lambda msg=self.last_decision: self.decision_pub.publish(msg))
+            # the paper's robot took 240 ms from a state to its action: wall time, as on the
+            # robot (the graph's clock comes in clock_step steps, and a little late: a delay on
+            # it fired up to a step early or late)
+            self.create_oneshot(self.compute_delay / self.real_time_factor,
+                                lambda msg=self.last_decision: self.decision_pub.publish(msg),
+                                clock=self.wall)
         else:
             self.decision_pub.publish(self.last_decision)
         if self.pending_mating is not None and self.pending_mating <= t:

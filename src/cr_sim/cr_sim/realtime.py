@@ -17,10 +17,9 @@ import time
 from typing import TYPE_CHECKING
 
 from cr_common.node import float_param, ns_stamp, stamp_ns, STEP_QUEUE
-from cr_common.robots import RECEIVER, SENDER, STEP_SECONDS
+from cr_common.robots import REAL_TIME_FACTORS, RECEIVER, SENDER, STEP_SECONDS
 from cr_common.validate import validate_stamp
 from cr_interfaces.msg import IrFrame, IrStatus
-from cr_sim.simulator import REAL_TIME_FACTORS
 from geometry_msgs.msg import TwistStamped
 import numpy as np
 from rosgraph_msgs.msg import Clock as ClockMsg

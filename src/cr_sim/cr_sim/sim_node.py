@@ -87,7 +87,6 @@ from cr_sim.startup import StartUp, world_configuration
 from cr_sim.views import robot_frames, WorldViews
 from geometry_msgs.msg import TwistStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
@@ -158,7 +157,6 @@ class SimulatorNode(StartUp, GraphNode):
                          'clock_jumps': 0, 'rejected_claims': 0, 'replaced': 0}
         self.counters.update({f'rejected_{why}': 0 for why in
                               (*COMMAND_REASONS, *STATUS_REASONS, *BOOKS_REASONS)})
-        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.views = WorldViews(self, self.ns, task, markers_period)
         self.image_pubs = [r.image_pub for r in self.views.robots]
         self.rx_pubs = [self.create_publisher(IrFrame, f'{n}/ir/rx', STEP_QUEUE) for n in self.ns]

@@ -26,12 +26,11 @@ from cr_vision.visual_state import visual_state
 import numpy as np
 
 #: The run's numbers the simulator takes (its parameters' ranges; the launcher refuses
-#: anything else before it starts a node): trials (0 = no limit), seed, experiment, and the
-#: real-time factor of the realtime mode.
+#: anything else before it starts a node): trials (0 = no limit), seed, experiment (the
+#: real-time factor's: cr_common.robots.REAL_TIME_FACTORS).
 MAX_TRIALS = 10 ** 9
 MAX_SEED = 2 ** 62
 MAX_EXPERIMENT = 2 ** 32 - 1
-REAL_TIME_FACTORS = (0.1, 50.0)
 
 #: The phases a simulator's state file is written in (sim_node: at each START and END).
 STATE_PHASES = ('running', 'between_trials')
