@@ -11,11 +11,12 @@ children: on 2 cores a step cannot take less wall time than half of it).
 
     source install/setup.bash
     python benchmarks/bench_colony_graph.py [--robots 2 4 8] [--steps 2000] [--repeats 2]
-        [--check] [--load]
+        [--check] [--load] [--composed]
 
 ``--check`` compares every run's world and agents with the array engine's (the arrays of
 the world, each agent's id, genome and weights): the count of identical runs is printed.
-``--load`` keeps every core busy meanwhile (a spinning process per core).
+``--load`` keeps every core busy meanwhile (a spinning process per core). ``--composed``
+also runs each N with every node in one process (cr_bringup.container), side by side.
 """
 import argparse
 from pathlib import Path
@@ -29,15 +30,17 @@ import time
 LINE = re.compile(r'\[(\d+\.\d+)\] \[colony_sim\]: (every agent is there|\d+ steps done)')
 
 
-def graph_rate(robots: int, steps: int, seed: int, run_dir: Path) -> tuple[float, float]:
+def graph_rate(robots: int, steps: int, seed: int, run_dir: Path,
+               composed: bool = False) -> tuple[float, float]:
     """Steps/s of the run's stepping, and its processes' CPU ms per step."""
     from cr_bringup.colony_graph import colony_nodes, run_colony
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    run_colony(colony_nodes(robots, seed, steps, run_dir), run_dir, timeout=1800)
+    run_colony(colony_nodes(robots, seed, steps, run_dir), run_dir, timeout=1800,
+               composed=composed)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    stamps = [float(m[1]) for m in LINE.finditer((run_dir / 'logs' / 'colony_sim.log')
-                                                 .read_text())]
+    log = 'container.log' if composed else 'colony_sim.log'
+    stamps = [float(m[1]) for m in LINE.finditer((run_dir / 'logs' / log).read_text())]
     if len(stamps) != 2:
         raise RuntimeError(f'the simulator log of {run_dir} lacks its start or end line')
     return steps / (stamps[1] - stamps[0]), 1e3 * cpu / steps
@@ -79,6 +82,8 @@ def main() -> int:
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--check', action='store_true', help="compare with the engine's run")
     parser.add_argument('--load', action='store_true', help='every core busy meanwhile')
+    parser.add_argument('--composed', action='store_true',
+                        help='also each N with every node in one process')
     args = parser.parse_args()
     spinners = []
     if args.load:
@@ -93,31 +98,36 @@ def main() -> int:
     rows, same, runs = [], 0, 0
     with tempfile.TemporaryDirectory() as d:
         for n in args.robots:
-            graph, cpu = [], []
             batch, engine_rate = engine_run(n, args.steps, args.seed)
-            for k in range(args.repeats):
-                run_dir = Path(d) / f'n{n}_{k}'
-                run_dir.mkdir()
-                rate, ms = graph_rate(n, args.steps, args.seed, run_dir)
-                graph.append(rate)
-                cpu.append(ms)
-                check = ''
-                if args.check:
-                    runs += 1
-                    ok = identical(run_dir, batch, n)
-                    same += ok
-                    check = ', identical to the engine' if ok else ', DIFFERS from the engine'
-                print(f'N = {n}, run {k}: graph {rate:.1f} steps/s, {ms:.2f} ms CPU per '
-                      f'step{check}', flush=True)
-            rows.append((n, statistics.median(graph), statistics.median(cpu), engine_rate))
+            for composed in (False, True) if args.composed else (False,):
+                mode = 'composed' if composed else 'separate'
+                graph, cpu = [], []
+                for k in range(args.repeats):
+                    run_dir = Path(d) / f'n{n}_{mode}_{k}'
+                    run_dir.mkdir()
+                    rate, ms = graph_rate(n, args.steps, args.seed, run_dir, composed)
+                    graph.append(rate)
+                    cpu.append(ms)
+                    check = ''
+                    if args.check:
+                        runs += 1
+                        ok = identical(run_dir, batch, n)
+                        same += ok
+                        check = (', identical to the engine' if ok
+                                 else ', DIFFERS from the engine')
+                    print(f'N = {n}, {mode}, run {k}: graph {rate:.1f} steps/s, {ms:.2f} ms '
+                          f'CPU per step{check}', flush=True)
+                rows.append((n, mode, statistics.median(graph), statistics.median(cpu),
+                             engine_rate))
     for proc in spinners:
         proc.terminate()
     print(f'\ncolony lockstep, {args.steps} steps, median of {args.repeats} runs '
-          '(N + 1 processes: colony_sim and one colony_agent per robot):')
-    print(f'{"N":>4} {"graph steps/s":>14} {"us/robot-step":>14} {"CPU ms/step":>12} '
-          f'{"engine steps/s":>15} {"engine / graph":>15}')
-    for n, g, c, e in rows:
-        print(f'{n:>4} {g:>14.1f} {1e6 / (g * n):>14.1f} {c:>12.2f} {e:>15.0f} '
+          '(separate: N + 1 processes, colony_sim and one colony_agent per robot; composed: '
+          'all in one):')
+    print(f'{"N":>4} {"processes":>9} {"graph steps/s":>14} {"us/robot-step":>14} '
+          f'{"CPU ms/step":>12} {"engine steps/s":>15} {"engine / graph":>15}')
+    for n, mode, g, c, e in rows:
+        print(f'{n:>4} {mode:>9} {g:>14.1f} {1e6 / (g * n):>14.1f} {c:>12.2f} {e:>15.0f} '
               f'{e / g:>15.0f}')
     if args.check:
         busy = ' (every core busy)' if args.load else ''

@@ -4,7 +4,9 @@
 ``colony_sim`` in the root namespace, ``colony_agent`` in each robot's, all with the same
 configuration (a colony study's, cr_evolution.config), seed and colony, so that the graph runs
 the array engine's colony of that seed. :func:`run_colony` starts them, waits for the
-simulator to finish its steps, and stops the agents (each writes its learners on the way out).
+simulator to finish its steps, and stops the agents (each writes its learners on the way out);
+``composed=True`` runs every node in one process (cr_bringup.container), with the same names,
+topics and parameters.
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import time
 from typing import Callable, Optional, Sequence
 
 from cr_bringup.graph import config_file, NodeSpec
-from cr_bringup.graph_run import start_graph
+from cr_bringup.graph_run import CONTAINER, start_graph
 from cr_common.processes import exit_cause, ProcessGroup
 
 SIMULATOR = 'colony_sim'
@@ -55,19 +57,22 @@ def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colon
 
 def run_colony(specs: Sequence[NodeSpec], run_dir: os.PathLike,
                timeout: Optional[float] = None,
-               tick: Optional[Callable[[], None]] = None) -> dict[str, int]:
+               tick: Optional[Callable[[], None]] = None,
+               composed: bool = False) -> dict[str, int]:
     """Run the graph until the simulator has done its steps; every process's exit code.
     RuntimeError naming the cause when a node ends before the simulator or the run takes more
-    than ``timeout`` s. ``tick`` is called every 50 ms meanwhile.
+    than ``timeout`` s. ``tick`` is called every 50 ms meanwhile. ``composed``: every node in
+    one process, :data:`cr_bringup.graph_run.CONTAINER`, which ends with the simulator.
     """
     run_dir = Path(run_dir)
     group = ProcessGroup(run_dir / 'logs')
     end = None if timeout is None else time.monotonic() + timeout
+    done = CONTAINER if composed else SIMULATOR
     try:
-        start_graph(group, specs, run_dir, config_file('colony.yaml'))
+        start_graph(group, specs, run_dir, config_file('colony.yaml'), composed)
         while True:
             exited = group.exited()
-            if exited.get(SIMULATOR) == 0:
+            if exited.get(done) == 0:
                 break
             if exited:
                 name, code = next(iter(exited.items()))
@@ -75,7 +80,7 @@ def run_colony(specs: Sequence[NodeSpec], run_dir: os.PathLike,
                                    f'{group.last_run_log(name)[-3000:]}')
             if end is not None and time.monotonic() > end:
                 raise RuntimeError(f'the colony did not finish within {timeout:.0f} s:\n'
-                                   f'{group.last_run_log(SIMULATOR)[-3000:]}')
+                                   f'{group.last_run_log(done)[-3000:]}')
             if tick is not None:
                 tick()
             time.sleep(0.05)

@@ -48,6 +48,8 @@ COMPONENTS = {
     ('cr_bag', 'recorder'): 'cr_bag.recorder_node:Recorder',
     ('cr_bringup', 'foxglove_bridge'): 'cr_bringup.foxglove_bridge_node:FoxgloveBridge',
     ('cr_common', 'fault_proxy'): 'cr_common.fault_proxy_node:FaultProxyNode',
+    ('cr_colony', 'colony_sim'): 'cr_colony.world_node:ColonySimNode',
+    ('cr_colony', 'colony_agent'): 'cr_colony.agent_node:ColonyAgentNode',
 }
 #: Executables that run last (their on_shutdown drains what the others sent).
 LAST = ('recorder',)

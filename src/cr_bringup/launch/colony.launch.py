@@ -6,12 +6,15 @@ the same configuration (``config:=FILE``, a colony study's, cr_evolution.config;
 defaults), seed and colony, so that the graph runs the array engine's colony of that seed.
 The nodes are those of ``cr_bringup.colony_graph.colony_nodes``; ``run_dir`` receives the
 world's arrays (``world.npz``) and each agent's learners (``cr<i>_agent.npz``) at the end.
-The launch ends when the simulator has run its steps. The mating task's two-robot graph is
-``mating.launch.py``. Every argument: ``ros2 launch cr_bringup colony.launch.py --show-args``.
+The launch ends when the simulator has run its steps. ``composed:=true`` runs every node in
+one process (``cr_bringup container``, as mating.launch.py's ``composed``). The mating task's
+two-robot graph is ``mating.launch.py``. Every argument:
+``ros2 launch cr_bringup colony.launch.py --show-args``.
 """
 import tempfile
 
 from cr_bringup.colony_graph import colony_nodes, SIMULATOR
+from cr_bringup.container import container_arguments
 from cr_bringup.graph import config_file
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
@@ -27,6 +30,7 @@ ARGUMENTS = (
     ('config', '', "the colony study's configuration, YAML (default: the defaults)"),
     ('run_dir', '', "folder for the world's and the agents' state files (default: a new "
                     'temporary folder)'),
+    ('composed', 'false', 'every node in one process (cr_bringup container)'),
 )
 
 
@@ -36,6 +40,12 @@ def _nodes(context):
     specs = colony_nodes(int(arg['robots']), int(arg['seed']), int(arg['steps']), run_dir,
                          colony=int(arg['colony']), config=arg['config'])
     params_file = str(config_file('colony.yaml'))
+    if arg['composed'].strip().lower() in ('1', 'true', 'yes', 'on'):
+        composition, *ros_arguments = container_arguments(run_dir, specs, params_file)
+        container = Node(package='cr_bringup', executable='container', output='screen',
+                         arguments=[composition], ros_arguments=ros_arguments[1:] or None)
+        return [container, RegisterEventHandler(OnProcessExit(
+            target_action=container, on_exit=[Shutdown(reason='the colony has run its steps')]))]
     nodes = [Node(package=spec.package, executable=spec.executable, name=spec.node_name,
                   namespace=spec.namespace or None, parameters=[params_file, spec.params],
                   output='screen') for spec in specs]

@@ -5,7 +5,8 @@ forged input all through the run (a newborn's genome out of range, a view for an
 and one with an impossible energy, a decision for a step not sent yet), which is refused,
 counted, and changes nothing. The run is recorded: ``cr_bag analyze`` turns its bag into the array
 engine's table of the colony. ``benchmarks/bench_colony_graph.py --check`` repeats the
-comparison for every run it times (N = 2, 4, 8), optionally under load.
+comparison for every run it times (N = 2, 4, 8), optionally under load. The composed mode
+(every node in one process, cr_bringup.container) runs the same colony.
 """
 import csv
 import json
@@ -85,7 +86,6 @@ def test_the_colony_graph_is_the_array_engine(tmp_path, engine_run):
     finally:
         forger.close()
     assert all(code == 0 for code in codes.values()), codes
-    world = np.load(tmp_path / 'world.npz')
     counts = {t.topic_metadata.name: t.message_count
               for t in open_bag(tmp_path / 'bag').get_metadata().topics_with_message_count}
     for topic in ('/clock', *(f'/cr{i + 1}/battery_state' for i in range(ROBOTS))):
@@ -103,14 +103,26 @@ def test_the_colony_graph_is_the_array_engine(tmp_path, engine_run):
     assert counters(tmp_path / 'cr2_agent.npz').get('rejected_genome', 0) > 0
     cr3 = counters(tmp_path / 'cr3_agent.npz')
     assert cr3.get('rejected_view', 0) > 0, cr3
-    batch = engine_run
+    assert_the_engines(tmp_path, engine_run)
+
+
+def test_composed_in_one_process_it_is_the_array_engine_too(tmp_path, engine_run):
+    codes = run_colony(colony_nodes(ROBOTS, SEED, STEPS, tmp_path, COLONY, SETS), tmp_path,
+                       timeout=600, composed=True)
+    assert codes == {'container': 0}, codes
+    assert_the_engines(tmp_path, engine_run)
+
+
+def assert_the_engines(run_dir, batch):
+    """The run's world and every agent's genome and learners are the engine's, bit for bit."""
+    world = np.load(run_dir / 'world.npz')
     for name in ARRAYS:
         assert np.array_equal(world[name], getattr(batch, name), equal_nan=True), name
     assert np.array_equal(world['energy'], batch.RF[..., engine.ENERGY])
     totals = batch.totals()
     assert totals['matings'][0] > 0 and totals['captures'][0] > 0, totals
     for i in range(ROBOTS):
-        agent = np.load(tmp_path / f'cr{i + 1}_agent.npz')
+        agent = np.load(run_dir / f'cr{i + 1}_agent.npz')
         assert int(agent['agent']) == batch.RI[0, i, engine.AGENT]
         assert np.array_equal(agent['genome'], batch.genomes[0, i])
         for m in (engine.FORAGE, engine.MATE):

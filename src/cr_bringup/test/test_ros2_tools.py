@@ -109,13 +109,15 @@ def test_ros2_launch_composed_runs_every_node_in_one_process(tmp_path):
     assert 'Traceback' not in text, text[-3000:]
 
 
-def test_ros2_launch_colony_runs_four_robots_as_the_array_engine_does(tmp_path):
+@pytest.mark.parametrize('composed', ['false', 'true'])
+def test_ros2_launch_colony_runs_four_robots_as_the_array_engine_does(tmp_path, composed):
     """``colony.launch.py robots:=4``: the colony's graph runs its steps, the launch ends by
-    itself, and the world it leaves is the array engine's colony of the same seed.
+    itself, and the world it leaves is the array engine's colony of the same seed; the same
+    with every node in one process (``composed:=true``).
     """
     steps = 1000
     out = ros2('launch', 'cr_bringup', 'colony.launch.py', 'robots:=4', 'seed:=3',
-               f'steps:={steps}', f'run_dir:={tmp_path}', timeout=300)
+               f'steps:={steps}', f'run_dir:={tmp_path}', f'composed:={composed}', timeout=300)
     text = out.stdout + out.stderr
     assert out.returncode == 0, text[-3000:]
     assert f'{steps} steps done' in text and 'Traceback' not in text, text[-3000:]
