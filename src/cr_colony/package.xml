@@ -10,6 +10,7 @@
   <exec_depend>cr_common</exec_depend>
   <exec_depend>cr_evolution</exec_depend>
   <exec_depend>cr_interfaces</exec_depend>
+  <exec_depend>cr_ir_link</exec_depend>
   <exec_depend>cr_sim</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

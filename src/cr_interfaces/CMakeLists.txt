@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ColonyView.msg"
   "msg/ColonyDecision.msg"
   "msg/ColonyEvent.msg"
+  "msg/ColonyGenome.msg"
   "msg/Population.msg"
   "srv/ResetTrial.srv"
   DEPENDENCIES std_msgs

@@ -16,7 +16,7 @@ from pathlib import Path
 import time
 from typing import Callable, Optional, Sequence
 
-from cr_bringup.graph import config_file, NodeSpec
+from cr_bringup.graph import config_file, new_auth_key, NodeSpec
 from cr_bringup.graph_run import CONTAINER, start_graph
 from cr_common.processes import exit_cause, ProcessGroup
 
@@ -26,15 +26,18 @@ SIMULATOR = 'colony_sim'
 def recorded_topics(robots: int) -> list[str]:
     """What a colony's recorder must subscribe before the first step."""
     return ['/colony/population', '/clock', *(f'/cr{i + 1}/{t}' for i in range(robots) for t in (
-        'colony/view', 'colony/event', 'colony/decision', 'battery_state'))]
+        'colony/view', 'colony/event', 'colony/decision', 'battery_state', 'colony/genome'))]
 
 
 def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colony: int = 0,
-                 sets: Sequence[str] = (), config: str = '',
-                 record: bool = False) -> list[NodeSpec]:
+                 sets: Sequence[str] = (), config: str = '', record: bool = False,
+                 auth_key: Optional[str] = None) -> list[NodeSpec]:
     """The simulator and the ``robots`` agents, their state files in ``run_dir``; ``record``:
     and the recorder (cr_bag), its bag ``run_dir/bag``, which the simulator waits for.
+    ``auth_key``: the agents' IR key, hex (None: a new one, ``graph.new_auth_key``; '': none).
     """
+    if auth_key is None:
+        auth_key = new_auth_key()
     run_dir = Path(run_dir)
     shared = {'config': str(config), 'sets': [f'colony.robots={robots}', *sets],
               'seed': int(seed), 'colony': int(colony)}
@@ -51,7 +54,8 @@ def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colon
     for i in range(robots):
         specs.append(NodeSpec(f'cr{i + 1}/colony_agent', 'cr_colony', 'colony_agent',
                               f'/cr{i + 1}', params={
-                                  **shared, 'state_file': str(run_dir / f'cr{i + 1}_agent.npz')}))
+                                  **shared, 'robot': i, 'auth_key': auth_key,
+                                  'state_file': str(run_dir / f'cr{i + 1}_agent.npz')}))
     return specs
 
 

@@ -19,7 +19,7 @@ from cr_evolution import engine
 from cr_evolution.colony import ColonyBatch
 from cr_evolution.config import load
 from cr_evolution.genome import N_GENES
-from cr_interfaces.msg import ColonyDecision, ColonyEvent, ColonyView
+from cr_interfaces.msg import ColonyDecision, ColonyEvent, ColonyGenome, ColonyView, IrFrame
 import numpy as np
 import pytest
 import rclpy
@@ -42,7 +42,8 @@ def engine_run():
 class Forger:
     """Publishes forged colony input every 0.2 s: a BORN with genes out of range for each of
     /cr2's next event numbers, a view to /cr3 for agent 999 and one with energy 2, a decision
-    of agent 999 from /cr1 for a step not sent yet.
+    of agent 999 from /cr1 for a step not sent yet, an IR frame to /cr2 with a genome out of
+    range and no valid MAC, a report to the simulator of a genome out of range from /cr4.
     """
 
     def __init__(self):
@@ -53,6 +54,8 @@ class Forger:
         self.view = self.node.create_publisher(ColonyView, '/cr3/colony/view', STEP_QUEUE)
         self.decision = self.node.create_publisher(ColonyDecision, '/cr1/colony/decision',
                                                    STEP_QUEUE)
+        self.rx = self.node.create_publisher(IrFrame, '/cr2/ir/rx', STEP_QUEUE)
+        self.report = self.node.create_publisher(ColonyGenome, '/cr4/colony/genome', STEP_QUEUE)
         self.ticks = 0
 
     def __call__(self):
@@ -68,6 +71,11 @@ class Forger:
         self.view.publish(ColonyView(step=10 ** 9 + 1, agent=0, energy=2.0, robot_seen=-1,
                                      battery_seen=-1))
         self.decision.publish(ColonyDecision(step=10 ** 9, agent=999, action=3))
+        payload = json.dumps({'v': 1, 'genes': bad}).encode()
+        self.rx.publish(IrFrame(from_id=1, to_id=0, epoch=1, sequence=self.ticks,
+                                kind=IrFrame.REQUEST, payload=list(payload), mac=[0] * 32))
+        self.report.publish(ColonyGenome(step=0, agent=0, partner=0, accepted=True,
+                                         genome=bad))
 
     def close(self):
         self.node.destroy_node()
@@ -103,6 +111,14 @@ def test_the_colony_graph_is_the_array_engine(tmp_path, engine_run):
     assert counters(tmp_path / 'cr2_agent.npz').get('rejected_genome', 0) > 0
     cr3 = counters(tmp_path / 'cr3_agent.npz')
     assert cr3.get('rejected_view', 0) > 0, cr3
+    # every mating's genomes crossed over IR: three frames relayed, two genomes received
+    sim = counters(tmp_path / 'world.npz')
+    matings = int(engine_run.totals()['matings'][0])
+    assert sim['ir_relayed'] == 3 * matings, sim
+    agents = [counters(tmp_path / f'cr{i + 1}_agent.npz') for i in range(ROBOTS)]
+    assert sum(a['genomes_received'] for a in agents) == 2 * matings, agents
+    assert agents[1].get('rejected_frame_forged', 0) > 0, agents[1]
+    assert sim['genome_reports_ignored'] > 0, sim
     assert_the_engines(tmp_path, engine_run)
 
 

@@ -11,6 +11,8 @@ robot sees; matings; drive, energy, captures, deaths and births); each robot's a
     colony/event     cr_interfaces/ColonyEvent     mated, captured, born (with the genome), in
                                                    order; reliable, transient local: an agent
                                                    that joins late gets every one
+    ir/tx, ir/rx     cr_interfaces/IrFrame         <- -> the IR channel of a mating's partners
+    colony/genome    cr_interfaces/ColonyGenome    <- the genome a partner received over IR
 
 and for the colony ``/colony/population`` (cr_interfaces/Population, latched with history:
 when a report window closes, every ``evolution.report_steps`` steps, with the window's row
@@ -21,6 +23,15 @@ answered within ``retransmit_after`` s is sent again (then 2, 3 ... times as lat
 ``stale``). A decision for a step not sent yet, naming another agent than the robot's, or
 holding an action or behaviour out of range, is refused and counted (``rejected_<why>``,
 cr_colony.inbox.Barrier).
+A mating's genomes cross over IR (cr_colony.genes_ir): the matings of a step are found one at
+a time, in robot order (``ColonyWorld.next_mating``); the node tells both partners (MATED,
+the initiator marked), relays their handshake's frames between the two of them (frames of
+anyone else, or while no mating is open, are dropped and counted as ``ir_dropped``) and
+waits for both reports of what they received; the offspring is made from those genomes
+(``ColonyWorld.mate``: a refused one is counted, as the array engine counts a corrupt one),
+then the next mating is found. A report of another step, robot, agent or partner, or with a
+genome out of its ranges, is refused and counted (``rejected_genome_report``); without both
+reports after ``retransmit_after`` s each partner gets its last frame again.
 After ``steps`` steps the node writes the world's arrays and its counters to ``state_file``
 (npz) and ends: the agents' decisions were the array engine's for the same seed and colony,
 so these arrays are the engine's too.
@@ -36,9 +47,10 @@ from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param,
                             LATCHED_HISTORY, ns_stamp, param, run, STEP_QUEUE)
 from cr_common.robots import STEP_NS
 from cr_evolution import engine
-from cr_evolution.genome import GENE_NAMES
+from cr_evolution.genome import check_genome, GENE_NAMES
 from cr_evolution.world import ColonyWorld
-from cr_interfaces.msg import ColonyDecision, ColonyEvent, ColonyView, Population
+from cr_interfaces.msg import (ColonyDecision, ColonyEvent, ColonyGenome, ColonyView, IrFrame,
+                               Population)
 from cr_sim.startup import RECORDER_SETTLE
 import numpy as np
 from rclpy.duration import Duration
@@ -77,8 +89,9 @@ class ColonySimNode(GraphNode):
         self.world = ColonyWorld(config, seed, colony, self.steps)
         self.robots = namespaces(self.world.n_robots)
         self.counters.update(steps=0, retransmits=0, stale=0, matings=0, births=0,
-                             captures=0)
-        self.view_pubs, self.battery_pubs, self.event_pubs = [], [], []
+                             captures=0, ir_relayed=0, ir_dropped=0, ir_retransmits=0,
+                             genome_reports_ignored=0)
+        self.view_pubs, self.battery_pubs, self.event_pubs, self.rx_pubs = [], [], [], []
         for i, ns in enumerate(self.robots):
             self.view_pubs.append(self.create_publisher(ColonyView, f'{ns}/colony/view',
                                                         STEP_QUEUE))
@@ -88,12 +101,25 @@ class ColonySimNode(GraphNode):
                                                          EVENT_HISTORY))
             self.create_subscription(ColonyDecision, f'{ns}/colony/decision',
                                      lambda msg, i=i: self.on_decision(i, msg), STEP_QUEUE)
+            self.rx_pubs.append(self.create_publisher(IrFrame, f'{ns}/ir/rx', STEP_QUEUE))
+            self.create_subscription(IrFrame, f'{ns}/ir/tx',
+                                     lambda msg, i=i: self.on_frame(i, msg), STEP_QUEUE)
+            self.create_subscription(ColonyGenome, f'{ns}/colony/genome',
+                                     lambda msg, i=i: self.on_genome(i, msg), STEP_QUEUE)
         self.population_pub = self.create_publisher(Population, '/colony/population',
                                                     LATCHED_HISTORY)
         self.clock_pub = self.create_publisher(Clock, '/clock', STEP_QUEUE)
         self.sent = [0] * len(self.robots)       # events sent to each robot
         self.barrier = Barrier()
         self.views: dict[int, ColonyView] = {}
+        self.stepping = False                   # the barrier is through: stages 4 and 5 run
+        self.step_events: list[tuple] = []      # the step's events so far, and how many sent
+        self.events_sent = 0
+        #: the mating waiting for its genomes: (i, j), what each robot reported, the last
+        #: frame each sent
+        self.mating: tuple[int, int] | None = None
+        self.reports: dict[int, ColonyGenome] = {}
+        self.last_frames: dict[int, IrFrame] = {}
         self.started = False
         self.ready_since = None
         self.done = False
@@ -134,7 +160,16 @@ class ColonySimNode(GraphNode):
                 self.open_step()
             return
         wait = min(self.retransmit_after * (1 + self.repeats), RETRANSMIT_MAX)
-        if self.barrier.missing and time.monotonic() - self.sent_wall > wait:
+        if self.mating is not None and time.monotonic() - self.sent_wall > wait:
+            self.repeats += 1
+            self.counters['ir_retransmits'] += 1
+            self.sent_wall = time.monotonic()
+            for robot, frame in self.last_frames.items():    # to the other partner again
+                if self.other(robot) not in self.reports:
+                    self.rx_pubs[self.other(robot)].publish(frame)
+            return
+        if self.barrier.missing and not self.stepping and \
+                time.monotonic() - self.sent_wall > wait:
             self.repeats += 1
             self.counters['retransmits'] += 1
             self.sent_wall = time.monotonic()
@@ -184,7 +219,9 @@ class ColonySimNode(GraphNode):
             self.repeats = 0
             if seen:
                 return
-            if not self.advance([]):       # a colony without a live agent goes on alone
+            self.world.begin([])           # a colony without a live agent goes on alone
+            self.step_events, self.events_sent = [], 0
+            if not self.finish_step():
                 return
 
     def on_decision(self, robot: int, msg: ColonyDecision) -> None:
@@ -195,20 +232,87 @@ class ColonySimNode(GraphNode):
         elif why is not None:
             self.reject(why, f'{self.robots[robot]}: step {msg.step}, agent {msg.agent}, '
                              f'action {msg.action}, behaviour {msg.behaviour}')
-        elif self.barrier.complete and self.advance(self.barrier.decisions()):
+        elif self.barrier.complete and not self.stepping:
+            self.stepping = True
+            self.world.begin(self.barrier.decisions())
+            self.step_events, self.events_sent = [], 0
+            self.proceed()
+
+    def proceed(self) -> None:
+        """Stage 4, mating by mating, each waiting for its genomes over IR (module doc); then
+        stage 5 and the next step.
+        """
+        pair = self.world.next_mating(self.step_events)
+        if pair is not None:
+            self.mating, self.reports, self.last_frames = pair, {}, {}
+            self.send_events()
+            self.sent_wall = time.monotonic()
+            self.repeats = 0
+            return
+        self.stepping = False
+        if self.finish_step():
             self.open_step()
 
-    def advance(self, decisions) -> bool:
-        """The step's matings, drive, energy, captures, deaths and births; what happened to
-        each agent goes to its robot. False when the run is over.
-        """
-        windows = int(self.world.batch.CI[0, engine.REPORTS])
-        for kind, robot, agent, other in self.world.decisions(decisions):
+    def other(self, robot: int) -> int:
+        i, j = self.mating
+        return j if robot == i else i
+
+    def on_frame(self, robot: int, msg: IrFrame) -> None:
+        """The IR channel: a frame of a mating's partner goes to the other one."""
+        if self.mating is None or robot not in self.mating:
+            self.counters['ir_dropped'] += 1
+            return
+        self.last_frames[robot] = msg
+        self.counters['ir_relayed'] += 1
+        self.rx_pubs[self.other(robot)].publish(msg)
+
+    def on_genome(self, robot: int, msg: ColonyGenome) -> None:
+        """A partner's report of the genome it received over IR; with both, the offspring."""
+        if self.mating is None or robot not in self.mating or robot in self.reports:
+            self.counters['genome_reports_ignored'] += 1    # sent again, or of no mating
+            return
+        ri = self.world.batch.RI[0]
+        why = None
+        if msg.step != self.step or msg.agent != int(ri[robot, engine.AGENT]) or \
+                msg.partner != self.other(robot):
+            why = (f'step {msg.step}, agent {msg.agent}, partner {msg.partner} (open: step '
+                   f'{self.step}, agent {int(ri[robot, engine.AGENT])}, partner '
+                   f'{self.other(robot)})')
+        elif msg.accepted and check_genome(list(msg.genome)) is not None:
+            why = f'genome {check_genome(list(msg.genome))}: {list(msg.genome)}'
+        if why is not None:
+            self.reject('genome_report', f'{self.robots[robot]}: {why}')
+            return
+        self.reports[robot] = msg
+        if len(self.reports) < 2:
+            return
+        i, j = self.mating
+        got = [self.reports[i], self.reports[j]]
+        self.world.mate(i, j, *(np.array(r.genome, float) if r.accepted else None for r in got),
+                        *(bool(r.accepted) for r in got), events=self.step_events)
+        self.mating = None
+        self.send_events()
+        self.proceed()
+
+    def send_events(self) -> None:
+        """The step's events not sent yet, in order."""
+        for kind, robot, agent, other in self.step_events[self.events_sent:]:
             genes = self.world.genome(robot) if kind == engine.EV_BORN else ()
-            self.send_event(robot, kind, agent, other, genes)
+            initiator = kind == engine.EV_MATED and self.mating is not None and \
+                robot == self.mating[0]
+            self.send_event(robot, kind, agent, other, genes, initiator)
             key = {engine.EV_MATED: 'matings', engine.EV_BORN: 'births',
                    engine.EV_CAPTURED: 'captures'}[kind]
             self.counters[key] += 1
+        self.events_sent = len(self.step_events)
+
+    def finish_step(self) -> bool:
+        """Stage 5; what it gave goes to the agents; the report of a closing window. False
+        when the run is over.
+        """
+        windows = int(self.world.batch.CI[0, engine.REPORTS])
+        self.step_events = self.world.end(self.step_events)
+        self.send_events()
         self.counters['steps'] = self.step
         closed = int(self.world.batch.CI[0, engine.REPORTS]) > windows
         if closed:
@@ -218,11 +322,12 @@ class ColonySimNode(GraphNode):
             return False
         return True
 
-    def send_event(self, robot: int, kind: int, agent: int, other: int, genes=()) -> None:
+    def send_event(self, robot: int, kind: int, agent: int, other: int, genes=(),
+                   initiator: bool = False) -> None:
         self.sent[robot] += 1
         self.event_pubs[robot].publish(ColonyEvent(
             header=Header(stamp=self.stamp()), step=self.step, sequence=self.sent[robot],
-            kind=kind, agent=int(agent), other=int(other),
+            kind=kind, agent=int(agent), other=int(other), initiator=initiator,
             genome=[float(g) for g in genes]))
 
     def publish_population(self, report: bool = False) -> None:

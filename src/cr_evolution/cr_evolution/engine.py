@@ -260,8 +260,10 @@ def agent_captured(k, i, bank, RF, RI, n_robots):
 
 
 @jit
-def _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots, scratch, events):
-    """A mating of robots i and j (the module doc, step 4)."""
+def mate_begin(k, i, j, bank, RF, RI, CI, cp, n_robots, events):
+    """A mating of robots i and j (the module doc, step 4), before the genomes: the counts,
+    both refractory, both agents told (:data:`EV_MATED`) and their mate learners' +1.
+    """
     CI[k, N_MATINGS] += 1
     CI[k, W_MATINGS] += 1
     step = CI[k, STEP]
@@ -270,40 +272,58 @@ def _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots, scra
         RI[k, r, REFRACTORY] = step + cp.mating_refractory
         _log(events, EV_MATED, r, RI[k, r, AGENT], j if r == i else i)
         agent_mated(k, r, bank, RF, RI, n_robots)
+
+
+@jit
+def mate_side(k, p, i, j, received, taken, bank, RF, RI, CI, genomes, settings, cp, seed,
+              n_robots, child, events):
+    """Partner ``p``'s side of the mating of i and j: the genome it ``received`` from the
+    other over IR (``taken``: its link and learner accepted it), which the channel may
+    corrupt (``payload_corruption``) and which is checked against the ranges: refused, it is
+    counted and dropped; else, with embodied selection, ``p`` may have an offspring.
+    """
+    event = CI[k, EVENT]
+    CI[k, EVENT] = event + 1
+    cid = CI[k, COLONY]
+    if settings[S_CORRUPTION] > 0.0 and \
+            uniform(seed, cid, WORLD, EVOLUTION, event, 401) < settings[S_CORRUPTION]:
+        g = min(received.shape[0] - 1,
+                int(uniform(seed, cid, WORLD, EVOLUTION, event, 402) * received.shape[0]))
+        received[g] = HIGH[g] + 1.0 + (HIGH[g] - LOW[g])
+    if not taken or not genome_ok(received, LOW, HIGH):
+        CI[k, REJECTED] += 1
+        CI[k, W_REJECTED] += 1
+        return
+    if settings[S_EMBODIED] < 0.5 or RI[k, p, ALIVE] == 0:
+        return
+    chance = RF[k, p, ENERGY] if settings[S_ENERGY_DEPENDENT] > 0.5 else 1.0
+    if uniform(seed, CI[k, COLONY], WORLD, EVOLUTION, event, 400) >= chance:
+        return
+    slot = _slot(k, i, j, RI, n_robots)
+    if slot < 0:
+        return
+    _offspring(k, genomes[k, p], received, settings, seed, CI, child)
+    if RI[k, slot, ALIVE] == 1:      # the oldest agent is replaced: it dies
+        CI[k, DEATHS] += 1
+        CI[k, W_DEATHS] += 1
+    birth(k, slot, child, p, bank, RF, RI, CI, genomes, settings, n_robots, events)
+    RF[k, p, ENERGY] = max(0.0, RF[k, p, ENERGY] - cp.mating_cost)
+    CI[k, BIRTHS] += 1
+    CI[k, W_BIRTHS] += 1
+
+
+@jit
+def _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots, scratch, events):
+    """A mating of robots i and j (the module doc, step 4): each side receives the other's
+    genome as it is (the engine's IR channel).
+    """
+    mate_begin(k, i, j, bank, RF, RI, CI, cp, n_robots, events)
     received = scratch[0]
-    child = scratch[1]
     for side in range(2):
         p = i if side == 0 else j
-        q = j if side == 0 else i
-        event = CI[k, EVENT]
-        CI[k, EVENT] = event + 1
-        received[:] = genomes[k, q]
-        cid = CI[k, COLONY]
-        if settings[S_CORRUPTION] > 0.0 and \
-                uniform(seed, cid, WORLD, EVOLUTION, event, 401) < settings[S_CORRUPTION]:
-            g = min(received.shape[0] - 1,
-                    int(uniform(seed, cid, WORLD, EVOLUTION, event, 402) * received.shape[0]))
-            received[g] = HIGH[g] + 1.0 + (HIGH[g] - LOW[g])
-        if not genome_ok(received, LOW, HIGH):
-            CI[k, REJECTED] += 1
-            CI[k, W_REJECTED] += 1
-            continue
-        if settings[S_EMBODIED] < 0.5 or RI[k, p, ALIVE] == 0:
-            continue
-        chance = RF[k, p, ENERGY] if settings[S_ENERGY_DEPENDENT] > 0.5 else 1.0
-        if uniform(seed, CI[k, COLONY], WORLD, EVOLUTION, event, 400) >= chance:
-            continue
-        slot = _slot(k, i, j, RI, n_robots)
-        if slot < 0:
-            continue
-        _offspring(k, genomes[k, p], received, settings, seed, CI, child)
-        if RI[k, slot, ALIVE] == 1:      # the oldest agent is replaced: it dies
-            CI[k, DEATHS] += 1
-            CI[k, W_DEATHS] += 1
-        birth(k, slot, child, p, bank, RF, RI, CI, genomes, settings, n_robots, events)
-        RF[k, p, ENERGY] = max(0.0, RF[k, p, ENERGY] - cp.mating_cost)
-        CI[k, BIRTHS] += 1
-        CI[k, W_BIRTHS] += 1
+        received[:] = genomes[k, j if side == 0 else i]
+        mate_side(k, p, i, j, received, True, bank, RF, RI, CI, genomes, settings, cp, seed,
+                  n_robots, scratch[1], events)
 
 
 @jit
@@ -441,16 +461,25 @@ def matings(k, bank, poses, RF, RI, CI, genomes, seen, settings, cp, irp, seed, 
     sees when the IR link works both ways and neither is refractory (:func:`_mate`).
     """
     n_robots = poses.shape[1]
-    step = CI[k, STEP]
     for i in range(n_robots):
-        if RI[k, i, ATTEMPT] == 0 or RI[k, i, ALIVE] == 0 or step < RI[k, i, REFRACTORY]:
-            continue
-        j = int(seen[k, i, 0])
-        if j < 0 or RI[k, j, ALIVE] == 0 or step < RI[k, j, REFRACTORY]:
-            continue
-        if mating_link(poses[k], i, j, irp, seed, CI[k, COLONY], step):
+        j = mating_of(k, i, poses, RI, CI, seen, irp, seed)
+        if j >= 0:
             _mate(k, i, j, bank, RF, RI, CI, genomes, settings, cp, seed, n_robots,
                   scratch[6], events)
+
+
+@jit
+def mating_of(k, i, poses, RI, CI, seen, irp, seed):
+    """The robot that robot ``i`` mates with at this step (stage 4's rule), or -1."""
+    step = CI[k, STEP]
+    if RI[k, i, ATTEMPT] == 0 or RI[k, i, ALIVE] == 0 or step < RI[k, i, REFRACTORY]:
+        return -1
+    j = int(seen[k, i, 0])
+    if j < 0 or RI[k, j, ALIVE] == 0 or step < RI[k, j, REFRACTORY]:
+        return -1
+    if mating_link(poses[k], i, j, irp, seed, CI[k, COLONY], step):
+        return j
+    return -1
 
 
 @jit

@@ -5,9 +5,12 @@ its agents' decisions: each step it runs the engine's own stages -- ``engine.obs
 every robot sees), then the agents' decisions it is given (:meth:`ColonyWorld.decisions`),
 ``engine.matings`` and ``engine.world_after`` (drive, energy, captures, deaths, births, the
 report) -- and returns, in order, what happened to each agent (:data:`engine.EV_MATED`,
-``EV_BORN``, ``EV_CAPTURED``), for the agents to learn from. The engine's bank of learners is
-kept as a shadow that nothing reads: the agents' learners are theirs
-(``cr_evolution.agent.ColonyAgent``).
+``EV_BORN``, ``EV_CAPTURED``), for the agents to learn from. A step also runs in its phases
+(:meth:`ColonyWorld.begin`, then :meth:`~ColonyWorld.next_mating` and
+:meth:`~ColonyWorld.mate` for each mating, then :meth:`~ColonyWorld.end`), so that each
+partner's genome can be the one the other received over IR (the colony's graph). The
+engine's bank of learners is kept as a shadow that nothing reads: the agents' learners are
+theirs (``cr_evolution.agent.ColonyAgent``).
 
 With agents that are ``ColonyAgent`` s given those events in order, a colony run this way is
 the array engine's run of the same seed and colony, step for step (Darwinian inheritance:
@@ -58,10 +61,20 @@ class ColonyWorld:
 
     def decisions(self, decided: Sequence[tuple[int, int, bool, int]]) -> list[tuple]:
         """Stages 2 to 5 with the agents' (robot, action, attempt, behaviour) of this step,
-        one for every live robot; what happened to the agents, in order: (kind, robot,
-        agent, other) rows of the engine's event log (a birth's genome is
-        :meth:`genome` of its robot).
+        one for every live robot, each mating's partners receiving each other's genome as
+        it is; what happened to the agents, in order: (kind, robot, agent, other) rows of
+        the engine's event log (a birth's genome is :meth:`genome` of its robot).
         """
+        self.begin(decided)
+        events = []
+        while (pair := self.next_mating(events)) is not None:
+            i, j = pair
+            self.mate(i, j, self.genome(j), self.genome(i), events=events)
+        return self.end(events)
+
+    # -- a step in its phases, for genomes that travel (the colony's graph: over IR) ------
+    def begin(self, decided: Sequence[tuple[int, int, bool, int]]) -> None:
+        """Stages 2 and 3: the agents' decisions of this step (:meth:`decisions`)."""
         b = self.batch
         alive = {i for i in range(b.n_robots) if b.RI[0, i, engine.ALIVE]}
         if sorted(r for r, _, _, _ in decided) != sorted(alive):
@@ -79,14 +92,61 @@ class ColonyWorld:
             b.RI[0, robot, engine.MODULE] = behaviour
             if behaviour == engine.FORAGE:
                 b.CI[0, engine.W_FORAGE_STEPS] += 1
+        self._next = 0          # stage 4 goes on from this robot
+        self._read = 0          # events of the step's log handed out so far
+
+    def next_mating(self, events: list) -> tuple[int, int] | None:
+        """Stage 4, one mating at a time, in robot order: the next (i, j) that mate (i
+        attempted), their counts and +1 done (``engine.mate_begin``), their MATED events
+        appended to ``events``; None when this step has no more. Each must be finished by
+        :meth:`mate` before the next is asked for.
+        """
+        b = self.batch
+        for i in range(self._next, b.n_robots):
+            j = engine.mating_of(0, i, b.poses, b.RI, b.CI, b.seen, b.ir, b.seed)
+            if j >= 0:
+                self._next = i + 1
+                engine.mate_begin(0, i, j, b.bank.arrays(), b.RF, b.RI, b.CI, b.cp,
+                                  b.n_robots, self.events)
+                events.extend(self._new_events())
+                return i, j
+        self._next = b.n_robots
+        return None
+
+    def mate(self, i: int, j: int, received_by_i, received_by_j, taken_by_i: bool = True,
+             taken_by_j: bool = True, events: list | None = None) -> None:
+        """The genomes of the mating (i, j): what each partner received from the other
+        (``taken_by_*``: its link and learner accepted it; a refused one is counted as the
+        engine counts a corrupt one); the births it gives are appended to ``events``.
+        """
+        b = self.batch
         bank = b.bank.arrays()
-        engine.matings(0, bank, b.poses, b.RF, b.RI, b.CI, b.genomes, b.seen, b.settings, b.cp,
-                       b.ir, b.seed, self.scratch, self.events)
-        engine.world_after(0, bank, b.poses, b.commands, b.batteries, b.placements, b.RF,
-                           b.RI, b.CI, b.CF, b.genomes, b.seen, b.reports, b.wp, b.cp,
+        scratch = self.scratch[6]
+        for p, received, taken in ((i, received_by_i, taken_by_i),
+                                   (j, received_by_j, taken_by_j)):
+            genes = scratch[0]
+            genes[:] = received if taken else np.nan
+            engine.mate_side(0, p, i, j, genes, bool(taken), bank, b.RF, b.RI, b.CI,
+                             b.genomes, b.settings, b.cp, b.seed, b.n_robots, scratch[1],
+                             self.events)
+        if events is not None:
+            events.extend(self._new_events())
+
+    def end(self, events: list | None = None) -> list[tuple]:
+        """Stage 5 (drive, energy, captures, deaths, births, the report): ``events`` (what
+        the step's matings gave) and then what happened in it, in order.
+        """
+        b = self.batch
+        engine.world_after(0, b.bank.arrays(), b.poses, b.commands, b.batteries, b.placements,
+                           b.RF, b.RI, b.CI, b.CF, b.genomes, b.seen, b.reports, b.wp, b.cp,
                            b.settings, b.seed, self.scratch, self.events)
+        return [*(events or []), *self._new_events()]
+
+    def _new_events(self) -> list[tuple]:
         n = int(self.events[0, 0])
-        return [tuple(int(v) for v in row) for row in self.events[1:n + 1]]
+        rows = [tuple(int(v) for v in row) for row in self.events[self._read + 1:n + 1]]
+        self._read = n
+        return rows
 
     def genome(self, robot: int) -> np.ndarray:
         return self.batch.genomes[0, robot].copy()
