@@ -31,10 +31,13 @@ def recorded_topics(robots: int) -> list[str]:
 
 def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colony: int = 0,
                  sets: Sequence[str] = (), config: str = '', record: bool = False,
-                 auth_key: Optional[str] = None) -> list[NodeSpec]:
+                 auth_key: Optional[str] = None,
+                 foxglove_port: Optional[int] = None) -> list[NodeSpec]:
     """The simulator and the ``robots`` agents, their state files in ``run_dir``; ``record``:
     and the recorder (cr_bag), its bag ``run_dir/bag``, which the simulator waits for.
     ``auth_key``: the agents' IR key, hex (None: a new one, ``graph.new_auth_key``; '': none).
+    ``foxglove_port``: and the live view (cr_bringup foxglove_bridge) on this port of localhost
+    (0 = any free one), with ``config/foxglove_colony_layout.json``.
     """
     if auth_key is None:
         auth_key = new_auth_key()
@@ -51,6 +54,9 @@ def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colon
                                    sort_keys=True)})]
         sim.update(recorder='/recorder', recorded_topics=recorded_topics(robots))
     specs = [NodeSpec(SIMULATOR, 'cr_colony', 'colony_sim', '', params=sim), *recorder]
+    if foxglove_port is not None:
+        specs.append(NodeSpec('foxglove_bridge', 'cr_bringup', 'foxglove_bridge', '',
+                              {'port': int(foxglove_port)}))
     for i in range(robots):
         specs.append(NodeSpec(f'cr{i + 1}/colony_agent', 'cr_colony', 'colony_agent',
                               f'/cr{i + 1}', params={

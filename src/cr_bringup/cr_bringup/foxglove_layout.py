@@ -10,8 +10,18 @@ and every node's diagnostics. Time is the run's: sim time in lockstep, where the
 much faster than real time, so the time plots follow the last 10 minutes of sim time.
 
     python -m cr_bringup.foxglove_layout > src/cr_bringup/config/foxglove_layout.json
+
+The colony's (:func:`colony_layout`, ``config/foxglove_colony_layout.json`` for 4 robots):
+the colony in 3D (``/colony/markers``: robots coloured by their batteries, the packs, a line
+between each recent mating's partners), every robot's battery over time
+(``<ns>/battery_state.percentage``), who mated with whom (each robot's MATED events: the
+partner's index by step), the population and the diagnostics::
+
+    python -m cr_bringup.foxglove_layout --colony 4 > \
+        src/cr_bringup/config/foxglove_colony_layout.json
 """
 import json
+import sys
 
 from cr_bringup.graph import ROBOTS
 import foxglove.layouts as fl
@@ -24,6 +34,12 @@ TIME_WINDOW = 600.0
 MARKERS_TOPIC = '/simulator/markers'
 #: One colour per robot, sender first.
 COLOURS = ('#1f77b4', '#d62728')
+#: The colony's layout file (4 robots) and its markers (cr_colony.markers).
+COLONY_LAYOUT_FILE = 'foxglove_colony_layout.json'
+COLONY_MARKERS_TOPIC = '/colony/markers'
+#: Colours of a colony's robots, in turn.
+PALETTE = ('#1f77b4', '#d62728', '#2ca02c', '#9467bd', '#ff7f0e', '#8c564b', '#e377c2',
+           '#7f7f7f', '#bcbd22', '#17becf')
 
 
 def _robots():
@@ -84,10 +100,58 @@ def layout() -> fl.Layout:
         fl.SplitItem(proportion=1, content=diagnostics)]))
 
 
-def layout_json() -> str:
-    """The layout as the file holds it (indented JSON)."""
-    return json.dumps(json.loads(layout().to_json()), indent=2, ensure_ascii=False) + '\n'
+def colony_layout(robots: int = 4, arena: float = 2.0) -> fl.Layout:
+    """The colony's live view (module doc) for ``robots`` robots in an arena of side
+    ``arena`` m.
+    """
+    names = [(f'/cr{i + 1}', PALETTE[i % len(PALETTE)]) for i in range(robots)]
+    world = fl.ThreeDeePanel(title='colony (3D)', config=fl.ThreeDeeConfig(
+        fixed_frame='map', follow_tf='map', follow_mode='follow-none',
+        topics={COLONY_MARKERS_TOPIC: fl.BaseRendererRosMarkerTopicSettings(visible=True)},
+        camera_state=fl.ThreeDeeCameraState(distance=2.0 * arena, perspective=True, phi=50.0,
+                                            target=(0.5 * arena, 0.5 * arena, 0.0))))
+    batteries = fl.PlotPanel(title='battery (energy, 0..1)', config=fl.PlotConfig(
+        paths=[fl.PlotSeries(value=f'{ns}/battery_state.percentage', label=ns.strip('/'),
+                             color=colour, timestamp_method='headerStamp')
+               for ns, colour in names],
+        x_axis_val='timestamp', time_window_mode='sliding', following_view_width=TIME_WINDOW,
+        show_legend=True, legend_display='floating'))
+    partners = [fl.PlotSeries(value=f'{ns}/colony/event{{kind==1}}.other',
+                              x_value_path=f'{ns}/colony/event{{kind==1}}.step',
+                              label=ns.strip('/'), color=colour, show_line=False)
+                for ns, colour in names]
+    mated = fl.PlotPanel(title='who mated with whom (partner index by step)',
+                         config=fl.PlotConfig(
+                             paths=partners, x_axis_val='custom', x_axis_label='step',
+                             y_axis_label='partner (0 = /cr1)', show_legend=True,
+                             legend_display='floating'))
+    population = fl.RawMessagesPanel(title='population', config=fl.RawMessagesConfig(
+        topic_path='/colony/population'))
+    diagnostics = fl.DiagnosticsSummaryPanel(
+        title='diagnostics',
+        config=fl.DiagnosticsSummaryConfig(topic_to_render='/diagnostics', sort_by_level=True))
+    return fl.Layout(content=fl.SplitContainer(direction='row', items=[
+        fl.SplitItem(proportion=2, content=world),
+        fl.SplitItem(proportion=2, content=_column(batteries, mated)),
+        fl.SplitItem(proportion=1, content=_column(population, diagnostics))]))
+
+
+def layout_json(robots: int = 0) -> str:
+    """The layout as the file holds it (indented JSON): the mating task's, or with
+    ``robots`` the colony's of that many robots (its arena as the colony's configuration
+    gives it).
+    """
+    if robots:
+        from cr_evolution.config import load
+        from cr_sim.colony import arena_side
+        config = load(sets=[f'colony.robots={robots}'])
+        chosen = colony_layout(robots, arena_side(robots, config['colony.area_per_robot'],
+                                                  config['world.body_radius']))
+    else:
+        chosen = layout()
+    return json.dumps(json.loads(chosen.to_json()), indent=2, ensure_ascii=False) + '\n'
 
 
 if __name__ == '__main__':
-    print(layout_json(), end='')
+    args = sys.argv[1:]
+    print(layout_json(int(args[1]) if args[:1] == ['--colony'] else 0), end='')

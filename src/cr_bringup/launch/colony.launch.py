@@ -7,7 +7,8 @@ defaults), seed and colony, so that the graph runs the array engine's colony of 
 The nodes are those of ``cr_bringup.colony_graph.colony_nodes``; ``run_dir`` receives the
 world's arrays (``world.npz``) and each agent's learners (``cr<i>_agent.npz``) at the end.
 The launch ends when the simulator has run its steps. ``composed:=true`` runs every node in
-one process (``cr_bringup container``, as mating.launch.py's ``composed``). The mating task's
+one process (``cr_bringup container``, as mating.launch.py's ``composed``); ``foxglove:=true``
+(or a port) adds the live view (config/foxglove_colony_layout.json). The mating task's
 two-robot graph is ``mating.launch.py``. Every argument:
 ``ros2 launch cr_bringup colony.launch.py --show-args``.
 """
@@ -15,6 +16,7 @@ import tempfile
 
 from cr_bringup.colony_graph import colony_nodes, SIMULATOR
 from cr_bringup.container import container_arguments
+from cr_bringup.foxglove_bridge import DEFAULT_PORT
 from cr_bringup.graph import config_file
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
@@ -31,14 +33,19 @@ ARGUMENTS = (
     ('run_dir', '', "folder for the world's and the agents' state files (default: a new "
                     'temporary folder)'),
     ('composed', 'false', 'every node in one process (cr_bringup container)'),
+    ('foxglove', 'false', 'live view in Foxglove (config/foxglove_colony_layout.json): true '
+                          f'(port {DEFAULT_PORT}) or a port'),
 )
 
 
 def _nodes(context):
     arg = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
     run_dir = arg['run_dir'] or tempfile.mkdtemp(prefix='cr_colony_')
+    fox = arg['foxglove'].strip().lower()
+    port = int(fox) if fox.isdigit() else DEFAULT_PORT if fox in ('1', 'true', 'yes', 'on') \
+        else None
     specs = colony_nodes(int(arg['robots']), int(arg['seed']), int(arg['steps']), run_dir,
-                         colony=int(arg['colony']), config=arg['config'])
+                         colony=int(arg['colony']), config=arg['config'], foxglove_port=port)
     params_file = str(config_file('colony.yaml'))
     if arg['composed'].strip().lower() in ('1', 'true', 'yes', 'on'):
         composition, *ros_arguments = container_arguments(run_dir, specs, params_file)

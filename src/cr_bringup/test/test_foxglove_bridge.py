@@ -12,15 +12,17 @@ from __future__ import annotations
 
 from collections import defaultdict
 import json
+import re
 import threading
 import time
 
 from cr_bag.discovery import import_message_type
 from cr_bag.schema import message_definition
+from cr_bringup.colony_graph import colony_nodes, run_colony
 from cr_bringup.experiment_args import parse_args
 from cr_bringup.foxglove_bridge import DEFAULT_PORT, FoxgloveError, FoxgloveServer
 from cr_bringup.foxglove_client import decoder, FoxgloveClient, Message
-from cr_bringup.foxglove_layout import LAYOUT_FILE, layout_json
+from cr_bringup.foxglove_layout import COLONY_LAYOUT_FILE, LAYOUT_FILE, layout_json
 from cr_bringup.graph import config_file, graph_nodes, ROBOTS, step_topics
 from cr_bringup.graph_run import GraphRun
 from cr_interfaces.msg import VisualState
@@ -254,3 +256,67 @@ def test_the_layout_file_is_the_layout_and_shows_graph_topics():
     assert topics and topics <= graph, topics - graph
     assert set(CAMERAS) | {'/cr1/pose', '/cr2/pose', '/cr1/learner/decision',
                            '/cr2/learner/decision', '/diagnostics'} <= topics
+
+
+#: What a colony's live view shows (cr_bringup.foxglove_layout.colony_layout, 4 robots).
+COLONY_TOPICS = ['/colony/markers', '/colony/population', '/diagnostics'] + [
+    f'/cr{i}/{t}' for i in range(1, 5) for t in ('battery_state', 'colony/event')]
+
+
+def test_the_colony_layout_file_is_the_layout_of_four_robots_and_their_topics():
+    text = config_file(COLONY_LAYOUT_FILE).read_text()
+    assert text == layout_json(4)
+    shown = set()
+
+    def walk(node):
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if key in ('value', 'xValuePath', 'topicPath', 'topicToRender'):
+                    shown.add(value.split('{')[0].split('.')[0])
+                walk(value)
+            shown.update(node.get('topics', {}) if isinstance(node.get('topics'), dict) else [])
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+    walk(json.loads(text))
+    assert shown == set(COLONY_TOPICS), shown ^ set(COLONY_TOPICS)
+
+
+def test_a_colony_is_seen_live_in_foxglove(tmp_path):
+    """A 4-robot colony composed with the bridge: a client gets the markers of the robots,
+    packs and matings (drawn while recent, cr_colony.markers) and the robots' battery states.
+    """
+    specs = colony_nodes(4, 4, 6000, tmp_path, sets=['colony.mating_refractory=100'],
+                         foxglove_port=0)
+    done = {}
+    runner = threading.Thread(target=lambda: done.update(codes=run_colony(
+        specs, tmp_path, timeout=600, composed=True)))
+    runner.start()
+    client = None
+    try:
+        deadline = time.monotonic() + 120
+        log = tmp_path / 'logs' / 'container.log'
+        url = None
+        while url is None:
+            assert time.monotonic() < deadline and runner.is_alive(), 'no bridge came up'
+            found = re.search(r'Foxglove WebSocket server on (ws://\S+)',
+                              log.read_text() if log.exists() else '')
+            url = found and found.group(1)
+            time.sleep(0.1)
+        client = FoxgloveClient(url)
+        client.wait_for_topics(COLONY_TOPICS[:1] + COLONY_TOPICS[3:], 120)
+        client.subscribe(['/colony/markers', '/cr1/battery_state', '/cr4/battery_state'])
+        seen = defaultdict(list)
+        while len(seen) < 3 or len(seen['/colony/markers']) < 5:
+            assert time.monotonic() < deadline + 120 and runner.is_alive(), sorted(seen)
+            msg = client.receive(timeout=1.0)
+            if msg is not None:
+                seen[msg.topic].append(decoder(client.topics()[msg.topic])(msg.data))
+        markers = seen['/colony/markers'][-1].markers
+        assert {m.ns for m in markers} >= {'arena', 'robots', 'labels', 'batteries', 'matings'}
+        assert 0.0 <= seen['/cr4/battery_state'][-1].percentage <= 1.0
+    finally:
+        if client is not None:
+            client.close()
+        runner.join(timeout=700)
+    assert done['codes'] == {'container': 0}, done

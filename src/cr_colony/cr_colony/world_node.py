@@ -14,15 +14,19 @@ robot sees; matings; drive, energy, captures, deaths and births); each robot's a
     ir/tx, ir/rx     cr_interfaces/IrFrame         <- -> the IR channel of a mating's partners
     colony/genome    cr_interfaces/ColonyGenome    <- the genome a partner received over IR
 
-and for the colony ``/colony/population`` (cr_interfaces/Population, latched with history:
-when a report window closes, every ``evolution.report_steps`` steps, with the window's row
-of the array engine's report, and at the end) and ``/clock`` (the step's time, 0.2 s a
+and for the colony ``/colony/markers`` (visualization_msgs/MarkerArray in ``map``, every
+``markers_period`` s of wall time: arena, robots coloured by their batteries, packs, and a
+line between the partners of each recent mating; cr_colony.markers), ``/colony/population``
+(cr_interfaces/Population, latched with history: when a report window closes, every
+``evolution.report_steps`` steps, with the window's row of the array engine's report, and at
+the end) and ``/clock`` (the step's time, 0.2 s a
 step). A step is sent when every live robot's agent has answered the last one; a view not
 answered within ``retransmit_after`` s is sent again (then 2, 3 ... times as late, at most
 5 s), and the answers to repeats are taken once (an answer to an older step is counted as
 ``stale``). A decision for a step not sent yet, naming another agent than the robot's, or
 holding an action or behaviour out of range, is refused and counted (``rejected_<why>``,
 cr_colony.inbox.Barrier).
+
 A mating's genomes cross over IR (cr_colony.genes_ir): the matings of a step are found one at
 a time, in robot order (``ColonyWorld.next_mating``); the node tells both partners (MATED,
 the initiator marked), relays their handshake's frames between the two of them (frames of
@@ -43,7 +47,7 @@ from __future__ import annotations
 import json
 import time
 
-from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param,
+from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED,
                             LATCHED_HISTORY, ns_stamp, param, run, STEP_QUEUE)
 from cr_common.robots import STEP_NS
 from cr_evolution import engine
@@ -57,8 +61,10 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Header
+from visualization_msgs.msg import MarkerArray
 
 from .inbox import Barrier
+from .markers import colony_markers, MatingLog
 from .params import colony_configuration, namespaces
 
 #: The world's arrays the state file holds.
@@ -83,6 +89,8 @@ class ColonySimNode(GraphNode):
                                 "npz the world's arrays are written to at the end ('' = none)")
         self.recorder = param(self, 'recorder', '',
                               "the recorder's node (fully qualified) to wait for ('' = none)")
+        markers_period = float_param(self, 'markers_period', 0.2, 0.0, 60.0,
+                                     's of wall time between /colony/markers (0 = none)')
         self.recorded_topics = [t for t in param(self, 'recorded_topics', [''],
                                                  'topics the recorder must subscribe first')
                                 if t]
@@ -126,6 +134,10 @@ class ColonySimNode(GraphNode):
         self.sent_wall = 0.0
         self.repeats = 0
         self.create_timer(0.01, self.on_tick)
+        self.mating_log = MatingLog()
+        if markers_period > 0.0:
+            self.marker_pub = self.create_publisher(MarkerArray, '/colony/markers', LATCHED)
+            self.create_timer(markers_period, self.publish_markers, clock=self.wall)
         self.get_logger().info(f'colony of {len(self.robots)} robots ({", ".join(self.robots)}),'
                                f' seed {seed}, colony {colony}, {self.steps} steps: waiting '
                                'for every agent')
@@ -245,6 +257,7 @@ class ColonySimNode(GraphNode):
         pair = self.world.next_mating(self.step_events)
         if pair is not None:
             self.mating, self.reports, self.last_frames = pair, {}, {}
+            self.mating_log.add(self.step, *pair)
             self.send_events()
             self.sent_wall = time.monotonic()
             self.repeats = 0
@@ -321,6 +334,16 @@ class ColonySimNode(GraphNode):
             self.finish(published=closed)
             return False
         return True
+
+    def publish_markers(self) -> None:
+        b = self.world.batch
+        cp = b.cp
+        self.marker_pub.publish(colony_markers(
+            self.stamp(), float(cp['arena_size']), float(cp['body_radius']),
+            float(b.camera['body_height']), float(cp['battery_radius']),
+            float(cp['battery_height']), self.robots, b.poses[0], b.RI[0, :, engine.ALIVE],
+            b.RF[0, :, engine.ENERGY], b.RI[0, :, engine.AGENT], b.batteries[0],
+            self.mating_log.shown(self.step)))
 
     def send_event(self, robot: int, kind: int, agent: int, other: int, genes=(),
                    initiator: bool = False) -> None:
