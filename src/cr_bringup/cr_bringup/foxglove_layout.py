@@ -53,6 +53,12 @@ def _column(*panels) -> fl.SplitContainer:
                              items=[fl.SplitItem(content=p) for p in panels])
 
 
+def _diagnostics() -> fl.DiagnosticsSummaryPanel:
+    return fl.DiagnosticsSummaryPanel(
+        title='diagnostics',
+        config=fl.DiagnosticsSummaryConfig(topic_to_render='/diagnostics', sort_by_level=True))
+
+
 def _over_time(title: str, field: str) -> fl.PlotPanel:
     """A time plot of ``learner/decision.<field>`` of both robots."""
     return fl.PlotPanel(title=title, config=fl.PlotConfig(
@@ -90,9 +96,7 @@ def layout() -> fl.Layout:
         legend_display='floating'))
     learning = _column(trial_reward, _over_time('β (decisions)', 'beta'),
                        _over_time('reward per step (decisions)', 'reward'))
-    diagnostics = fl.DiagnosticsSummaryPanel(
-        title='diagnostics',
-        config=fl.DiagnosticsSummaryConfig(topic_to_render='/diagnostics', sort_by_level=True))
+    diagnostics = _diagnostics()
     return fl.Layout(content=fl.SplitContainer(direction='row', items=[
         fl.SplitItem(proportion=1, content=cameras),
         fl.SplitItem(proportion=2, content=_column(world, positions)),
@@ -127,9 +131,7 @@ def colony_layout(robots: int = 4, arena: float = 2.0) -> fl.Layout:
                              legend_display='floating'))
     population = fl.RawMessagesPanel(title='population', config=fl.RawMessagesConfig(
         topic_path='/colony/population'))
-    diagnostics = fl.DiagnosticsSummaryPanel(
-        title='diagnostics',
-        config=fl.DiagnosticsSummaryConfig(topic_to_render='/diagnostics', sort_by_level=True))
+    diagnostics = _diagnostics()
     return fl.Layout(content=fl.SplitContainer(direction='row', items=[
         fl.SplitItem(proportion=2, content=world),
         fl.SplitItem(proportion=2, content=_column(batteries, mated)),
