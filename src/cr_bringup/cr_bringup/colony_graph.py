@@ -31,20 +31,23 @@ def recorded_topics(robots: int) -> list[str]:
 
 def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colony: int = 0,
                  sets: Sequence[str] = (), config: str = '', record: bool = False,
-                 auth_key: Optional[str] = None,
-                 foxglove_port: Optional[int] = None) -> list[NodeSpec]:
+                 auth_key: Optional[str] = None, foxglove_port: Optional[int] = None,
+                 mode: str = 'lockstep', real_time_factor: float = 1.0) -> list[NodeSpec]:
     """The simulator and the ``robots`` agents, their state files in ``run_dir``; ``record``:
     and the recorder (cr_bag), its bag ``run_dir/bag``, which the simulator waits for.
     ``auth_key``: the agents' IR key, hex (None: a new one, ``graph.new_auth_key``; '': none).
     ``foxglove_port``: and the live view (cr_bringup foxglove_bridge) on this port of localhost
-    (0 = any free one), with ``config/foxglove_colony_layout.json``.
+    (0 = any free one), with ``config/foxglove_colony_layout.json``. ``mode``: ``lockstep``
+    (the array engine's colony, step for step) or ``realtime`` (a step every 0.2 s /
+    ``real_time_factor`` of wall time, whatever the agents have answered by then).
     """
     if auth_key is None:
         auth_key = new_auth_key()
     run_dir = Path(run_dir)
     shared = {'config': str(config), 'sets': [f'colony.robots={robots}', *sets],
               'seed': int(seed), 'colony': int(colony)}
-    sim = {**shared, 'steps': int(steps), 'state_file': str(run_dir / 'world.npz')}
+    sim = {**shared, 'steps': int(steps), 'state_file': str(run_dir / 'world.npz'),
+           'mode': mode, 'real_time_factor': float(real_time_factor)}
     recorder = []
     if record:
         recorder = [NodeSpec('recorder', 'cr_bag', 'recorder', '', {

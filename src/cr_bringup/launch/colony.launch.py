@@ -8,7 +8,9 @@ The nodes are those of ``cr_bringup.colony_graph.colony_nodes``; ``run_dir`` rec
 world's arrays (``world.npz``) and each agent's learners (``cr<i>_agent.npz``) at the end.
 The launch ends when the simulator has run its steps. ``composed:=true`` runs every node in
 one process (``cr_bringup container``, as mating.launch.py's ``composed``); ``foxglove:=true``
-(or a port) adds the live view (config/foxglove_colony_layout.json). The mating task's
+(or a port) adds the live view (config/foxglove_colony_layout.json); ``mode:=realtime``
+steps the colony every 0.2 s / ``real_time_factor`` of wall time, whatever the agents have
+answered by then (a late agent's robot keeps its last action). The mating task's
 two-robot graph is ``mating.launch.py``. Every argument:
 ``ros2 launch cr_bringup colony.launch.py --show-args``.
 """
@@ -33,6 +35,8 @@ ARGUMENTS = (
     ('run_dir', '', "folder for the world's and the agents' state files (default: a new "
                     'temporary folder)'),
     ('composed', 'false', 'every node in one process (cr_bringup container)'),
+    ('mode', 'lockstep', 'lockstep (the array engine, step for step) or realtime'),
+    ('real_time_factor', '1.0', "realtime: the colony's clock runs this many times the wall's"),
     ('foxglove', 'false', 'live view in Foxglove (config/foxglove_colony_layout.json): true '
                           f'(port {DEFAULT_PORT}) or a port'),
 )
@@ -45,7 +49,8 @@ def _nodes(context):
     port = int(fox) if fox.isdigit() else DEFAULT_PORT if fox in ('1', 'true', 'yes', 'on') \
         else None
     specs = colony_nodes(int(arg['robots']), int(arg['seed']), int(arg['steps']), run_dir,
-                         colony=int(arg['colony']), config=arg['config'], foxglove_port=port)
+                         colony=int(arg['colony']), config=arg['config'], foxglove_port=port,
+                         mode=arg['mode'], real_time_factor=float(arg['real_time_factor']))
     params_file = str(config_file('colony.yaml'))
     if arg['composed'].strip().lower() in ('1', 'true', 'yes', 'on'):
         composition, *ros_arguments = container_arguments(run_dir, specs, params_file)

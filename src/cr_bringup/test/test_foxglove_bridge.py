@@ -25,10 +25,13 @@ from cr_bringup.foxglove_client import decoder, FoxgloveClient, Message
 from cr_bringup.foxglove_layout import COLONY_LAYOUT_FILE, LAYOUT_FILE, layout_json
 from cr_bringup.graph import config_file, graph_nodes, ROBOTS, step_topics
 from cr_bringup.graph_run import GraphRun
+from cr_evolution import engine
+from cr_evolution.genome import HIGH, LOW
 from cr_interfaces.msg import VisualState
 from cr_learner.config import LearnerConfig
 from cr_sim.config import load
 from cr_sim.trial import run_trials
+import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 
@@ -282,12 +285,15 @@ def test_the_colony_layout_file_is_the_layout_of_four_robots_and_their_topics():
     assert shown == set(COLONY_TOPICS), shown ^ set(COLONY_TOPICS)
 
 
-def test_a_colony_is_seen_live_in_foxglove(tmp_path):
-    """A 4-robot colony composed with the bridge: a client gets the markers of the robots,
-    packs and matings (drawn while recent, cr_colony.markers) and the robots' battery states.
+def test_a_realtime_colony_of_four_is_seen_live_in_foxglove(tmp_path):
+    """A 4-robot colony in realtime (a step every 20 ms: k = 10), composed with the bridge:
+    its matings' genomes cross over IR while the colony's clock runs on; a client gets the
+    markers of the robots, packs and matings (drawn while recent, cr_colony.markers) and the
+    robots' battery states.
     """
-    specs = colony_nodes(4, 4, 6000, tmp_path, sets=['colony.mating_refractory=100'],
-                         foxglove_port=0)
+    steps = 1000
+    specs = colony_nodes(4, 4, steps, tmp_path, sets=['colony.mating_refractory=100'],
+                         foxglove_port=0, mode='realtime', real_time_factor=10.0)
     done = {}
     runner = threading.Thread(target=lambda: done.update(codes=run_colony(
         specs, tmp_path, timeout=600, composed=True)))
@@ -320,3 +326,10 @@ def test_a_colony_is_seen_live_in_foxglove(tmp_path):
             client.close()
         runner.join(timeout=700)
     assert done['codes'] == {'container': 0}, done
+    world = np.load(tmp_path / 'world.npz')
+    sim = json.loads(str(world['counters']))
+    assert sim['steps'] == steps and int(world['CI'][0, engine.STEP]) == steps, sim
+    assert sim['matings'] > 0 and sim['exchanges_done'] > 0, sim     # genomes crossed
+    assert sim['ir_relayed'] >= 3 * sim['exchanges_done'], sim
+    genomes = world['genomes'][0]
+    assert np.all((genomes >= LOW) & (genomes <= HIGH))

@@ -49,9 +49,9 @@ import time
 
 from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED,
                             LATCHED_HISTORY, ns_stamp, param, run, STEP_QUEUE)
-from cr_common.robots import STEP_NS
+from cr_common.robots import REAL_TIME_FACTORS, STEP_NS
 from cr_evolution import engine
-from cr_evolution.genome import check_genome, GENE_NAMES
+from cr_evolution.genome import GENE_NAMES
 from cr_evolution.world import ColonyWorld
 from cr_interfaces.msg import (ColonyDecision, ColonyEvent, ColonyGenome, ColonyView, IrFrame,
                                Population)
@@ -63,6 +63,7 @@ from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
+from .exchange import Exchanges
 from .inbox import Barrier
 from .markers import colony_markers, MatingLog
 from .params import colony_configuration, namespaces
@@ -85,6 +86,12 @@ class ColonySimNode(GraphNode):
                                'control steps to run, then the node ends')
         self.retransmit_after = float_param(self, 'retransmit_after', 0.5, 0.01, 60.0,
                                             's without every answer before a view is resent')
+        mode = param(self, 'mode', 'lockstep', 'lockstep (each step waits for every agent) or '
+                     'realtime (a step every 0.2 s / real_time_factor of wall time)',
+                     ('lockstep', 'realtime'))
+        self.realtime = mode == 'realtime'
+        factor = float_param(self, 'real_time_factor', 1.0, *REAL_TIME_FACTORS,
+                             "realtime: sim seconds per wall second of the colony's clock")
         self.state_file = param(self, 'state_file', '',
                                 "npz the world's arrays are written to at the end ('' = none)")
         self.recorder = param(self, 'recorder', '',
@@ -98,7 +105,8 @@ class ColonySimNode(GraphNode):
         self.robots = namespaces(self.world.n_robots)
         self.counters.update(steps=0, retransmits=0, stale=0, matings=0, births=0,
                              captures=0, ir_relayed=0, ir_dropped=0, ir_retransmits=0,
-                             genome_reports_ignored=0)
+                             genome_reports_ignored=0, exchanges_done=0,
+                             exchanges_abandoned=0, late=0)
         self.view_pubs, self.battery_pubs, self.event_pubs, self.rx_pubs = [], [], [], []
         for i, ns in enumerate(self.robots):
             self.view_pubs.append(self.create_publisher(ColonyView, f'{ns}/colony/view',
@@ -123,17 +131,16 @@ class ColonySimNode(GraphNode):
         self.stepping = False                   # the barrier is through: stages 4 and 5 run
         self.step_events: list[tuple] = []      # the step's events so far, and how many sent
         self.events_sent = 0
-        #: the mating waiting for its genomes: (i, j), what each robot reported, the last
-        #: frame each sent
-        self.mating: tuple[int, int] | None = None
-        self.reports: dict[int, ColonyGenome] = {}
-        self.last_frames: dict[int, IrFrame] = {}
+        self.exchanges = Exchanges()            # the matings waiting for their genomes
+        self.last_action: dict[int, tuple] = {}   # realtime: each robot's last decision
         self.started = False
         self.ready_since = None
         self.done = False
         self.sent_wall = 0.0
         self.repeats = 0
         self.create_timer(0.01, self.on_tick)
+        if self.realtime:
+            self.create_timer(STEP_NS / 1e9 / factor, self.on_realtime_step, clock=self.wall)
         self.mating_log = MatingLog()
         if markers_period > 0.0:
             self.marker_pub = self.create_publisher(MarkerArray, '/colony/markers', LATCHED)
@@ -172,15 +179,16 @@ class ColonySimNode(GraphNode):
                 self.open_step()
             return
         wait = min(self.retransmit_after * (1 + self.repeats), RETRANSMIT_MAX)
-        if self.mating is not None and time.monotonic() - self.sent_wall > wait:
+        if self.exchanges.by_robot and time.monotonic() - self.sent_wall > wait:
             self.repeats += 1
             self.counters['ir_retransmits'] += 1
             self.sent_wall = time.monotonic()
-            for robot, frame in self.last_frames.items():    # to the other partner again
-                if self.other(robot) not in self.reports:
-                    self.rx_pubs[self.other(robot)].publish(frame)
+            for exchange in self.exchanges.open_exchanges:      # to the other partner again
+                for robot, frame in exchange.last_frames.items():
+                    if exchange.other(robot) not in exchange.received:
+                        self.rx_pubs[exchange.other(robot)].publish(frame)
             return
-        if self.barrier.missing and not self.stepping and \
+        if self.barrier.missing and not self.stepping and not self.realtime and \
                 time.monotonic() - self.sent_wall > wait:
             self.repeats += 1
             self.counters['retransmits'] += 1
@@ -229,7 +237,7 @@ class ColonySimNode(GraphNode):
             self.barrier.begin(self.step, {r: int(ri[r, engine.AGENT]) for r in seen})
             self.sent_wall = time.monotonic()
             self.repeats = 0
-            if seen:
+            if seen or self.realtime:      # realtime: the next step comes on its timer
                 return
             self.world.begin([])           # a colony without a live agent goes on alone
             self.step_events, self.events_sent = [], 0
@@ -244,80 +252,101 @@ class ColonySimNode(GraphNode):
         elif why is not None:
             self.reject(why, f'{self.robots[robot]}: step {msg.step}, agent {msg.agent}, '
                              f'action {msg.action}, behaviour {msg.behaviour}')
-        elif self.barrier.complete and not self.stepping:
+        elif self.barrier.complete and not self.stepping and not self.realtime:
             self.stepping = True
             self.world.begin(self.barrier.decisions())
             self.step_events, self.events_sent = [], 0
             self.proceed()
 
     def proceed(self) -> None:
-        """Stage 4, mating by mating, each waiting for its genomes over IR (module doc); then
-        stage 5 and the next step.
+        """Stage 4, mating by mating: in lockstep each waits for its genomes over IR (module
+        doc); then stage 5 and the next step.
         """
-        pair = self.world.next_mating(self.step_events)
-        if pair is not None:
-            self.mating, self.reports, self.last_frames = pair, {}, {}
+        while (pair := self.world.next_mating(self.step_events)) is not None:
+            ri = self.world.batch.RI[0]
+            self.exchanges.begin(self.step, *pair, {r: int(ri[r, engine.AGENT]) for r in pair})
+            self.counters['exchanges_abandoned'] = self.exchanges.abandoned
             self.mating_log.add(self.step, *pair)
-            self.send_events()
-            self.sent_wall = time.monotonic()
-            self.repeats = 0
-            return
+            self.send_events(initiator=pair[0])
+            if not self.realtime:
+                self.sent_wall = time.monotonic()
+                self.repeats = 0
+                return
         self.stepping = False
         if self.finish_step():
             self.open_step()
 
-    def other(self, robot: int) -> int:
-        i, j = self.mating
-        return j if robot == i else i
+    def on_realtime_step(self) -> None:
+        """Realtime: the step's decisions are those in by now; a robot whose agent has not
+        answered keeps its last action, without an attempt (``late``).
+        """
+        if not self.started or self.done:
+            return
+        ri = self.world.batch.RI[0]
+        decided = []
+        for r in range(len(self.robots)):
+            if not ri[r, engine.ALIVE]:
+                continue
+            if r in self.barrier.decided:
+                self.last_action[r] = self.barrier.decided[r]
+            else:
+                self.counters['late'] += 1
+            action, _, behaviour = self.last_action.get(r, (0, False, engine.FORAGE))
+            decided.append((r, *(self.barrier.decided.get(r) or (action, False, behaviour))))
+        self.world.begin(decided)
+        self.step_events, self.events_sent = [], 0
+        self.proceed()
 
     def on_frame(self, robot: int, msg: IrFrame) -> None:
         """The IR channel: a frame of a mating's partner goes to the other one."""
-        if self.mating is None or robot not in self.mating:
+        partner = self.exchanges.partner(robot)
+        if partner is None:
             self.counters['ir_dropped'] += 1
             return
-        self.last_frames[robot] = msg
+        self.exchanges.by_robot[robot].last_frames[robot] = msg
         self.counters['ir_relayed'] += 1
-        self.rx_pubs[self.other(robot)].publish(msg)
+        self.rx_pubs[partner].publish(msg)
 
     def on_genome(self, robot: int, msg: ColonyGenome) -> None:
         """A partner's report of the genome it received over IR; with both, the offspring."""
-        if self.mating is None or robot not in self.mating or robot in self.reports:
+        why, done = self.exchanges.report(robot, int(msg.step), int(msg.agent),
+                                          int(msg.partner), bool(msg.accepted), msg.genome)
+        if why == 'ignored':
             self.counters['genome_reports_ignored'] += 1    # sent again, or of no mating
             return
-        ri = self.world.batch.RI[0]
-        why = None
-        if msg.step != self.step or msg.agent != int(ri[robot, engine.AGENT]) or \
-                msg.partner != self.other(robot):
-            why = (f'step {msg.step}, agent {msg.agent}, partner {msg.partner} (open: step '
-                   f'{self.step}, agent {int(ri[robot, engine.AGENT])}, partner '
-                   f'{self.other(robot)})')
-        elif msg.accepted and check_genome(list(msg.genome)) is not None:
-            why = f'genome {check_genome(list(msg.genome))}: {list(msg.genome)}'
         if why is not None:
             self.reject('genome_report', f'{self.robots[robot]}: {why}')
             return
-        self.reports[robot] = msg
-        if len(self.reports) < 2:
+        if done is None:
             return
-        i, j = self.mating
-        got = [self.reports[i], self.reports[j]]
-        self.world.mate(i, j, *(np.array(r.genome, float) if r.accepted else None for r in got),
-                        *(bool(r.accepted) for r in got), events=self.step_events)
-        self.mating = None
-        self.send_events()
-        self.proceed()
+        (ok_i, genes_i), (ok_j, genes_j) = done.received[done.i], done.received[done.j]
+        self.counters['exchanges_done'] += 1
+        if not self.realtime:
+            self.world.mate(done.i, done.j, genes_i, genes_j, ok_i, ok_j, self.step_events)
+            self.send_events()
+            self.proceed()
+            return
+        births = []                        # realtime: the offspring now, whatever the step
+        self.world.mate(done.i, done.j, genes_i, genes_j, ok_i, ok_j, births)
+        for kind, robot_, agent, other in births:
+            self.send_counted(robot_, kind, agent, other)
 
-    def send_events(self) -> None:
-        """The step's events not sent yet, in order."""
+    def send_events(self, initiator: int = -1) -> None:
+        """The step's events not sent yet, in order (``initiator``: the robot whose MATED
+        says it starts the handshake).
+        """
         for kind, robot, agent, other in self.step_events[self.events_sent:]:
-            genes = self.world.genome(robot) if kind == engine.EV_BORN else ()
-            initiator = kind == engine.EV_MATED and self.mating is not None and \
-                robot == self.mating[0]
-            self.send_event(robot, kind, agent, other, genes, initiator)
-            key = {engine.EV_MATED: 'matings', engine.EV_BORN: 'births',
-                   engine.EV_CAPTURED: 'captures'}[kind]
-            self.counters[key] += 1
+            self.send_counted(robot, kind, agent, other,
+                              kind == engine.EV_MATED and robot == initiator)
         self.events_sent = len(self.step_events)
+
+    def send_counted(self, robot: int, kind: int, agent: int, other: int,
+                     initiator: bool = False) -> None:
+        genes = self.world.genome(robot) if kind == engine.EV_BORN else ()
+        self.send_event(robot, kind, agent, other, genes, initiator)
+        key = {engine.EV_MATED: 'matings', engine.EV_BORN: 'births',
+               engine.EV_CAPTURED: 'captures'}[kind]
+        self.counters[key] += 1
 
     def finish_step(self) -> bool:
         """Stage 5; what it gave goes to the agents; the report of a closing window. False

@@ -39,6 +39,8 @@ class ColonyWorld:
         self.scratch = engine.new_scratch(b.n_robots, int(b.cp['vision_cells']),
                                           b.batteries.shape[1], b.grid_cells)
         self.events = engine.new_events(b.n_robots)
+        self._next = 0          # stage 4 goes on from this robot
+        self._read = 0          # events of the step's log handed out so far
 
     @property
     def n_robots(self) -> int:
@@ -53,7 +55,8 @@ class ColonyWorld:
     def observe(self) -> list[tuple[int, float, np.ndarray]]:
         """Stage 1: (robot, energy, what it sees) of every live robot, in robot order."""
         b = self.batch
-        self.events[0, 0] = 0
+        self.events[0, 0] = 0              # the step's event log, none handed out yet
+        self._read = 0
         engine.observe(0, b.poses, b.commands, b.batteries, b.RI, b.seen, b.cp, b.camera,
                        b.seed, b.CI, self.scratch)
         return [(i, float(b.RF[0, i, engine.ENERGY]), b.seen[0, i].copy())
@@ -93,7 +96,6 @@ class ColonyWorld:
             if behaviour == engine.FORAGE:
                 b.CI[0, engine.W_FORAGE_STEPS] += 1
         self._next = 0          # stage 4 goes on from this robot
-        self._read = 0          # events of the step's log handed out so far
 
     def next_mating(self, events: list) -> tuple[int, int] | None:
         """Stage 4, one mating at a time, in robot order: the next (i, j) that mate (i
