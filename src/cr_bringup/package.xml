@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>cr_common</exec_depend>
+  <exec_depend>cr_evolution</exec_depend>
   <exec_depend>cr_interfaces</exec_depend>
   <exec_depend>cr_learner</exec_depend>
   <exec_depend>cr_vision</exec_depend>
@@ -32,7 +33,6 @@
   <!-- foxglove-sdk comes from PyPI (requirements/python.txt); rosdep has no key -->
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>cr_evolution</test_depend>  <!-- test/test_colony_graph.py: the array engine -->
   <test_depend>python3-hypothesis</test_depend>  <!-- test/graph_fuzz.py: the fuzz test and campaign -->
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
