@@ -14,6 +14,7 @@ answered by then (a late agent's robot keeps its last action). The mating task's
 two-robot graph is ``mating.launch.py``. Every argument:
 ``ros2 launch cr_bringup colony.launch.py --show-args``.
 """
+import os
 import tempfile
 
 from cr_bringup.colony_graph import colony_nodes, SIMULATOR
@@ -45,6 +46,7 @@ ARGUMENTS = (
 def _nodes(context):
     arg = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
     run_dir = arg['run_dir'] or tempfile.mkdtemp(prefix='cr_colony_')
+    os.makedirs(run_dir, exist_ok=True)          # the state files go there at the end
     fox = arg['foxglove'].strip().lower()
     port = int(fox) if fox.isdigit() else DEFAULT_PORT if fox in ('1', 'true', 'yes', 'on') \
         else None

@@ -116,12 +116,13 @@ def test_ros2_launch_colony_runs_four_robots_as_the_array_engine_does(tmp_path, 
     with every node in one process (``composed:=true``).
     """
     steps = 1000
+    run_dir = tmp_path / 'not' / 'made' / 'yet'        # the launch makes it
     out = ros2('launch', 'cr_bringup', 'colony.launch.py', 'robots:=4', 'seed:=3',
-               f'steps:={steps}', f'run_dir:={tmp_path}', f'composed:={composed}', timeout=300)
+               f'steps:={steps}', f'run_dir:={run_dir}', f'composed:={composed}', timeout=300)
     text = out.stdout + out.stderr
     assert out.returncode == 0, text[-3000:]
     assert f'{steps} steps done' in text and 'Traceback' not in text, text[-3000:]
-    world = np.load(tmp_path / 'world.npz')
+    world = np.load(run_dir / 'world.npz')
     batch = ColonyBatch(load(sets=['colony.robots=4']), 3, [0], steps).run(chunk=steps)
     for name in ('poses', 'RI', 'CI', 'genomes'):
         assert np.array_equal(world[name], getattr(batch, name)), name

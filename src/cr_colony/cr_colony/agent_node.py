@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 
 from cr_common.node import (EVENT_HISTORY, GraphNode, int_param, param, ParameterError, run,
@@ -229,6 +230,7 @@ class ColonyAgentNode(GraphNode):
     def on_shutdown(self) -> None:
         if self.state_file and self.agent.agent >= 0:
             bank = self.agent.bank
+            os.makedirs(os.path.dirname(os.path.abspath(self.state_file)), exist_ok=True)
             np.savez(self.state_file, agent=self.agent.agent, genome=self.agent.genome,
                      counters=json.dumps(self.counters),
                      theta=np.stack([bank.theta[m] for m in range(2)]),

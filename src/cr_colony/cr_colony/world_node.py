@@ -45,6 +45,7 @@ so these arrays are the engine's too.
 from __future__ import annotations
 
 import json
+import os
 import time
 
 from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED,
@@ -404,6 +405,7 @@ class ColonySimNode(GraphNode):
     def finish(self, published: bool) -> None:
         b = self.world.batch
         if self.state_file:
+            os.makedirs(os.path.dirname(os.path.abspath(self.state_file)), exist_ok=True)
             np.savez(self.state_file, energy=b.RF[..., engine.ENERGY],
                      counters=json.dumps(self.counters),
                      **{name: getattr(b, name) for name in STATE_ARRAYS})
