@@ -33,6 +33,7 @@ from collections import defaultdict
 import json
 import os
 from pathlib import Path
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -166,6 +167,7 @@ def run_case(profile: str, factor: float, seconds: float, record: bool, seed: in
                                    real_time_factor=factor, record=record), run_dir,
                        **({'composed': True} if composed else {}),
                        **({'rt_priority': rt_priority} if rt_priority else {}))
+        watch = None
         try:
             watch = HopWatch(run.node)
             end = time.monotonic() + seconds
@@ -176,6 +178,11 @@ def run_case(profile: str, factor: float, seconds: float, record: bool, seed: in
             sim = dict(run.diagnostics['/simulator'])
         finally:
             run.close(check=False)
+            if watch is not None and not any(any(by_frame.values())
+                                             for by_frame in watch.sent.values()):
+                kept = Path(tempfile.gettempdir()) / f'cr_hops_failed_{time.time_ns()}'
+                shutil.copytree(run_dir / 'logs', kept)      # a case that never ran
+                print(f'no frame in the window: the logs are in {kept}', file=sys.stderr)
     case = {'profile': profile, 'k': factor, 'record': record, 'delay_ms': delay_ms,
             'composed': composed, 'rt_priority': rt_priority}
     for ns in ROBOTS:
