@@ -38,3 +38,16 @@ for run in "$OUT"/macros_e* "$OUT"/no_macros_e*; do
 done
 python -m cr_study.compare --bands "$OUT/batch" "$OUT"/macros_e*/from_bag "$OUT"/no_macros_e*/from_bag \
   --out "$OUT/bands" || true
+# each run's command timing as its simulator last reported it (sim ms; latency = camera frame
+# stamp -> the wheel command it caused, the computational delay included)
+python - "$OUT" <<'PY'
+import json, pathlib, sys
+out = pathlib.Path(sys.argv[1])
+timing = {}
+for summary in sorted(out.glob('*_e*/summary.json')):
+    for condition, report in json.loads(summary.read_text()).get('supervision', {}).items():
+        timing[summary.parent.name] = {k: v for k, v in report.get('simulator', {}).items()
+                                       if 'latency' in k or 'jitter' in k
+                                       or k in ('steps', 'trials', 'clock_jumps')}
+(out / 'latency.json').write_text(json.dumps(timing, indent=1, sort_keys=True) + '\n')
+PY
