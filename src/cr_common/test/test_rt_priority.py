@@ -5,9 +5,10 @@ period; ``rt_priority`` is refused, with its reason, where the user may not have
 """
 import os
 import resource
+import sys
 
 from cr_common import processes
-from cr_common.processes import check_rt_priority, ProcessGroup, ros_args
+from cr_common.processes import check_rt_priority, ProcessGroup
 import pytest
 
 
@@ -37,15 +38,13 @@ def _may_use_fifo() -> bool:
         return False
 
 
-@pytest.mark.ros
 @pytest.mark.skipif(not _may_use_fifo(), reason='this user may not use SCHED_FIFO')
 def test_the_group_starts_its_processes_under_sched_fifo(tmp_path):
+    sleeper = [sys.executable, '-c', 'import time; time.sleep(60)']    # SIGINT ends it at once
     with ProcessGroup(tmp_path, rt_priority=5) as group:
-        proc = group.start('/cr1', 'cr_common', 'link_check', ros_args(
-            namespace='/cr1', params={'robot_id': 1, 'partner': '/cr2', 'timeout': 30.0}))
+        proc = group._spawn('sleeper', sleeper)
         assert os.sched_getscheduler(proc.pid) == os.SCHED_FIFO
         assert os.sched_getparam(proc.pid).sched_priority == 5
     with ProcessGroup(tmp_path / 'normal') as group:
-        proc = group.start('/cr1', 'cr_common', 'link_check', ros_args(
-            namespace='/cr1', params={'robot_id': 1, 'partner': '/cr2', 'timeout': 30.0}))
+        proc = group._spawn('sleeper', sleeper)
         assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER
