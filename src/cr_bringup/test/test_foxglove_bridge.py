@@ -286,14 +286,14 @@ def test_the_colony_layout_file_is_the_layout_of_four_robots_and_their_topics():
 
 
 def test_a_realtime_colony_of_four_is_seen_live_in_foxglove(tmp_path):
-    """A 4-robot colony in realtime (a step every 20 ms: k = 10; 30 s), composed with the bridge:
+    """A 4-robot colony in realtime (a step every 13 ms: k = 15; 20 s), composed with the bridge:
     its matings' genomes cross over IR while the colony's clock runs on; a client gets the
     markers of the robots, packs and matings (drawn while recent, cr_colony.markers) and the
     robots' battery states.
     """
     steps = 1500
     specs = colony_nodes(4, 4, steps, tmp_path, sets=['colony.mating_refractory=100'],
-                         foxglove_port=0, mode='realtime', real_time_factor=10.0)
+                         foxglove_port=0, mode='realtime', real_time_factor=15.0)
     done = {}
     runner = threading.Thread(target=lambda: done.update(codes=run_colony(
         specs, tmp_path, timeout=600, composed=True)))
