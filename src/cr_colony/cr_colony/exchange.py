@@ -62,6 +62,16 @@ class Exchanges:
         exchange = self.by_robot.get(robot)
         return None if exchange is None else exchange.other(robot)
 
+    def relay(self, robot: int, frame) -> Optional[int]:
+        """A frame ``robot`` sent: where it goes (None: no exchange of it is open), kept as
+        its last frame, to be sent again when a report is late.
+        """
+        exchange = self.by_robot.get(robot)
+        if exchange is None:
+            return None
+        exchange.last_frames[robot] = frame
+        return exchange.other(robot)
+
     def report(self, robot: int, step: int, agent: int, partner: int, accepted: bool,
                genes: Sequence[float]) -> tuple[Optional[str], Optional[Exchange]]:
         """Robot ``robot``'s report: (why it is refused, or None; the exchange when this

@@ -290,21 +290,21 @@ class ColonySimNode(GraphNode):
                 continue
             if r in self.barrier.decided:
                 self.last_action[r] = self.barrier.decided[r]
-            else:
-                self.counters['late'] += 1
+                decided.append((r, *self.barrier.decided[r]))
+                continue
+            self.counters['late'] += 1
             action, _, behaviour = self.last_action.get(r, (0, False, engine.FORAGE))
-            decided.append((r, *(self.barrier.decided.get(r) or (action, False, behaviour))))
+            decided.append((r, action, False, behaviour))
         self.world.begin(decided)
         self.step_events, self.events_sent = [], 0
         self.proceed()
 
     def on_frame(self, robot: int, msg: IrFrame) -> None:
         """The IR channel: a frame of a mating's partner goes to the other one."""
-        partner = self.exchanges.partner(robot)
+        partner = self.exchanges.relay(robot, msg)
         if partner is None:
             self.counters['ir_dropped'] += 1
             return
-        self.exchanges.by_robot[robot].last_frames[robot] = msg
         self.counters['ir_relayed'] += 1
         self.rx_pubs[partner].publish(msg)
 

@@ -9,6 +9,8 @@ def test_a_mating_completes_with_both_reports_and_relays_only_between_its_partne
     ex = Exchanges()
     ex.begin(7, 0, 2, {0: 10, 2: 12})
     assert (ex.partner(0), ex.partner(2), ex.partner(1)) == (2, 0, None)
+    assert (ex.relay(2, 'ack'), ex.relay(1, 'stray')) == (0, None)
+    assert ex.by_robot[0].last_frames == {2: 'ack'}
     assert ex.report(0, 7, 10, 2, True, list(TABLE_II)) == (None, None)
     assert ex.report(0, 7, 10, 2, True, list(TABLE_II)) == ('ignored', None)   # again: once
     why, done = ex.report(2, 7, 12, 0, False, [])                    # refused by robot 2
