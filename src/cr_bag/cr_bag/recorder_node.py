@@ -67,7 +67,7 @@ from cr_bag.schema import (BagError, cdr_stamp, DEFAULT_CHUNK_SIZE, duration_dic
 from cr_bag.segments import latched_messages, message_key
 from cr_bag.writer import default_bag_name, SequentialWriter
 from cr_common.node import (diagnostics, float_param, int_param, make_executor, param, run,
-                            subscribe_with_info)
+                            spin_once, subscribe_with_info)
 from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -269,7 +269,7 @@ class Recorder(Node):
         count = self.writer.message_count
         while time.monotonic() - quiet_since < DRAIN_QUIET and \
                 time.monotonic() - start < DRAIN_LIMIT:
-            executor.spin_once(timeout_sec=DRAIN_QUIET / 4)
+            spin_once(executor, DRAIN_QUIET / 4)
             if self.writer.message_count != count:
                 count, quiet_since = self.writer.message_count, time.monotonic()
 

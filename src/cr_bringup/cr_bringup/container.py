@@ -20,9 +20,11 @@ to node without a context switch. The process ends when one of its nodes is done
 simulator has run its trials) or on SIGINT/SIGTERM, each node's ``on_shutdown`` in the order
 of the file (the simulator first, the recorder last: it drains what the others sent).
 
-rclpy has no intra-process transport: messages still go through the middleware (serialized),
-which is what lets the recorder, RViz or a test's observer in other processes see every topic
-as before.
+rclpy has no intra-process transport; the container adds one (cr_common.intra, rclcpp's
+intra-process communication): a message of a volatile topic goes to the process's own
+subscriptions as the object it was published, and to the middleware only while a reader
+in another process (RViz, a test's observer) listens, so that such readers see every topic as
+before. ``CR_INTRA=0`` turns it off: every message through the middleware.
 """
 from __future__ import annotations
 
@@ -33,6 +35,7 @@ import sys
 from typing import Sequence
 
 from cr_bringup.graph import NodeSpec
+from cr_common import intra
 from cr_common.node import ParameterError, run_nodes
 from cr_common.processes import ros_args
 from rclpy.utilities import remove_ros_args
@@ -148,6 +151,9 @@ def main(args=None) -> int:
     except ValueError as err:
         print(f'[FATAL] {err}', file=sys.stderr)
         return 2
+
+    if os.environ.get('CR_INTRA', '1') != '0':
+        intra.enable()
 
     def make_nodes(nodes: list) -> None:
         for entry in entries:

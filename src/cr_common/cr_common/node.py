@@ -25,6 +25,7 @@ condition, which it does not support, keeps the other) or ``single`` (rclpy's
 from __future__ import annotations
 
 import faulthandler
+import functools
 import heapq
 import itertools
 import os
@@ -34,6 +35,7 @@ import threading
 from typing import Callable, Optional, Sequence
 
 from builtin_interfaces.msg import Time
+from cr_common import intra
 from cr_common.processes import exit_later
 from cr_common.validate import FUTURE_TOLERANCE, validate_clock
 from cr_common.validate import stamp_ns  # noqa: F401 -- the nodes' one way to read a stamp
@@ -192,14 +194,21 @@ class GraphNode(Node):
     # executor. The graph's QoS are fixed in this module, so the nodes go without them.
     def create_publisher(self, *args, **kwargs):
         kwargs.setdefault('event_callbacks', PublisherEventCallbacks(use_default_callbacks=False))
-        return super().create_publisher(*args, **kwargs)
+        return intra.attach_publisher(self, super().create_publisher(*args, **kwargs))
 
-    def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
+    def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
         kwargs.setdefault('event_callbacks',
                           SubscriptionEventCallbacks(use_default_callbacks=False))
         if topic == '/clock' and not kwargs.get('raw', False):
             callback = self._checked_clock(callback)
-        return super().create_subscription(msg_type, topic, callback, *args, **kwargs)
+        return _subscribe(super().create_subscription, self, msg_type, topic, callback,
+                          qos_profile, **kwargs)
+
+    def destroy_subscription(self, subscription) -> bool:
+        local = getattr(subscription, 'local', None)
+        if local is not None:
+            intra.active().remove(local)
+        return super().destroy_subscription(subscription)
 
     def _checked_clock(self, callback):
         """Feed rclpy's time source (use_sim_time) only well-formed clock messages: one with
@@ -295,6 +304,20 @@ def make_executor(context=None, kind: str | None = None, nodes: Sequence[Node] =
     return SingleThreadedExecutor(context=context)
 
 
+def _subscribe(create, node: Node, msg_type, topic: str, callback, qos, raw: bool = False,
+               with_info: bool = False, **kwargs):
+    """``create(msg_type, topic, callback, qos, raw=raw, **kwargs)`` (a Node's
+    create_subscription), with its local side when intra-process delivery is on
+    (cr_common.intra; the subscription's ``local``).
+    """
+    qos = qos if isinstance(qos, QoSProfile) else QoSProfile(depth=qos)
+    callback, local = intra.local_callback(node, node.resolve_topic_name(topic), msg_type,
+                                           callback, qos, raw=raw, with_info=with_info)
+    sub = create(msg_type, topic, callback, qos, raw=raw, **kwargs)
+    sub.local = local
+    return sub
+
+
 def subscribe_with_info(node: Node, msg_type, topic: str, callback, qos, raw: bool = False,
                         event_callbacks=None):
     """A subscription whose ``callback(msg, info)`` gets the message info (timestamps).
@@ -306,10 +329,17 @@ def subscribe_with_info(node: Node, msg_type, topic: str, callback, qos, raw: bo
         if info is None and isinstance(msg, tuple):
             msg, info = msg
         callback(msg, info)
-    sub = node.create_subscription(msg_type, topic, both, qos, raw=raw,
-                                   event_callbacks=event_callbacks)
+    sub = _subscribe(functools.partial(Node.create_subscription, node), node, msg_type, topic,
+                     both, qos, raw=raw, with_info=True, event_callbacks=event_callbacks)
     sub._callback_type = sub.CallbackType.WithMessageInfo   # noqa: SLF001 -- see the doc
     return sub
+
+
+def spin_once(executor, timeout_sec: float) -> None:
+    """One turn of a node's loop: the queued intra-process deliveries (cr_common.intra), then
+    one callback of ``executor``, waiting at most ``timeout_sec`` for one if none are queued.
+    """
+    executor.spin_once(timeout_sec=0.0 if intra.drain() else timeout_sec)
 
 
 class _Profile:
@@ -399,7 +429,7 @@ def run_nodes(make_nodes: Callable[[list], None], args=None) -> int:
             executor.add_node(node)
         with profile:
             while rclpy.ok() and not stop and not any(getattr(n, 'done', False) for n in nodes):
-                executor.spin_once(timeout_sec=0.1)
+                spin_once(executor, 0.1)
         code = next((c for c in (getattr(n, 'exit_code', 0) for n in nodes) if c), 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -411,6 +441,7 @@ def run_nodes(make_nodes: Callable[[list], None], args=None) -> int:
         for node in nodes:
             on_shutdown = getattr(node, 'on_shutdown', None)
             if on_shutdown is not None and rclpy.ok():
+                intra.drain()        # what the nodes before it sent, for the recorder's last
                 on_shutdown()
         # what the node holds is flushed: should the middleware's teardown hang (seen, rarely,
         # when a whole graph stops at once, inside Node.destroy_node with the GIL held), end the

@@ -23,6 +23,7 @@ once) with ``<ns>/base_link -> <ns>/camera_link -> <ns>/camera`` and ``<ns>/base
 robots with their heading, the IR cones) every ``markers_period`` s of wall time, so the
 lockstep graph's steps carry no more than they need. REP-103 axes, REP-105 frames, SI units.
 """
+import copy
 import math
 
 from cr_common.diff_drive import compose, invert, Odometry, Pose2D, yaw_quaternion
@@ -99,8 +100,6 @@ class RobotViews:
         self.odom_pub = node.create_publisher(OdometryMsg, f'{ns}/odom', STEP_QUEUE)
         self.info = camera_info_msg(task.camera, self.frames['camera'])
         self.odometry = Odometry(task.world.wheel_base)
-        self.odom_msg = OdometryMsg(header=Header(frame_id=self.frames['odom']),
-                                    child_frame_id=self.frames['base_link'])
 
     def drive(self, right: float, left: float, dt: float) -> None:
         self.odometry.drive(right, left, dt)
@@ -113,13 +112,16 @@ class RobotViews:
         msg = Image(header=Header(stamp=stamp, frame_id=self.frames['camera']), height=h,
                     width=w, encoding='rgb8', is_bigendian=0, step=3 * w, data=image.tobytes())
         self.image_pub.publish(msg)
-        self.info.header.stamp = stamp
-        self.info_pub.publish(self.info)
+        # a published message is never changed (cr_common.intra): a new one each time; the
+        # info's arrays are shared, they never change either
+        info = copy.copy(self.info)
+        info.header = Header(stamp=stamp, frame_id=self.info.header.frame_id)
+        self.info_pub.publish(info)
         truth = Pose2D(*(float(v) for v in pose))
         self.pose_pub.publish(pose_msg(truth, stamp))
         odom = self.odometry.pose
-        o = self.odom_msg
-        o.header.stamp = stamp
+        o = OdometryMsg(header=Header(stamp=stamp, frame_id=self.frames['odom']),
+                        child_frame_id=self.frames['base_link'])
         o.pose.pose.position.x, o.pose.pose.position.y = odom.x, odom.y
         q = o.pose.pose.orientation
         q.x, q.y, q.z, q.w = yaw_quaternion(odom.yaw)

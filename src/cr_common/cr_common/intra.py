@@ -1,0 +1,244 @@
+"""Intra-process delivery for the composed mode: rclcpp's intra-process communication, which
+rclpy lacks.
+
+In one composed process (cr_bringup.container) every node shares one DDS participant, yet a
+message from one node to another still goes through the middleware: serialized by the
+publisher, handed over by Fast DDS, taken and deserialized by the executor. Once
+:func:`enable` has been called (the container does, before it makes its nodes), a publisher of
+a volatile topic hands each message to the subscriptions of the same process directly, as the
+Python object it published (a raw subscription, the recorder's, gets it serialized, once for
+all of them), and publishes it to the middleware only while a subscription outside the
+process listens (``get_subscription_count()`` above the matching local subscriptions): a
+recorder or a Foxglove bridge in the process costs no middleware traffic; RViz, ``ros2 topic
+echo`` or a test's observer in another process see every message as before. Every topic,
+publisher, subscription, QoS and parameter stays what it is in separate processes.
+
+What rclcpp guarantees, this does too:
+
+* **Order.** Local deliveries wait in one FIFO queue and are made by the executor's loop
+  (:func:`spin_once`) between callbacks, never from within ``publish``: a callback never runs
+  inside another.
+* **Each message once.** A local subscription also exists in the middleware (a publisher in
+  another process reaches it there), so a message published to the middleware for an outside
+  reader comes back to it: rclcpp's subscriptions ignore their own participant's
+  publications (``ignore_local_publications``), an option rclpy does not expose, so a local
+  subscription drops a middleware message equal to one it was handed directly and has not
+  seen come back yet (:attr:`LocalSubscription.expected`).
+* **QoS.** Only volatile publishers deliver locally, to volatile subscriptions the middleware
+  would match (the same type; a reliable subscription only from a reliable publisher), each
+  keeping at most its ``depth`` undelivered messages (keep-last). Transient-local topics (the
+  latched books, /tf_static, /trial_event) stay in the middleware entirely: a late joiner gets
+  their history there.
+* **Threads.** A publish from a thread other than the executor's goes to the middleware only.
+
+A published message is shared, not copied (rclcpp's ``unique_ptr`` publish): a node must not
+change a message after publishing it, nor one it received.
+"""
+from __future__ import annotations
+
+from collections import deque
+import threading
+import time
+from typing import Callable, Optional
+
+from rclpy.publisher import Publisher
+from rclpy.qos import QoSDurabilityPolicy, QoSReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.utilities import get_default_context
+
+#: Messages a local subscription remembers it was handed while they also went to the
+#: middleware (their copies from there are dropped); a copy that never comes back (a reader
+#: the middleware did not match) is forgotten after that many more.
+EXPECTED_KEPT = 1000
+
+
+class LocalSubscription:
+    """A subscription of this process as the intra-process queue delivers to it."""
+
+    __slots__ = ('topic', 'msg_type', 'callback', 'raw', 'with_info', 'reliable', 'depth',
+                 'expected', 'pending', 'received', 'dropped', 'alive')
+
+    def __init__(self, topic: str, msg_type, callback: Callable, qos, raw: bool,
+                 with_info: bool):
+        self.topic = topic
+        self.msg_type = msg_type
+        self.callback = callback
+        self.raw = raw
+        self.with_info = with_info
+        self.reliable = qos.reliability == QoSReliabilityPolicy.RELIABLE
+        self.depth = max(1, int(qos.depth or 1))
+        #: what was handed over directly and also published to the middleware
+        self.expected: deque = deque(maxlen=EXPECTED_KEPT)
+        self.pending = 0          # deliveries queued for it
+        self.received = 0         # deliveries made (the reception sequence number)
+        self.dropped = 0          # queued deliveries over its depth, dropped (keep-last)
+        self.alive = True
+
+    def from_middleware(self, msg) -> bool:
+        """False for a middleware copy of a message handed over already (drop it), and
+        forget that copy; True for any other message.
+        """
+        for i, sent in enumerate(self.expected):
+            if sent == msg:
+                del self.expected[i]
+                return False
+        return True
+
+
+class IntraProcess:
+    """The process's local subscriptions, by topic, and the queue of their deliveries."""
+
+    def __init__(self, context):
+        #: the ROS context (one participant) whose nodes deliver to each other
+        self.context = context
+        self.subscriptions: dict[str, list[LocalSubscription]] = {}
+        self.queue: deque = deque()
+        self.thread = threading.get_ident()
+        #: messages handed over directly / also published to the middleware
+        self.delivered = 0
+        self.published = 0
+
+    def add(self, local: LocalSubscription) -> None:
+        self.subscriptions.setdefault(local.topic, []).append(local)
+
+    def remove(self, local: LocalSubscription) -> None:
+        local.alive = False
+        subs = self.subscriptions.get(local.topic, [])
+        if local in subs:
+            subs.remove(local)
+
+    def readers(self, publisher: Publisher) -> list[LocalSubscription]:
+        """The local subscriptions ``publisher``'s messages go to (module doc: QoS)."""
+        reliable = publisher.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE
+        return [s for s in self.subscriptions.get(publisher.topic_name, ())
+                if s.msg_type is publisher.msg_type and (reliable or not s.reliable)]
+
+    def publish(self, publisher: Publisher, msg) -> None:
+        """Hand ``msg`` (a message, or its serialization) to the local readers; publish it to
+        the middleware too if a reader outside the process listens.
+        """
+        if threading.get_ident() != self.thread:
+            Publisher.publish(publisher, msg)
+            return
+        readers = self.readers(publisher)
+        outside = publisher.get_subscription_count() > len(readers)
+        if not readers:
+            if outside:
+                Publisher.publish(publisher, msg)
+            return
+        data = msg if isinstance(msg, bytes) else None
+        if data is None and (outside or any(s.raw for s in readers)):
+            data = serialize_message(msg)
+        if isinstance(msg, bytes) and not all(s.raw for s in readers):
+            msg = deserialize_message(msg, publisher.msg_type)
+        if outside:
+            Publisher.publish(publisher, data)
+            self.published += 1
+        stamp = time.time_ns()
+        for s in readers:
+            value = data if s.raw else msg
+            if outside:
+                s.expected.append(value)
+            if s.pending >= s.depth:
+                self._drop_oldest(s)
+            s.pending += 1
+            self.queue.append((s, value, stamp))
+
+    def _drop_oldest(self, local: LocalSubscription) -> None:
+        for i, (s, _, _) in enumerate(self.queue):
+            if s is local:
+                del self.queue[i]
+                local.pending -= 1
+                local.dropped += 1
+                return
+
+    def drain(self) -> int:
+        """Make every queued delivery (and those they cause), in order; how many."""
+        made = 0
+        queue = self.queue
+        while queue:
+            local, value, stamp = queue.popleft()
+            local.pending -= 1
+            if not local.alive:
+                continue
+            local.received += 1
+            made += 1
+            if local.with_info:
+                local.callback(value, {'source_timestamp': stamp,
+                                       'received_timestamp': time.time_ns(),
+                                       'publication_sequence_number': 0,
+                                       'reception_sequence_number': local.received})
+            else:
+                local.callback(value)
+        self.delivered += made
+        return made
+
+
+_PROCESS: Optional[IntraProcess] = None
+
+
+def enable(context=None) -> IntraProcess:
+    """Turn intra-process delivery on for the nodes of ``context`` (default: the default
+    context), from the thread that will spin them.
+    """
+    global _PROCESS
+    if _PROCESS is None:
+        _PROCESS = IntraProcess(context or get_default_context())
+    return _PROCESS
+
+
+def active(node=None) -> Optional[IntraProcess]:
+    """The process's intra-process delivery (for ``node``: if it is of its context), None when
+    it is off (separate processes).
+    """
+    if _PROCESS is None or (node is not None and node.context is not _PROCESS.context):
+        return None
+    return _PROCESS
+
+
+class IntraPublisher(Publisher):
+    """A publisher whose messages go to the process's subscriptions directly (module doc)."""
+
+    def publish(self, msg) -> None:
+        if not isinstance(msg, (self.msg_type, bytes)):
+            raise TypeError(f'Expected {self.msg_type}, got {type(msg)}')
+        _PROCESS.publish(self, msg)
+
+
+def attach_publisher(node, publisher: Publisher) -> Publisher:
+    """``node``'s ``publisher``, delivering locally if intra-process delivery is on for the
+    node and its topic is volatile (module doc).
+    """
+    if active(node) is not None and \
+            publisher.qos_profile.durability == QoSDurabilityPolicy.VOLATILE:
+        publisher.__class__ = IntraPublisher
+    return publisher
+
+
+def local_callback(node, topic: str, msg_type, callback: Callable, qos, raw: bool = False,
+                   with_info: bool = False) -> tuple[Callable, Optional[LocalSubscription]]:
+    """The middleware callback of a new subscription of ``node`` and its local side (None if
+    it has none): with intra-process delivery on for the node, a volatile subscription is
+    also handed the process's publications directly, and drops their copies from the
+    middleware. ``topic`` is the subscription's resolved name.
+    """
+    if active(node) is None or qos.durability != QoSDurabilityPolicy.VOLATILE:
+        return callback, None
+    local = LocalSubscription(topic, msg_type, callback, qos, raw, with_info)
+    _PROCESS.add(local)
+    if with_info:
+        def filtered(msg, info=None):
+            if info is None and isinstance(msg, tuple):
+                msg, info = msg
+            if local.from_middleware(msg):
+                callback(msg, info)
+    else:
+        def filtered(msg):
+            if local.from_middleware(msg):
+                callback(msg)
+    return filtered, local
+
+
+def drain() -> int:
+    """Make the queued local deliveries (0 when intra-process delivery is off)."""
+    return _PROCESS.drain() if _PROCESS is not None else 0
