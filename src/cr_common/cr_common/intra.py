@@ -21,9 +21,11 @@ What rclcpp guarantees, this does too:
 * **Each message once.** A local subscription also exists in the middleware (a publisher in
   another process reaches it there), so a message published to the middleware for an outside
   reader comes back to it: rclcpp's subscriptions ignore their own participant's
-  publications (``ignore_local_publications``), an option rclpy does not expose, so a local
-  subscription drops a middleware message equal to one it was handed directly and has not
-  seen come back yet (:attr:`LocalSubscription.expected`).
+  publications (``ignore_local_publications``), an option rclpy does not expose. Here a
+  local subscription drops a middleware message that is the copy of one it was handed
+  directly (:attr:`LocalSubscription.expected`): its source timestamp lies within that
+  ``publish`` call and its publication sequence number is that publisher's count of
+  messages it gave the middleware (content cannot tell: a NaN is not equal to itself).
 * **QoS.** Only volatile publishers deliver locally, to volatile subscriptions the middleware
   would match (the same type; a reliable subscription only from a reliable publisher), each
   keeping at most its ``depth`` undelivered messages (keep-last). Transient-local topics (the
@@ -74,12 +76,16 @@ class LocalSubscription:
         self.dropped = 0          # queued deliveries over its depth, dropped (keep-last)
         self.alive = True
 
-    def from_middleware(self, msg) -> bool:
-        """False for a middleware copy of a message handed over already (drop it), and
-        forget that copy; True for any other message.
+    def from_middleware(self, info: Optional[dict]) -> bool:
+        """False for the middleware copy (its message ``info``) of a message handed over
+        already (drop it), and forget that copy; True for any other message.
         """
-        for i, sent in enumerate(self.expected):
-            if sent == msg:
+        if not self.expected or not info:
+            return True
+        sent = info.get('source_timestamp', 0)
+        sequence = info.get('publication_sequence_number', 0)
+        for i, (number, start, end) in enumerate(self.expected):
+            if start <= sent <= end and (sequence == number or not sequence):
                 del self.expected[i]
                 return False
         return True
@@ -118,27 +124,31 @@ class IntraProcess:
         the middleware too if a reader outside the process listens.
         """
         if threading.get_ident() != self.thread:
-            Publisher.publish(publisher, msg)
+            Publisher.publish(publisher, msg)     # (its sequence number is never expected)
+            publisher.written += 1
             return
         readers = self.readers(publisher)
         outside = publisher.get_subscription_count() > len(readers)
         if not readers:
             if outside:
                 Publisher.publish(publisher, msg)
+                publisher.written += 1
             return
         data = msg if isinstance(msg, bytes) else None
         if data is None and (outside or any(s.raw for s in readers)):
             data = serialize_message(msg)
         if isinstance(msg, bytes) and not all(s.raw for s in readers):
             msg = deserialize_message(msg, publisher.msg_type)
+        stamp = time.time_ns()
         if outside:
             Publisher.publish(publisher, data)
+            publisher.written += 1
             self.published += 1
-        stamp = time.time_ns()
+            copy = (publisher.written, stamp, time.time_ns())
         for s in readers:
             value = data if s.raw else msg
             if outside:
-                s.expected.append(value)
+                s.expected.append(copy)
             if s.pending >= s.depth:
                 self._drop_oldest(s)
             s.pending += 1
@@ -199,6 +209,9 @@ def active(node=None) -> Optional[IntraProcess]:
 class IntraPublisher(Publisher):
     """A publisher whose messages go to the process's subscriptions directly (module doc)."""
 
+    #: messages it gave the middleware: the publication sequence number of the last
+    written = 0
+
     def publish(self, msg) -> None:
         if not isinstance(msg, (self.msg_type, bytes)):
             raise TypeError(f'Expected {self.msg_type}, got {type(msg)}')
@@ -226,15 +239,14 @@ def local_callback(node, topic: str, msg_type, callback: Callable, qos, raw: boo
         return callback, None
     local = LocalSubscription(topic, msg_type, callback, qos, raw, with_info)
     _PROCESS.add(local)
-    if with_info:
-        def filtered(msg, info=None):
-            if info is None and isinstance(msg, tuple):
-                msg, info = msg
-            if local.from_middleware(msg):
+
+    def filtered(msg, info=None):     # taken with its info (see cr_common.node._subscribe)
+        if info is None and isinstance(msg, tuple):
+            msg, info = msg
+        if local.from_middleware(info):
+            if with_info:
                 callback(msg, info)
-    else:
-        def filtered(msg):
-            if local.from_middleware(msg):
+            else:
                 callback(msg)
     return filtered, local
 

@@ -315,6 +315,8 @@ def _subscribe(create, node: Node, msg_type, topic: str, callback, qos, raw: boo
                                            callback, qos, raw=raw, with_info=with_info)
     sub = create(msg_type, topic, callback, qos, raw=raw, **kwargs)
     sub.local = local
+    if local is not None:      # the local side tells its middleware copies by their info
+        sub._callback_type = sub.CallbackType.WithMessageInfo   # noqa: SLF001
     return sub
 
 

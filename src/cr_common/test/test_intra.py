@@ -1,6 +1,7 @@
 """cr_common.intra: a composed process's own subscriptions get each message once, directly, and
 readers in other participants still get every message through the middleware.
 """
+import math
 import threading
 
 from cr_common import intra
@@ -10,7 +11,7 @@ import pytest
 import rclpy
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from rclpy.serialization import serialize_message
-from std_msgs.msg import Int32, String
+from std_msgs.msg import Float64, Int32, String
 
 #: spins of an executor a wait may take: a bound on the work, not on the wall's time
 SPINS = 20000
@@ -83,20 +84,28 @@ def test_outside_readers_get_every_message_and_local_ones_do_not_get_it_twice(pr
     pub = a.create_publisher(Int32, '/n', STEP_QUEUE)
     sub = b.create_subscription(Int32, '/n', local.append, STEP_QUEUE)
     o.create_subscription(Int32, '/n', far.append, STEP_QUEUE)
+    nans, far_nans = [], []
+    nan_pub = a.create_publisher(Float64, '/nan', STEP_QUEUE)
+    nan_sub = subscribe_with_info(b, Float64, '/nan', lambda m, i: nans.append(m), STEP_QUEUE)
+    o.create_subscription(Float64, '/nan', far_nans.append, STEP_QUEUE)
     ex_in, ex_out = make_executor(inside, nodes=[a, b]), make_executor(outside, nodes=[o])
     ex_in.add_node(a)
     ex_in.add_node(b)
     ex_out.add_node(o)
-    spin_until([ex_in, ex_out], lambda: pub.get_subscription_count() == 2)
+    spin_until([ex_in, ex_out], lambda: pub.get_subscription_count() == 2
+               and nan_pub.get_subscription_count() == 2)
     for k in range(200):
         pub.publish(Int32(data=k))
+        nan_pub.publish(Float64(data=math.nan))      # not equal to itself: told by its info
     # every copy of the middleware back at the local subscription, and dropped there
-    spin_until([ex_in, ex_out], lambda: len(far) == 200 and not sub.local.expected)
+    spin_until([ex_in, ex_out], lambda: len(far) == len(far_nans) == 200
+               and not sub.local.expected and not nan_sub.local.expected)
     for _ in range(100):
         spin_once(ex_in, 0.01)
     assert [m.data for m in local] == list(range(200))
     assert [m.data for m in far] == list(range(200))
-    assert delivery.published == 200
+    assert len(nans) == 200 and all(math.isnan(m.data) for m in nans)
+    assert delivery.published == 400
     # a publisher outside reaches the local subscription through the middleware
     other = o.create_publisher(Int32, '/n', STEP_QUEUE)
     spin_until([ex_in, ex_out], lambda: other.get_subscription_count() == 2)
