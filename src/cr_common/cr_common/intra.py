@@ -98,6 +98,8 @@ class IntraProcess:
         #: the ROS context (one participant) whose nodes deliver to each other
         self.context = context
         self.subscriptions: dict[str, list[LocalSubscription]] = {}
+        #: changes of the subscriptions: a publisher's readers are looked up again after one
+        self.version = 0
         self.queue: deque = deque()
         self.thread = threading.get_ident()
         #: messages handed over directly / also published to the middleware
@@ -106,18 +108,24 @@ class IntraProcess:
 
     def add(self, local: LocalSubscription) -> None:
         self.subscriptions.setdefault(local.topic, []).append(local)
+        self.version += 1
 
     def remove(self, local: LocalSubscription) -> None:
         local.alive = False
         subs = self.subscriptions.get(local.topic, [])
         if local in subs:
             subs.remove(local)
+        self.version += 1
 
-    def readers(self, publisher: Publisher) -> list[LocalSubscription]:
+    def readers(self, publisher: 'IntraPublisher') -> list[LocalSubscription]:
         """The local subscriptions ``publisher``'s messages go to (module doc: QoS)."""
-        reliable = publisher.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE
-        return [s for s in self.subscriptions.get(publisher.topic_name, ())
+        if publisher.readers_version != self.version:
+            reliable = publisher.qos_profile.reliability == QoSReliabilityPolicy.RELIABLE
+            publisher.readers = [
+                s for s in self.subscriptions.get(publisher.resolved_topic, ())
                 if s.msg_type is publisher.msg_type and (reliable or not s.reliable)]
+            publisher.readers_version = self.version
+        return publisher.readers
 
     def publish(self, publisher: Publisher, msg) -> None:
         """Hand ``msg`` (a message, or its serialization) to the local readers; publish it to
@@ -211,6 +219,9 @@ class IntraPublisher(Publisher):
 
     #: messages it gave the middleware: the publication sequence number of the last
     written = 0
+    #: its readers (IntraProcess.readers) as of the subscriptions' version
+    readers: list = []
+    readers_version = -1
 
     def publish(self, msg) -> None:
         if not isinstance(msg, (self.msg_type, bytes)):
@@ -225,6 +236,7 @@ def attach_publisher(node, publisher: Publisher) -> Publisher:
     if active(node) is not None and \
             publisher.qos_profile.durability == QoSDurabilityPolicy.VOLATILE:
         publisher.__class__ = IntraPublisher
+        publisher.resolved_topic = publisher.topic_name      # a call into rcl each time
     return publisher
 
 
