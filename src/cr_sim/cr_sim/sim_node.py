@@ -5,8 +5,8 @@ For each robot namespace (``robots``, sender first) it publishes what the robot'
 (docs/hardware.md; :mod:`cr_sim.views`): ``<ns>/camera/image_raw`` (sensor_msgs/Image rgb8,
 frame ``<ns>/camera``) with ``<ns>/camera/camera_info``, ``<ns>/odom`` (nav_msgs/Odometry),
 ``/tf`` and ``/tf_static``, and ``<ns>/pose`` (geometry_msgs/PoseStamped, frame ``map``,
-ground truth); ``~/markers`` (visualization_msgs/MarkerArray) every ``markers_period`` s of
-wall time; takes ``<ns>/cmd_vel`` (geometry_msgs/TwistStamped, frame ``<ns>/base_link``,
+ground truth); ``~/markers`` (visualization_msgs/MarkerArray, latched, once; the robots in
+their own frames); takes ``<ns>/cmd_vel`` (geometry_msgs/TwistStamped, frame ``<ns>/base_link``,
 turned into wheel speeds by :func:`cr_common.diff_drive.wheels_from_twist`); and
 is the IR channel between ``<ns>/ir/tx`` and the partner's ``ir/rx``: a frame passes or is
 dropped by the IR geometry and the channel's draw of the step, nothing else -- the handshake
@@ -147,8 +147,8 @@ class SimulatorNode(StartUp, GraphNode):
         self.sim.warm_up()         # its first frames on time (Simulator.warm_up)
         self.max_speed = task.world.max_wheel_speed
         self.wheel_base = task.world.wheel_base
-        markers_period = float_param(self, 'markers_period', 0.5, 0.0, 60.0,
-                                     's of wall time between two ~/markers (0 = none)')
+        markers = param(self, 'markers', True,
+                        '~/markers: the arena, and each robot in its frames (latched, once)')
 
         self.ns = [r.rstrip('/') for r in robots]
         self.base_frames = [robot_frames(n)['base_link'] for n in self.ns]
@@ -157,7 +157,7 @@ class SimulatorNode(StartUp, GraphNode):
                          'clock_jumps': 0, 'rejected_claims': 0, 'replaced': 0}
         self.counters.update({f'rejected_{why}': 0 for why in
                               (*COMMAND_REASONS, *STATUS_REASONS, *BOOKS_REASONS)})
-        self.views = WorldViews(self, self.ns, task, markers_period)
+        self.views = WorldViews(self, self.ns, task, markers)
         self.image_pubs = [r.image_pub for r in self.views.robots]
         self.rx_pubs = [self.create_publisher(IrFrame, f'{n}/ir/rx', STEP_QUEUE) for n in self.ns]
         self.event_pub = self.create_publisher(TrialEvent, '/trial_event', EVENT_HISTORY)

@@ -19,9 +19,10 @@ simulator's perfect localisation: truth composed with the inverse of the odometr
 ``<ns>/odom -> <ns>/base_link``, with each camera frame (lockstep: one /tf for both robots
 per step); ``/tf_static`` (transient local,
 once) with ``<ns>/base_link -> <ns>/camera_link -> <ns>/camera`` and ``<ns>/base_link ->
-<ns>/ir_port``; ``~/markers`` (visualization_msgs/MarkerArray in ``map``: the arena, the
-robots with their heading, the IR cones) every ``markers_period`` s of wall time, so the
-lockstep graph's steps carry no more than they need. REP-103 axes, REP-105 frames, SI units.
+<ns>/ir_port``; ``~/markers`` (visualization_msgs/MarkerArray, transient local, once: the
+arena in ``map``, each robot's body and heading in its ``base_link`` and IR cone in its
+``ir_port``, frame-locked, so that the viewers move them with /tf: the graph's steps carry
+nothing for them). REP-103 axes, REP-105 frames, SI units.
 """
 import copy
 import math
@@ -135,7 +136,7 @@ class RobotViews:
 class WorldViews:
     """The robots' views, /tf, /tf_static and the markers of the world."""
 
-    def __init__(self, node, namespaces, task, markers_period: float):
+    def __init__(self, node, namespaces, task, markers: bool):
         self.node = node
         self.task = task
         self.robots = [RobotViews(node, ns, task) for ns in namespaces]
@@ -153,10 +154,9 @@ class WorldViews:
                 transform(f['base_link'], f['ir_port'], now,
                           (ir.forward_offset, -ir.right_offset, 0.5 * cam.body_height))]
         static.publish(TFMessage(transforms=transforms))
-        self.marker_pub = None
-        if markers_period > 0.0:
-            self.marker_pub = node.create_publisher(MarkerArray, '~/markers', LATCHED)
-            node.create_timer(markers_period, self.publish_markers, clock=node.wall)
+        if markers:
+            node.create_publisher(MarkerArray, '~/markers', LATCHED).publish(
+                world_markers(task, namespaces))
 
     def publish(self, i: int, image, pose, stamp, tf: bool = True) -> Image:
         """Robot i's views (RobotViews.publish) and, with ``tf``, its /tf; without, its
@@ -174,47 +174,45 @@ class WorldViews:
             self.tf_pub.publish(TFMessage(transforms=self.pending_tf))
             self.pending_tf = []
 
-    def publish_markers(self) -> None:
-        self.marker_pub.publish(world_markers(self.task, self.node.sim.world.poses,
-                                              self.node.timekeeper.stamp()))
 
-
-def world_markers(task, poses, stamp) -> MarkerArray:
-    """The arena's walls, each robot's body and heading, and its IR port's emission cone."""
+def world_markers(task, namespaces) -> MarkerArray:
+    """The arena's walls (in ``map``), and each robot's body and heading (in its
+    ``base_link``) and its IR port's emission cone (in its ``ir_port``): frame-locked, so that
+    RViz and Foxglove move them with /tf, and the array never changes (published once).
+    """
     world, cam, ir = task.world, task.camera, task.ir
-    header = Header(stamp=stamp, frame_id='map')
     grey, body = ColorRGBA(r=0.6, g=0.6, b=0.6, a=1.0), ColorRGBA(r=0.8, g=0.8, b=0.8, a=1.0)
     red, cone = ColorRGBA(r=0.9, g=0.1, b=0.1, a=1.0), ColorRGBA(r=0.9, g=0.6, b=0.1, a=0.35)
     size = world.arena_size
-    walls = Marker(header=header, ns='arena', id=0, type=Marker.LINE_STRIP, color=grey,
+    walls = Marker(header=Header(frame_id='map'), ns='arena', id=0, type=Marker.LINE_STRIP,
+                   color=grey, frame_locked=True,
                    points=[Point(x=x, y=y) for x, y in ((0, 0), (size, 0), (size, size),
                                                         (0, size), (0, 0))])
     walls.scale.x = 0.02
     walls.pose.orientation.w = 1.0
     out = [walls]
-    for i, pose in enumerate(poses):
-        x, y, yaw = (float(v) for v in pose)
-        _, _, qz, qw = yaw_quaternion(yaw)
-        m = Marker(header=header, ns='robots', id=i, type=Marker.CYLINDER, color=body)
-        m.pose.position.x, m.pose.position.y, m.pose.position.z = x, y, 0.5 * cam.body_height
-        m.pose.orientation.z, m.pose.orientation.w = qz, qw
+    half = ir.emit_half_angle
+    rim = [Point(x=ir.max_range * math.cos(a), y=ir.max_range * math.sin(a))
+           for a in (-half + 2.0 * half * k / CONE_SEGMENTS for k in range(CONE_SEGMENTS + 1))]
+    for i, ns in enumerate(namespaces):
+        f = robot_frames(ns)
+        base = Header(frame_id=f['base_link'])
+        m = Marker(header=base, ns='robots', id=i, type=Marker.CYLINDER, color=body,
+                   frame_locked=True)
+        m.pose.position.z = 0.5 * cam.body_height
+        m.pose.orientation.w = 1.0
         m.scale.x = m.scale.y = 2.0 * world.body_radius
         m.scale.z = cam.body_height
-        heading = Marker(header=header, ns='headings', id=i, type=Marker.ARROW, color=red)
-        heading.pose.position.x, heading.pose.position.y = x, y
+        heading = Marker(header=base, ns='headings', id=i, type=Marker.ARROW, color=red,
+                         frame_locked=True)
         heading.pose.position.z = cam.body_height
-        heading.pose.orientation.z, heading.pose.orientation.w = qz, qw
+        heading.pose.orientation.w = 1.0
         heading.scale.x, heading.scale.y, heading.scale.z = world.body_radius * 1.5, 0.02, 0.02
-        port = compose(Pose2D(x, y, yaw), Pose2D(ir.forward_offset, -ir.right_offset, 0.0))
-        fan = Marker(header=header, ns='ir_cones', id=i, type=Marker.TRIANGLE_LIST, color=cone)
+        fan = Marker(header=Header(frame_id=f['ir_port']), ns='ir_cones', id=i,
+                     type=Marker.TRIANGLE_LIST, color=cone, frame_locked=True)
         fan.pose.orientation.w = 1.0
         fan.scale.x = fan.scale.y = fan.scale.z = 1.0
-        apex = Point(x=port.x, y=port.y, z=0.01)
-        half = ir.emit_half_angle
-        rim = [Point(x=port.x + ir.max_range * math.cos(port.yaw + a),
-                     y=port.y + ir.max_range * math.sin(port.yaw + a), z=0.01)
-               for a in (-half + 2.0 * half * k / CONE_SEGMENTS
-                         for k in range(CONE_SEGMENTS + 1))]
+        apex = Point()
         for a, b in zip(rim, rim[1:]):
             fan.points += [apex, a, b]
         out += [m, heading, fan]

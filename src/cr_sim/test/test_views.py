@@ -4,7 +4,6 @@ import math
 from cr_sim.camera import DEFAULT_CAMERA
 from cr_sim.config import defaults
 from cr_sim.views import camera_info_msg, robot_frames, world_markers
-import numpy as np
 import pytest
 from visualization_msgs.msg import Marker
 
@@ -26,14 +25,19 @@ def test_frames_follow_rep_105_per_namespace():
                                     'ir_port': 'cr2/ir_port'}
 
 
-def test_markers_show_the_arena_the_robots_and_their_ir_cones():
+def test_markers_show_the_arena_the_robots_and_their_ir_cones_in_their_frames():
     task = defaults().task('rendered')
-    poses = np.array([[1.0, 1.0, 0.0], [2.0, 1.5, math.pi / 2]])
-    markers = world_markers(task, poses, None).markers
+    markers = world_markers(task, ['/cr1', '/cr2']).markers
     kinds = sorted((m.ns, m.type) for m in markers)
     assert kinds == sorted([('arena', Marker.LINE_STRIP)] + [
         (ns, t) for ns, t in (('robots', Marker.CYLINDER), ('headings', Marker.ARROW),
                               ('ir_cones', Marker.TRIANGLE_LIST)) for _ in range(2)])
-    robot = next(m for m in markers if m.ns == 'robots' and m.id == 1)
-    assert (robot.pose.position.x, robot.pose.position.y) == (2.0, 1.5)
-    assert all(m.header.frame_id == 'map' for m in markers)
+    frames = {(m.ns, m.id): m.header.frame_id for m in markers}
+    assert frames == {('arena', 0): 'map', ('robots', 0): 'cr1/base_link',
+                      ('headings', 0): 'cr1/base_link', ('ir_cones', 0): 'cr1/ir_port',
+                      ('robots', 1): 'cr2/base_link', ('headings', 1): 'cr2/base_link',
+                      ('ir_cones', 1): 'cr2/ir_port'}
+    assert all(m.frame_locked for m in markers)        # the viewers move them with /tf
+    cone = next(m for m in markers if m.ns == 'ir_cones')
+    bearings = [math.atan2(p.y, p.x) for p in cone.points if (p.x, p.y) != (0.0, 0.0)]
+    assert max(abs(b) for b in bearings) == pytest.approx(task.ir.emit_half_angle)
