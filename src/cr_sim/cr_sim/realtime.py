@@ -12,7 +12,6 @@ nothing and is counted as ``clock_jumps``); IR frames are relayed as they arrive
 """
 from __future__ import annotations
 
-from collections import deque
 import time
 from typing import TYPE_CHECKING
 
@@ -178,16 +177,37 @@ class Realtime:
         return values
 
 
+class Samples:
+    """The last ``keep`` integer samples, in a ring of one array (a summary of them costs no
+    conversion of Python objects: the realtime diagnostics, every second, in the simulator's
+    thread).
+    """
+
+    def __init__(self, keep: int):
+        self.ring = np.zeros(keep, dtype=np.int64)
+        self.count = 0
+
+    def append(self, value: int) -> None:
+        self.ring[self.count % len(self.ring)] = value
+        self.count += 1
+
+    def __len__(self) -> int:
+        return min(self.count, len(self.ring))
+
+    def values(self) -> np.ndarray:
+        return self.ring[:len(self)]
+
+
 class CommandTiming:
     """Realtime: how long a camera frame takes to become a wheel command, and how regular the
     commands are (the 200 ms control period of a robot as the world sees it).
     """
 
     def __init__(self, keep: int = 20000):
-        self.latency_ns = deque(maxlen=keep)
-        self.period_ns = deque(maxlen=keep)
+        self.latency_ns = Samples(keep)
+        self.period_ns = Samples(keep)
         #: wall ns from the command's publication (its source timestamp) to its use here
-        self.apply_ns = deque(maxlen=keep)
+        self.apply_ns = Samples(keep)
         self.last_ns = None
 
     def new_trial(self) -> None:
@@ -205,13 +225,15 @@ class CommandTiming:
     def summary(self) -> dict:
         if len(self.period_ns) < 2:
             return {}
-        lat = np.array(self.latency_ns) / 1e6
-        per = np.array(self.period_ns) / 1e6
-        return {'latency_p50_ms': round(float(np.percentile(lat, 50)), 3),
-                'latency_p99_ms': round(float(np.percentile(lat, 99)), 3),
-                'period_mean_ms': round(float(per.mean()), 3),
-                'period_jitter_p99_ms': round(float(np.percentile(np.abs(per - 200.0), 99)), 3),
-                **({} if not self.apply_ns else {
-                    'apply_p50_ms': round(float(np.percentile(self.apply_ns, 50)) / 1e6, 3),
-                    'apply_p99_ms': round(float(np.percentile(self.apply_ns, 99)) / 1e6, 3)}),
-                'commands': len(self.latency_ns)}
+        lat = np.percentile(self.latency_ns.values(), (50, 99)) / 1e6
+        per = self.period_ns.values() / 1e6
+        out = {'latency_p50_ms': round(float(lat[0]), 3),
+               'latency_p99_ms': round(float(lat[1]), 3),
+               'period_mean_ms': round(float(per.mean()), 3),
+               'period_jitter_p99_ms': round(float(np.percentile(np.abs(per - 200.0), 99)), 3)}
+        if len(self.apply_ns):
+            apply = np.percentile(self.apply_ns.values(), (50, 99)) / 1e6
+            out.update(apply_p50_ms=round(float(apply[0]), 3),
+                       apply_p99_ms=round(float(apply[1]), 3))
+        out['commands'] = self.latency_ns.count
+        return out
