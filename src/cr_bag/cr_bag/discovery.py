@@ -117,27 +117,43 @@ class ForeignPublishers:
         self.enclave = enclave
         self.topics = topics
         self.checked: set[bytes] = set()
+        #: per topic, its publishers checked at the last look that looked at it
+        self.known: dict[str, int] = {}
         #: one dict per foreign publisher: topic, node, enclaves
         self.foreign: list[dict] = []
 
-    def look(self) -> list[dict]:
-        """Check the publishers not checked yet; the foreign ones found now."""
-        enclaves: dict[tuple[str, str], set[str]] = {}
-        for name, namespace, enclave in self.node.get_node_names_and_namespaces_with_enclaves():
-            enclaves.setdefault((namespace, name), set()).add(enclave)
+    def look(self, full: bool = True) -> list[dict]:
+        """Check the publishers not checked yet; the foreign ones found now. Not ``full`` (the
+        periodic look): only on topics whose count of publishers is not what the last look
+        checked (a publisher came or went, or its node was not known yet); a match event's
+        look is full. Each look at a topic costs the graph's info on its publishers (about
+        0.3 ms a topic: a periodic full look held a composed graph's thread for 10 ms).
+        """
+        enclaves: Optional[dict[tuple[str, str], set[str]]] = None
         found = []
         for topic in self.topics():
+            if not full and self.node.count_publishers(topic) == self.known.get(topic):
+                continue
+            if enclaves is None:
+                enclaves = {}
+                for name, namespace, enclave in \
+                        self.node.get_node_names_and_namespaces_with_enclaves():
+                    enclaves.setdefault((namespace, name), set()).add(enclave)
+            known = 0
             for endpoint in self.node.get_publishers_info_by_topic(topic):
                 gid = bytes(endpoint.endpoint_gid)
                 if gid in self.checked:
+                    known += 1
                     continue
                 seen = enclaves.get((endpoint.node_namespace, endpoint.node_name))
                 if not seen:
                     continue          # its node is not known yet: the next look
                 self.checked.add(gid)
+                known += 1
                 if seen != {self.enclave}:
                     found.append({'topic': topic, 'node': (endpoint.node_namespace.rstrip('/')
                                                            + '/' + endpoint.node_name),
                                   'enclaves': sorted(seen)})
+            self.known[topic] = known
         self.foreign += found
         return found

@@ -168,7 +168,7 @@ class Recorder(Node):
                     previous.custom_data.get('foreign_publishers') or '[]')
             self.writer.custom_data.update(run_enclave=enclave, foreign_publishers=json.dumps(
                 self.foreign.foreign, sort_keys=True))
-            self.create_timer(discovery_period, self.check_publishers)
+            self.create_timer(discovery_period, lambda: self.check_publishers(full=False))
         #: the nodes whose /diagnostics this recorder has received (module doc)
         self.heard: set[str] = set()
         if param(self, 'diagnostics', False,
@@ -183,13 +183,14 @@ class Recorder(Node):
             'messages': self.writer.message_count, 'pid': os.getpid(),
             'heard': ','.join(sorted(self.heard))}))
 
-    def check_publishers(self, *_) -> None:
+    def check_publishers(self, *_, full: bool = True) -> None:
         """Every publisher of a recorded topic is of the run (run_enclave), or it is logged
-        and listed in the bag (called on every match and every ``discovery_period``).
+        and listed in the bag (called on every match, at the end, and every
+        ``discovery_period`` for the topics whose publishers changed: ForeignPublishers.look).
         """
         if self.foreign is None:
             return
-        for f in self.foreign.look():
+        for f in self.foreign.look(full):
             self.get_logger().warning(
                 f'{f["topic"]}: a publisher of node {f["node"]} is not of this run '
                 f'({self.foreign.enclave}; that node name is in the enclave(s) {f["enclaves"]})'
