@@ -445,6 +445,11 @@ def run_nodes(make_nodes: Callable[[list], None], args=None) -> int:
             if on_shutdown is not None and rclpy.ok():
                 intra.drain()        # what the nodes before it sent, for the recorder's last
                 on_shutdown()
+        delivery = intra.active()
+        if delivery is not None:
+            print(f'intra-process: {delivery.delivered} messages handed over directly, '
+                  f'{delivery.published} of them also to the middleware (a reader outside)',
+                  file=sys.stderr, flush=True)
         # what the node holds is flushed: should the middleware's teardown hang (seen, rarely,
         # when a whole graph stops at once, inside Node.destroy_node with the GIL held), end the
         # process with its code anyway, every thread's stack on stderr first (where it hung).
