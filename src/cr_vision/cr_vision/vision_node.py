@@ -87,12 +87,13 @@ class VisionNode(GraphNode):
         blobs = extract_blobs(image, self.blob_config)
         state = state_from_blobs(blobs, self.a0)
         self.counters['images'] += 1
-        self.blobs_pub.publish(Blobs(header=msg.header, blobs=[
-            BlobMsg(kind=int(b.feature), bearing=float(b.bearing), area=float(b.area),
-                    centroid_x=float(b.cx), centroid_y=float(b.cy)) for b in blobs]))
+        # the state first: the learner waits for it, nothing waits for the blobs
         self.state_pub.publish(VisualState(
             header=msg.header, feature=int(state.feature), angle=float(state.angle),
             size=float(state.size), bearing=float(state.bearing), area=float(state.area)))
+        self.blobs_pub.publish(Blobs(header=msg.header, blobs=[
+            BlobMsg(kind=int(b.feature), bearing=float(b.bearing), area=float(b.area),
+                    centroid_x=float(b.cx), centroid_y=float(b.cy)) for b in blobs]))
 
 
 def main(args=None):
