@@ -36,6 +36,8 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 #: Batches of generated messages (hypothesis examples), each published at once.
 BATCHES = 40
+#: s for which an attempt of the forged-clock test sends its /clock again and again
+FORGED_CLOCK_S = 0.4
 
 
 def trials_ended(run: GraphRun) -> int:
@@ -168,12 +170,17 @@ def test_the_messages_that_once_stopped_a_run_are_refused_and_change_nothing(tmp
 def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_path):
     """Found by the fuzz campaign: a /clock 10 s ahead, then a state stamped with it, made the
     learner take that state as its newest, so every real state was stale and the lockstep
-    graph stalled for good. Sent until it happens (the /clock may come after the state, which
-    is then refused as from the future), one pair every 3 s: the learner drops the reference
-    after a few stale states (references_dropped) -- about 1.5 s with steps repeated after
-    0.1 s --, the IR link the decision it made of it (the same rule), and the run goes on to
-    end trials again; a pair sent before the drop was seen may poison it once more, which
-    costs time only. (Its count of stale states tells nothing: a repeated step is stale too.)
+    graph stalled for good. Sent until it happens, one attempt every 3 s: the learner drops
+    the reference after a few stale states (references_dropped) -- about 1.5 s with steps
+    repeated after 0.1 s --, the IR link the decision it made of it (the same rule), and the
+    run goes on to end trials again; an attempt sent before the drop was seen may poison it
+    once more, which costs time only. (Its count of stale states tells nothing: a repeated
+    step is stale too.) An attempt is the forged /clock again every millisecond for
+    :data:`FORGED_CLOCK_S` with the state sent once among them: the learner's clock is the
+    newest /clock it has taken (best effort, a queue of one), and a lagging executor takes
+    it late; one forged /clock alone was nearly always replaced by the simulator's next one
+    before it was taken (the state then refused as from the future), so that on a loaded
+    machine the pair was sent a hundred times before one poisoned the learner.
     Unlimited trials: a short run could end before a pair poisons it. Steps repeated after
     0.1 s: each repeat is one more stale state, whatever the period (0.5 s by default).
     """
@@ -187,16 +194,24 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
         run.spin_until(injector.matched, 120, 'the subscribers of every input')
         next_send = [0.0]
 
+        def forge(ahead) -> None:
+            """The forged /clock every millisecond for FORGED_CLOCK_S, the state among them."""
+            state = VisualState(header=Header(stamp=ahead, frame_id='cr1/camera'),
+                                feature=VisualState.NONE, angle=math.nan, size=math.nan,
+                                bearing=math.nan, area=math.nan)
+            begun = time.monotonic()
+            while time.monotonic() - begun < FORGED_CLOCK_S:
+                pub['/clock'].publish(Clock(clock=ahead))
+                if state is not None and time.monotonic() - begun >= FORGED_CLOCK_S / 4:
+                    pub['/cr1/vision/state'].publish(state)
+                    state = None
+                time.sleep(0.001)
+
         def poisoned_and_healed():
             if run.counter('/cr1/learner', 'references_dropped') >= 1:
                 return True
-            if time.monotonic() >= next_send[0]:   # one pair at a time: one message each
-                ahead = ns_stamp(injector.now_ns + 10 * fuzz.SEC)
-                pub['/clock'].publish(Clock(clock=ahead))
-                pub['/cr1/vision/state'].publish(VisualState(
-                    header=Header(stamp=ahead, frame_id='cr1/camera'),
-                    feature=VisualState.NONE, angle=math.nan, size=math.nan,
-                    bearing=math.nan, area=math.nan))
+            if time.monotonic() >= next_send[0]:   # one attempt at a time: one state each
+                forge(ns_stamp(injector.now_ns + 10 * fuzz.SEC))
                 next_send[0] = time.monotonic() + 3.0
             return False
         run.spin_until(poisoned_and_healed, 600, 'a forged reference dropped')
