@@ -1,6 +1,7 @@
 """The composed mode (cr_bringup.container): every node of the graph in one process, with the
-names, topics and parameters it has in a process of its own; a composition it cannot run is
-refused in one line.
+names, topics and parameters it has in a process of its own (a running composed graph's:
+test_graph.py, whose lockstep run is composed); a composition it cannot run is refused in one
+line.
 """
 from __future__ import annotations
 
@@ -9,12 +10,10 @@ import stat
 import subprocess
 
 from cr_bringup import container
-from cr_bringup.graph import default_params_file, graph_nodes, ROBOTS
-from cr_bringup.graph_run import CONTAINER, GraphRun
+from cr_bringup.graph import default_params_file, graph_nodes
+from cr_bringup.graph_run import GraphRun
 from cr_common.processes import find_executable
 import pytest
-from rclpy.parameter_client import AsyncParameterClient
-from test_graph import graph_seen, ROBOT_TOPICS   # the separate processes' test
 import yaml
 
 
@@ -66,30 +65,3 @@ def test_a_node_that_cannot_be_composed_is_named():
 def test_supervision_is_refused_in_the_composed_mode(tmp_path):
     with pytest.raises(ValueError, match='max_restarts must be 0'):
         GraphRun(graph_nodes(trials=1), tmp_path, max_restarts=1, composed=True)
-
-
-@pytest.mark.ros
-@pytest.mark.slow
-def test_composed_nodes_have_the_names_topics_and_parameters_of_separate_ones(tmp_path):
-    run = GraphRun(graph_nodes(seed=3, trials=2, run_dir=tmp_path, observers=1), tmp_path,
-                   composed=True)
-    try:
-        assert list(run.group.processes) == [CONTAINER]
-        run.spin_until(lambda: graph_seen(run), 120, 'every node and topic of the graph')
-        for ns, _, _ in ROBOTS:
-            for topic, type_name in ROBOT_TOPICS:
-                assert run.topics[f'{ns}/{topic}'] == [type_name], f'{ns}/{topic}'
-        for ns, _, role in ROBOTS:      # role from the shared file, seed from the run's own
-            client = AsyncParameterClient(run.node, f'{ns}/learner')
-            run.spin_until(lambda: client.services_are_ready(), 60, f'{ns}/learner parameters')
-            future = client.get_parameters(['role', 'seed'])
-            run.spin_until(future.done, 60, f'{ns}/learner parameters')
-            values = future.result().values
-            assert (values[0].string_value, values[1].integer_value) == (role, 3)
-        run.wait_finished(timeout=600)
-    finally:
-        codes = run.close(check=False)
-    assert codes == {CONTAINER: 0}, run.group.log_text(CONTAINER)[-3000:]
-    assert sorted(run.records) == [0, 1]
-    log = run.group.log_text(CONTAINER)
-    assert 'Traceback' not in log, log[-3000:]

@@ -16,7 +16,7 @@ from pathlib import Path
 import time
 
 from cr_bringup.graph import graph_nodes, ROBOTS
-from cr_bringup.graph_run import GraphRun
+from cr_bringup.graph_run import CONTAINER, GraphRun
 from cr_interfaces.msg import IrFrame, TrialEvent, VisualState
 from cr_ir_link import protocol
 from cr_ir_link.ir_link_node import frame_to_msg
@@ -26,6 +26,7 @@ from cr_sim.config import load
 from cr_sim.trial import run_trials
 import graph_fuzz as fuzz
 import pytest
+from rclpy.parameter_client import AsyncParameterClient
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -92,12 +93,27 @@ def handshake(run: GraphRun, probed, timeout: float = 120.0) -> dict:
     return {node: dict(run.diagnostics[node]) for node in before}
 
 
+def learner_parameters(run: GraphRun) -> dict:
+    """Each learner's ``role`` and ``seed`` as its parameter service gives them."""
+    found = {}
+    for ns, _, _ in ROBOTS:
+        client = AsyncParameterClient(run.node, f'{ns}/learner')
+        run.spin_until(lambda: client.services_are_ready(), 60, f'{ns}/learner parameters')
+        future = client.get_parameters(['role', 'seed'])
+        run.spin_until(future.done, 60, f'{ns}/learner parameters')
+        values = future.result().values
+        found[ns] = (values[0].string_value, values[1].integer_value)
+    return found
+
+
 @pytest.fixture(scope='module')
 def macros_run(tmp_path_factory):
     """100 lockstep trials with macros, composed; what the graph looked like while it ran."""
     run = graph_run(tmp_path_factory.mktemp('macros'), trials=100, composed=True)
     try:
+        run.processes = list(run.group.processes)
         run.spin_until(lambda: graph_seen(run), 120, 'every node and topic of the graph')
+        run.parameters = learner_parameters(run)
         run.wait_finished(timeout=900)
         mated = sum(1 for e in run.ends.values() if not e.truncated)
         run.spin_until(lambda: all(run.counter(f'{ns}/{node}', 'matings') >= mated
@@ -126,6 +142,18 @@ def test_run_completes_and_every_node_stops_cleanly(macros_run):
     assert sorted(macros_run.ends) == list(range(100))
     assert sorted(macros_run.records) == list(range(100))     # both learners' books too
     assert all(code == 0 for code in macros_run.codes.values()), macros_run.codes
+
+
+def test_composed_nodes_have_the_parameters_of_separate_ones(macros_run):
+    """One process (cr_bringup.container) holds every node -- with the names and topics of
+    separate processes (above) and their parameters: each learner's role from the shared
+    parameter file, its seed from the run's own.
+    """
+    assert macros_run.processes == [CONTAINER]
+    assert macros_run.codes == {CONTAINER: 0}, macros_run.group.log_text(CONTAINER)[-3000:]
+    assert macros_run.parameters == {ns: (role, SEED) for ns, _, role in ROBOTS}
+    log = macros_run.group.log_text(CONTAINER)
+    assert 'Traceback' not in log, log[-3000:]
 
 
 def test_a_mating_gives_both_learners_plus_one(macros_run):
