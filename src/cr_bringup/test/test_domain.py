@@ -58,11 +58,14 @@ def other_domain(monkeypatch):
 
 
 def test_a_process_in_the_launchers_domain_sees_all_ten_nodes(tmp_path, other_domain):
+    """Composed (the ten nodes in one process: what the domain is, not how many processes
+    start, is tested here; about half the CPU of separate processes).
+    """
     domain, env = other_domain
     session_env = dict(os.environ)
     with ProcessGroup(tmp_path / 'logs', env=env) as group:
         group.start('experiment', 'cr_bringup', 'experiment', [
-            '--trials', '1000', '--conditions', 'macros', '--no-progress',
+            '--trials', '1000', '--conditions', 'macros', '--no-progress', '--composed',
             '--out', str(tmp_path / 'run')])
         seen = nodes_seen(env, wait=300)
         assert GRAPH_NODES <= seen, (seen, group.log_text('experiment')[-3000:])
