@@ -11,7 +11,9 @@ killed and resumed from its checkpoint is test_supervision's.
 from __future__ import annotations
 
 from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
 import math
+import multiprocessing
 from pathlib import Path
 import time
 
@@ -108,19 +110,28 @@ def learner_parameters(run: GraphRun) -> dict:
 
 @pytest.fixture(scope='module')
 def macros_run(tmp_path_factory):
-    """100 lockstep trials with macros, composed; what the graph looked like while it ran."""
-    run = graph_run(tmp_path_factory.mktemp('macros'), trials=100, composed=True)
-    try:
-        run.processes = list(run.group.processes)
-        run.spin_until(lambda: graph_seen(run), 120, 'every node and topic of the graph')
-        run.parameters = learner_parameters(run)
-        run.wait_finished(timeout=900)
-        mated = sum(1 for e in run.ends.values() if not e.truncated)
-        run.spin_until(lambda: all(run.counter(f'{ns}/{node}', 'matings') >= mated
-                                   for ns, _, _ in ROBOTS for node in ('learner', 'ir_link')),
-                       10, 'the last diagnostics')
-    finally:
-        run.codes = run.close(check=False)
+    """100 lockstep trials with macros, composed; what the graph looked like while it ran.
+    ``run.batch``: the batch engine's 100 trials (a future), run by a process of its own
+    while the graph runs (after the run, in the loaded suite, they took 15 s more).
+    """
+    learners = tuple(LearnerConfig(role=role, use_macros=True) for role in ('sender', 'receiver'))
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as engine:
+        run_dir = tmp_path_factory.mktemp('macros')
+        batch = engine.submit(run_trials, load().task('rendered'), learners, SEED, [0], 100)
+        run = graph_run(run_dir, trials=100, composed=True)
+        run.batch = batch
+        try:
+            run.processes = list(run.group.processes)
+            run.spin_until(lambda: graph_seen(run), 120, 'every node and topic of the graph')
+            run.parameters = learner_parameters(run)
+            run.wait_finished(timeout=900)
+            mated = sum(1 for e in run.ends.values() if not e.truncated)
+            run.spin_until(lambda: all(run.counter(f'{ns}/{node}', 'matings') >= mated
+                                       for ns, _, _ in ROBOTS
+                                       for node in ('learner', 'ir_link')),
+                           10, 'the last diagnostics')
+        finally:
+            run.codes = run.close(check=False)
     return run
 
 
@@ -174,8 +185,7 @@ def test_learning_improves_over_100_trials(macros_run):
 
 
 def test_first_100_trials_equal_the_batch_engine(macros_run):
-    learners = tuple(LearnerConfig(role=role, use_macros=True) for role in ('sender', 'receiver'))
-    batch = run_trials(load().task('rendered'), learners, SEED, [0], 100)[0]
+    batch = macros_run.batch.result()[0]
     graph = macros_run.record_array()[0]
     assert graph.tobytes() == batch.tobytes()
 
