@@ -15,6 +15,8 @@ import pytest
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
+#: A seed whose first trial is short (53 steps; seed 0's has 287)
+SHORT_SEED = 9
 #: Every node of a recorded run, as ``ros2 node list`` names them.
 GRAPH_NODES = {'/simulator', '/recorder', *(f'/{ns}/{node}' for ns in ('cr1', 'cr2')
                                             for node in ('vision', 'learner', 'wheels',
@@ -81,8 +83,8 @@ def test_isolated_domain_claims_a_domain_of_its_own(tmp_path):
     env = {**os.environ, 'ROS_DOMAIN_ID': '0', 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
     out = subprocess.run(
         [sys.executable, '-m', 'cr_bringup.experiment', '--isolated-domain', '--trials', '1',
-         '--conditions', 'macros', '--no-record', '--no-progress', '--composed',
-         '--out', str(tmp_path)],
+         '--seed', str(SHORT_SEED), '--conditions', 'macros', '--no-record', '--no-progress',
+         '--composed', '--out', str(tmp_path)],
         env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
     claimed = re.search(r'ROS_DOMAIN_ID=(\d+), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST',
