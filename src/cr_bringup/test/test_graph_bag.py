@@ -32,8 +32,11 @@ from rclpy.node import Node
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-SEED = 1
+SEED = 28         #: its first trials are short (the batch engine: 564 steps for 10)
 TRIALS = 10
+#: The run whose recorder is killed: a first trial of 146 steps, then 108 more before its end
+#: (the kill must come before the run ends)
+KILLED_SEED = 1
 #: Topics with exactly one message per control step and robot (up to retransmissions).
 PER_STEP = {f'{ns}/{topic}': type_name for ns in ('/cr1', '/cr2') for topic, type_name in (
     ('camera/image_raw', 'sensor_msgs/msg/Image'),
@@ -208,7 +211,7 @@ def _states(reader) -> dict:
 
 
 def test_a_recorder_killed_during_a_run_leaves_a_bag_the_tools_read(tmp_path):
-    run = GraphRun(graph_nodes(seed=SEED, trials=3, run_dir=tmp_path, record=True,
+    run = GraphRun(graph_nodes(seed=KILLED_SEED, trials=3, run_dir=tmp_path, record=True,
                                observers=1), tmp_path)
     path = tmp_path / 'bag'
     try:
