@@ -15,6 +15,8 @@ import pytest
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
+#: A seed whose first trial is short (53 steps; seed 0's has 287)
+SHORT_SEED = 9
 #: Every node of a recorded run, as ``ros2 node list`` names them.
 GRAPH_NODES = {'/simulator', '/recorder', *(f'/{ns}/{node}' for ns in ('cr1', 'cr2')
                                             for node in ('vision', 'learner', 'wheels',
@@ -58,11 +60,14 @@ def other_domain(monkeypatch):
 
 
 def test_a_process_in_the_launchers_domain_sees_all_ten_nodes(tmp_path, other_domain):
+    """Composed (the ten nodes in one process: what the domain is, not how many processes
+    start, is tested here; about half the CPU of separate processes).
+    """
     domain, env = other_domain
     session_env = dict(os.environ)
     with ProcessGroup(tmp_path / 'logs', env=env) as group:
         group.start('experiment', 'cr_bringup', 'experiment', [
-            '--trials', '1000', '--conditions', 'macros', '--no-progress',
+            '--trials', '1000', '--conditions', 'macros', '--no-progress', '--composed',
             '--out', str(tmp_path / 'run')])
         seen = nodes_seen(env, wait=300)
         assert GRAPH_NODES <= seen, (seen, group.log_text('experiment')[-3000:])
@@ -78,8 +83,8 @@ def test_isolated_domain_claims_a_domain_of_its_own(tmp_path):
     env = {**os.environ, 'ROS_DOMAIN_ID': '0', 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
     out = subprocess.run(
         [sys.executable, '-m', 'cr_bringup.experiment', '--isolated-domain', '--trials', '1',
-         '--conditions', 'macros', '--no-record', '--no-progress', '--composed',
-         '--out', str(tmp_path)],
+         '--seed', str(SHORT_SEED), '--conditions', 'macros', '--no-record', '--no-progress',
+         '--composed', '--out', str(tmp_path)],
         env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
     claimed = re.search(r'ROS_DOMAIN_ID=(\d+), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST',

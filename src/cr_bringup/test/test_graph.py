@@ -11,12 +11,14 @@ killed and resumed from its checkpoint is test_supervision's.
 from __future__ import annotations
 
 from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
 import math
+import multiprocessing
 from pathlib import Path
 import time
 
 from cr_bringup.graph import graph_nodes, ROBOTS
-from cr_bringup.graph_run import GraphRun
+from cr_bringup.graph_run import CONTAINER, GraphRun
 from cr_interfaces.msg import IrFrame, TrialEvent, VisualState
 from cr_ir_link import protocol
 from cr_ir_link.ir_link_node import frame_to_msg
@@ -26,6 +28,7 @@ from cr_sim.config import load
 from cr_sim.trial import run_trials
 import graph_fuzz as fuzz
 import pytest
+from rclpy.parameter_client import AsyncParameterClient
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -92,19 +95,43 @@ def handshake(run: GraphRun, probed, timeout: float = 120.0) -> dict:
     return {node: dict(run.diagnostics[node]) for node in before}
 
 
+def learner_parameters(run: GraphRun) -> dict:
+    """Each learner's ``role`` and ``seed`` as its parameter service gives them."""
+    found = {}
+    for ns, _, _ in ROBOTS:
+        client = AsyncParameterClient(run.node, f'{ns}/learner')
+        run.spin_until(lambda: client.services_are_ready(), 60, f'{ns}/learner parameters')
+        future = client.get_parameters(['role', 'seed'])
+        run.spin_until(future.done, 60, f'{ns}/learner parameters')
+        values = future.result().values
+        found[ns] = (values[0].string_value, values[1].integer_value)
+    return found
+
+
 @pytest.fixture(scope='module')
 def macros_run(tmp_path_factory):
-    """100 lockstep trials with macros, composed; what the graph looked like while it ran."""
-    run = graph_run(tmp_path_factory.mktemp('macros'), trials=100, composed=True)
-    try:
-        run.spin_until(lambda: graph_seen(run), 120, 'every node and topic of the graph')
-        run.wait_finished(timeout=900)
-        mated = sum(1 for e in run.ends.values() if not e.truncated)
-        run.spin_until(lambda: all(run.counter(f'{ns}/{node}', 'matings') >= mated
-                                   for ns, _, _ in ROBOTS for node in ('learner', 'ir_link')),
-                       10, 'the last diagnostics')
-    finally:
-        run.codes = run.close(check=False)
+    """100 lockstep trials with macros, composed; what the graph looked like while it ran.
+    ``run.batch``: the batch engine's 100 trials (a future), run by a process of its own
+    while the graph runs (after the run, in the loaded suite, they took 15 s more).
+    """
+    learners = tuple(LearnerConfig(role=role, use_macros=True) for role in ('sender', 'receiver'))
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as engine:
+        run_dir = tmp_path_factory.mktemp('macros')
+        batch = engine.submit(run_trials, load().task('rendered'), learners, SEED, [0], 100)
+        run = graph_run(run_dir, trials=100, composed=True)
+        run.batch = batch
+        try:
+            run.processes = list(run.group.processes)
+            run.spin_until(lambda: graph_seen(run), 120, 'every node and topic of the graph')
+            run.parameters = learner_parameters(run)
+            run.wait_finished(timeout=900)
+            mated = sum(1 for e in run.ends.values() if not e.truncated)
+            run.spin_until(lambda: all(run.counter(f'{ns}/{node}', 'matings') >= mated
+                                       for ns, _, _ in ROBOTS
+                                       for node in ('learner', 'ir_link')),
+                           10, 'the last diagnostics')
+        finally:
+            run.codes = run.close(check=False)
     return run
 
 
@@ -128,6 +155,18 @@ def test_run_completes_and_every_node_stops_cleanly(macros_run):
     assert all(code == 0 for code in macros_run.codes.values()), macros_run.codes
 
 
+def test_composed_nodes_have_the_parameters_of_separate_ones(macros_run):
+    """One process (cr_bringup.container) holds every node -- with the names and topics of
+    separate processes (above) and their parameters: each learner's role from the shared
+    parameter file, its seed from the run's own.
+    """
+    assert macros_run.processes == [CONTAINER]
+    assert macros_run.codes == {CONTAINER: 0}, macros_run.group.log_text(CONTAINER)[-3000:]
+    assert macros_run.parameters == {ns: (role, SEED) for ns, _, role in ROBOTS}
+    log = macros_run.group.log_text(CONTAINER)
+    assert 'Traceback' not in log, log[-3000:]
+
+
 def test_a_mating_gives_both_learners_plus_one(macros_run):
     mated = [r for r in macros_run.records.values() if r['mated']]
     assert mated
@@ -146,8 +185,7 @@ def test_learning_improves_over_100_trials(macros_run):
 
 
 def test_first_100_trials_equal_the_batch_engine(macros_run):
-    learners = tuple(LearnerConfig(role=role, use_macros=True) for role in ('sender', 'receiver'))
-    batch = run_trials(load().task('rendered'), learners, SEED, [0], 100)[0]
+    batch = macros_run.batch.result()[0]
     graph = macros_run.record_array()[0]
     assert graph.tobytes() == batch.tobytes()
 
