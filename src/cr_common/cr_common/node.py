@@ -32,6 +32,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from typing import Callable, Optional, Sequence
 
 from builtin_interfaces.msg import Time
@@ -79,6 +80,10 @@ EVENT_HISTORY = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE
 
 #: s the middleware may take to tear a node down before the process ends regardless.
 TEARDOWN_TIMEOUT = 5.0
+#: s the nodes of a process wait, together, for their final diagnostics to be acknowledged.
+FINAL_ACKS_WAIT = 1.0
+#: per ROS context, when that wait ends (set by the first node that stops)
+_ACKS_DEADLINE: dict = {}
 
 
 class ParameterError(ValueError):
@@ -275,9 +280,15 @@ class GraphNode(Node):
             self, self.diagnostic_values(), self.rejected_prefix, final))
 
     def on_shutdown(self) -> None:
-        """The final diagnostics, acknowledged by their readers (1 s at most)."""
+        """The final diagnostics, acknowledged by their readers: 1 s at most for all the nodes
+        of a process (a composed process's nodes waited 1 s each, in turn, for readers the
+        middleware acknowledges only at its next heartbeat).
+        """
         self.publish_diagnostics(final=True)
-        self._diagnostics_pub.wait_for_all_acked(Duration(seconds=1.0))
+        now = time.monotonic()
+        deadline = _ACKS_DEADLINE.setdefault(self.context, now + FINAL_ACKS_WAIT)
+        self._diagnostics_pub.wait_for_all_acked(Duration(nanoseconds=int(
+            max(deadline - now, 0.0) * 1e9)))
 
 
 #: The executors :func:`run` can spin a node with (``CR_EXECUTOR``), the default first.
@@ -445,6 +456,9 @@ def run_nodes(make_nodes: Callable[[list], None], args=None) -> int:
             if on_shutdown is not None and rclpy.ok():
                 intra.drain()        # what the nodes before it sent, for the recorder's last
                 on_shutdown()
+            for timer in list(node.timers):
+                timer.cancel()       # a node stopped sends nothing more: a composed process's
+                # recorder, draining last, spins every node's timers (diagnostics, /clock)
         delivery = intra.active()
         if delivery is not None:
             print(f'intra-process: {delivery.delivered} messages handed over directly, '
