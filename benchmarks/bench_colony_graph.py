@@ -94,7 +94,7 @@ def main() -> int:
         for proc in spinners:
             proc.start()
     from cr_common.processes import claim_domain_id
-    claim_domain_id()
+    _domain, _lock = claim_domain_id()
     rows, same, runs = [], 0, 0
     with tempfile.TemporaryDirectory() as d:
         for n in args.robots:

@@ -66,7 +66,7 @@ def main() -> int:
     if args.worker:
         return worker(args)
     from cr_common.processes import claim_domain_id
-    claim_domain_id()                     # the workers inherit the domain
+    _domain, _lock = claim_domain_id()    # the workers inherit the domain
     print(f'building {args.old} (once, cached under {tempfile.gettempdir()}) ...', flush=True)
     trees = {args.old: baseline.workspace(args.old), 'this tree': ROOT}
     setups = [(args.old, 'separate'), ('this tree', 'separate'), ('this tree', 'composed')]

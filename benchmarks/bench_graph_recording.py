@@ -61,7 +61,7 @@ def main() -> int:
                         choices=['events', 'single'], help='CR_EXECUTOR of the runs, compared')
     args = parser.parse_args()
     from cr_common.processes import claim_domain_id
-    claim_domain_id()
+    _domain, _lock = claim_domain_id()
     runs = {(ex, record): [] for ex in args.executors for record in (False, True)}
     with tempfile.TemporaryDirectory() as d:
         for k in range(args.repeats):

@@ -109,7 +109,7 @@ def bench_recorder(steps: int, tmp: Path) -> dict:
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
 
-    claim_domain_id()
+    _domain, _lock = claim_domain_id()
     stream = list(step_messages(steps))
     out = tmp / 'recorded'
     with ProcessGroup(tmp / 'logs') as group:

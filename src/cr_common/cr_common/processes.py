@@ -140,9 +140,11 @@ def claim_domain_id(first: int = 1, last: int = 100, lock_dir: str = '/tmp') -> 
     """Hold a ROS_DOMAIN_ID no other process on this machine holds; set it in os.environ.
 
     Also sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``. Returns the id and the open lock
-    file: the claim lasts as long as that file stays open (children inherit the environment,
-    not the lock). An id given in ``CR_ROS_DOMAIN_ID`` is used as it is (:func:`claim_domain`:
-    ValueError, DomainBusy).
+    file: the claim lasts as long as that file stays open, by default until the process ends
+    (the module keeps it open: a caller that dropped it had released the claim at once, and
+    a benchmark and a study then shared a domain); closing it ends the claim. Children
+    inherit the environment, not the lock. An id given in ``CR_ROS_DOMAIN_ID`` is used as it
+    is (:func:`claim_domain`: ValueError, DomainBusy).
     """
     forced = os.environ.get('CR_ROS_DOMAIN_ID')
     if forced:
@@ -158,7 +160,12 @@ def claim_domain_id(first: int = 1, last: int = 100, lock_dir: str = '/tmp') -> 
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_STATIC_PEERS', None)
     os.environ['ROS_DOMAIN_ID'] = str(domain)
+    _CLAIMS.append(handle)
     return domain, handle
+
+
+#: The lock files of this process's claims (claim_domain_id): open until the process ends.
+_CLAIMS: list = []
 
 
 class _SigEvent(ctypes.Structure):
