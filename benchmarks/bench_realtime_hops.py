@@ -31,6 +31,7 @@ Printed per case and robot, in wall ms (p50 / p99 / max):
 import argparse
 from collections import defaultdict
 import json
+import math
 import os
 from pathlib import Path
 import shutil
@@ -288,6 +289,7 @@ def main() -> int:
               flush=True)
         trees = {args.old: baseline.workspace(args.old), **trees}
     cases = []
+    probes = [machine_probe()]
     spinners = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
                 for _ in range(args.load)]
     try:
@@ -295,12 +297,35 @@ def main() -> int:
     finally:
         for spinner in spinners:
             spinner.kill()
+    probes.append(machine_probe())
     if args.load:
         print(f'\n(every case with {args.load} processes spinning at normal priority)')
     print_summary(cases)
+    print(f'machine probe before / after the cases: {probes[0]:.2f} / {probes[1]:.2f} s '
+          f"(the batch engine's 10 trials with rendered vision, one core; {PROBE_FAST:g} s "
+          'on this 2-core machine on a fast day: the same case varies with it)')
     if args.out:
         args.out.write_text(json.dumps(cases, indent=1) + '\n')
     return 0
+
+
+#: s the machine probe took on this 2-core machine on a fast day (2026-12-21 11:55 UTC)
+PROBE_FAST = 0.34
+
+
+def machine_probe() -> float:
+    """Seconds of the batch engine's 10 trials with rendered vision (the graph's own work per
+    step, without the middleware) in this process, best of 3: how fast this machine is now.
+    """
+    from cr_sim.trial import run_trials
+    from cr_study.batch import BatchSettings
+    settings = BatchSettings(vision='rendered')
+    best = math.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        run_trials(settings.task(), settings.learners('macros'), 1, [0], 10)
+        best = min(best, time.perf_counter() - start)
+    return best
 
 
 def run_cases(args, trees: dict, cases: list) -> None:
