@@ -28,9 +28,9 @@ What rclcpp guarantees, this does too:
   messages it gave the middleware (content cannot tell: a NaN is not equal to itself).
 * **QoS.** Only volatile publishers deliver locally, to volatile subscriptions the middleware
   would match (the same type; a reliable subscription only from a reliable publisher), each
-  keeping at most its ``depth`` undelivered messages (keep-last). Transient-local topics (the
-  latched books, /tf_static, /trial_event) stay in the middleware entirely: a late joiner gets
-  their history there.
+  keeping at most its ``depth`` undelivered messages (keep-last; keep-all keeps every one).
+  Transient-local topics (the latched books, /tf_static, /trial_event) stay in the
+  middleware entirely: a late joiner gets their history there.
 * **Threads.** A publish from a thread other than the executor's goes to the middleware only.
 
 A published message is shared, not copied (rclcpp's ``unique_ptr`` publish): a node must not
@@ -39,12 +39,13 @@ change a message after publishing it, nor one it received.
 from __future__ import annotations
 
 from collections import deque
+import math
 import threading
 import time
 from typing import Callable, Optional
 
 from rclpy.publisher import Publisher
-from rclpy.qos import QoSDurabilityPolicy, QoSReliabilityPolicy
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.utilities import get_default_context
 
@@ -68,7 +69,8 @@ class LocalSubscription:
         self.raw = raw
         self.with_info = with_info
         self.reliable = qos.reliability == QoSReliabilityPolicy.RELIABLE
-        self.depth = max(1, int(qos.depth or 1))
+        self.depth = (math.inf if qos.history == QoSHistoryPolicy.KEEP_ALL
+                      else max(1, int(qos.depth or 1)))
         #: what was handed over directly and also published to the middleware
         self.expected: deque = deque(maxlen=EXPECTED_KEPT)
         self.pending = 0          # deliveries queued for it

@@ -82,8 +82,9 @@ EVENT_HISTORY = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE
 TEARDOWN_TIMEOUT = 5.0
 #: s the nodes of a process wait, together, for their final diagnostics to be acknowledged.
 FINAL_ACKS_WAIT = 1.0
-#: per ROS context, when that wait ends (set by the first node that stops)
-_ACKS_DEADLINE: dict = {}
+#: time.monotonic() when that wait ends, while run_nodes stops its nodes (None otherwise: a
+#: node stopped on its own waits FINAL_ACKS_WAIT)
+_acks_deadline: Optional[float] = None
 
 
 class ParameterError(ValueError):
@@ -286,7 +287,7 @@ class GraphNode(Node):
         """
         self.publish_diagnostics(final=True)
         now = time.monotonic()
-        deadline = _ACKS_DEADLINE.setdefault(self.context, now + FINAL_ACKS_WAIT)
+        deadline = now + FINAL_ACKS_WAIT if _acks_deadline is None else _acks_deadline
         self._diagnostics_pub.wait_for_all_acked(Duration(nanoseconds=int(
             max(deadline - now, 0.0) * 1e9)))
 
@@ -451,6 +452,8 @@ def run_nodes(make_nodes: Callable[[list], None], args=None) -> int:
         code = 2
     finally:
         profile.dump(nodes)
+        global _acks_deadline
+        _acks_deadline = time.monotonic() + FINAL_ACKS_WAIT     # one wait for all the nodes
         for node in nodes:
             on_shutdown = getattr(node, 'on_shutdown', None)
             if on_shutdown is not None and rclpy.ok():

@@ -9,7 +9,7 @@ from cr_common.node import GraphNode, LATCHED, make_executor, spin_once, STEP_QU
     subscribe_with_info
 import pytest
 import rclpy
-from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64, Int32, String
 
@@ -151,13 +151,17 @@ def test_latched_topics_other_threads_and_qos_stay_with_the_middleware(process):
 def test_a_slow_subscription_keeps_its_depths_newest_messages(process):
     delivery, inside, _, node = process
     a, b = node('a'), node('b')
-    got = []
+    got, every = [], []
     pub = a.create_publisher(Int32, '/n', STEP_QUEUE)
     sub = b.create_subscription(Int32, '/n', got.append, 3)
+    b.create_subscription(Int32, '/n', every.append,
+                          QoSProfile(depth=3, history=QoSHistoryPolicy.KEEP_ALL))
     for k in range(10):
         pub.publish(Int32(data=k))
-    assert intra.drain() == 3
+    assert intra.drain() == 3 + 10
     assert [m.data for m in got] == [7, 8, 9] and sub.local.dropped == 7
+    assert [m.data for m in every] == list(range(10))          # keep-all keeps every one
     b.destroy_subscription(sub)
     pub.publish(Int32(data=10))
-    assert intra.drain() == 0 and not delivery.queue
+    assert intra.drain() == 1 and not delivery.queue      # only the one left
+    assert [m.data for m in got] == [7, 8, 9] and every[-1].data == 10

@@ -137,8 +137,6 @@ class WorldViews:
     """The robots' views, /tf, /tf_static and the markers of the world."""
 
     def __init__(self, node, namespaces, task, markers: bool):
-        self.node = node
-        self.task = task
         self.robots = [RobotViews(node, ns, task) for ns in namespaces]
         self.tf_pub = node.create_publisher(TFMessage, '/tf', STEP_QUEUE)
         self.pending_tf = []
@@ -154,9 +152,10 @@ class WorldViews:
                 transform(f['base_link'], f['ir_port'], now,
                           (ir.forward_offset, -ir.right_offset, 0.5 * cam.body_height))]
         static.publish(TFMessage(transforms=transforms))
-        if markers:
-            node.create_publisher(MarkerArray, '~/markers', LATCHED).publish(
-                world_markers(task, namespaces))
+        self.marker_pub = None
+        if markers:          # never changes: published once, latched (module doc)
+            self.marker_pub = node.create_publisher(MarkerArray, '~/markers', LATCHED)
+            self.marker_pub.publish(world_markers(task, namespaces))
 
     def publish(self, i: int, image, pose, stamp, tf: bool = True) -> Image:
         """Robot i's views (RobotViews.publish) and, with ``tf``, its /tf; without, its
