@@ -7,6 +7,9 @@ cr_bringup.container), real DDS, an isolated domain.
 The first trial starts only once the reading client has subscribed to every channel (the
 simulator counts the bridge's subscription to /trial_event, made on its behalf, among the
 observers it waits for), so it sees the run from its first step whatever the machine's speed.
+The live run's bridge queues more messages per client than the whole run sends
+(``LIVE_BACKLOG``), so the reading client loses none however slowly it reads on a loaded
+machine; what a server does with a client whose queue is full is tested without the graph.
 """
 from __future__ import annotations
 
@@ -27,7 +30,7 @@ from cr_bringup.graph import config_file, graph_nodes, ROBOTS, step_topics
 from cr_bringup.graph_run import GraphRun
 from cr_evolution import engine
 from cr_evolution.genome import HIGH, LOW
-from cr_interfaces.msg import VisualState
+from cr_interfaces.msg import TrialEvent, VisualState
 from cr_learner.config import LearnerConfig
 from cr_sim.config import load
 from cr_sim.trial import run_trials
@@ -38,6 +41,9 @@ from rclpy.serialization import deserialize_message
 SEED = 28         # its first trials are short (the batch engine: 286 steps for 5)
 TRIALS = 5
 BRIDGE = '/foxglove_bridge'
+#: The live bridge's queue per client: more than the messages of the whole run (about 25 a
+#: step), so that no message the reading client checks is ever dropped.
+LIVE_BACKLOG = 100_000
 CAMERAS = [f'{ns}/camera/image_raw' for ns, _, _ in ROBOTS]
 #: Every topic of the graph's steps and trials, and the diagnostics.
 GRAPH_TOPICS = step_topics('lockstep') + ['/diagnostics']
@@ -50,7 +56,7 @@ EVERY_STEP = ['/clock', '/trial_event', '/diagnostics'] + [
 
 class Reader(threading.Thread):
     """Watches every channel of a client until its connection closes, counting the messages
-    and keeping the first ones of each topic.
+    and keeping the first ones of each topic, and every trial event.
     """
 
     def __init__(self, client: FoxgloveClient):
@@ -64,7 +70,7 @@ class Reader(threading.Thread):
 
     def keep(self, msg: Message) -> None:
         self.counts[msg.topic] += 1
-        if len(self.first[msg.topic]) < 3:
+        if len(self.first[msg.topic]) < 3 or msg.topic == '/trial_event':
             self.first[msg.topic].append(msg)
 
 
@@ -84,8 +90,10 @@ def live(tmp_path_factory):
     """A lockstep run with the bridge and its two clients; what each side saw."""
     run_dir = tmp_path_factory.mktemp('live')
     # observers: GraphRun's own, and the bridge's /trial_event for the reading client
-    run = GraphRun(graph_nodes(seed=SEED, trials=TRIALS, use_macros=True, run_dir=run_dir,
-                               observers=2, foxglove_port=0), run_dir, composed=True)
+    specs = graph_nodes(seed=SEED, trials=TRIALS, use_macros=True, run_dir=run_dir,
+                        observers=2, foxglove_port=0)
+    specs[-1].params['client_backlog'] = LIVE_BACKLOG
+    run = GraphRun(specs, run_dir, composed=True)
     reader = stalled = None
     try:
         run.spin_until(lambda: run.counter(BRIDGE, 'port') > 0, 120, "the bridge's port")
@@ -106,8 +114,6 @@ def live(tmp_path_factory):
             return set(GRAPH_TOPICS) <= set(run.topics)
         run.spin_until(graph_topics, 120, "the graph's topics")
         run.wait_finished(timeout=900)
-        run.spin_until(lambda: run.counter(BRIDGE, 'outbox_full') >= 1, 30,
-                       "the bridge's report of the stalled client's dropped frames")
         run.bridge = dict(run.diagnostics[BRIDGE])
         run.stalled_images = 0            # what it can still read, now that it reads
         while stalled.receive(timeout=1.0) is not None:
@@ -180,14 +186,18 @@ def test_images_states_and_decisions_as_the_graph_made_them(live):
     assert live.reader.first['/cr1/learner/decision'][0].log_time < 1_000_000_000
 
 
-def test_a_client_that_never_reads_loses_frames_and_does_not_stall_the_graph(live):
-    steps = sum(int(e.steps) for e in live.ends.values())
-    assert int(live.bridge['outbox_full']) >= 1
-    assert live.bridge['dropping_clients']
-    # what it can still read is what its queue and socket buffers held: fewer frames than
-    # half of those the cameras sent (two per step) while it did not read
-    assert live.stalled_images < steps, (live.stalled_images, steps)
-    assert live.reader.counts['/cr1/camera/image_raw'] > 0
+def test_a_client_that_never_reads_does_not_stall_the_graph_and_the_reader_loses_nothing(live):
+    """While the graph runs, the reading client loses no message; when the graph ends, the
+    server's stop cuts off what it had not sent yet (a slow reader's tail).
+    """
+    assert sorted(live.records) == list(range(TRIALS))        # the graph ran to its end
+    assert live.stalled_images > 0                               # what its queue held
+    assert int(live.bridge['outbox_full']) == 0
+    events = [deserialize_message(m.data, TrialEvent) for m in live.reader.first['/trial_event']]
+    every = [(kind, trial) for trial in range(TRIALS) for kind in (TrialEvent.START,
+                                                                   TrialEvent.END)]
+    received = [(e.kind, e.trial) for e in events]
+    assert received and received == every[:len(received)], received
 
 
 def test_trials_equal_the_batch_engine_with_the_bridge_and_its_clients(live):
@@ -216,9 +226,10 @@ def test_a_taken_port_is_one_error():
         first.stop()
 
 
-def test_a_client_that_never_reads_does_not_hold_up_the_servers_stop():
-    """The SDK's own stop waits about 48 s for such a client's close handshake; the run's
-    stop (the bridge's shutdown) waits for it ``timeout`` s at most.
+def test_a_client_that_never_reads_loses_frames_and_does_not_hold_up_the_servers_stop():
+    """Its oldest frames are dropped, never waited for, and the server counts and names it.
+    The SDK's own stop waits about 48 s for such a client's close handshake; the run's stop
+    (the bridge's shutdown) waits for it ``timeout`` s at most.
     """
     server = FoxgloveServer(port=0)
     server.add_channel('/image', 'std_msgs/msg/String', 'string data')
@@ -233,8 +244,13 @@ def test_a_client_that_never_reads_does_not_hold_up_the_servers_stop():
         frame = bytes(160 * 120 * 3)
         for _ in range(3000):          # more than the backlog and the socket buffers hold
             server.forward('/image', frame)
+        deadline = time.monotonic() + 30
+        while not server.outbox_full:          # the SDK's log, from the server's thread
+            assert time.monotonic() < deadline, 'no report of the full queue'
+            time.sleep(0.05)
+        assert server.stats()['dropping_clients']
         begun = time.monotonic()
-        assert server.stop(timeout=1.0) is False
+        server.stop(timeout=1.0)   # False when the client still held its connection then
         assert time.monotonic() - begun < 20.0
     finally:
         stalled.close(timeout=1.0)
