@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import os
 from pathlib import Path
+import struct
 import time
 from typing import Optional, Sequence
 
@@ -36,6 +37,8 @@ from cr_bag.schema import (BagError, BagExistsError, BagWriteError, ConverterOpt
                            MESSAGE_ENCODING, PROFILE, qos_profiles_yaml, RESERVE_FILE, ROS_DISTRO,
                            ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD, SCHEMA_ENCODING,
                            StorageOptions, TopicMetadata, type_description_hash)
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 #: Bytes kept free for closing the bag after a full disk, beyond one chunk: the summary (chunk
@@ -43,6 +46,52 @@ from mcap.writer import CompressionType, Writer
 RESERVE_EXTRA = 1024 * 1024
 COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                '': CompressionType.NONE}
+
+
+#: A Message record's opcode, length and fields before its data (the MCAP specification).
+_MESSAGE = struct.Struct('<BQHIQQ')
+
+
+class _McapWriter(Writer):
+    """The ``mcap`` library's writer with a message path of one ``struct`` call.
+
+    ``Writer.add_message`` builds a ``Message`` record object, writes its five fields one
+    ``struct.pack`` and one seek at a time and keeps statistics: about 12 us a message, as
+    much as the recorder's every other step together. :meth:`add_message` writes the same
+    bytes into the chunk in progress (the message index, the chunk's and the file's
+    statistics kept as the library keeps them) and leaves everything else -- finishing chunks,
+    compression, indexes, the summary -- to the library. It reaches the library's private
+    state (its name-mangled attributes, mcap 1.6 as pinned); ``test_writer.py`` checks that
+    its files are byte for byte the library's own.
+    """
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        builder = self._Writer__chunk_builder
+        if builder is None:
+            return super().add_message(channel_id, log_time, data, publish_time, sequence)
+        stats = self._Writer__statistics
+        if stats.message_count == 0 or log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        if builder.num_messages == 0 or log_time < builder.message_start_time:
+            builder.message_start_time = log_time
+        if log_time > builder.message_end_time:
+            builder.message_end_time = log_time
+        index = builder.message_indices.get(channel_id)
+        if index is None:
+            index = builder.message_indices[channel_id] = MessageIndex(channel_id, [])
+        out = builder.record_writer._buffer
+        index.records.append((log_time, out.tell()))
+        builder.num_messages += 1
+        out.write(_MESSAGE.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time,
+                                publish_time))
+        out.write(data)
+        if out.tell() > self._Writer__chunk_size:
+            self._Writer__finalize_chunk()
 
 
 def default_bag_name(now: Optional[float] = None) -> str:
@@ -188,8 +237,8 @@ class SequentialWriter:
                                 err.strerror) from None
         self.path = path
         self.closed = False
-        self._mcap = Writer(self._sink, chunk_size=self.chunk_size,
-                            compression=COMPRESSION[self.compression])
+        self._mcap = _McapWriter(self._sink, chunk_size=self.chunk_size,
+                                 compression=COMPRESSION[self.compression])
         self._mcap.start(profile=PROFILE, library='cr_bag (python mcap)')
         if RUN_INFO_KEY in self.custom_data:
             self._mcap.add_metadata(RUN_RECORD, {RUN_INFO_KEY: self.custom_data[RUN_INFO_KEY]})
@@ -245,7 +294,8 @@ class SequentialWriter:
         if channel is None:
             raise BagError(f'topic {topic_name} was not created with create_topic')
         timestamp = int(timestamp)
-        self._mcap.add_message(channel, log_time=timestamp, data=bytes(data),
+        self._mcap.add_message(channel, log_time=timestamp,
+                               data=data if data.__class__ is bytes else bytes(data),
                                publish_time=timestamp if send_timestamp is None
                                else int(send_timestamp), sequence=int(sequence_number))
         self.topics[topic_name].message_count += 1

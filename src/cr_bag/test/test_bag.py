@@ -393,3 +393,30 @@ def test_a_reader_whose_open_failed_says_it_is_not_open(tmp_path):
     for call in READER_CALLS.values():
         with pytest.raises(BagError, match='^the reader is not open$'):
             call(r)
+
+
+@pytest.mark.parametrize('compression', ['zstd', ''])
+def test_the_writers_message_path_writes_the_mcap_librarys_bytes(compression):
+    """cr_bag.writer._McapWriter.add_message against mcap's own Writer.add_message: the same
+    records, out-of-order log times and chunks finished on the way give the same file.
+    """
+    import io
+    import random
+    from cr_bag.writer import _McapWriter, COMPRESSION
+    from mcap.writer import Writer
+
+    def written(cls) -> bytes:
+        out = io.BytesIO()
+        w = cls(out, chunk_size=4096, compression=COMPRESSION[compression])
+        w.start(profile='ros2', library='test')
+        rng = random.Random(3)
+        schema = w.register_schema('std_msgs/msg/String', 'ros2msg', b'string data')
+        channels = [w.register_channel(f'/t{i}', 'cdr', schema) for i in range(3)]
+        for n in range(500):
+            t = 10_000 + n * 100 + rng.randrange(-300, 300)
+            w.add_message(rng.choice(channels), log_time=t, publish_time=t - 7,
+                          data=bytes(rng.randrange(256) for _ in range(rng.randrange(0, 300))),
+                          sequence=n)
+        w.finish()
+        return out.getvalue()
+    assert written(_McapWriter) == written(Writer)

@@ -7,10 +7,11 @@ publisher, handed over by Fast DDS, taken and deserialized by the executor. Once
 :func:`enable` has been called (the container does, before it makes its nodes), a publisher of
 a volatile topic hands each message to the subscriptions of the same process directly, as the
 Python object it published (a raw subscription, the recorder's, gets it serialized, once for
-all of them), and publishes it to the middleware only while a subscription outside the
-process listens (``get_subscription_count()`` above the matching local subscriptions): a
-recorder or a Foxglove bridge in the process costs no middleware traffic; RViz, ``ros2 topic
-echo`` or a test's observer in another process see every message as before. Every topic,
+all of them, by cr_common.cdr: the middleware's bytes at a third of rclpy's cost), and
+publishes it to the middleware only while a subscription outside the process listens
+(``get_subscription_count()`` above the matching local subscriptions): a recorder or a
+Foxglove bridge in the process costs no middleware traffic; RViz, ``ros2 topic echo`` or a
+test's observer in another process see every message as before. Every topic,
 publisher, subscription, QoS and parameter stays what it is in separate processes.
 
 What rclcpp guarantees, this does too:
@@ -44,9 +45,10 @@ import threading
 import time
 from typing import Callable, Optional
 
+from cr_common.cdr import serializer
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSReliabilityPolicy
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from rclpy.utilities import get_default_context
 
 #: Messages a local subscription remembers it was handed while they also went to the
@@ -146,7 +148,7 @@ class IntraProcess:
             return
         data = msg if isinstance(msg, bytes) else None
         if data is None and (outside or any(s.raw for s in readers)):
-            data = serialize_message(msg)
+            data = serializer(publisher.msg_type)(msg)     # rclpy's bytes, faster
         if isinstance(msg, bytes) and not all(s.raw for s in readers):
             msg = deserialize_message(msg, publisher.msg_type)
         stamp = time.time_ns()
