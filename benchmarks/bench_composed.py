@@ -12,6 +12,7 @@ table gives medians, the recording overhead, and each figure's ratio to the old 
 
     source install/setup.bash
     python benchmarks/bench_composed.py [--trials 15] [--repeats 3] [--old 10cf708]
+                                        [--before REV]
 
 Goals (issue 21): recorded, >= 1000 steps/s composed and >= 500 in separate processes;
 recording overhead <= 10 % in both.
@@ -59,6 +60,9 @@ def main() -> int:
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--old', default=OLD, help=f'the revision to compare with ({OLD})')
+    parser.add_argument('--before', default=None,
+                        help='a later revision with the composed mode, run in both modes too '
+                             '(the change since it)')
     parser.add_argument('--worker', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--record', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--composed', action='store_true', help=argparse.SUPPRESS)
@@ -69,7 +73,11 @@ def main() -> int:
     _domain, _lock = claim_domain_id()    # the workers inherit the domain
     print(f'building {args.old} (once, cached under {tempfile.gettempdir()}) ...', flush=True)
     trees = {args.old: baseline.workspace(args.old), 'this tree': ROOT}
-    setups = [(args.old, 'separate'), ('this tree', 'separate'), ('this tree', 'composed')]
+    setups = [(args.old, 'separate')]
+    if args.before:
+        trees[args.before] = baseline.workspace(args.before)
+        setups += [(args.before, 'separate'), (args.before, 'composed')]
+    setups += [('this tree', 'separate'), ('this tree', 'composed')]
     runs = {(tree, mode, record): [] for tree, mode in setups for record in (False, True)}
     for k in range(args.repeats):
         for tree, mode in setups:
@@ -83,14 +91,19 @@ def main() -> int:
     print(f'\nlockstep steps/s, median of {args.repeats} runs of {args.trials} trials (seed '
           f'{args.seed}), {os.cpu_count()} cores:')
     print(f'{"":>9} {"":>8} {"plain":>8} {"recorded":>9} {"overhead":>9} '
-          f'{"vs " + args.old + " (plain / recorded)":>30}')
+          f'{"vs " + args.old + " (plain / recorded)":>30}'
+          + (f'{"vs " + args.before + ", same mode":>28}' if args.before else ''))
     for tree, mode in setups:
         plain, recorded = rate[tree, mode, False], rate[tree, mode, True]
         old_plain, old_recorded = rate[args.old, 'separate', False], rate[
             args.old, 'separate', True]
-        print(f'{tree:>9} {mode:>8} {plain:8.1f} {recorded:9.1f} '
-              f'{100 * (plain / recorded - 1):+8.1f}% '
-              f'{plain / old_plain:14.2f}x / {recorded / old_recorded:.2f}x')
+        line = (f'{tree:>9} {mode:>8} {plain:8.1f} {recorded:9.1f} '
+                f'{100 * (plain / recorded - 1):+8.1f}% '
+                f'{plain / old_plain:14.2f}x / {recorded / old_recorded:.2f}x')
+        if args.before and tree == 'this tree':
+            line += (f'{plain / rate[args.before, mode, False]:14.2f}x / '
+                     f'{recorded / rate[args.before, mode, True]:.2f}x')
+        print(line)
     print('goals: recorded >= 1000 steps/s composed, >= 500 separate; overhead <= 10 % '
           '(wall time per step, recorded over plain)')
     return 0
