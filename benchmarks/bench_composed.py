@@ -12,7 +12,7 @@ table gives medians, the recording overhead, and each figure's ratio to the old 
 
     source install/setup.bash
     python benchmarks/bench_composed.py [--trials 15] [--repeats 3] [--old 10cf708]
-                                        [--before REV]
+                                        [--before REV] [--modes separate composed]
 
 Goals (issue 21): recorded, >= 1000 steps/s composed and >= 500 in separate processes;
 recording overhead <= 10 % in both.
@@ -63,6 +63,10 @@ def main() -> int:
     parser.add_argument('--before', default=None,
                         help='a later revision with the composed mode, run in both modes too '
                              '(the change since it)')
+    parser.add_argument('--modes', nargs='+', default=['separate', 'composed'],
+                        choices=['separate', 'composed'],
+                        help='the modes of this tree (and --before) to run; the old revision '
+                             'runs separate processes always')
     parser.add_argument('--worker', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--record', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--composed', action='store_true', help=argparse.SUPPRESS)
@@ -76,8 +80,8 @@ def main() -> int:
     setups = [(args.old, 'separate')]
     if args.before:
         trees[args.before] = baseline.workspace(args.before)
-        setups += [(args.before, 'separate'), (args.before, 'composed')]
-    setups += [('this tree', 'separate'), ('this tree', 'composed')]
+        setups += [(args.before, mode) for mode in args.modes]
+    setups += [('this tree', mode) for mode in args.modes]
     runs = {(tree, mode, record): [] for tree, mode in setups for record in (False, True)}
     for k in range(args.repeats):
         for tree, mode in setups:
