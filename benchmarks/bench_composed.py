@@ -7,7 +7,8 @@ Each figure is one run of the same seeded lockstep graph (N trials with macros),
 workspace (``baseline.workspace``): steps of the trial phase over the wall time from the START
 of trial 0 to the END of the last trial (start-up and shutdown excluded). The runs alternate
 (old, new separate, new composed; without then with the recorder) ``--repeats`` times; the
-table gives medians, the recording overhead, and each figure's ratio to the old revision's.
+tables give the medians and the fastest runs, the recording overhead, and each figure's ratio
+to the old revision's.
 ``--trials 5`` (short trials) against the default 15 shows what the trial boundary costs.
 
     source install/setup.bash
@@ -91,23 +92,26 @@ def main() -> int:
                 print(f'repeat {k} {tree:>9} {mode:>8} {"recorded" if record else "plain   "}:'
                       f' {r["steps"]} steps in {r["wall"]:.2f} s = {r["steps_per_s"]:.1f} '
                       'steps/s', flush=True)
-    rate = {key: statistics.median(r['steps_per_s'] for r in rs) for key, rs in runs.items()}
-    print(f'\nlockstep steps/s, median of {args.repeats} runs of {args.trials} trials (seed '
-          f'{args.seed}), {os.cpu_count()} cores:')
-    print(f'{"":>9} {"":>8} {"plain":>8} {"recorded":>9} {"overhead":>9} '
-          f'{"vs " + args.old + " (plain / recorded)":>30}'
-          + (f'{"vs " + args.before + ", same mode":>28}' if args.before else ''))
-    for tree, mode in setups:
-        plain, recorded = rate[tree, mode, False], rate[tree, mode, True]
-        old_plain, old_recorded = rate[args.old, 'separate', False], rate[
-            args.old, 'separate', True]
-        line = (f'{tree:>9} {mode:>8} {plain:8.1f} {recorded:9.1f} '
-                f'{100 * (plain / recorded - 1):+8.1f}% '
-                f'{plain / old_plain:14.2f}x / {recorded / old_recorded:.2f}x')
-        if args.before and tree == 'this tree':
-            line += (f'{plain / rate[args.before, mode, False]:14.2f}x / '
-                     f'{recorded / rate[args.before, mode, True]:.2f}x')
-        print(line)
+    # the median, and the fastest run: on a shared VM the machine's own noise only slows a run
+    # (timeit's rule), so the fastest of N is the steadier estimate of what the code costs
+    for label, pick in (('median', statistics.median), ('fastest', max)):
+        rate = {key: pick(r['steps_per_s'] for r in rs) for key, rs in runs.items()}
+        print(f'\nlockstep steps/s, {label} of {args.repeats} runs of {args.trials} trials '
+              f'(seed {args.seed}), {os.cpu_count()} cores:')
+        print(f'{"":>9} {"":>8} {"plain":>8} {"recorded":>9} {"overhead":>9} '
+              f'{"vs " + args.old + " (plain / recorded)":>30}'
+              + (f'{"vs " + args.before + ", same mode":>28}' if args.before else ''))
+        for tree, mode in setups:
+            plain, recorded = rate[tree, mode, False], rate[tree, mode, True]
+            old_plain, old_recorded = rate[args.old, 'separate', False], rate[
+                args.old, 'separate', True]
+            line = (f'{tree:>9} {mode:>8} {plain:8.1f} {recorded:9.1f} '
+                    f'{100 * (plain / recorded - 1):+8.1f}% '
+                    f'{plain / old_plain:14.2f}x / {recorded / old_recorded:.2f}x')
+            if args.before and tree == 'this tree':
+                line += (f'{plain / rate[args.before, mode, False]:14.2f}x / '
+                         f'{recorded / rate[args.before, mode, True]:.2f}x')
+            print(line)
     print('goals: recorded >= 1000 steps/s composed, >= 500 separate; overhead <= 10 % '
           '(wall time per step, recorded over plain)')
     return 0
