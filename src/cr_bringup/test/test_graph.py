@@ -212,9 +212,9 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
         # its side first. The graph waits for that (its first trial waits for the second
         # observer): a handshake that takes seconds cannot let a 4-trial run end first.
         baseline = handshake(run, probed)
-        run.node.create_subscription(TrialEvent, '/trial_event', lambda msg: None, 10)
-        run.spin_until(lambda: run.counter('/cr1/learner', 'steps') > 0 or len(run.ends) >= 1,
-                       120, 'the first steps')
+        # everything is injected before the first trial (it waits for the second observer,
+        # below): the composed graph runs its 4 trials in about a second, and a loaded
+        # machine could deliver what came during them only after the last
         for k in range(3):
             msg = VisualState(feature=VisualState.FACE, angle=math.nan, size=0.5)
             msg.header.stamp.sec = far + k
@@ -239,18 +239,19 @@ def test_nan_state_and_forged_ir_frames_are_rejected(tmp_path):
         ]
         for key, frame, _ in frames:
             forged[f'/cr{frame.to_id}'].publish(frame_to_msg(protocol.sign(frame, key)))
-        injected_in = len(run.ends)      # the trial running while the frames came
+        injected_in = len(run.ends)      # the trial running while the frames came: none
         run.spin_until(lambda: run.counter('/cr1/learner', 'rejected_state') >= 3, 60,
                        'the NaN states to be counted')
+        run.node.create_subscription(TrialEvent, '/trial_event', lambda msg: None, 10)
         run.wait_finished(timeout=600)
         mated = sum(1 for e in run.ends.values() if not e.truncated)
         # the counters checked below from reports after the last mating: the IR links' too
         run.spin_until(lambda: all(run.counter(f'{ns}/{node}', 'matings') >= mated
                                    for ns, _, _ in ROBOTS for node in ('learner', 'ir_link')),
                        10, 'the last diagnostics')
-        assert sorted(run.ends) == list(range(4)) and injected_in < 3
-        # every trial begun after the forged frames mated (the 2**32-1 REQUEST blocked nothing)
-        assert all(not run.ends[t].truncated for t in range(injected_in + 1, 4)), run.ends
+        assert sorted(run.ends) == list(range(4)) and injected_in == 0
+        # every trial after the forged frames mated (the 2**32-1 REQUEST blocked nothing)
+        assert all(not run.ends[t].truncated for t in range(4)), run.ends
         for ns, _, _ in ROBOTS:
             assert run.counter(f'{ns}/learner', 'matings') == mated
             assert run.counter(f'{ns}/ir_link', 'matings') == mated
