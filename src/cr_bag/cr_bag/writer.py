@@ -23,12 +23,15 @@ chunk). Either way the error (:class:`~cr_bag.schema.BagError`) names the cause 
 """
 from __future__ import annotations
 
+import collections
+import concurrent.futures
 import contextlib
 import os
 from pathlib import Path
 import struct
 import time
 from typing import Optional, Sequence
+import zlib
 
 from cr_bag import segments
 from cr_bag.info import bag_files_in, BagInfo, metadata_yaml, TopicInformation, write_metadata_yaml
@@ -37,9 +40,11 @@ from cr_bag.schema import (BagError, BagExistsError, BagWriteError, ConverterOpt
                            MESSAGE_ENCODING, PROFILE, qos_profiles_yaml, RESERVE_FILE, ROS_DISTRO,
                            ROSBAG2_RECORD, RUN_INFO_KEY, RUN_RECORD, SCHEMA_ENCODING,
                            StorageOptions, TopicMetadata, type_description_hash)
+import lz4.frame
 from mcap.opcode import Opcode
-from mcap.records import MessageIndex
-from mcap.writer import CompressionType, Writer
+from mcap.records import Chunk, ChunkIndex, MessageIndex
+from mcap.writer import CompressionType, IndexType, Writer
+import zstandard
 
 #: Bytes kept free for closing the bag after a full disk, beyond one chunk: the summary (chunk
 #: indexes, schemas), the last metadata record and metadata.yaml.
@@ -59,11 +64,25 @@ class _McapWriter(Writer):
     ``struct.pack`` and one seek at a time and keeps statistics: about 12 us a message, as
     much as the recorder's every other step together. :meth:`add_message` writes the same
     bytes into the chunk in progress (the message index, the chunk's and the file's
-    statistics kept as the library keeps them) and leaves everything else -- finishing chunks,
-    compression, indexes, the summary -- to the library. It reaches the library's private
-    state (its name-mangled attributes, mcap 1.6 as pinned); ``test_writer.py`` checks that
-    its files are byte for byte the library's own.
+    statistics kept as the library keeps them).
+
+    A full chunk (``chunk_size``, 1 MiB: a few dozen steps of two camera images) is
+    compressed and its CRC computed by a thread of the writer's own (both release the GIL),
+    not in the call that filled it: that took about 1 ms of the recording thread (5 ms under
+    load), a stall of the realtime graph. The chunk's records are written to the file, in
+    order, by the next call that finishes a chunk or by :meth:`flush`, :meth:`finish`,
+    :meth:`add_metadata` and :meth:`add_attachment`, which wait for every chunk before them:
+    the file's bytes and their order are the library's, and a crash loses at most the chunk
+    being compressed besides the one in progress. Everything else -- indexes, the summary --
+    is the library's. It reaches the library's private state (its name-mangled attributes,
+    mcap 1.6 as pinned); ``test_bag.py`` checks that its files are byte for byte the
+    library's own.
     """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._compressor = concurrent.futures.ThreadPoolExecutor(1, 'mcap-chunk')
+        self._chunks: collections.deque = collections.deque()   # compressing, in file order
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int = 0) -> None:
@@ -92,6 +111,83 @@ class _McapWriter(Writer):
         out.write(data)
         if out.tell() > self._Writer__chunk_size:
             self._Writer__finalize_chunk()
+
+    def _Writer__finalize_chunk(self) -> None:   # noqa: N802 -- the library's own method
+        """End the chunk in progress: compressed by the thread, written when done."""
+        builder = self._Writer__chunk_builder
+        if not builder or builder.num_messages == 0:
+            return
+        self._Writer__statistics.chunk_count += 1
+        data = builder.end()
+        indices, builder.message_indices = builder.message_indices, {}
+        chunk = (self._compressor.submit(_compress, data, self._Writer__compression,
+                                         self._Writer__enable_crcs),
+                 len(data), builder.message_start_time, builder.message_end_time, indices)
+        builder.reset()
+        self._chunks.append(chunk)
+        self._write_chunks(wait=False)
+
+    def _write_chunks(self, wait: bool) -> None:
+        """Write the compressed chunks, in order, while the next is done (``wait``: every
+        one), as the library's ``__finalize_chunk`` writes a chunk and its message indexes.
+        """
+        while self._chunks and (wait or self._chunks[0][0].done()):
+            done, size, start, end, indices = self._chunks.popleft()
+            compression, compressed, crc = done.result()
+            chunk = Chunk(compression=compression, data=compressed, message_start_time=start,
+                          message_end_time=end, uncompressed_crc=crc, uncompressed_size=size)
+            self._Writer__flush()
+            stream, records = self._Writer__stream, self._Writer__record_builder
+            chunk_start_offset = stream.tell()
+            chunk.write(records)
+            chunk_index = ChunkIndex(
+                message_start_time=start, message_end_time=end,
+                chunk_start_offset=chunk_start_offset, chunk_length=records.count,
+                message_index_offsets={}, message_index_length=0, compression=compression,
+                compressed_size=len(compressed), uncompressed_size=size)
+            self._Writer__flush()
+            message_index_start_offset = stream.tell()
+            if self._Writer__index_types & IndexType.MESSAGE:
+                for channel_id, index in indices.items():
+                    chunk_index.message_index_offsets[channel_id] = (
+                        message_index_start_offset + records.count)
+                    index.write(records)
+            chunk_index.message_index_length = records.count
+            self._Writer__flush()
+            self._Writer__chunk_indices.append(chunk_index)
+
+    def _written(self) -> None:
+        """Finish the chunk in progress and write every chunk (before the file's other
+        records).
+        """
+        self._Writer__finalize_chunk()
+        self._write_chunks(wait=True)
+
+    def flush(self) -> None:
+        self._written()
+        super().flush()
+
+    def finish(self) -> None:
+        self._written()
+        super().finish()
+        self._compressor.shutdown()
+
+    def add_metadata(self, name: str, data) -> None:
+        self._written()
+        super().add_metadata(name, data)
+
+    def add_attachment(self, *args, **kwargs) -> None:
+        self._written()
+        super().add_attachment(*args, **kwargs)
+
+
+def _compress(data: bytes, compression: CompressionType, crcs: bool) -> tuple:
+    """A chunk's compression name, compressed bytes and CRC, as the mcap library makes them."""
+    if compression == CompressionType.LZ4:
+        return 'lz4', lz4.frame.compress(data), zlib.crc32(data) if crcs else 0
+    if compression == CompressionType.ZSTD:
+        return 'zstd', zstandard.compress(data), zlib.crc32(data) if crcs else 0
+    return '', data, zlib.crc32(data) if crcs else 0
 
 
 def default_bag_name(now: Optional[float] = None) -> str:

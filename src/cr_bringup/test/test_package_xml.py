@@ -21,6 +21,7 @@ ROSDEP_KEYS = {
     'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm',
     'websockets': 'python3-websockets', 'numba': 'python3-numba',
     'hypothesis': 'python3-hypothesis', 'pytest': 'python3-pytest',
+    'zstandard': 'python3-zstandard', 'lz4': 'python3-lz4',
     # only on PyPI: rosdep's pip keys
     'mcap': 'python3-mcap-pip', 'mcap_ros2': 'python3-mcap-ros2-pip',
     'foxglove': 'python3-foxglove-sdk-pip', 'ray': 'python3-ray-pip',

@@ -10,23 +10,33 @@ import math
 import random
 import struct
 
+import builtin_interfaces.msg
 from cr_common.cdr import PRIMITIVES, serializer
+import cr_interfaces.msg
+import diagnostic_msgs.msg
+import geometry_msgs.msg
+import nav_msgs.msg
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
+import rosgraph_msgs.msg
 from rosidl_parser import definition as idl
+import sensor_msgs.msg
+import std_msgs.msg
+import tf2_msgs.msg
+import visualization_msgs.msg
 
 #: Every package whose messages the graph, the colony and their tools publish or record.
-PACKAGES = ('builtin_interfaces', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'nav_msgs',
-            'rosgraph_msgs', 'tf2_msgs', 'visualization_msgs', 'diagnostic_msgs', 'cr_interfaces')
+PACKAGES = (builtin_interfaces.msg, std_msgs.msg, geometry_msgs.msg, sensor_msgs.msg,
+            nav_msgs.msg, rosgraph_msgs.msg, tf2_msgs.msg, visualization_msgs.msg,
+            diagnostic_msgs.msg, cr_interfaces.msg)
 INTS = {'int8': 8, 'uint8': 8, 'int16': 16, 'uint16': 16, 'int32': 32, 'uint32': 32,
         'int64': 64, 'uint64': 64}
 
 
 def message_types():
     types = []
-    for package in PACKAGES:
-        module = import_module(f'{package}.msg')
+    for module in PACKAGES:
         types += [getattr(module, n) for n in sorted(dir(module))
                   if n[0].isupper() and hasattr(getattr(module, n), 'SLOT_TYPES')]
     return types
@@ -99,8 +109,7 @@ def test_random_messages_give_the_middlewares_bytes(cls):
 
 
 def test_a_camera_image_and_an_odometry_as_the_simulator_makes_them():
-    from nav_msgs.msg import Odometry
-    from sensor_msgs.msg import Image
+    Image, Odometry = sensor_msgs.msg.Image, nav_msgs.msg.Odometry
     image = Image(height=120, width=160, encoding='rgb8', step=480)
     image.data = np.random.default_rng(1).integers(0, 256, 57600, dtype=np.uint8).tobytes()
     image.header.frame_id = 'cr1/camera'
@@ -113,7 +122,7 @@ def test_a_camera_image_and_an_odometry_as_the_simulator_makes_them():
 
 
 def test_values_that_do_not_fit_are_refused_as_rclpy_refuses_them():
-    from std_msgs.msg import Header, UInt8MultiArray
+    Header, UInt8MultiArray = std_msgs.msg.Header, std_msgs.msg.UInt8MultiArray
     header = Header()
     object.__setattr__(header.stamp, '_sec', 2 ** 40)     # past rclpy's own setter check
     with pytest.raises(struct.error):
