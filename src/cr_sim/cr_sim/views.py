@@ -22,7 +22,10 @@ once) with ``<ns>/base_link -> <ns>/camera_link -> <ns>/camera`` and ``<ns>/base
 <ns>/ir_port``; ``~/markers`` (visualization_msgs/MarkerArray, transient local, once: the
 arena in ``map``, each robot's body and heading in its ``base_link`` and IR cone in its
 ``ir_port``, frame-locked, so that the viewers move them with /tf: the graph's steps carry
-nothing for them). REP-103 axes, REP-105 frames, SI units.
+nothing for them). REP-103 axes, REP-105 frames, SI units. The camera image is always
+published (the simulator returns it); the camera info, odometry, pose and /tf only while
+some subscription listens, as a driver skips what no one reads (``get_subscription_count``;
+the odometry is integrated all the same).
 """
 import copy
 import math
@@ -43,6 +46,11 @@ OPTICAL_ROTATION = (-0.5, 0.5, -0.5, 0.5)
 DISTORTION_MODEL = 'equirectangular'
 #: Segments of an IR cone's arc in the markers.
 CONE_SEGMENTS = 8
+
+
+def wanted(publisher) -> bool:
+    """Whether a subscription anywhere (this process's too) listens to ``publisher``."""
+    return publisher.get_subscription_count() > 0
 
 
 def robot_frames(ns: str) -> dict:
@@ -105,29 +113,36 @@ class RobotViews:
     def drive(self, right: float, left: float, dt: float) -> None:
         self.odometry.drive(right, left, dt)
 
-    def publish(self, image, pose, stamp) -> tuple[Image, list]:
+    def publish(self, image, pose, stamp, tf: bool = True) -> tuple[Image, list]:
         """The robot's image (rgb8) and its camera info, odometry and ground-truth pose, all
-        stamped ``stamp``; returns the image message and the robot's /tf transforms.
+        stamped ``stamp``; returns the image message and (``tf``) the robot's /tf transforms.
+        A message no one subscribes to is not made (as a driver skips it: the odometry is
+        integrated all the same).
         """
         h, w = image.shape[:2]
         msg = Image(header=Header(stamp=stamp, frame_id=self.frames['camera']), height=h,
                     width=w, encoding='rgb8', is_bigendian=0, step=3 * w, data=image.tobytes())
         self.image_pub.publish(msg)
-        # a published message is never changed (cr_common.intra): a new one each time; the
-        # info's arrays are shared, they never change either
-        info = copy.copy(self.info)
-        info.header = Header(stamp=stamp, frame_id=self.info.header.frame_id)
-        self.info_pub.publish(info)
+        if wanted(self.info_pub):
+            # a published message is never changed (cr_common.intra): a new one each time;
+            # the info's arrays are shared, they never change either
+            info = copy.copy(self.info)
+            info.header = Header(stamp=stamp, frame_id=self.info.header.frame_id)
+            self.info_pub.publish(info)
         truth = Pose2D(*(float(v) for v in pose))
-        self.pose_pub.publish(pose_msg(truth, stamp))
+        if wanted(self.pose_pub):
+            self.pose_pub.publish(pose_msg(truth, stamp))
         odom = self.odometry.pose
-        o = OdometryMsg(header=Header(stamp=stamp, frame_id=self.frames['odom']),
-                        child_frame_id=self.frames['base_link'])
-        o.pose.pose.position.x, o.pose.pose.position.y = odom.x, odom.y
-        q = o.pose.pose.orientation
-        q.x, q.y, q.z, q.w = yaw_quaternion(odom.yaw)
-        o.twist.twist.linear.x, o.twist.twist.angular.z = self.odometry.twist
-        self.odom_pub.publish(o)
+        if wanted(self.odom_pub):
+            o = OdometryMsg(header=Header(stamp=stamp, frame_id=self.frames['odom']),
+                            child_frame_id=self.frames['base_link'])
+            o.pose.pose.position.x, o.pose.pose.position.y = odom.x, odom.y
+            q = o.pose.pose.orientation
+            q.x, q.y, q.z, q.w = yaw_quaternion(odom.yaw)
+            o.twist.twist.linear.x, o.twist.twist.angular.z = self.odometry.twist
+            self.odom_pub.publish(o)
+        if not tf:
+            return msg, []
         f = self.frames
         return msg, [planar('map', f['odom'], stamp, compose(truth, invert(odom))),
                      planar(f['odom'], f['base_link'], stamp, odom)]
@@ -162,7 +177,7 @@ class WorldViews:
         transforms wait for :meth:`publish_tf` (one /tf for both robots of a lockstep step:
         one message fewer per step for every subscriber and the recorder).
         """
-        msg, transforms = self.robots[i].publish(image, pose, stamp)
+        msg, transforms = self.robots[i].publish(image, pose, stamp, wanted(self.tf_pub))
         self.pending_tf += transforms
         if tf:
             self.publish_tf()
