@@ -12,6 +12,7 @@ nothing and is counted as ``clock_jumps``); IR frames are relayed as they arrive
 """
 from __future__ import annotations
 
+import collections
 import time
 from typing import TYPE_CHECKING
 
@@ -26,6 +27,9 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 if TYPE_CHECKING:
     from cr_sim.sim_node import SimulatorNode
 
+#: frames of a robot whose stamps a command is matched with (its decision is 240 ms, about
+#: one frame, behind at most in the hardware profile)
+FRAMES_TIMED = 16
 #: s of sim time the realtime world is moved at once at most (a longer jump of the clock is
 #: not driven: World.step's own bound).
 MAX_ADVANCE = 60.0
@@ -52,6 +56,10 @@ class Realtime:
         node.create_timer(self.clock_step / self.factor, self.publish_clock, clock=node.wall)
         self.latest = [(0.0, 0.0), (0.0, 0.0)]
         self.timing = [CommandTiming(), CommandTiming()]
+        #: the stamps of each robot's latest frames: a command stamped with one is that
+        #: frame's (a control period); any other (the wheels' watchdog stop) is not timed
+        self.frame_stamps = [collections.deque(maxlen=FRAMES_TIMED),
+                             collections.deque(maxlen=FRAMES_TIMED)]
         self.cameras = [None, None]
         self.trials = 0
         self.running = False
@@ -95,7 +103,7 @@ class Realtime:
         self.latest = [(0.0, 0.0), (0.0, 0.0)]
         self.last_ns = self.trial_start_ns = self.now_ns()
         for timing in self.timing:
-            timing.new_trial()
+            timing.new_trial(self.trial_start_ns)
         self.trials += 1
         if self.cameras[SENDER] is None:    # made once: a destroyed timer is never freed
             # on the wall, at the graph's clock's pace: this node makes that clock, and its
@@ -131,7 +139,9 @@ class Realtime:
         if i == SENDER and node.sim.at_step_cap:
             node.end_trial(truncated=True)
             return
-        node.publish_view(i, self.stamp())
+        stamp = self.stamp()
+        self.frame_stamps[i].append(stamp_ns(stamp))
+        node.publish_view(i, stamp)
         node.sim.frame_taken(i)
         if i == SENDER:
             node.counters['steps'] += 1
@@ -152,10 +162,13 @@ class Realtime:
             return
         stamp = stamp_ns(msg.header.stamp)
         if node.phase == 'running' and stamp >= self.trial_start_ns:
-            # a control period of this trial, not a pause between two
-            sent = (info or {}).get('source_timestamp')
-            self.timing[i].command(self.now_ns(), stamp,
-                                   None if not sent else time.time_ns() - sent)
+            if stamp in self.frame_stamps[i]:
+                # a control period of this trial, not a pause between two
+                sent = (info or {}).get('source_timestamp')
+                self.timing[i].command(self.now_ns(), stamp,
+                                       None if not sent else time.time_ns() - sent)
+            else:        # the wheels' own (their watchdog's stop): no frame's command
+                self.timing[i].others += 1
         self.advance()
         self.latest[i] = v
 
@@ -200,8 +213,14 @@ class Samples:
 
 class CommandTiming:
     """Realtime: how long a camera frame takes to become a wheel command, and how regular the
-    commands are (the 200 ms control period of a robot as the world sees it).
+    commands are (the 200 ms control period of a robot as the world sees it). Only commands
+    stamped with one of the robot's frames are timed: the wheels' watchdog stop (stamped when
+    it fires, after 1 s without a decision: at a trial's start, its first decision 370 ms in,
+    it once made a 5 ms "period") is counted as ``others``.
     """
+
+    #: periods kept in ``worst``, the farthest from 200 ms
+    WORST = 3
 
     def __init__(self, keep: int = 20000):
         self.latency_ns = Samples(keep)
@@ -209,17 +228,31 @@ class CommandTiming:
         #: wall ns from the command's publication (its source timestamp) to its use here
         self.apply_ns = Samples(keep)
         self.last_ns = None
+        self.trial_start_ns = 0
+        #: commands stamped with no frame of the robot (the wheels' watchdog stops): applied,
+        #: not timed
+        self.others = 0
+        #: the periods farthest from 200 ms, with when they ended: (|period - 200 ms| ns,
+        #: period ns, sim ns, ns since the trial's start, latency ns), worst first
+        self.worst: list[tuple] = []
 
-    def new_trial(self) -> None:
+    def new_trial(self, start_ns: int = 0) -> None:
         """The pause between two trials is not a control period."""
         self.last_ns = None
+        self.trial_start_ns = start_ns
 
     def command(self, now_ns: int, stamp_ns: int, apply_ns=None) -> None:
         self.latency_ns.append(now_ns - stamp_ns)
         if apply_ns is not None:
             self.apply_ns.append(apply_ns)
         if self.last_ns is not None:
-            self.period_ns.append(now_ns - self.last_ns)
+            period = now_ns - self.last_ns
+            self.period_ns.append(period)
+            off = abs(period - 200_000_000)
+            if len(self.worst) < self.WORST or off > self.worst[-1][0]:
+                self.worst = sorted(self.worst + [(off, period, now_ns, now_ns -
+                                                   self.trial_start_ns, now_ns - stamp_ns)],
+                                    reverse=True)[:self.WORST]
         self.last_ns = now_ns
 
     def summary(self) -> dict:
@@ -236,4 +269,8 @@ class CommandTiming:
             out.update(apply_p50_ms=round(float(apply[0]), 3),
                        apply_p99_ms=round(float(apply[1]), 3))
         out['commands'] = self.latency_ns.count
+        out['commands_of_no_frame'] = self.others
+        # where the jitter's tail is: [sim s, period ms, ms since the trial's start, latency ms]
+        out['worst_periods'] = str([[round(t / 1e9, 3), round(p / 1e6, 1), round(a / 1e6, 1),
+                                     round(lat / 1e6, 1)] for _, p, t, a, lat in self.worst])
         return out
