@@ -61,12 +61,12 @@ class _McapWriter(Writer):
     """The ``mcap`` library's writer with a message path of one ``struct`` call.
 
     ``Writer.add_message`` builds a ``Message`` record object, writes its five fields one
-    ``struct.pack`` and one seek at a time and keeps statistics: about 12 us a message, as
-    much as the recorder's every other step together. :meth:`add_message` writes the same
+    ``struct.pack`` and one seek at a time and keeps statistics: about 12 us a message, 20
+    messages a lockstep step. :meth:`add_message` writes the same
     bytes into the chunk in progress (the message index, the chunk's and the file's
     statistics kept as the library keeps them).
 
-    A full chunk (``chunk_size``, 1 MiB: a few dozen steps of two camera images) is
+    A full chunk (``chunk_size``, 1 MiB: about nine lockstep steps of two camera images) is
     compressed and its CRC computed by a thread of the writer's own (both release the GIL),
     not in the call that filled it: that took about 1 ms of the recording thread (5 ms under
     load), a stall of the realtime graph. The chunk's records are written to the file, in
