@@ -36,6 +36,10 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 #: Batches of generated messages (hypothesis examples), each published at once.
 BATCHES = 40
+#: forged /clock messages of an attempt between two of its states: a state poisons the
+#: learner only if a forged /clock is the newest it has taken when the state comes, and the
+#: composed graph's own /clock comes about once a millisecond
+STATE_EVERY = 10
 #: s for which an attempt of the forged-clock test sends its /clock again and again
 FORGED_CLOCK_S = 0.4
 
@@ -176,11 +180,15 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
     run goes on to end trials again; an attempt sent before the drop was seen may poison it
     once more, which costs time only. (Its count of stale states tells nothing: a repeated
     step is stale too.) An attempt is the forged /clock again every millisecond for
-    :data:`FORGED_CLOCK_S` with the state sent once among them: the learner's clock is the
-    newest /clock it has taken (best effort, a queue of one), and a lagging executor takes
-    it late; one forged /clock alone was nearly always replaced by the simulator's next one
-    before it was taken (the state then refused as from the future), so that on a loaded
-    machine the pair was sent a hundred times before one poisoned the learner.
+    :data:`FORGED_CLOCK_S` with the state among them every :data:`STATE_EVERY`: the
+    learner's clock is the newest /clock it has taken (best effort, a queue of one), and a
+    lagging executor takes it late; one forged /clock alone was nearly always replaced by the
+    simulator's next one before it was taken (the state then refused as from the future), so
+    that on a loaded machine the pair was sent a hundred times before one poisoned the
+    learner. With the state sent once an attempt, the faster composed graph (its own /clock
+    about once a millisecond) took 2-10 attempts, 17-48 under load and once more than 200;
+    a state that comes after the poisoning repeats its decision, one refused as from the
+    future changes nothing.
     Unlimited trials: a short run could end before a pair poisons it. Steps repeated after
     0.1 s: each repeat is one more stale state, whatever the period (0.5 s by default).
     """
@@ -195,22 +203,25 @@ def test_a_forged_clock_and_a_state_of_its_time_do_not_freeze_the_learner(tmp_pa
         next_send = [0.0]
 
         def forge(ahead) -> None:
-            """The forged /clock every millisecond for FORGED_CLOCK_S, the state among them."""
+            """The forged /clock every millisecond for FORGED_CLOCK_S, the state among them
+            every STATE_EVERY of them after the first quarter.
+            """
             state = VisualState(header=Header(stamp=ahead, frame_id='cr1/camera'),
                                 feature=VisualState.NONE, angle=math.nan, size=math.nan,
                                 bearing=math.nan, area=math.nan)
             begun = time.monotonic()
+            sent = 0
             while time.monotonic() - begun < FORGED_CLOCK_S:
                 pub['/clock'].publish(Clock(clock=ahead))
-                if state is not None and time.monotonic() - begun >= FORGED_CLOCK_S / 4:
+                sent += 1
+                if time.monotonic() - begun >= FORGED_CLOCK_S / 4 and sent % STATE_EVERY == 0:
                     pub['/cr1/vision/state'].publish(state)
-                    state = None
                 time.sleep(0.001)
 
         def poisoned_and_healed():
             if run.counter('/cr1/learner', 'references_dropped') >= 1:
                 return True
-            if time.monotonic() >= next_send[0]:   # one attempt at a time: one state each
+            if time.monotonic() >= next_send[0]:   # one attempt at a time
                 forge(ns_stamp(injector.now_ns + 10 * fuzz.SEC))
                 next_send[0] = time.monotonic() + 3.0
             return False
