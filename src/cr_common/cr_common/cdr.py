@@ -267,7 +267,7 @@ def _compile(cls, element: bool, estimate: bool):
         tail = ['b += _ZEROS[-len(b) % 4]'] if writer.fixed else []
         if writer.short:
             # as long as the middleware's estimate of its size (module doc)
-            writer.constants['_estimate'] = serializer_of(cls, estimate=True)
+            writer.constants['_estimate'] = _generated(cls, estimate=True)
             tail += ['if _short: b += bytes(len(_estimate(m)) - len(b))']
         source = 'def write(m):\n    b = bytearray(_HEADER)\n' + ''.join(
             f'    {line}\n' for line in lines + tail + ['return bytes(b)'])
@@ -284,7 +284,7 @@ def _element_writer(cls, estimate: bool):
 
 
 @functools.lru_cache(maxsize=None)
-def serializer_of(cls, estimate: bool = False):
+def _generated(cls, estimate: bool = False):
     """The generated writer of ``cls`` (``estimate``: of the middleware's size estimate)."""
     return _compile(cls, False, estimate)
 
@@ -293,6 +293,6 @@ def serializer_of(cls, estimate: bool = False):
 def serializer(cls) -> Callable[[object], bytes]:
     """The function that gives a message of type ``cls`` as its CDR bytes (module doc)."""
     try:
-        return serializer_of(cls)
+        return _generated(cls)
     except Unsupported:
         return serialize_message

@@ -143,7 +143,8 @@ class IntraProcess:
         outside = publisher.get_subscription_count() > len(readers)
         if not readers:
             if outside:
-                Publisher.publish(publisher, msg)
+                Publisher.publish(publisher, msg if isinstance(msg, bytes)
+                                  else serializer(publisher.msg_type)(msg))
                 publisher.written += 1
             return
         data = msg if isinstance(msg, bytes) else None

@@ -113,9 +113,10 @@ class RobotViews:
     def drive(self, right: float, left: float, dt: float) -> None:
         self.odometry.drive(right, left, dt)
 
-    def publish(self, image, pose, stamp, tf: bool = True) -> tuple[Image, list]:
+    def publish(self, image, pose, stamp, transforms: bool = True) -> tuple[Image, list]:
         """The robot's image (rgb8) and its camera info, odometry and ground-truth pose, all
-        stamped ``stamp``; returns the image message and (``tf``) the robot's /tf transforms.
+        stamped ``stamp``; returns the image message and (``transforms``) the robot's /tf
+        transforms.
         A message no one subscribes to is not made (as a driver skips it: the odometry is
         integrated all the same).
         """
@@ -141,7 +142,7 @@ class RobotViews:
             q.x, q.y, q.z, q.w = yaw_quaternion(odom.yaw)
             o.twist.twist.linear.x, o.twist.twist.angular.z = self.odometry.twist
             self.odom_pub.publish(o)
-        if not tf:
+        if not transforms:
             return msg, []
         f = self.frames
         return msg, [planar('map', f['odom'], stamp, compose(truth, invert(odom))),
