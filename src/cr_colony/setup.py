@@ -21,6 +21,7 @@ setup(
         'console_scripts': [
             'colony_sim = cr_colony.world_node:main',
             'colony_agent = cr_colony.agent_node:main',
+            'colony_ir_link = cr_colony.ir_link_node:main',
         ],
     },
 )

@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrialBooks.msg"
   "msg/IrStatus.msg"
   "msg/ColonyView.msg"
+  "msg/ColonySight.msg"
   "msg/ColonyDecision.msg"
   "msg/ColonyEvent.msg"
   "msg/ColonyGenome.msg"

@@ -1,9 +1,13 @@
-"""A colony's graph: the colony's simulator and one agent per robot namespace (cr_colony).
+"""A colony's graph: the colony's simulator and the nodes of each robot namespace (cr_colony).
 
 :func:`colony_nodes` gives the processes of a colony of ``robots`` robots (/cr1 ... /crN):
-``colony_sim`` in the root namespace, ``colony_agent`` in each robot's, all with the same
-configuration (a colony study's, cr_evolution.config), seed and colony, so that the graph runs
-the array engine's colony of that seed. :func:`run_colony` starts them, waits for the
+``colony_sim`` in the root namespace, and in each robot's the nodes of a robot: ``vision``
+(cr_vision, ``mode:=colony``), ``colony_agent`` (its learner), ``wheels`` (cr_learner,
+``mode:=colony``) and ``colony_ir_link``, all with the same configuration (a colony study's,
+cr_evolution.config), seed and colony, so that the graph runs the array engine's colony of
+that seed. The robots see through their cameras, so the configuration's packs are seen as a
+camera sees them (``colony.pack_bearing=blob``, set first: a ``sets`` of ``centre`` is
+refused). :func:`run_colony` starts them, waits for the
 simulator to finish its steps, and stops the agents (each writes its learners on the way out);
 ``composed=True`` runs every node in one process (cr_bringup.container), with the same names,
 topics and parameters.
@@ -18,7 +22,9 @@ from typing import Callable, Optional, Sequence
 
 from cr_bringup.graph import config_file, new_auth_key, NodeSpec
 from cr_bringup.graph_run import CONTAINER, start_graph
+from cr_colony.params import vision_parameters
 from cr_common.processes import exit_cause, ProcessGroup
+from cr_evolution.config import load
 
 SIMULATOR = 'colony_sim'
 
@@ -26,7 +32,8 @@ SIMULATOR = 'colony_sim'
 def recorded_topics(robots: int) -> list[str]:
     """What a colony's recorder must subscribe before the first step."""
     return ['/colony/population', '/clock', *(f'/cr{i + 1}/{t}' for i in range(robots) for t in (
-        'colony/view', 'colony/event', 'colony/decision', 'battery_state', 'colony/genome'))]
+        'colony/view', 'colony/sight', 'colony/event', 'colony/decision', 'cmd_vel',
+        'battery_state', 'colony/genome'))]
 
 
 def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colony: int = 0,
@@ -44,8 +51,13 @@ def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colon
     if auth_key is None:
         auth_key = new_auth_key()
     run_dir = Path(run_dir)
-    shared = {'config': str(config), 'sets': [f'colony.robots={robots}', *sets],
-              'seed': int(seed), 'colony': int(colony)}
+    sets = ['colony.pack_bearing=blob', f'colony.robots={robots}', *sets]
+    configuration = load(str(config) or None, sets)
+    vision = vision_parameters(configuration)
+    wheels = {'mode': 'colony', 'watchdog_timeout': 0.0,
+              'max_wheel_speed': float(configuration['world.max_wheel_speed']),
+              'wheel_base': float(configuration['world.wheel_base'])}
+    shared = {'config': str(config), 'sets': sets, 'seed': int(seed), 'colony': int(colony)}
     sim = {**shared, 'steps': int(steps), 'state_file': str(run_dir / 'world.npz'),
            'mode': mode, 'real_time_factor': float(real_time_factor)}
     recorder = []
@@ -53,7 +65,7 @@ def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colon
         recorder = [NodeSpec('recorder', 'cr_bag', 'recorder', '', {
             'output': str(run_dir / 'bag'), 'flush_topics': ['/colony/population'],
             'run_info': json.dumps({'kind': 'colony', 'robots': robots, 'seed': seed,
-                                    'colony': colony, 'steps': steps, 'sets': list(sets)},
+                                    'colony': colony, 'steps': steps, 'sets': sets},
                                    sort_keys=True)})]
         sim.update(recorder='/recorder', recorded_topics=recorded_topics(robots))
     specs = [NodeSpec(SIMULATOR, 'cr_colony', 'colony_sim', '', params=sim), *recorder]
@@ -61,10 +73,15 @@ def colony_nodes(robots: int, seed: int, steps: int, run_dir: os.PathLike, colon
         specs.append(NodeSpec('foxglove_bridge', 'cr_bringup', 'foxglove_bridge', '',
                               {'port': int(foxglove_port)}))
     for i in range(robots):
-        specs.append(NodeSpec(f'cr{i + 1}/colony_agent', 'cr_colony', 'colony_agent',
-                              f'/cr{i + 1}', params={
-                                  **shared, 'robot': i, 'auth_key': auth_key,
-                                  'state_file': str(run_dir / f'cr{i + 1}_agent.npz')}))
+        ns = f'cr{i + 1}'
+        specs += [
+            NodeSpec(f'{ns}/vision', 'cr_vision', 'vision', f'/{ns}', params=dict(vision)),
+            NodeSpec(f'{ns}/colony_agent', 'cr_colony', 'colony_agent', f'/{ns}', params={
+                **shared, 'robot': i, 'state_file': str(run_dir / f'{ns}_agent.npz')}),
+            NodeSpec(f'{ns}/wheels', 'cr_learner', 'wheels', f'/{ns}', params=dict(wheels)),
+            NodeSpec(f'{ns}/colony_ir_link', 'cr_colony', 'colony_ir_link', f'/{ns}', params={
+                **shared, 'robot': i, 'auth_key': auth_key,
+                'state_file': str(run_dir / f'{ns}_ir_link.npz')})]
     return specs
 
 

@@ -53,6 +53,7 @@ COMPONENTS = {
     ('cr_common', 'fault_proxy'): 'cr_common.fault_proxy_node:FaultProxyNode',
     ('cr_colony', 'colony_sim'): 'cr_colony.world_node:ColonySimNode',
     ('cr_colony', 'colony_agent'): 'cr_colony.agent_node:ColonyAgentNode',
+    ('cr_colony', 'colony_ir_link'): 'cr_colony.ir_link_node:ColonyIrLinkNode',
 }
 #: Executables that run last (their on_shutdown drains what the others sent).
 LAST = ('recorder',)

@@ -8,7 +8,7 @@ says how many events came before it (``ColonyView.events``); :class:`Inbox` appl
 events strictly in sequence, once each, and tells when a view may be acted on.
 
 :class:`Barrier` is the simulator's side of a step: the agent each live robot carries, the
-decisions in, and why one is refused.
+decisions and wheel commands in, and why one is refused.
 """
 from __future__ import annotations
 
@@ -56,19 +56,26 @@ class Inbox:
 
 
 class Barrier:
-    """One step of the colony's lockstep: a decision from each live robot's agent."""
+    """One step of the colony's lockstep: from each live robot, its agent's decision and, when
+    ``drives``, its wheels' command of the step.
+    """
 
-    def __init__(self):
+    def __init__(self, drives: bool = False):
         self.step = -1
+        self.with_drives = drives
         self.agents: dict[int, int] = {}        # robot -> the agent expected to decide
         self.decided: dict[int, tuple] = {}     # robot -> (action, attempt, behaviour)
+        self.drives: dict[int, tuple] = {}      # robot -> (right, left) wheel speeds, m/s
 
     def begin(self, step: int, agents: dict[int, int]) -> None:
-        self.step, self.agents, self.decided = int(step), dict(agents), {}
+        self.step, self.agents, self.decided, self.drives = int(step), dict(agents), {}, {}
+
+    def answered(self, robot: int) -> bool:
+        return robot in self.decided and (not self.with_drives or robot in self.drives)
 
     @property
     def missing(self) -> list[int]:
-        return [r for r in self.agents if r not in self.decided]
+        return [r for r in self.agents if not self.answered(r)]
 
     @property
     def complete(self) -> bool:
@@ -97,6 +104,19 @@ class Barrier:
         if behaviour not in BEHAVIOURS:
             return 'behaviour'
         self.decided.setdefault(robot, (int(action), bool(attempt), int(behaviour)))
+        return None
+
+    def drive(self, robot: int, step: int, right: float, left: float) -> Optional[str]:
+        """Take robot ``robot``'s wheel command of step ``step`` (checked by the caller);
+        ``stale``, ``future`` or ``foreign`` as :meth:`offer`; a repeat is taken once.
+        """
+        if step < self.step:
+            return 'stale'
+        if step > self.step:
+            return 'future'
+        if robot not in self.agents:
+            return 'foreign'
+        self.drives.setdefault(robot, (float(right), float(left)))
         return None
 
     def decisions(self) -> list[tuple[int, int, bool, int]]:

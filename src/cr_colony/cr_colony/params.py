@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from cr_common.node import int_param, param, ParameterError
 from cr_evolution.config import load
+from cr_sim import colony as colony_world
 from cr_sim.simulator import MAX_SEED
 
 
@@ -26,3 +27,29 @@ def colony_configuration(node):
     except (OSError, ValueError) as err:
         raise ParameterError(f'configuration refused: {err}') from None
     return config, seed, colony
+
+
+def robot_param(node, n_robots: int) -> int:
+    """Declare ``robot``, the node's robot's index in the colony (/cr1 is 0; default: its
+    namespace's).
+    """
+    ns = node.get_namespace().lstrip('/')
+    return int_param(node, 'robot', int(ns[2:]) - 1 if ns[:2] == 'cr' and ns[2:].isdigit()
+                     else 0, 0, n_robots - 1,
+                     "this robot's index in the colony (/cr1 is 0; default: its namespace's)")
+
+
+def vision_parameters(config) -> dict:
+    """A colony robot's vision node's parameters under ``config`` (``mode:=colony``, the
+    camera's size constant ``a0``, the pack's ``pack_a0`` and the field of view ``fov``).
+    ValueError unless the colony's packs are seen as a camera sees them
+    (``colony.pack_bearing: blob``, cr_sim.colony).
+    """
+    if config['colony.pack_bearing'] != 'blob':
+        raise ValueError("a colony graph's robots see through their cameras: "
+                         "colony.pack_bearing must be 'blob', got "
+                         f"{config['colony.pack_bearing']!r}")
+    camera = config.task().camera.record()
+    cp = colony_world.params(config, camera)
+    return {'mode': 'colony', 'a0': float(camera['a0']), 'pack_a0': float(cp['battery_a0']),
+            'fov': float(camera['horizontal_fov'])}

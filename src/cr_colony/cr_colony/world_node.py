@@ -1,13 +1,20 @@
 """colony_sim: the world of a colony of N Cyber Rodents, stepped in lockstep with its agents.
 
 The world is ``cr_evolution.world.ColonyWorld`` (the array engine's own stages: what each
-robot sees; matings; drive, energy, captures, deaths and births); each robot's agent is a
-``colony_agent`` node in the robot's namespace (/cr1 ... /crN). Per robot::
+robot sees; matings; drive, energy, captures, deaths and births); each robot, in its own
+namespace (/cr1 ... /crN), has the nodes of a robot: ``vision`` (its camera image -> what it
+sees), ``learner`` (``colony_agent``), ``wheels`` and ``ir_link``. Per robot::
 
-    colony/view      cr_interfaces/ColonyView      what it sees and its energy, one per step
+    camera/image_raw sensor_msgs/Image rgb8        what its camera sees, one per step
+                                                   (cr_sim.colony_camera)
+    colony/view      cr_interfaces/ColonyView      the step, its agent, its energy, the events
+                                                   before it (and the world's own look, for
+                                                   the record)
     battery_state    sensor_msgs/BatteryState      its battery (percentage = energy, 0..1;
                                                    present = a live agent in it)
-    colony/decision  cr_interfaces/ColonyDecision  <- its agent's answer to the view
+    colony/decision  cr_interfaces/ColonyDecision  <- its agent's answer: attempt, behaviour
+    cmd_vel          geometry_msgs/TwistStamped    <- its wheels' command of the step, which
+                                                   drives it
     colony/event     cr_interfaces/ColonyEvent     mated, captured, born (with the genome), in
                                                    order; reliable, transient local: an agent
                                                    that joins late gets every one
@@ -20,12 +27,14 @@ line between the partners of each recent mating; cr_colony.markers), ``/colony/p
 (cr_interfaces/Population, latched with history: when a report window closes, every
 ``evolution.report_steps`` steps, with the window's row of the array engine's report, and at
 the end) and ``/clock`` (the step's time, 0.2 s a
-step). A step is sent when every live robot's agent has answered the last one; a view not
-answered within ``retransmit_after`` s is sent again (then 2, 3 ... times as late, at most
-5 s), and the answers to repeats are taken once (an answer to an older step is counted as
-``stale``). A decision for a step not sent yet, naming another agent than the robot's, or
-holding an action or behaviour out of range, is refused and counted (``rejected_<why>``,
-cr_colony.inbox.Barrier).
+step). A step is sent when every live robot has answered the last one, its decision and its
+wheel command both; a view (and its image) not answered within ``retransmit_after`` s is sent
+again (then 2, 3 ... times as late, at most 5 s), and the answers to repeats are taken once
+(an answer to an older step is counted as ``stale``). A decision for a step not sent yet,
+naming another agent than the robot's, or holding an action or behaviour out of range, is
+refused and counted (``rejected_<why>``, cr_colony.inbox.Barrier); so is a cmd_vel not
+finite or beyond the wheels' speed (``command``), of another frame than the robot's
+``base_link`` (``frame``), or stamped off a step (``stamp``).
 
 A mating's genomes cross over IR (cr_colony.genes_ir): the matings of a step are found one at
 a time, in robot order (``ColonyWorld.next_mating``); the node tells both partners (MATED,
@@ -48,26 +57,32 @@ import json
 import os
 import time
 
+from cr_common.diff_drive import wheels_from_twist
 from cr_common.node import (EVENT_HISTORY, float_param, GraphNode, int_param, LATCHED,
-                            LATCHED_HISTORY, ns_stamp, param, run, STEP_QUEUE)
+                            LATCHED_HISTORY, ns_stamp, param, ParameterError, run, stamp_ns,
+                            STEP_QUEUE)
 from cr_common.robots import REAL_TIME_FACTORS, STEP_NS
+from cr_common.validate import validate_frame, validate_twist
 from cr_evolution import engine
 from cr_evolution.genome import GENE_NAMES
 from cr_evolution.world import ColonyWorld
 from cr_interfaces.msg import (ColonyDecision, ColonyEvent, ColonyGenome, ColonyView, IrFrame,
                                Population)
+from cr_sim.colony_camera import new_image, render_view
 from cr_sim.startup import RECORDER_SETTLE
+from cr_sim.views import robot_frames
+from geometry_msgs.msg import TwistStamped
 import numpy as np
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import BatteryState
+from sensor_msgs.msg import BatteryState, Image
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
 from .exchange import Exchanges
 from .inbox import Barrier
 from .markers import colony_markers, MatingLog
-from .params import colony_configuration, namespaces
+from .params import colony_configuration, namespaces, vision_parameters
 
 #: The world's arrays the state file holds.
 STATE_ARRAYS = ('poses', 'commands', 'batteries', 'placements', 'RI', 'CI', 'CF', 'genomes',
@@ -83,6 +98,12 @@ class ColonySimNode(GraphNode):
     def __init__(self, **kwargs):
         super().__init__('colony_sim', **kwargs)
         config, seed, colony = colony_configuration(self)
+        try:
+            vision_parameters(config)            # the robots see through their cameras
+        except ValueError as err:
+            raise ParameterError(str(err)) from None
+        self.wheel_base = float(config['world.wheel_base'])
+        self.max_speed = float(config['world.max_wheel_speed'])
         self.steps = int_param(self, 'steps', 2000, 1, 10 ** 9,
                                'control steps to run, then the node ends')
         self.retransmit_after = float_param(self, 'retransmit_after', 0.5, 0.01, 60.0,
@@ -109,7 +130,14 @@ class ColonySimNode(GraphNode):
                              genome_reports_ignored=0, exchanges_done=0,
                              exchanges_abandoned=0, late=0)
         self.view_pubs, self.battery_pubs, self.event_pubs, self.rx_pubs = [], [], [], []
+        self.image_pubs = []
+        self.base_frames = [robot_frames(ns)['base_link'] for ns in self.robots]
+        self.camera_frames = [robot_frames(ns)['camera'] for ns in self.robots]
         for i, ns in enumerate(self.robots):
+            self.image_pubs.append(self.create_publisher(Image, f'{ns}/camera/image_raw',
+                                                         STEP_QUEUE))
+            self.create_subscription(TwistStamped, f'{ns}/cmd_vel',
+                                     lambda msg, i=i: self.on_cmd_vel(i, msg), STEP_QUEUE)
             self.view_pubs.append(self.create_publisher(ColonyView, f'{ns}/colony/view',
                                                         STEP_QUEUE))
             self.battery_pubs.append(self.create_publisher(BatteryState, f'{ns}/battery_state',
@@ -127,8 +155,10 @@ class ColonySimNode(GraphNode):
                                                     LATCHED_HISTORY)
         self.clock_pub = self.create_publisher(Clock, '/clock', STEP_QUEUE)
         self.sent = [0] * len(self.robots)       # events sent to each robot
-        self.barrier = Barrier()
+        self.barrier = Barrier(drives=True)
         self.views: dict[int, ColonyView] = {}
+        self.images: dict[int, Image] = {}
+        self.image, self.boxes = new_image(self.world.batch.camera), np.zeros((3, 4))
         self.stepping = False                   # the barrier is through: stages 4 and 5 run
         self.step_events: list[tuple] = []      # the step's events so far, and how many sent
         self.events_sent = 0
@@ -156,9 +186,10 @@ class ColonySimNode(GraphNode):
         recorder, when there is one, subscribes to every recorded topic, and has for
         RECORDER_SETTLE s (cr_sim.startup).
         """
-        ready = all(v.get_subscription_count() > 0 and e.get_subscription_count() > 0
-                    and self.count_publishers(f'{ns}/colony/decision') > 0
-                    for v, e, ns in zip(self.view_pubs, self.event_pubs, self.robots))
+        ready = all(p.get_subscription_count() > 0 for pubs in (
+            self.view_pubs, self.event_pubs, self.image_pubs) for p in pubs) and all(
+            self.count_publishers(f'{ns}/{t}') > 0 for ns in self.robots
+            for t in ('colony/decision', 'cmd_vel', 'colony/sight'))
         ready = ready and all(
             any(f'{i.node_namespace.rstrip("/")}/{i.node_name}' == self.recorder
                 for i in self.get_subscriptions_info_by_topic(t)) for t in self.recorded_topics)
@@ -195,6 +226,7 @@ class ColonySimNode(GraphNode):
             self.counters['retransmits'] += 1
             self.sent_wall = time.monotonic()
             for robot in self.barrier.missing:
+                self.image_pubs[robot].publish(self.images[robot])
                 self.view_pubs[robot].publish(self.views[robot])
 
     # -- a step -----------------------------------------------------------------------------
@@ -215,7 +247,7 @@ class ColonySimNode(GraphNode):
             rf = self.world.batch.RF[0]
             for i, ns in enumerate(self.robots):
                 self.battery_pubs[i].publish(BatteryState(
-                    header=Header(stamp=stamp, frame_id=f'{ns.strip("/")}/base_link'),
+                    header=Header(stamp=stamp, frame_id=self.base_frames[i]),
                     voltage=float('nan'), current=float('nan'), charge=float('nan'),
                     capacity=float('nan'), design_capacity=float('nan'),
                     temperature=float('nan'), percentage=float(rf[i, engine.ENERGY]),
@@ -224,11 +256,12 @@ class ColonySimNode(GraphNode):
                                          else BatteryState.POWER_SUPPLY_HEALTH_DEAD),
                     power_supply_technology=BatteryState.POWER_SUPPLY_TECHNOLOGY_UNKNOWN,
                     present=i in seen, location=ns))
-            self.views = {}
+            self.views, self.images = {}, {}
             for robot, (energy, v) in seen.items():
+                self.images[robot] = self.camera_image(robot, v, stamp)
+                self.image_pubs[robot].publish(self.images[robot])
                 self.views[robot] = ColonyView(
-                    header=Header(stamp=stamp, frame_id=f'{self.robots[robot].strip("/")}'
-                                                        '/camera_link'),
+                    header=Header(stamp=stamp, frame_id=self.camera_frames[robot]),
                     step=self.step, agent=int(ri[robot, engine.AGENT]),
                     events=self.sent[robot], energy=energy, robot_seen=int(v[0]),
                     feature=int(v[1]), angle=float(v[2]), size=float(v[3]),
@@ -245,6 +278,16 @@ class ColonySimNode(GraphNode):
             if not self.finish_step():
                 return
 
+    def camera_image(self, robot: int, seen, stamp) -> Image:
+        """What robot ``robot``'s camera sees at this step (cr_sim.colony_camera)."""
+        b = self.world.batch
+        render_view(b.poses[0], robot, seen, b.batteries[0], b.cp, b.camera, b.seed,
+                    int(b.CI[0, engine.COLONY]), self.step, self.boxes, self.image)
+        h, w = self.image.shape[:2]
+        return Image(header=Header(stamp=stamp, frame_id=self.camera_frames[robot]),
+                     height=h, width=w, encoding='rgb8', is_bigendian=0, step=3 * w,
+                     data=self.image.tobytes())
+
     def on_decision(self, robot: int, msg: ColonyDecision) -> None:
         why = self.barrier.offer(robot, int(msg.step), int(msg.agent), int(msg.action),
                                  bool(msg.attempt), int(msg.behaviour))
@@ -253,9 +296,34 @@ class ColonySimNode(GraphNode):
         elif why is not None:
             self.reject(why, f'{self.robots[robot]}: step {msg.step}, agent {msg.agent}, '
                              f'action {msg.action}, behaviour {msg.behaviour}')
-        elif self.barrier.complete and not self.stepping and not self.realtime:
+        else:
+            self.maybe_step()
+
+    def on_cmd_vel(self, robot: int, msg: TwistStamped) -> None:
+        """Robot ``robot``'s wheels' command: its wheel speeds for the step of its stamp."""
+        ns = stamp_ns(msg.header.stamp)
+        why = (validate_twist(msg, self.max_speed, self.wheel_base)
+               or validate_frame(msg.header, self.base_frames[robot])
+               or (None if ns % STEP_NS == 0 else 'stamp'))
+        if why is None:
+            right, left = wheels_from_twist(msg.twist.linear.x, msg.twist.angular.z,
+                                            self.wheel_base)
+            why = self.barrier.drive(robot, ns // STEP_NS, right, left)
+        if why == 'stale':
+            self.counters['stale'] += 1
+        elif why is not None:
+            lin, ang = msg.twist.linear, msg.twist.angular
+            self.reject(why, f'{self.robots[robot]} cmd_vel linear ({lin.x}, {lin.y}, {lin.z})'
+                             f' angular ({ang.x}, {ang.y}, {ang.z}) of frame '
+                             f'{msg.header.frame_id!r}, stamp {ns} ns')
+        else:
+            self.maybe_step()
+
+    def maybe_step(self) -> None:
+        """Lockstep: with every live robot's answer in, the step goes on."""
+        if self.barrier.complete and not self.stepping and not self.realtime:
             self.stepping = True
-            self.world.begin(self.barrier.decisions())
+            self.world.begin(self.barrier.decisions(), self.barrier.drives)
             self.step_events, self.events_sent = [], 0
             self.proceed()
 
@@ -284,18 +352,21 @@ class ColonySimNode(GraphNode):
         if not self.started or self.done:
             return
         ri = self.world.batch.RI[0]
-        decided = []
+        decided, drives = [], {}
         for r in range(len(self.robots)):
             if not ri[r, engine.ALIVE]:
                 continue
-            if r in self.barrier.decided:
-                self.last_action[r] = self.barrier.decided[r]
+            if self.barrier.answered(r):
+                self.last_action[r] = (*self.barrier.decided[r], self.barrier.drives[r])
                 decided.append((r, *self.barrier.decided[r]))
+                drives[r] = self.barrier.drives[r]
                 continue
             self.counters['late'] += 1
-            action, _, behaviour = self.last_action.get(r, (0, False, engine.FORAGE))
+            action, _, behaviour, drive = self.last_action.get(
+                r, (0, False, engine.FORAGE, (0.0, 0.0)))
             decided.append((r, action, False, behaviour))
-        self.world.begin(decided)
+            drives[r] = drive
+        self.world.begin(decided, drives)
         self.step_events, self.events_sent = [], 0
         self.proceed()
 

@@ -41,3 +41,21 @@ def test_the_barrier_takes_one_decision_per_live_robot_and_refuses_the_rest():
     assert barrier.offer(2, 7, 12, 0, False, 0) is None
     assert barrier.complete
     assert barrier.decisions() == [(0, 3, True, 1), (2, 0, False, 0)]
+
+
+def test_with_drives_a_robot_has_answered_once_its_decision_and_its_wheels_are_in():
+    barrier = Barrier(drives=True)
+    barrier.begin(7, {0: 10, 2: 12})
+    assert barrier.offer(0, 7, 10, 3, True, 1) is None
+    assert barrier.offer(2, 7, 12, 0, False, 0) is None
+    assert barrier.missing == [0, 2] and not barrier.complete
+    assert barrier.drive(0, 6, 0.1, 0.1) == 'stale'
+    assert barrier.drive(0, 8, 0.1, 0.1) == 'future'
+    assert barrier.drive(1, 7, 0.1, 0.1) == 'foreign'
+    assert barrier.drive(0, 7, 0.2, 0.1) is None
+    assert barrier.drive(0, 7, 0.0, 0.0) is None           # a repeat: the first stays
+    assert barrier.missing == [2] and barrier.answered(0) and not barrier.answered(2)
+    assert barrier.drive(2, 7, -0.1, 0.1) is None
+    assert barrier.complete and barrier.drives == {0: (0.2, 0.1), 2: (-0.1, 0.1)}
+    barrier.begin(8, {0: 10})
+    assert barrier.missing == [0] and barrier.drives == {}

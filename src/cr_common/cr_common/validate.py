@@ -145,6 +145,17 @@ def validate_decision(msg, n_actions: int = N_PRIMITIVES + N_OPTIONS) -> Optiona
     return None
 
 
+def validate_colony_decision(msg) -> Optional[str]:
+    """A colony agent's decision (cr_interfaces/ColonyDecision): 'action' for a primitive
+    action outside Table I (0..8), 'decision' for a behaviour other than forage (0) or mate (1).
+    """
+    if not 0 <= msg.action < N_PRIMITIVES:
+        return 'action'
+    if msg.behaviour not in (0, 1):
+        return 'decision'
+    return None
+
+
 def validate_wheels(msg, max_speed: float) -> Optional[str]:
     """'command' unless both wheel speeds are finite and within ``max_speed`` (m/s)."""
     if not all(_finite(v, max_speed) for v in (msg.right, msg.left)):

@@ -19,7 +19,7 @@ agents hear of their events within a step does not matter).
 """
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Mapping, Sequence
 
 from cr_learner.actions import WHEELS_M_S
 from cr_sim.config import Config
@@ -76,8 +76,12 @@ class ColonyWorld:
         return self.end(events)
 
     # -- a step in its phases, for genomes that travel (the colony's graph: over IR) ------
-    def begin(self, decided: Sequence[tuple[int, int, bool, int]]) -> None:
-        """Stages 2 and 3: the agents' decisions of this step (:meth:`decisions`)."""
+    def begin(self, decided: Sequence[tuple[int, int, bool, int]],
+              drives: Mapping[int, tuple[float, float]] | None = None) -> None:
+        """Stages 2 and 3: the agents' decisions of this step (:meth:`decisions`); ``drives``:
+        each robot's (right, left) wheel speeds, m/s, as its wheels commanded them (a robot's
+        driver), instead of its action's (Table I).
+        """
         b = self.batch
         alive = {i for i in range(b.n_robots) if b.RI[0, i, engine.ALIVE]}
         if sorted(r for r, _, _, _ in decided) != sorted(alive):
@@ -89,8 +93,11 @@ class ColonyWorld:
                 raise ValueError(f'robot {robot}: action must be in 0..{len(WHEELS_M_S) - 1} '
                                  f'and behaviour forage (0) or mate (1), got {action!r}, '
                                  f'{behaviour!r}')
+        if drives is not None and sorted(drives) != sorted(alive):
+            raise ValueError(f'one wheel command per live robot {sorted(alive)}, got '
+                             f'{sorted(drives)}')
         for robot, action, attempt, behaviour in decided:
-            b.commands[0, robot] = WHEELS_M_S[action]
+            b.commands[0, robot] = WHEELS_M_S[action] if drives is None else drives[robot]
             b.RI[0, robot, engine.ATTEMPT] = int(attempt)
             b.RI[0, robot, engine.MODULE] = behaviour
             if behaviour == engine.FORAGE:

@@ -3,7 +3,7 @@
 # them. Published by the colony simulator to the robot (<ns>/colony/view) with its battery
 # (<ns>/battery_state, sensor_msgs/BatteryState) of the same stamp.
 
-std_msgs/Header header  # stamp: the step's time; frame_id: <ns>/camera_link
+std_msgs/Header header  # stamp: the step's time; frame_id: <ns>/camera (the step's image's)
 uint64 step             # control step of the colony, from 0
 uint32 agent            # the agent that lives in this robot (its id in the colony)
 uint32 events           # how many ColonyEvents the simulator has sent this robot before this

@@ -22,6 +22,10 @@ a NaN or an absurd value (``decision``); another robot's camera frame (``frame``
 malformed (``stamp``) or more than ``future_tolerance`` ahead of the node's clock
 (``future``).
 
+A colony robot's wheels (``mode:=colony``, docs/evolution.md) take its agent's
+``colony/decision`` (cr_interfaces/ColonyDecision) instead: the same mapping of its action,
+the same checks of the action, frame and stamp.
+
     ros2 run cr_learner wheels --ros-args -r __ns:=/cr1
 """
 import sys
@@ -29,9 +33,9 @@ import sys
 from cr_common.diff_drive import twist_from_wheels
 from cr_common.node import float_param, GraphNode, param, run, STEP_QUEUE
 from cr_common.robots import MAX_WHEEL_SPEED, MAX_WHEEL_SPEED_RANGE, WHEEL_BASE
-from cr_common.validate import (DECISION_REASONS, validate_decision, validate_frame,
-                                validate_stamp)
-from cr_interfaces.msg import Decision
+from cr_common.validate import (DECISION_REASONS, validate_colony_decision, validate_decision,
+                                validate_frame, validate_stamp)
+from cr_interfaces.msg import ColonyDecision, Decision
 from cr_learner.actions import wheel_velocities
 from geometry_msgs.msg import TwistStamped
 from std_msgs.msg import Header
@@ -54,17 +58,24 @@ class WheelsNode(GraphNode):
         self.future_tolerance = self.declare_future_tolerance('a decision')
         self.counters = {'commands': 0, 'watchdog_stops': 0, 'clipped': 0}
         self.counters.update({f'rejected_{why}': 0 for why in DECISION_REASONS})
+        colony = param(self, 'mode', 'mating', 'mating (learner/decision) or colony '
+                       "(colony/decision, a colony agent's)", ('mating', 'colony')) == 'colony'
         self.cmd_pub = self.create_publisher(TwistStamped, 'cmd_vel', STEP_QUEUE)
-        self.create_subscription(Decision, 'learner/decision', self.on_decision, STEP_QUEUE)
+        self.validate = validate_colony_decision if colony else validate_decision
+        if colony:
+            self.create_subscription(ColonyDecision, 'colony/decision', self.on_decision,
+                                     STEP_QUEUE)
+        else:
+            self.create_subscription(Decision, 'learner/decision', self.on_decision,
+                                     STEP_QUEUE)
         self.watchdog = self.create_timer(timeout, self.on_watchdog) if timeout > 0 else None
 
-    def on_decision(self, msg: Decision) -> None:
-        why = (validate_decision(msg) or validate_frame(msg.header, self.camera_frame)
+    def on_decision(self, msg: Decision | ColonyDecision) -> None:
+        why = (self.validate(msg) or validate_frame(msg.header, self.camera_frame)
                or validate_stamp(msg.header.stamp, self.clock_ns(),
                                  self.future_tolerance))
         if why is not None:
-            self.reject(why, f'decision: action {msg.action}, option {msg.option}, beta '
-                             f'{msg.beta}, reward {msg.reward}, frame {msg.header.frame_id!r}')
+            self.reject(why, f'decision: {msg}')
             return
         if self.watchdog is not None:
             self.watchdog.reset()

@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 
 from cr_common.jit import jit
-from cr_common.observation import normalized_angle, wrap_angle
+from cr_common.observation import column_to_bearing, normalized_angle, wrap_angle
 from cr_common.seeding import BATTERY, uniform, WORLD
 from cr_sim.camera import observe_partner, pixel_box
 from cr_sim.world import build_cells
@@ -53,8 +53,11 @@ PARAMS_DTYPE = np.dtype([
     ('capture_half_angle', 'f8'), ('vision_range', 'f8'), ('vision_cells', 'i8'),
     ('initial_energy', 'f8'), ('drain_per_second', 'f8'), ('drain_per_metre', 'f8'),
     ('capture_energy', 'f8'), ('mating_cost', 'f8'), ('mating_refractory', 'i8'),
-    ('half_fov', 'f8'),
+    ('half_fov', 'f8'), ('pack_bearing', 'i8'),
 ], align=True)
+#: ``colony.pack_bearing``: the bearing of a pack seen is its centre's, or its blob's centroid
+#: column's, what a camera image gives (:func:`look`).
+PACK_BEARINGS = ('centre', 'blob')
 
 
 def arena_side(robots: int, area_per_robot: float, body_radius: float) -> float:
@@ -92,24 +95,27 @@ def params(config, camera) -> np.void:
                  'mating_cost', 'mating_refractory'):
         r[name] = c[f'colony.{name}']
     r['half_fov'] = 0.5 * c['camera.field_of_view']
+    r['pack_bearing'] = PACK_BEARINGS.index(c['colony.pack_bearing'])
     return r
 
 
 # -- battery packs -------------------------------------------------------------------------------
 @jit
-def battery_blob(poses, o, bx, by, c, radius, height, box):
-    """(found, bearing, area) of the blob of a pack at (bx, by) seen by robot ``o``.
+def battery_box(poses, o, bx, by, c, radius, height, box):
+    """(in view, centre bearing, c0, c1, r0, r1): the pixel box of a pack at (bx, by) seen by
+    robot ``o``.
 
     The pack is a cylinder on the floor: an angular box as the camera's LED (the bearings of
     its silhouette by the elevations of its top and bottom), its pixels by
-    ``cr_sim.camera.pixel_box``; ``box`` is scratch (its row 0).
+    ``cr_sim.camera.pixel_box``; ``box`` is scratch (its row 0). Not in view: the observer is
+    inside it, or the box holds no pixel centre.
     """
     ox, oy, oyaw = poses[o, 0], poses[o, 1], poses[o, 2]
     dx = bx - ox
     dy = by - oy
     d = math.hypot(dx, dy)
     if d <= radius:
-        return False, 0.0, 0.0
+        return False, 0.0, 0, 0, 0, 0
     bc = wrap_angle(oyaw - math.atan2(dy, dx))
     a = math.asin(radius / d)
     h = c.camera_height
@@ -118,8 +124,20 @@ def battery_blob(poses, o, bx, by, c, radius, height, box):
     box[0, 2] = min(math.atan2(-h, d - radius), math.atan2(-h, d + radius))
     box[0, 3] = max(math.atan2(height - h, d - radius), math.atan2(height - h, d + radius))
     c0, c1, r0, r1 = pixel_box(box, 0, c)
-    if c0 >= c1 or r0 >= r1:
+    return c0 < c1 and r0 < r1, bc, c0, c1, r0, r1
+
+
+@jit
+def battery_blob(poses, o, bx, by, c, radius, height, box, blob_bearing=False):
+    """(found, bearing, area) of the blob of a pack at (bx, by) seen by robot ``o``
+    (:func:`battery_box`): the bearing of its centre, or with ``blob_bearing`` that of its
+    blob's centroid column, as ``cr_vision.blobs`` finds it in an image.
+    """
+    found, bc, c0, c1, r0, r1 = battery_box(poses, o, bx, by, c, radius, height, box)
+    if not found:
         return False, bc, 0.0
+    if blob_bearing:
+        bc = column_to_bearing(0.5 * (c0 + c1 - 1), c.width, c.horizontal_fov)
     return True, bc, float((c1 - c0) * (r1 - r0))
 
 
@@ -211,7 +229,7 @@ def look(poses, alive, batteries, i, cp, cam, seed, colony, frame, grids, boxes,
     if bbest >= 0:
         found, bearing, area = battery_blob(poses, i, batteries[bbest, 0], batteries[bbest, 1],
                                             cam, cp.battery_radius, cp.battery_height,
-                                            boxes)
+                                            boxes, cp.pack_bearing == 1)
         if found:
             out[4] = bbest
             out[5] = normalized_angle(bearing)

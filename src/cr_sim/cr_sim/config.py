@@ -203,6 +203,9 @@ COLONY_ENTRIES: tuple[Entry, ...] = (
           reason='a small cylinder on the floor, seen as a blue blob'),
     Entry('colony.battery_height', 0.06, None, 0.01, 0.2, unit='m',
           reason='below the camera (0.12 m): seen from above the horizon'),
+    Entry('colony.pack_bearing', 'centre', None, choices=('centre', 'blob'),
+          reason="a pack's bearing: its centre's, or its blob's centroid's, what a camera "
+                 "image gives (the colony's graph, whose robots see through cameras)"),
     Entry('colony.battery_reference_distance', 1.0, None, 0.2, 3.0, unit='m',
           reason='the battery distance that gives size state 0.6, as the partner face at 0.9 m'),
     Entry('colony.capture_half_angle', PI / 3, None, PI / 12, PI, unit='rad',

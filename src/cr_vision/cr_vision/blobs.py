@@ -61,7 +61,7 @@ class BlobConfig:
 DEFAULT_BLOB_CONFIG = BlobConfig()
 
 
-def _check_image(image) -> np.ndarray:
+def check_image(image) -> np.ndarray:
     if not isinstance(image, np.ndarray):
         raise ValueError(f'image must be a numpy array, got {type(image).__name__}')
     if image.ndim != 3 or image.shape[2] != 3 or image.shape[0] < 1 or image.shape[1] < 1:
@@ -74,7 +74,7 @@ def _check_image(image) -> np.ndarray:
 def feature_masks(image: np.ndarray, config: BlobConfig = DEFAULT_BLOB_CONFIG
                   ) -> dict[Feature, np.ndarray]:
     """The binary (uint8 0/255) masks of the face and LED colours of an RGB uint8 image."""
-    image = _check_image(image)
+    image = check_image(image)
     return _hsv_masks(cv2.cvtColor(image, cv2.COLOR_RGB2HSV), config)
 
 
@@ -123,7 +123,7 @@ def extract_blobs(image: np.ndarray, config: BlobConfig = DEFAULT_BLOB_CONFIG) -
     """
     # Both masks need S >= min_saturation and V >= min_value: find the bounding box of those
     # pixels (a few, in a simulated image) and compute feature_masks only there.
-    image = _check_image(image)
+    image = check_image(image)
     hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
     x, y, w, h = cv2.boundingRect(
         cv2.inRange(hsv, (0, config.min_saturation, config.min_value), (255, 255, 255)))

@@ -19,17 +19,23 @@ is refused and counted as ``rejected_camera_info``; the latest accepted one is k
 (``camera_info_ok`` on /diagnostics). The bearings come from the columns and ``fov`` (the
 panoramic model, whose K the simulator publishes), not from the info.
 
+A colony robot's vision (``mode:=colony``, docs/evolution.md) publishes instead
+``colony/sight`` (cr_interfaces/ColonySight, the image's stamp): the robot it sees (face,
+else LED) and the battery pack it sees, :func:`cr_vision.colony_sight.colony_sight` with
+``a0`` and ``pack_a0`` (the pack's size constant).
+
     ros2 run cr_vision vision --ros-args -r __ns:=/cr1 -p a0:=261.0
 """
 import math
 import sys
 
-from cr_common.node import float_param, GraphNode, int_param, run, STEP_QUEUE
+from cr_common.node import float_param, GraphNode, int_param, param, run, STEP_QUEUE
 from cr_common.validate import (CAMERA_INFO_REASONS, IMAGE_REASONS, validate_camera_info,
                                 validate_frame, validate_image, validate_stamp)
 from cr_interfaces.msg import Blob as BlobMsg
-from cr_interfaces.msg import Blobs, VisualState
+from cr_interfaces.msg import Blobs, ColonySight, VisualState
 from cr_vision.blobs import BlobConfig, extract_blobs, warm_up
+from cr_vision.colony_sight import colony_sight
 from cr_vision.visual_state import state_from_blobs
 import numpy as np
 from sensor_msgs.msg import CameraInfo, Image
@@ -41,8 +47,13 @@ class VisionNode(GraphNode):
         super().__init__('vision', **kwargs)
         self.a0 = float_param(self, 'a0', 261.0, 1e-3, 1e9,
                               'px, size mapping constant of s = exp(-area / a0), per robot')
-        fov = float_param(self, 'fov', math.pi, 1e-3, 2 * math.pi,
-                          'rad, horizontal field of view of the camera image')
+        self.fov = fov = float_param(self, 'fov', math.pi, 1e-3, 2 * math.pi,
+                                     'rad, horizontal field of view of the camera image')
+        self.colony = param(self, 'mode', 'mating', 'mating (vision/state) or colony '
+                            '(colony/sight: the robot and the pack seen)',
+                            ('mating', 'colony')) == 'colony'
+        self.pack_a0 = float_param(self, 'pack_a0', 261.0, 1e-3, 1e9,
+                                   "px, a colony's battery pack's size mapping constant")
         self.max_pixels = int_param(self, 'max_pixels', 1 << 20, 1, 1 << 26,
                                     'the largest image looked at (pixels; the camera: 19200)')
         self.future_tolerance = self.declare_future_tolerance('an image')
@@ -53,8 +64,11 @@ class VisionNode(GraphNode):
         self.counters.update({f'rejected_{why}': 0 for why in reasons})
         self.image_size = None        # (width, height) of the latest image taken
         self.camera_info = None       # the latest CameraInfo that matched them
-        self.blobs_pub = self.create_publisher(Blobs, 'vision/blobs', STEP_QUEUE)
-        self.state_pub = self.create_publisher(VisualState, 'vision/state', STEP_QUEUE)
+        if self.colony:
+            self.sight_pub = self.create_publisher(ColonySight, 'colony/sight', STEP_QUEUE)
+        else:
+            self.blobs_pub = self.create_publisher(Blobs, 'vision/blobs', STEP_QUEUE)
+            self.state_pub = self.create_publisher(VisualState, 'vision/state', STEP_QUEUE)
         self.create_subscription(Image, 'camera/image_raw', self.on_image, STEP_QUEUE)
         self.create_subscription(CameraInfo, 'camera/camera_info', self.on_camera_info,
                                  STEP_QUEUE)
@@ -84,6 +98,14 @@ class VisionNode(GraphNode):
         h, w, step = msg.height, msg.width, msg.step
         self.image_size = (w, h)
         image = np.frombuffer(msg.data, np.uint8).reshape(h, step)[:, :3 * w].reshape(h, w, 3)
+        if self.colony:
+            self.counters['images'] += 1
+            sight = colony_sight(image, self.a0, self.pack_a0, self.fov)
+            self.sight_pub.publish(ColonySight(
+                header=msg.header, feature=sight.feature, angle=sight.angle, size=sight.size,
+                battery_seen=sight.pack_seen, battery_angle=sight.pack_angle,
+                battery_size=sight.pack_size))
+            return
         blobs = extract_blobs(image, self.blob_config)
         state = state_from_blobs(blobs, self.a0)
         self.counters['images'] += 1
