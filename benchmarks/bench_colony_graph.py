@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
-"""Lockstep steps per second of a colony's graph (cr_colony: colony_sim and N colony_agent
-processes over DDS) for N robots, beside the array engine's colony of the same seed.
+"""Lockstep steps per second of a colony's graph (cr_colony: colony_sim and, per robot, its
+vision, colony_agent, wheels and colony_ir_link over DDS) for N robots, beside the array
+engine's colony of the same seed and, with ``--before REV``, the graph of an earlier revision
+in the same run (default 6b0758c^: one colony_agent process per robot, which got its view
+computed by the simulator, and exchanged genomes itself).
 
 For each N: ``--repeats`` runs of ``--steps`` steps; the graph's rate is the steps over the
 wall time from the simulator's first step to its last (its log's "the colony starts" and
@@ -11,21 +14,27 @@ children: on 2 cores a step cannot take less wall time than half of it).
 
     source install/setup.bash
     python benchmarks/bench_colony_graph.py [--robots 2 4 8] [--steps 2000] [--repeats 2]
-        [--check] [--load] [--composed]
+        [--check] [--load] [--composed] [--before REV]
 
 ``--check`` compares every run's world and agents with the array engine's (the arrays of
 the world, each agent's id, genome and weights): the count of identical runs is printed.
 ``--load`` keeps every core busy meanwhile (a spinning process per core). ``--composed``
 also runs each N with every node in one process (cr_bringup.container), side by side.
+``--before REV`` runs each N and mode of that revision too (its tree built once under /tmp,
+benchmarks/baseline.py), interleaved with this tree's, and prints the ratio.
 """
 import argparse
+import json
 from pathlib import Path
 import re
 import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
+
+import baseline
 
 LINE = re.compile(r'\[(\d+\.\d+)\] \[colony_sim\]: (every agent is there|\d+ steps done)')
 
@@ -50,7 +59,7 @@ def engine_run(robots: int, steps: int, seed: int):
     """The array engine's colony 0 of ``seed`` and its steps per second."""
     from cr_evolution.colony import ColonyBatch
     from cr_evolution.config import load
-    config = load(sets=[f'colony.robots={robots}'])
+    config = load(sets=['colony.pack_bearing=blob', f'colony.robots={robots}'])  # the graph's
     ColonyBatch(config, seed, [0], 10).run(chunk=10)          # compiled before the clock
     start = time.perf_counter()
     batch = ColonyBatch(config, seed, [0], steps).run(chunk=steps)
@@ -74,6 +83,20 @@ def identical(run_dir: Path, batch, robots: int) -> bool:
     return bool(same)
 
 
+def run_in(tree: Path, robots: int, steps: int, seed: int, run_dir: Path,
+           composed: bool) -> tuple[float, float]:
+    """:func:`graph_rate` in the workspace ``tree`` (an earlier revision's)."""
+    command = [sys.executable, str(Path(__file__).resolve()), '--worker', str(run_dir),
+               '--robots', str(robots), '--steps', str(steps), '--seed', str(seed)] + \
+        ['--composed'] * composed
+    out = subprocess.run(baseline.sourced(tree, command), capture_output=True, text=True,
+                         cwd=tree, timeout=3600)
+    if out.returncode != 0:
+        raise RuntimeError(f'a run in {tree} failed:\n{out.stdout[-2000:]}{out.stderr[-3000:]}')
+    rate, ms = json.loads(out.stdout.strip().splitlines()[-1])
+    return rate, ms
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--robots', type=int, nargs='+', default=[2, 4, 8])
@@ -84,7 +107,14 @@ def main() -> int:
     parser.add_argument('--load', action='store_true', help='every core busy meanwhile')
     parser.add_argument('--composed', action='store_true',
                         help='also each N with every node in one process')
+    parser.add_argument('--before', default=None, nargs='?', const='6b0758c^',
+                        help='an earlier revision to run side by side (default 6b0758c^)')
+    parser.add_argument('--worker', default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.worker:
+        print(json.dumps(graph_rate(args.robots[0], args.steps, args.seed, Path(args.worker),
+                                    args.composed)))
+        return 0
     spinners = []
     if args.load:
         import multiprocessing
@@ -94,41 +124,55 @@ def main() -> int:
         for proc in spinners:
             proc.start()
     from cr_common.processes import claim_domain_id
-    _domain, _lock = claim_domain_id()
-    rows, same, runs = [], 0, 0
+    _domain, _lock = claim_domain_id()    # the workers inherit the domain
+    old = baseline.workspace(args.before) if args.before else None
+    trees = ['this tree'] + ([args.before] if args.before else [])
+    rows, same, runs = {}, 0, 0
     with tempfile.TemporaryDirectory() as d:
         for n in args.robots:
             batch, engine_rate = engine_run(n, args.steps, args.seed)
             for composed in (False, True) if args.composed else (False,):
                 mode = 'composed' if composed else 'separate'
-                graph, cpu = [], []
+                rates = {tree: ([], []) for tree in trees}
                 for k in range(args.repeats):
-                    run_dir = Path(d) / f'n{n}_{mode}_{k}'
-                    run_dir.mkdir()
-                    rate, ms = graph_rate(n, args.steps, args.seed, run_dir, composed)
-                    graph.append(rate)
-                    cpu.append(ms)
-                    check = ''
-                    if args.check:
-                        runs += 1
-                        ok = identical(run_dir, batch, n)
-                        same += ok
-                        check = (', identical to the engine' if ok
-                                 else ', DIFFERS from the engine')
-                    print(f'N = {n}, {mode}, run {k}: graph {rate:.1f} steps/s, {ms:.2f} ms '
-                          f'CPU per step{check}', flush=True)
-                rows.append((n, mode, statistics.median(graph), statistics.median(cpu),
-                             engine_rate))
+                    for tree in trees:
+                        run_dir = Path(d) / f'n{n}_{mode}_{k}_{len(rates[tree][0])}' \
+                            f'{"" if tree == "this tree" else "_before"}'
+                        run_dir.mkdir()
+                        if tree == 'this tree':
+                            rate, ms = graph_rate(n, args.steps, args.seed, run_dir, composed)
+                        else:
+                            rate, ms = run_in(old, n, args.steps, args.seed, run_dir, composed)
+                        rates[tree][0].append(rate)
+                        rates[tree][1].append(ms)
+                        check = ''
+                        if args.check and tree == 'this tree':
+                            runs += 1
+                            ok = identical(run_dir, batch, n)
+                            same += ok
+                            check = (', identical to the engine' if ok
+                                     else ', DIFFERS from the engine')
+                        print(f'N = {n}, {mode}, {tree}, run {k}: graph {rate:.1f} steps/s, '
+                              f'{ms:.2f} ms CPU per step{check}', flush=True)
+                for tree in trees:
+                    rows[n, mode, tree] = (statistics.median(rates[tree][0]),
+                                           statistics.median(rates[tree][1]), engine_rate)
     for proc in spinners:
         proc.terminate()
-    print(f'\ncolony lockstep, {args.steps} steps, median of {args.repeats} runs '
-          '(separate: N + 1 processes, colony_sim and one colony_agent per robot; composed: '
-          'all in one):')
-    print(f'{"N":>4} {"processes":>9} {"graph steps/s":>14} {"us/robot-step":>14} '
-          f'{"CPU ms/step":>12} {"engine steps/s":>15} {"engine / graph":>15}')
-    for n, mode, g, c, e in rows:
-        print(f'{n:>4} {mode:>9} {g:>14.1f} {1e6 / (g * n):>14.1f} {c:>12.2f} {e:>15.0f} '
-              f'{e / g:>15.0f}')
+    print(f'\ncolony lockstep, {args.steps} steps, median of {args.repeats} runs (this tree, '
+          'separate: 4N + 1 processes, colony_sim and per robot vision, colony_agent, wheels, '
+          'colony_ir_link; composed: all in one)'
+          + (f'; {args.before}: N + 1 processes, colony_sim and a colony_agent per robot'
+             if args.before else '') + ':')
+    print(f'{"N":>4} {"mode":>9} {"tree":>10} {"graph steps/s":>14} {"us/robot-step":>14} '
+          f'{"CPU ms/step":>12} {"engine steps/s":>15} {"engine / graph":>15}'
+          + (f' {"this / before":>14}' if args.before else ''))
+    for (n, mode, tree), (g, c, e) in rows.items():
+        line = (f'{n:>4} {mode:>9} {tree[:10]:>10} {g:>14.1f} {1e6 / (g * n):>14.1f} '
+                f'{c:>12.2f} {e:>15.0f} {e / g:>15.0f}')
+        if args.before and tree == 'this tree':
+            line += f' {g / rows[n, mode, args.before][0]:>13.2f}x'
+        print(line)
     if args.check:
         busy = ' (every core busy)' if args.load else ''
         print(f'graph == array engine: {same} of {runs} runs identical{busy}')

@@ -12,7 +12,8 @@ much faster than real time, so the time plots follow the last 10 minutes of sim 
     python -m cr_bringup.foxglove_layout > src/cr_bringup/config/foxglove_layout.json
 
 The colony's (:func:`colony_layout`, ``config/foxglove_colony_layout.json`` for 4 robots):
-the colony in 3D (``/colony/markers``: robots coloured by their batteries, the packs, a line
+the first robots' cameras (what each robot's vision looks at: the robot and the pack it
+sees), the colony in 3D (``/colony/markers``: robots coloured by their batteries, the packs, a line
 between each recent mating's partners), every robot's battery over time
 (``<ns>/battery_state.percentage``), who mated with whom (each robot's MATED events: the
 partner's index by step), the population and the diagnostics::
@@ -37,6 +38,8 @@ COLOURS = ('#1f77b4', '#d62728')
 #: The colony's layout file (4 robots) and its markers (cr_colony.markers).
 COLONY_LAYOUT_FILE = 'foxglove_colony_layout.json'
 COLONY_MARKERS_TOPIC = '/colony/markers'
+#: The colony robots whose cameras the layout shows (the first ones).
+CAMERAS_SHOWN = 4
 #: Colours of a colony's robots, in turn.
 PALETTE = ('#1f77b4', '#d62728', '#2ca02c', '#9467bd', '#ff7f0e', '#8c564b', '#e377c2',
            '#7f7f7f', '#bcbd22', '#17becf')
@@ -132,7 +135,12 @@ def colony_layout(robots: int = 4, arena: float = 2.0) -> fl.Layout:
     population = fl.RawMessagesPanel(title='population', config=fl.RawMessagesConfig(
         topic_path='/colony/population'))
     diagnostics = _diagnostics()
+    cameras = _column(*[
+        fl.ImagePanel(title=f'{ns.strip("/")} camera', config=fl.ImageConfig(
+            image_mode=fl.ImageModeConfig(image_topic=f'{ns}/camera/image_raw')))
+        for ns, _ in names[:CAMERAS_SHOWN]])
     return fl.Layout(content=fl.SplitContainer(direction='row', items=[
+        fl.SplitItem(proportion=1, content=cameras),
         fl.SplitItem(proportion=2, content=world),
         fl.SplitItem(proportion=2, content=_column(batteries, mated)),
         fl.SplitItem(proportion=1, content=_column(population, diagnostics))]))

@@ -1,16 +1,18 @@
 """ros2 launch cr_bringup colony.launch.py [robots:=4] [seed:=0] [steps:=2000] [config:=FILE]
 
 A colony's graph in lockstep (cr_colony, docs/evolution.md): ``colony_sim`` (the colony's
-world) and, for each of the N robots, ``colony_agent`` in its namespace /cr1 ... /crN, all with
-the same configuration (``config:=FILE``, a colony study's, cr_evolution.config; default the
+world) and, for each of the N robots, the nodes of a robot in its namespace /cr1 ... /crN
+(``vision``, ``colony_agent``, ``wheels``, ``colony_ir_link``), all with the same
+configuration (``config:=FILE``, a colony study's, cr_evolution.config; default the
 defaults), seed and colony, so that the graph runs the array engine's colony of that seed.
 The nodes are those of ``cr_bringup.colony_graph.colony_nodes``; ``run_dir`` receives the
-world's arrays (``world.npz``) and each agent's learners (``cr<i>_agent.npz``) at the end.
+world's arrays (``world.npz``), each agent's learners (``cr<i>_agent.npz``) and each IR
+link's counters (``cr<i>_ir_link.npz``) at the end.
 The launch ends when the simulator has run its steps. ``composed:=true`` runs every node in
 one process (``cr_bringup container``, as mating.launch.py's ``composed``); ``foxglove:=true``
 (or a port) adds the live view (config/foxglove_colony_layout.json); ``mode:=realtime``
 steps the colony every 0.2 s / ``real_time_factor`` of wall time, whatever the agents have
-answered by then (a late agent's robot keeps its last action). The mating task's
+answered by then (a late robot keeps its last action). The mating task's
 two-robot graph is ``mating.launch.py``. Every argument:
 ``ros2 launch cr_bringup colony.launch.py --show-args``.
 """

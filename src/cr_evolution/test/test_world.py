@@ -92,3 +92,15 @@ def test_bad_input_is_refused_with_its_reason():
         world.decisions(decided)
     with pytest.raises(ValueError, match='one decision per live robot'):
         world.decisions(decided[1:])
+    good = [(i, 0, False, engine.FORAGE) for i, _, _ in views]
+    with pytest.raises(ValueError, match='one wheel command per live robot'):
+        world.begin(good, {good[0][0]: (0.1, 0.1)})
+
+
+def test_a_robot_is_driven_by_its_wheels_command_when_given():
+    world = ColonyWorld(load(sets=SETS), 1, 0, 10)
+    views = world.observe()
+    decided = [(i, 0, False, engine.FORAGE) for i, _, _ in views]
+    world.begin(decided, {i: (0.05 * (i + 1), -0.02) for i, _, _, _ in decided})
+    for i, _, _, _ in decided:
+        assert tuple(world.batch.commands[0, i]) == (0.05 * (i + 1), -0.02)

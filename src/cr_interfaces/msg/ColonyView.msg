@@ -1,7 +1,10 @@
-# What one colony robot's camera sees at a control step (cr_sim.colony.look): the nearest live
-# robot and the nearest battery pack in its field of view, as the colony's array engine has
-# them. Published by the colony simulator to the robot (<ns>/colony/view) with its battery
-# (<ns>/battery_state, sensor_msgs/BatteryState) of the same stamp.
+# One colony robot's control step: the agent living in it, its energy, the events before the
+# step, and the world's own look (cr_sim.colony.look: the nearest live robot and the nearest
+# battery pack in its field of view, as the array engine has them) for the record -- the
+# robot's learner acts on its vision's ColonySight of the step's camera image instead.
+# Published by the colony simulator to the robot (<ns>/colony/view) with its camera image
+# (<ns>/camera/image_raw) and its battery (<ns>/battery_state, sensor_msgs/BatteryState) of
+# the same stamp.
 
 std_msgs/Header header  # stamp: the step's time; frame_id: <ns>/camera (the step's image's)
 uint64 step             # control step of the colony, from 0
