@@ -13,6 +13,7 @@ import io
 import os
 from pathlib import Path
 import subprocess
+import sys
 import tarfile
 import tempfile
 
@@ -64,6 +65,10 @@ def workspace(rev: str) -> Path:
                                cwd=out, capture_output=True, text=True)
         if build.returncode != 0:
             raise RuntimeError(f'colcon build of {rev} failed:\n{build.stdout[-3000:]}')
+        # its compiled kernels in numba's cache, as its set-up would have them: no process
+        # of the old graph compiles them while it is timed
+        subprocess.run(sourced(out, [sys.executable, '-m', 'cr_study.warm']), cwd=out,
+                       capture_output=True, text=True)
     return out
 
 

@@ -62,6 +62,12 @@ def main() -> int:
         world.decisions([(i, *agents[i].step(e, v)) for i, e, v in world.observe()])
     agents[0].mated()
     agents[0].captured()
+    # the colony's graph: its robots' camera images, packs seen as a camera sees them
+    from cr_sim.colony_camera import new_image, render_view
+    graph = ColonyBatch(load(sets=['colony.robots=2', 'colony.pack_bearing=blob']), 0, [0], 5)
+    graph.run(chunk=5)
+    render_view(graph.poses[0], 0, graph.seen[0, 0], graph.batteries[0], graph.cp,
+                graph.camera, 0, 0, 0, np.zeros((3, 4)), new_image(graph.camera))
     print(f'warm: compiled kernels ready in {time.perf_counter() - t0:.1f} s')
     return 0
 

@@ -21,6 +21,7 @@ from typing import NamedTuple
 from cr_common.observation import Feature, normalized_angle
 from cr_vision.blobs import BlobConfig, blobs_of_mask, check_image
 from cr_vision.visual_state import paper_state, size_state
+import cv2
 import numpy as np
 
 
@@ -51,7 +52,7 @@ def colony_sight(image: np.ndarray, a0: float, pack_a0: float, fov: float,
     """
     image = check_image(image)
     config = BlobConfig(fov=fov)
-    masks = [np.where(image[:, :, ch] >= level, np.uint8(255), np.uint8(0)) for ch in range(3)]
+    masks = cv2.split(cv2.threshold(image, level - 1, 255, cv2.THRESH_BINARY)[1])  # >= level
     blobs = (blobs_of_mask(masks[0], Feature.FACE, config)
              + blobs_of_mask(masks[1], Feature.LED, config))
     features = np.array([int(b.feature) for b in blobs], dtype=np.int64)
