@@ -154,6 +154,7 @@ def test_the_colony_graph_is_the_array_engine(tmp_path, engine_run):
     vision = diagnosed(tmp_path / 'bag')['/cr1/vision']
     assert vision['rejected_encoding'] > 0 and vision['rejected_frame'] > 0, vision
     assert vision['images'] >= STEPS, vision            # every step's image, through vision
+    assert vision['camera_info_ok'] == 1, vision        # its CameraInfo matches the images
     # every mating's genomes crossed over IR: three frames relayed, two genomes received
     matings = int(engine_run.totals()['matings'][0])
     assert sim['ir_relayed'] == 3 * matings, sim

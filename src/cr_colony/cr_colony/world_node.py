@@ -7,6 +7,7 @@ sees), ``learner`` (``colony_agent``), ``wheels`` and ``ir_link``. Per robot::
 
     camera/image_raw sensor_msgs/Image rgb8        what its camera sees, one per step
                                                    (cr_sim.colony_camera)
+    camera/camera_info sensor_msgs/CameraInfo      its camera model, with each image
     colony/view      cr_interfaces/ColonyView      the step, its agent, its energy, the events
                                                    before it (and the world's own look, for
                                                    the record)
@@ -70,12 +71,12 @@ from cr_interfaces.msg import (ColonyDecision, ColonyEvent, ColonyGenome, Colony
                                Population)
 from cr_sim.colony_camera import new_image, render_view
 from cr_sim.startup import RECORDER_SETTLE
-from cr_sim.views import robot_frames
+from cr_sim.views import camera_info_msg, robot_frames, stamped_info, wanted
 from geometry_msgs.msg import TwistStamped
 import numpy as np
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import BatteryState, Image
+from sensor_msgs.msg import BatteryState, CameraInfo, Image
 from std_msgs.msg import Header
 from visualization_msgs.msg import MarkerArray
 
@@ -130,12 +131,16 @@ class ColonySimNode(GraphNode):
                              genome_reports_ignored=0, exchanges_done=0,
                              exchanges_abandoned=0, late=0)
         self.view_pubs, self.battery_pubs, self.event_pubs, self.rx_pubs = [], [], [], []
-        self.image_pubs = []
+        self.image_pubs, self.info_pubs, self.infos = [], [], []
+        camera = config.task().camera
         self.base_frames = [robot_frames(ns)['base_link'] for ns in self.robots]
         self.camera_frames = [robot_frames(ns)['camera'] for ns in self.robots]
         for i, ns in enumerate(self.robots):
             self.image_pubs.append(self.create_publisher(Image, f'{ns}/camera/image_raw',
                                                          STEP_QUEUE))
+            self.info_pubs.append(self.create_publisher(CameraInfo, f'{ns}/camera/camera_info',
+                                                        STEP_QUEUE))
+            self.infos.append(camera_info_msg(camera, robot_frames(ns)['camera']))
             self.create_subscription(TwistStamped, f'{ns}/cmd_vel',
                                      lambda msg, i=i: self.on_cmd_vel(i, msg), STEP_QUEUE)
             self.view_pubs.append(self.create_publisher(ColonyView, f'{ns}/colony/view',
@@ -260,6 +265,8 @@ class ColonySimNode(GraphNode):
             for robot, (energy, v) in seen.items():
                 self.images[robot] = self.camera_image(robot, v, stamp)
                 self.image_pubs[robot].publish(self.images[robot])
+                if wanted(self.info_pubs[robot]):
+                    self.info_pubs[robot].publish(stamped_info(self.infos[robot], stamp))
                 self.views[robot] = ColonyView(
                     header=Header(stamp=stamp, frame_id=self.camera_frames[robot]),
                     step=self.step, agent=int(ri[robot, engine.AGENT]),

@@ -97,6 +97,16 @@ def camera_info_msg(camera, frame: str) -> CameraInfo:
                       p=[ku, 0.0, cu, 0.0, 0.0, kv, cv, 0.0, 0.0, 0.0, 1.0, 0.0])
 
 
+def stamped_info(info: CameraInfo, stamp) -> CameraInfo:
+    """``info`` (a camera's fixed CameraInfo) stamped ``stamp``: a new message, since a
+    published one is never changed (cr_common.intra); the arrays are shared, they never
+    change either.
+    """
+    out = copy.copy(info)
+    out.header = Header(stamp=stamp, frame_id=info.header.frame_id)
+    return out
+
+
 class RobotViews:
     """One robot's camera, odometry and ground truth, published as its driver would."""
 
@@ -125,11 +135,7 @@ class RobotViews:
                     width=w, encoding='rgb8', is_bigendian=0, step=3 * w, data=image.tobytes())
         self.image_pub.publish(msg)
         if wanted(self.info_pub):
-            # a published message is never changed (cr_common.intra): a new one each time;
-            # the info's arrays are shared, they never change either
-            info = copy.copy(self.info)
-            info.header = Header(stamp=stamp, frame_id=self.info.header.frame_id)
-            self.info_pub.publish(info)
+            self.info_pub.publish(stamped_info(self.info, stamp))
         truth = Pose2D(*(float(v) for v in pose))
         if wanted(self.pose_pub):
             self.pose_pub.publish(pose_msg(truth, stamp))
