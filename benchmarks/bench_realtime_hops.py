@@ -26,7 +26,7 @@ Printed per case and robot, in wall ms (p50 / p99 / max):
 
     source install/setup.bash
     python benchmarks/bench_realtime_hops.py [--seconds 40] [--factors 1 5] \
-        [--profiles simulation hardware] [--record] [--composed] [--old 10cf708]
+        [--profiles simulation hardware] [--record] [--composed] [--old 10cf708 [--old-modes]]
 """
 import argparse
 from collections import defaultdict
@@ -270,6 +270,8 @@ def main() -> int:
                    help='also each case with every node in one process (cr_bringup.container)')
     p.add_argument('--old', default=None, metavar='REV',
                    help=f'also each case in revision REV (e.g. {OLD}), side by side')
+    p.add_argument('--old-modes', action='store_true',
+                   help='run --old in every mode and scheduler too (default: separate only)')
     p.add_argument('--rt-priority', type=int, default=0, metavar='P',
                    help='also each case of this tree with its nodes under SCHED_FIFO at P '
                         '(GraphRun rt_priority; root or ulimit -r)')
@@ -334,8 +336,9 @@ def run_cases(args, trees: dict, cases: list) -> None:
             for record in ((False, True) if args.record else (False,)):
                 for name, tree in trees.items():
                     new = name == 'this tree'
-                    for composed in (False, True) if args.composed and new else (False,):
-                        for rt in (0, args.rt_priority) if args.rt_priority and new else (0,):
+                    every = new or args.old_modes
+                    for composed in (False, True) if args.composed and every else (False,):
+                        for rt in (0, args.rt_priority) if args.rt_priority and every else (0,):
                             case = run_in(tree, args, profile, factor, record, composed, rt)
                             case['tree'] = name
                             case['summary'] = summary(case)

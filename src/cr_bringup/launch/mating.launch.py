@@ -12,7 +12,8 @@ IR frames at each launch.
 ``composed:=true`` runs every node in one process (``cr_bringup container``, as a ROS 2
 component container: the same nodes, names, topics and parameters; the run's parameter files
 go to ``run_dir`` or a new temporary folder).
-``rt_priority:=P`` runs every node under SCHED_FIFO at priority P (the prefix ``chrt -f P``;
+``rt_priority:=P`` runs every node's thread under SCHED_FIFO at priority P from the moment its
+nodes are made (``CR_RT_PRIORITY=P`` in its environment, cr_common.node.real_time;
 cr_common.processes.check_rt_priority), ahead of the rest of the machine.
 ``sim:=false`` starts everything but the simulator, for real robots whose drivers speak the
 contract of docs/hardware.md (realtime mode on the wall clock); the launch then runs until
@@ -30,7 +31,7 @@ import tempfile
 from cr_bringup.container import container_arguments
 from cr_bringup.foxglove_bridge import DEFAULT_PORT
 from cr_bringup.graph import default_params_file, graph_nodes
-from cr_common.processes import check_rt_priority
+from cr_common.processes import check_rt_priority, RT_PRIORITY_ENV
 from cr_sim.config import load
 from cr_study.results import run_name
 from launch import LaunchDescription
@@ -56,7 +57,8 @@ ARGUMENTS = (
     ('sim', 'true', 'start the simulator; false: real robots (docs/hardware.md), realtime'),
     ('composed', 'false', 'every node in one process (cr_bringup container)'),
     ('rt_priority', '0', 'every node under the real-time scheduler SCHED_FIFO at this priority '
-                         '(chrt -f; root or ulimit -r; 0 = the normal scheduler)'),
+                         '(each node thread, once made; root or ulimit -r; 0 = the normal '
+                         'scheduler)'),
 )
 
 
@@ -96,19 +98,19 @@ def _nodes(context):
                         foxglove_port=_foxglove_port(arg['foxglove']), sim=sim)
     priority = int(arg['rt_priority'])
     check_rt_priority(priority)
-    prefix = f'chrt -f {priority}' if priority else None
+    env = {RT_PRIORITY_ENV: str(priority)} if priority else None   # cr_common.node.real_time
     if _truthy(arg['composed']):
         folder = run_dir or tempfile.mkdtemp(prefix='cr_launch_')
         composition, *ros_arguments = container_arguments(folder, specs, params_file)
         container = Node(package='cr_bringup', executable='container', output='screen',
-                         arguments=[composition], prefix=prefix,
+                         arguments=[composition], additional_env=env,
                          ros_arguments=ros_arguments[1:] or None)
         return [container] + ([] if not sim else [RegisterEventHandler(OnProcessExit(
             target_action=container,
             on_exit=[Shutdown(reason='the simulator has ended the run')]))])
     nodes = [Node(package=spec.package, executable=spec.executable, name=spec.node_name,
                   namespace=spec.namespace or None, parameters=[params_file, spec.params],
-                  remappings=list(spec.remaps.items()), output='screen', prefix=prefix,
+                  remappings=list(spec.remaps.items()), output='screen', additional_env=env,
                   ros_arguments=['--enclave', spec.enclave] if spec.enclave else None)
              for spec in specs]
     if not sim:

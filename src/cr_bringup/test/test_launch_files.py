@@ -253,11 +253,13 @@ def test_composed_runs_the_same_nodes_in_one_container_that_ends_the_launch(
 def test_rt_priority_runs_every_process_under_sched_fifo(launch_module, monkeypatch):
     import cr_common.processes as processes
     monkeypatch.setattr(processes.os, 'geteuid', lambda: 0)      # as root: allowed
-    assert {n.kwargs['prefix'] for n in _launch_nodes(launch_module)} == {None}
+    assert {n.kwargs.get('additional_env') is None for n in _launch_nodes(launch_module)} == \
+        {True}
     nodes = _launch_nodes(launch_module, rt_priority='10')
-    assert len(nodes) == 9 and {n.kwargs['prefix'] for n in nodes} == {'chrt -f 10'}
+    assert len(nodes) == 9 and all(n.kwargs['additional_env'] == {'CR_RT_PRIORITY': '10'}
+                                   for n in nodes)
     (container,) = _launch_nodes(launch_module, rt_priority='10', composed='true')
-    assert container.kwargs['prefix'] == 'chrt -f 10'
+    assert container.kwargs['additional_env'] == {'CR_RT_PRIORITY': '10'}
     with pytest.raises(ValueError, match='rt_priority must be an integer in'):
         _launch_nodes(launch_module, rt_priority='99')
 

@@ -37,7 +37,7 @@ from typing import Callable, Optional, Sequence
 
 from builtin_interfaces.msg import Time
 from cr_common import intra
-from cr_common.processes import exit_later
+from cr_common.processes import exit_later, RT_PRIORITY_ENV
 from cr_common.validate import FUTURE_TOLERANCE, validate_clock
 from cr_common.validate import stamp_ns  # noqa: F401 -- the nodes' one way to read a stamp
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -389,6 +389,22 @@ def run(make_node: Callable[[], Node], args=None) -> int:
     return run_nodes(lambda nodes: nodes.append(make_node()), args)
 
 
+def real_time() -> None:
+    """SCHED_FIFO for this thread, the one that spins the nodes, at the priority of
+    ``$CR_RT_PRIORITY`` (cr_common.processes.RT_PRIORITY_ENV; none: nothing changes), once
+    the nodes are made.
+
+    Only this thread, and only now: the middleware's threads, made with the nodes, keep the
+    normal scheduler. With the whole process under SCHED_FIFO from its start, a node's thread
+    and Fast DDS's ``dds.asyn`` thread were seen spinning against each other at start-up (each
+    at 90 % of a core, in two processes at once), starving every other process of the graph,
+    which then never started (1 start of separate processes in 7, docs/results.md).
+    """
+    priority = os.environ.get(RT_PRIORITY_ENV, '')
+    if priority:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+
+
 def run_nodes(make_nodes: Callable[[list], None], args=None) -> int:
     """Run the nodes ``make_nodes(nodes)`` creates (appending each to ``nodes``, so that those
     made before one that fails are shut down too), in one executor, until shutdown; see the module
@@ -441,6 +457,7 @@ def run_nodes(make_nodes: Callable[[list], None], args=None) -> int:
         handle_signals()     # the EventsExecutor takes SIGINT and SIGTERM for itself
         for node in nodes:
             executor.add_node(node)
+        real_time()
         with profile:
             while rclpy.ok() and not stop and not any(getattr(n, 'done', False) for n in nodes):
                 spin_once(executor, 0.1)

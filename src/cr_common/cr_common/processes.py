@@ -218,6 +218,9 @@ def _die_with_parent() -> None:
         pass
 
 
+#: The environment variable that asks a node process for SCHED_FIFO at its priority, once its
+#: nodes are made (cr_common.node.real_time): a group's ``rt_priority``, the launch files'.
+RT_PRIORITY_ENV = 'CR_RT_PRIORITY'
 #: The SCHED_FIFO priorities a group may give its processes (0: the normal scheduler).
 RT_PRIORITIES = (0, 98)
 
@@ -240,19 +243,12 @@ def check_rt_priority(priority: int) -> None:
                          f'{priority} (ulimit -r is {soft}): see docs/hardware.md, real time')
 
 
-def _real_time(priority: int):
-    """In the child, before exec: SCHED_FIFO at ``priority`` (its threads inherit it)."""
-    def preexec() -> None:
-        _die_with_parent()
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    return preexec
-
-
 class ProcessGroup:
     """A set of node processes started together and stopped together, never orphaned.
 
-    ``rt_priority`` > 0: every process runs under SCHED_FIFO at that priority, ahead of every
-    normal process of the machine (:func:`check_rt_priority`).
+    ``rt_priority`` > 0: every process's node thread runs under SCHED_FIFO at that priority,
+    ahead of every normal process of the machine (:func:`check_rt_priority`), from the moment
+    its nodes are made (:data:`RT_PRIORITY_ENV`, cr_common.node.real_time).
     """
 
     def __init__(self, log_dir: str | os.PathLike, env: Mapping[str, str] | None = None,
@@ -262,6 +258,8 @@ class ProcessGroup:
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ if env is None else env)
+        if rt_priority:             # cr_common.node.real_time, once the nodes are made
+            self.env[RT_PRIORITY_ENV] = str(rt_priority)
         self.processes: dict[str, subprocess.Popen] = {}
         self._logs: dict[str, IO] = {}
         self.commands: dict[str, list[str]] = {}
@@ -283,7 +281,7 @@ class ProcessGroup:
         self.processes[name] = subprocess.Popen(
             command, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env=self.env, start_new_session=True,
-            preexec_fn=_real_time(self.rt_priority) if self.rt_priority else _die_with_parent)
+            preexec_fn=_die_with_parent)
         return self.processes[name]
 
     def restart(self, name: str, args: Sequence[str] | None = None) -> subprocess.Popen:

@@ -1,11 +1,14 @@
 """The real-time scheduler option of the process group (cr_common.processes.check_rt_priority).
 
 A robot's nodes run under SCHED_FIFO so that the machine's other work cannot delay a control
-period; ``rt_priority`` is refused, with its reason, where the user may not have it.
+period: each node process's own thread, from the moment its nodes are made, while the
+middleware's threads made before keep the normal scheduler (cr_common.node.real_time);
+``rt_priority`` is refused, with its reason, where the user may not have it.
 """
 import os
 import resource
 import sys
+import time
 
 from cr_common import processes
 from cr_common.processes import check_rt_priority, ProcessGroup
@@ -38,13 +41,29 @@ def _may_use_fifo() -> bool:
         return False
 
 
+#: A stand-in for a node process: what cr_common.node.run_nodes does once its nodes are made.
+NODE = ('from cr_common.node import real_time; import threading, time; '
+        't = threading.Thread(target=time.sleep, args=(60,), daemon=True); t.start(); '
+        'real_time(); print(t.native_id, flush=True); time.sleep(60)')
+
+
+def _node_thread_scheduler(group) -> tuple[int, int, int]:
+    """(policy, priority of its node thread, policy of a thread it made before) of a node."""
+    proc = group._spawn('node', [sys.executable, '-c', NODE])
+    log = group.log_path('node')
+    deadline = time.monotonic() + 60.0
+    while not log.read_text().strip() and time.monotonic() < deadline:
+        time.sleep(0.05)        # until it has switched (a poll with a bound, not a guess)
+    before = int(log.read_text().split()[0])
+    return (os.sched_getscheduler(proc.pid), os.sched_getparam(proc.pid).sched_priority,
+            os.sched_getscheduler(before))
+
+
 @pytest.mark.skipif(not _may_use_fifo(), reason='this user may not use SCHED_FIFO')
-def test_the_group_starts_its_processes_under_sched_fifo(tmp_path):
-    sleeper = [sys.executable, '-c', 'import time; time.sleep(60)']    # SIGINT ends it at once
+def test_the_group_runs_each_node_thread_under_sched_fifo_once_its_nodes_are_made(tmp_path):
     with ProcessGroup(tmp_path, rt_priority=5) as group:
-        proc = group._spawn('sleeper', sleeper)
-        assert os.sched_getscheduler(proc.pid) == os.SCHED_FIFO
-        assert os.sched_getparam(proc.pid).sched_priority == 5
+        assert group.env['CR_RT_PRIORITY'] == '5'
+        assert _node_thread_scheduler(group) == (os.SCHED_FIFO, 5, os.SCHED_OTHER)
     with ProcessGroup(tmp_path / 'normal') as group:
-        proc = group._spawn('sleeper', sleeper)
-        assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER
+        assert 'CR_RT_PRIORITY' not in group.env
+        assert _node_thread_scheduler(group)[0] == os.SCHED_OTHER
