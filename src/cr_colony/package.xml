@@ -3,7 +3,7 @@
 <package format="3">
   <name>cr_colony</name>
   <version>0.2.0</version>
-  <description>A Cyber Rodent colony as a ROS 2 graph: the colony's simulator (the world of cr_evolution) and one agent node per robot namespace, in lockstep.</description>
+  <description>A Cyber Rodent colony as a ROS 2 graph: the colony's simulator (the world of cr_evolution, each robot's camera image) and each robot's learner and IR link (beside its vision and wheels), in lockstep or realtime.</description>
   <maintainer email="cyber-rodent@users.noreply.github.com">Cyber Rodent ROS 2 developers</maintainer>
   <license>Apache-2.0</license>
 

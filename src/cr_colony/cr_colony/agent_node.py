@@ -43,12 +43,11 @@ import os
 from cr_common.node import EVENT_HISTORY, GraphNode, param, run, stamp_ns, STEP_QUEUE
 from cr_common.robots import STEP_NS
 from cr_evolution.agent import ColonyAgent
-from cr_evolution.genome import check_genome
 from cr_interfaces.msg import ColonyDecision, ColonyEvent, ColonySight, ColonyView
 import numpy as np
 from std_msgs.msg import Header
 
-from .inbox import Inbox
+from .inbox import Inbox, newborn_genes
 from .params import colony_configuration, robot_param
 
 #: Sights kept for steps whose view has not come (the newest).
@@ -100,11 +99,10 @@ class ColonyAgentNode(GraphNode):
     def apply(self, msg: ColonyEvent) -> bool:
         """Learn from one event, or refuse it (False: its sequence number stays open)."""
         if msg.kind == ColonyEvent.BORN:
-            reason = check_genome(list(msg.genome))
-            if reason is not None:
-                self.reject('genome', f'agent {msg.agent}: {reason}: {list(msg.genome)}')
+            genes = newborn_genes(msg, self.reject)
+            if genes is None:
                 return False
-            self.agent.born(list(msg.genome), int(msg.agent))
+            self.agent.born(genes, int(msg.agent))
             self.counters['births'] += 1
         elif self.agent.agent != msg.agent:
             self.reject('wrong_agent', f'event {msg.kind} of agent {msg.agent} (this robot '

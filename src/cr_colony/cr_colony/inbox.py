@@ -14,10 +14,25 @@ from __future__ import annotations
 
 from typing import Callable, Optional
 
+from cr_evolution.genome import check_genome
+
 #: The behaviours of a decision (ColonyDecision.FORAGE, .MATE; cr_evolution.engine).
 BEHAVIOURS = (0, 1)
 #: Primitive actions (cr_learner.actions: the paper's 9).
 N_ACTIONS = 9
+
+
+def newborn_genes(event, reject: Callable[[str, str], None]) -> Optional[list]:
+    """The genes of a BORN event (cr_interfaces/ColonyEvent), or None when they are out of
+    their ranges or malformed (cr_evolution.genome.check_genome): then ``reject('genome',
+    detail)`` has counted it.
+    """
+    genes = list(event.genome)
+    reason = check_genome(genes)
+    if reason is not None:
+        reject('genome', f'agent {event.agent}: {reason}: {genes}')
+        return None
+    return genes
 
 
 class Inbox:
@@ -91,12 +106,9 @@ class Barrier:
         range). A decision repeated for the open step is taken once (``None``, the first
         stays).
         """
-        if step < self.step:
-            return 'stale'
-        if step > self.step:
-            return 'future'
-        if robot not in self.agents:
-            return 'foreign'
+        why = self._turn(robot, step)
+        if why is not None:
+            return why
         if agent != self.agents[robot]:
             return 'wrong_agent'
         if not 0 <= action < N_ACTIONS:
@@ -110,13 +122,20 @@ class Barrier:
         """Take robot ``robot``'s wheel command of step ``step`` (checked by the caller);
         ``stale``, ``future`` or ``foreign`` as :meth:`offer`; a repeat is taken once.
         """
+        why = self._turn(robot, step)
+        if why is not None:
+            return why
+        self.drives.setdefault(robot, (float(right), float(left)))
+        return None
+
+    def _turn(self, robot: int, step: int) -> Optional[str]:
+        """Why an answer of ``robot`` for ``step`` is not one of the open step's, or None."""
         if step < self.step:
             return 'stale'
         if step > self.step:
             return 'future'
         if robot not in self.agents:
             return 'foreign'
-        self.drives.setdefault(robot, (float(right), float(left)))
         return None
 
     def decisions(self) -> list[tuple[int, int, bool, int]]:

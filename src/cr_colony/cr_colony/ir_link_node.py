@@ -32,7 +32,6 @@ import time
 from cr_common.node import EVENT_HISTORY, GraphNode, param, ParameterError, run, stamp_ns, \
     STEP_QUEUE
 from cr_common.robots import STEP_NS
-from cr_evolution.genome import check_genome
 from cr_interfaces.msg import ColonyEvent, ColonyGenome, IrFrame
 from cr_ir_link.ir_link_node import frame_from_msg, frame_to_msg
 from cr_ir_link.protocol import parse_key
@@ -40,7 +39,7 @@ import numpy as np
 from std_msgs.msg import Header
 
 from .genes_ir import GenomeLink
-from .inbox import Inbox
+from .inbox import Inbox, newborn_genes
 from .params import colony_configuration, robot_param
 
 #: Frames kept while no mating of this robot is open (module doc).
@@ -81,12 +80,11 @@ class ColonyIrLinkNode(GraphNode):
     def apply(self, msg: ColonyEvent) -> bool:
         """Carry a newborn's genome or open a mating; False: refused (module doc)."""
         if msg.kind == ColonyEvent.BORN:
-            reason = check_genome(list(msg.genome))
-            if reason is not None:
-                self.reject('genome', f'agent {msg.agent}: {reason}: {list(msg.genome)}')
+            genes = newborn_genes(msg, self.reject)
+            if genes is None:
                 return False
             self.agent = int(msg.agent)
-            self.link.carry(list(msg.genome))
+            self.link.carry(genes)
         elif self.agent != msg.agent:
             self.reject('wrong_agent', f'event {msg.kind} of agent {msg.agent} (this robot '
                                        f'carries {self.agent})')
