@@ -136,8 +136,8 @@ def main() -> int:
                 rates = {tree: ([], []) for tree in trees}
                 for k in range(args.repeats):
                     for tree in trees:
-                        run_dir = Path(d) / f'n{n}_{mode}_{k}_{len(rates[tree][0])}' \
-                            f'{"" if tree == "this tree" else "_before"}'
+                        run_dir = Path(d) / (f'n{n}_{mode}_{k}'
+                                             + ('' if tree == 'this tree' else '_before'))
                         run_dir.mkdir()
                         if tree == 'this tree':
                             rate, ms = graph_rate(n, args.steps, args.seed, run_dir, composed)

@@ -50,7 +50,8 @@ from std_msgs.msg import Header
 from .inbox import Inbox, newborn_genes
 from .params import colony_configuration, robot_param
 
-#: Sights kept for steps whose view has not come (the newest).
+#: Sights kept for steps whose view has not come; beyond, the one farthest ahead goes (a
+#: flood of sights of future steps, forged, cannot push out the open step's).
 SIGHTS_KEPT = 8
 
 
@@ -132,7 +133,7 @@ class ColonyAgentNode(GraphNode):
             return
         self.sights.setdefault(step, msg)          # the first one of a step stays
         while len(self.sights) > SIGHTS_KEPT:
-            del self.sights[min(self.sights)]
+            del self.sights[max(self.sights)]
         self.act()
 
     def on_view(self, msg: ColonyView) -> None:

@@ -3,7 +3,7 @@
 The world is ``cr_evolution.world.ColonyWorld`` (the array engine's own stages: what each
 robot sees; matings; drive, energy, captures, deaths and births); each robot, in its own
 namespace (/cr1 ... /crN), has the nodes of a robot: ``vision`` (its camera image -> what it
-sees), ``learner`` (``colony_agent``), ``wheels`` and ``ir_link``. Per robot::
+sees), its learner ``colony_agent``, ``wheels`` and ``colony_ir_link``. Per robot::
 
     camera/image_raw sensor_msgs/Image rgb8        what its camera sees, one per step
                                                    (cr_sim.colony_camera)

@@ -398,7 +398,7 @@ def real_time() -> None:
     normal scheduler. With the whole process under SCHED_FIFO from its start, a node's thread
     and Fast DDS's ``dds.asyn`` thread were seen spinning against each other at start-up (each
     at 90 % of a core, in two processes at once), starving every other process of the graph,
-    which then never started (1 start of separate processes in 7, docs/results.md).
+    which then never started (2 starts of separate processes in 13, docs/results.md).
     """
     priority = os.environ.get(RT_PRIORITY_ENV, '')
     if priority:

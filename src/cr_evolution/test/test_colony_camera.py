@@ -5,6 +5,7 @@ from cr_evolution import engine
 from cr_evolution.colony import ColonyBatch
 from cr_evolution.config import load
 from cr_sim.colony_camera import new_image, render_view
+from cr_vision.blobs import BlobConfig
 from cr_vision.colony_sight import colony_sight, FEATURE_LEVEL
 import numpy as np
 import pytest
@@ -27,7 +28,7 @@ def test_the_vision_of_the_rendered_image_is_look_bit_for_bit(sets):
     side = float(b.cp['arena_size'])
     image, boxes = new_image(b.camera), np.zeros((3, 4))
     a0, pack_a0 = float(b.camera['a0']), float(b.cp['battery_a0'])
-    fov = float(b.camera['horizontal_fov'])
+    config = BlobConfig(fov=float(b.camera['horizontal_fov']))
     seen = {'robot': 0, 'face': 0, 'led': 0, 'pack': 0, 'both': 0}
     for frame in range(150):
         b.poses[0, :, :2] = rng.uniform(0.1, side - 0.1, (b.n_robots, 2))
@@ -40,7 +41,7 @@ def test_the_vision_of_the_rendered_image_is_look_bit_for_bit(sets):
             out = b.seen[0, i]
             render_view(b.poses[0], i, out, b.batteries[0], b.cp, b.camera, b.seed, 0, frame,
                         boxes, image)
-            sight = colony_sight(image, a0, pack_a0, fov, FEATURE_LEVEL)
+            sight = colony_sight(image, a0, pack_a0, config, FEATURE_LEVEL)
             expected = (int(out[1]), out[2], out[3], out[4] >= 0, out[5], out[6])
             assert all(_same(x, y) for x, y in zip(sight, expected)), (frame, i, sight, out)
             seen['robot'] += out[0] >= 0
@@ -67,7 +68,7 @@ def test_a_pack_over_a_face_keeps_both_blobs_whole():
     overlap = (image[:, :, 0] >= FEATURE_LEVEL) & (image[:, :, 2] >= FEATURE_LEVEL)
     assert overlap.any()
     sight = colony_sight(image, float(b.camera['a0']), float(b.cp['battery_a0']),
-                         float(b.camera['horizontal_fov']), FEATURE_LEVEL)
+                         BlobConfig(fov=float(b.camera['horizontal_fov'])), FEATURE_LEVEL)
     assert sight == (2, out[2], out[3], True, out[5], out[6])
 
 

@@ -7,11 +7,12 @@ angle and size state of the battery pack it sees. The colony's camera
 colony's vision has no occlusion: a pixel belongs to the face where its red channel is at
 least ``level``, to the LED where its green is, to a pack where its blue is. Each mask's
 connected components are the blobs (``cr_vision.blobs.blobs_of_mask``: area, centroid, the
-centroid column's bearing); the largest pack blob is the pack seen.
+centroid column's bearing); the robot's state is the paper's of its face and LED blobs
+(``state_from_blobs``), and the largest pack blob is the pack seen.
 
 With the camera's image, :func:`colony_sight` gives exactly ``look``'s numbers under
 ``colony.pack_bearing: blob`` (the engine's option of a pack's bearing as a camera gives it):
-``src/cr_vision/test/test_colony_sight.py``.
+``src/cr_evolution/test/test_colony_camera.py``.
 """
 from __future__ import annotations
 
@@ -19,8 +20,8 @@ import math
 from typing import NamedTuple
 
 from cr_common.observation import Feature, normalized_angle
-from cr_vision.blobs import BlobConfig, blobs_of_mask, check_image
-from cr_vision.visual_state import paper_state, size_state
+from cr_vision.blobs import BlobConfig, blobs_of_mask, check_image, DEFAULT_BLOB_CONFIG
+from cr_vision.visual_state import size_state, state_from_blobs
 import cv2
 import numpy as np
 
@@ -43,24 +44,21 @@ class ColonySight(NamedTuple):
     pack_size: float
 
 
-def colony_sight(image: np.ndarray, a0: float, pack_a0: float, fov: float,
+def colony_sight(image: np.ndarray, a0: float, pack_a0: float,
+                 config: BlobConfig = DEFAULT_BLOB_CONFIG,
                  level: int = FEATURE_LEVEL) -> ColonySight:
     """The sight of an RGB uint8 image (module doc): ``a0`` maps the robot's blob areas
-    (face and LED, as ``cr_sim.camera.observe_partner``), ``pack_a0`` the pack's; ``fov`` is
-    the image's horizontal field of view, ``level`` the channel level of a colour feature.
-    ValueError for anything but a (H, W, 3) uint8 image.
+    (face and LED, as ``cr_sim.camera.observe_partner``), ``pack_a0`` the pack's; ``config``
+    holds the image's horizontal field of view, ``level`` is the channel level of a colour
+    feature. ValueError for anything but a (H, W, 3) uint8 image.
     """
     image = check_image(image)
-    config = BlobConfig(fov=fov)
     masks = cv2.split(cv2.threshold(image, level - 1, 255, cv2.THRESH_BINARY)[1])  # >= level
-    blobs = (blobs_of_mask(masks[0], Feature.FACE, config)
-             + blobs_of_mask(masks[1], Feature.LED, config))
-    features = np.array([int(b.feature) for b in blobs], dtype=np.int64)
-    bearings = np.array([b.bearing for b in blobs])
-    areas = np.array([b.area for b in blobs])
-    feature, angle, size, _, _ = paper_state(features, bearings, areas, len(blobs), a0, a0)
+    robot = state_from_blobs(blobs_of_mask(masks[0], Feature.FACE, config)
+                             + blobs_of_mask(masks[1], Feature.LED, config), a0)
     packs = blobs_of_mask(masks[2], Feature.NONE, config)   # a pack is no robot's feature
     if not packs:
-        return ColonySight(int(feature), angle, size, False, math.nan, math.nan)
-    return ColonySight(int(feature), angle, size, True, normalized_angle(packs[0].bearing),
-                       size_state(packs[0].area, pack_a0))
+        return ColonySight(int(robot.feature), robot.angle, robot.size, False, math.nan,
+                           math.nan)
+    return ColonySight(int(robot.feature), robot.angle, robot.size, True,
+                       normalized_angle(packs[0].bearing), size_state(packs[0].area, pack_a0))

@@ -47,8 +47,8 @@ class VisionNode(GraphNode):
         super().__init__('vision', **kwargs)
         self.a0 = float_param(self, 'a0', 261.0, 1e-3, 1e9,
                               'px, size mapping constant of s = exp(-area / a0), per robot')
-        self.fov = fov = float_param(self, 'fov', math.pi, 1e-3, 2 * math.pi,
-                                     'rad, horizontal field of view of the camera image')
+        fov = float_param(self, 'fov', math.pi, 1e-3, 2 * math.pi,
+                          'rad, horizontal field of view of the camera image')
         self.colony = param(self, 'mode', 'mating', 'mating (vision/state) or colony '
                             '(colony/sight: the robot and the pack seen)',
                             ('mating', 'colony')) == 'colony'
@@ -100,7 +100,7 @@ class VisionNode(GraphNode):
         image = np.frombuffer(msg.data, np.uint8).reshape(h, step)[:, :3 * w].reshape(h, w, 3)
         if self.colony:
             self.counters['images'] += 1
-            sight = colony_sight(image, self.a0, self.pack_a0, self.fov)
+            sight = colony_sight(image, self.a0, self.pack_a0, self.blob_config)
             self.sight_pub.publish(ColonySight(
                 header=msg.header, feature=sight.feature, angle=sight.angle, size=sight.size,
                 battery_seen=sight.pack_seen, battery_angle=sight.pack_angle,
