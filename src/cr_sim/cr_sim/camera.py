@@ -51,7 +51,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import functools
 import math
-from typing import NamedTuple, Optional
+from typing import Optional
 
 from cr_common.jit import jit
 from cr_common.observation import Blob, column_to_bearing, Feature, VisualState, wrap_angle
@@ -388,46 +388,111 @@ def analytic_visual_state(world_or_poses, observer: int, config: CameraConfig = 
 
 
 # -- rendering ----------------------------------------------------------------------------------
-def _column_bearings(cfg: CameraConfig) -> np.ndarray:
-    return column_to_bearing(np.arange(cfg.width, dtype=float), cfg.width, cfg.horizontal_fov)
+# -- the image --------------------------------------------------------------------------------
+#: Rows of a camera's palette (:func:`palette`): floor, wall, ceiling, the partner's body,
+#: face and LED (the colony camera adds its battery packs).
+FLOOR, WALL, CEILING, BODY_RGB, FACE_RGB, LED_RGB = range(6)
 
 
-def _row_elevations(cfg: CameraConfig) -> np.ndarray:
-    return (0.5 - (np.arange(cfg.height, dtype=float) + 0.5) / cfg.height) * cfg.vertical_fov
+@jit
+def draw_background(img, x, y, yaw, side, wall_height, c, palette):
+    """Floor, walls and ceiling of a square arena ``side`` x ``side`` (walls ``wall_height``
+    high) seen from (``x``, ``y``, ``yaw``), into ``img`` (H, W, 3): each column's ray meets the
+    nearer wall at distance t (its x or y crossing); the rows above the wall's top edge are
+    ceiling, those above its bottom edge wall, the rest floor (row elevations as in the module
+    doc: row 0 at the top).
+    """
+    H, W = c.height, c.width
+    elevations = np.empty(H)
+    for row in range(H):
+        elevations[row] = (0.5 - (row + 0.5) / H) * c.vertical_fov
+    above_top = np.empty(W, np.int64)
+    above_bottom = np.empty(W, np.int64)
+    for col in range(W):
+        th = yaw - column_to_bearing(col, W, c.horizontal_fov)
+        cos, sin = math.cos(th), math.sin(th)
+        t = math.inf
+        if cos > 1e-12:
+            t = (side - x) / cos
+        elif cos < -1e-12:
+            t = -x / cos
+        if sin > 1e-12:
+            t = min(t, (side - y) / sin)
+        elif sin < -1e-12:
+            t = min(t, -y / sin)
+        t = max(t, 1e-6)
+        above_top[col] = _rows_above(elevations, math.atan2(wall_height - c.camera_height, t))
+        above_bottom[col] = _rows_above(elevations, math.atan2(-c.camera_height, t))
+    for row in range(H):
+        for col in range(W):
+            k = CEILING if row < above_top[col] else (WALL if row < above_bottom[col] else FLOOR)
+            img[row, col, 0] = palette[k, 0]
+            img[row, col, 1] = palette[k, 1]
+            img[row, col, 2] = palette[k, 2]
 
 
-class _RenderTables(NamedTuple):
-    """Per-config constants of :func:`render` (see :func:`_render_tables`)."""
+@jit
+def _rows_above(elevations, e):
+    """How many rows lie above elevation ``e``: the rows' ``elevations`` decrease, so they
+    are the first n (bisection).
+    """
+    lo, hi = 0, len(elevations)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if elevations[mid] > e:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
-    bearings: np.ndarray       #: (W,) pixel-centre bearing of each column, increasing
-    elevations_up: np.ndarray  #: (H,) row elevations bottom row first, increasing
-    wall_floor: np.ndarray     #: (H + 1, H, 3): image column k = wall above row k, floor below
-    ceiling_step: np.ndarray   #: (H + 1, H, 3): ceiling - wall (mod 256) above row k, else 0
-    wall_edge_heights: np.ndarray  #: (2, 1): heights of the wall's top and bottom, camera = 0
-    partner_rgb: tuple         #: body, face and LED colours as uint8 arrays
+
+@jit
+def paint_box(img, c0, c1, r0, r1, palette, k, over):
+    """Pixel box [c0, c1) x [r0, r1) in colour ``k`` of ``palette``: painted over what is
+    there, or (``over``) as the maximum of each channel and what is there.
+    """
+    for row in range(r0, r1):
+        for col in range(c0, c1):
+            for ch in range(3):
+                v = palette[k, ch]
+                img[row, col, ch] = max(img[row, col, ch], v) if over else v
+
+
+@jit
+def render_partner_view(poses, o, c, side, wall_height, palette, seed, experiment, frame,
+                        boxes, img):
+    """Robot ``o``'s image of the mating task's arena and its partner at ``frame`` into
+    ``img``, without image noise (:func:`render`); ``boxes`` (3, 4) is scratch. False for a
+    lost frame (a blank image).
+    """
+    lost, shift, scale = view_nuisances(c, seed, experiment, o, frame)
+    if lost:
+        img[:] = 0
+        return False
+    draw_background(img, poses[o, 0], poses[o, 1], poses[o, 2], side, wall_height, c,
+                    palette)
+    found, centre = partner_boxes(poses, o, 1 - o, c, boxes, 7)
+    perturb_boxes(boxes, found, centre, shift, scale)
+    for row, k in ((BODY, BODY_RGB), (FACE_BOX, FACE_RGB), (LED_BOX, LED_RGB)):  # painter's
+        if found & (1 << row):
+            c0, c1, r0, r1 = pixel_box(boxes, row, c)
+            if c0 < c1 and r0 < r1:
+                paint_box(img, c0, c1, r0, r1, palette, k, False)
+    return True
+
+
+def palette(cfg: CameraConfig) -> np.ndarray:
+    """The colours of ``cfg``'s image, rows :data:`FLOOR` ... :data:`LED_RGB` (uint8 RGB)."""
+    return np.array((cfg.floor_rgb, cfg.wall_rgb, cfg.ceiling_rgb, cfg.body_rgb, cfg.face_rgb,
+                     cfg.led_rgb), dtype=np.uint8)
 
 
 @functools.lru_cache(maxsize=16)
-def _render_tables(cfg: CameraConfig) -> _RenderTables:
-    """Everything of :func:`render` that depends on the config only, computed once.
-
-    Image columns are built as rows of a (W, H, 3) array (then transposed): the column of a
-    floor/wall boundary at row k is ``wall_floor[k]``; adding ``ceiling_step[j]`` (uint8
-    arithmetic wraps: wall + (ceiling - wall) = ceiling) turns its rows above j into ceiling.
-    """
-    cb = _column_bearings(cfg)
-    er = _row_elevations(cfg)
-    H = cfg.height
-    above = (np.arange(H)[None, :] < np.arange(H + 1)[:, None])[:, :, None]
-    floor, wall, ceiling = (np.array(c, dtype=np.uint8) for c in
-                            (cfg.floor_rgb, cfg.wall_rgb, cfg.ceiling_rgb))
-    wall_floor = np.where(above, wall, floor)
-    ceiling_step = np.where(above, ceiling - wall, np.uint8(0))  # uint8: mod 256
-    edges = np.array(((cfg.wall_height - cfg.camera_height,), (-cfg.camera_height,)))
-    partner = tuple(np.array(c, dtype=np.uint8) for c in (cfg.body_rgb, cfg.face_rgb, cfg.led_rgb))
-    for a in (cb, wall_floor, ceiling_step, edges) + partner:
-        a.flags.writeable = False
-    return _RenderTables(cb, er[::-1].copy(), wall_floor, ceiling_step, edges, partner)
+def _render_constants(cfg: CameraConfig) -> tuple:
+    """What :func:`render` needs of ``cfg`` alone: its record (a0 = 1: unused) and palette."""
+    record, colours = cfg.record(a0=1.0), palette(cfg)
+    colours.flags.writeable = False
+    return record, colours
 
 
 def render(world_or_poses, observer: int, config: CameraConfig = DEFAULT_CAMERA,
@@ -435,48 +500,14 @@ def render(world_or_poses, observer: int, config: CameraConfig = DEFAULT_CAMERA,
     """The RGB uint8 image (height, width, 3) robot ``observer`` sees at ``frame`` (module
     doc); the nuisances are drawn at (seed, experiment, observer, frame).
     """
-    import cv2  # here, not at the top: the analytic path stays OpenCV-free
-
     cfg = config
     o = _observer(observer)
-    poses = _poses(world_or_poses)
-    c = cfg.record(a0=1.0)
-    lost, shift, scale = view_nuisances(c, seed, experiment, o, frame)
-    if lost:
-        return np.zeros((cfg.height, cfg.width, 3), dtype=np.uint8)
-    ox, oy, oyaw = poses[o]
-    tab = _render_tables(cfg)
-    H, W = cfg.height, cfg.width
-    # walls: distance t along each column's ray to the square's boundary, the nearer of its
-    # x and y crossings (inf when the ray is parallel to that pair of walls)
-    th = oyaw - tab.bearings
-    cos, sin = np.cos(th), np.sin(th)
-    L = cfg.arena_size
-    tx = np.full(W, np.inf)
-    np.divide(L - ox, cos, out=tx, where=cos > 1e-12)
-    np.divide(-ox, cos, out=tx, where=cos < -1e-12)
-    ty = np.full(W, np.inf)
-    np.divide(L - oy, sin, out=ty, where=sin > 1e-12)
-    np.divide(-oy, sin, out=ty, where=sin < -1e-12)
-    t = np.maximum(np.minimum(tx, ty), 1e-6)
-    # elevations of the wall's top and bottom edges in each column; the rows above an edge
-    # (elevation > edge) are the column's first n, as elevation decreases down the image
-    edges = np.arctan2(tab.wall_edge_heights, t)
-    n_top, n_bot = H - np.searchsorted(tab.elevations_up, edges, side='right')
-    # ceiling above both edges, wall between, floor below (label = (r < n_bot) + (r < n_top))
-    cols = tab.wall_floor.take(np.maximum(n_bot, n_top), axis=0)           # (W, H, 3)
-    cols += tab.ceiling_step.take(np.minimum(n_bot, n_top), axis=0)
-    img = cv2.transpose(cols)                                                # (H, W, 3)
-    # the partner: body, face, LED (painter's order), each its pixel box
-    boxes = np.zeros((3, 4))
-    found, centre = partner_boxes(poses, o, 1 - o, c, boxes, 7)
-    perturb_boxes(boxes, found, centre, shift, scale)
-    for row, rgb in zip((BODY, FACE_BOX, LED_BOX), tab.partner_rgb):
-        if found & (1 << row):
-            c0, c1, r0, r1 = pixel_box(boxes, row, c)
-            if c0 < c1 and r0 < r1:
-                img[r0:r1, c0:c1] = rgb
-    if cfg.noise_std > 0.0:
+    record, colours = _render_constants(cfg)
+    img = np.empty((cfg.height, cfg.width, 3), dtype=np.uint8)
+    seen = render_partner_view(_poses(world_or_poses), o, record, cfg.arena_size,
+                               cfg.wall_height, colours, seed, experiment, frame,
+                               np.zeros((3, 4)), img)
+    if seen and cfg.noise_std > 0.0:        # a lost frame is blank, without noise
         noisy = normals(seed, experiment, o, IMAGE_NOISE, frame, np.empty(img.size))
         noisy = noisy.reshape(img.shape) * cfg.noise_std
         noisy += img

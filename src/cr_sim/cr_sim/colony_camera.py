@@ -21,62 +21,21 @@ report, are not drawn; image noise (``camera.image_noise``) is not modelled in a
 """
 from __future__ import annotations
 
-import math
-
 from cr_common.jit import jit
-from cr_common.observation import column_to_bearing
-from cr_sim.camera import (BODY, DEFAULT_CAMERA, FACE_BOX, LED_BOX, partner_boxes,
-                           perturb_boxes, pixel_box, view_nuisances)
+from cr_sim.camera import (BODY, BODY_RGB, DEFAULT_CAMERA, draw_background, FACE_BOX, FACE_RGB,
+                           LED_BOX, LED_RGB, paint_box, palette, partner_boxes, perturb_boxes,
+                           pixel_box, view_nuisances)
 from cr_sim.colony import battery_box
 from cr_vision.colony_sight import FEATURE_LEVEL
 import numpy as np
 
-#: RGB rows: floor, wall, ceiling, body (neutral: the mating camera's), face, LED, pack.
-PALETTE = np.array([(96, 96, 96), (176, 176, 170), (48, 48, 56), (120, 112, 104),
-                    (220, 30, 30), (40, 220, 60), (40, 60, 220)], dtype=np.uint8)
-FLOOR, WALL, CEILING, BODY_RGB, FACE_RGB, LED_RGB, PACK_RGB = range(7)
+#: RGB rows: the mating camera's palette (cr_sim.camera.palette: floor, wall, ceiling, body,
+#: face, LED), then the packs' blue.
+PALETTE = np.vstack([palette(DEFAULT_CAMERA), np.array([(40, 60, 220)], dtype=np.uint8)])
+PACK_RGB = len(PALETTE) - 1
 #: The height of the arena's walls (m): the mating camera's.
 WALL_HEIGHT = DEFAULT_CAMERA.wall_height
 assert int(PALETTE[:4].max()) < FEATURE_LEVEL <= int(PALETTE[4:].max(axis=1).min())
-
-
-@jit
-def _background(img, x, y, yaw, side, c, wall_height):
-    """Floor, walls and ceiling: each column's ray to the square ``side`` x ``side``."""
-    H = c.height
-    for col in range(c.width):
-        th = yaw - column_to_bearing(col, c.width, c.horizontal_fov)
-        cos, sin = math.cos(th), math.sin(th)
-        t = math.inf
-        if cos > 1e-12:
-            t = (side - x) / cos
-        elif cos < -1e-12:
-            t = -x / cos
-        if sin > 1e-12:
-            t = min(t, (side - y) / sin)
-        elif sin < -1e-12:
-            t = min(t, -y / sin)
-        t = max(t, 1e-6)
-        top = math.atan2(wall_height - c.camera_height, t)
-        bottom = math.atan2(-c.camera_height, t)
-        for row in range(H):
-            e = (0.5 - (row + 0.5) / H) * c.vertical_fov
-            k = CEILING if e > top else (WALL if e > bottom else FLOOR)
-            img[row, col, 0] = PALETTE[k, 0]
-            img[row, col, 1] = PALETTE[k, 1]
-            img[row, col, 2] = PALETTE[k, 2]
-
-
-@jit
-def _paint(img, c0, c1, r0, r1, k, over):
-    """Box [c0, c1) x [r0, r1) in colour ``k``: painted, or ``over`` (a colour feature) as the
-    maximum of each channel.
-    """
-    for row in range(r0, r1):
-        for col in range(c0, c1):
-            for ch in range(3):
-                v = PALETTE[k, ch]
-                img[row, col, ch] = max(img[row, col, ch], v) if over else v
 
 
 @jit
@@ -85,7 +44,8 @@ def render_view(poses, i, seen, batteries, cp, c, seed, colony, frame, boxes, im
     ``look`` (the robot seen, index 0; the pack seen, index 4; -1 none) at ``frame`` of colony
     ``colony`` of a run with ``seed``; ``boxes`` (3, 4) is scratch.
     """
-    _background(img, poses[i, 0], poses[i, 1], poses[i, 2], cp.arena_size, c, WALL_HEIGHT)
+    draw_background(img, poses[i, 0], poses[i, 1], poses[i, 2], cp.arena_size, WALL_HEIGHT, c,
+                    PALETTE)
     j = int(seen[0])
     if j >= 0:
         lost, shift, scale = view_nuisances(c, seed, colony, i, frame)
@@ -96,13 +56,13 @@ def render_view(poses, i, seen, batteries, cp, c, seed, colony, frame, boxes, im
                 if found & (1 << row):
                     c0, c1, r0, r1 = pixel_box(boxes, row, c)
                     if c0 < c1 and r0 < r1:
-                        _paint(img, c0, c1, r0, r1, k, row != BODY)
+                        paint_box(img, c0, c1, r0, r1, PALETTE, k, row != BODY)
     b = int(seen[4])
     if b >= 0:
         found, _, c0, c1, r0, r1 = battery_box(poses, i, batteries[b, 0], batteries[b, 1], c,
                                                cp.battery_radius, cp.battery_height, boxes)
         if found:
-            _paint(img, c0, c1, r0, r1, PACK_RGB, True)
+            paint_box(img, c0, c1, r0, r1, PALETTE, PACK_RGB, True)
 
 
 def new_image(camera) -> np.ndarray:
