@@ -8,8 +8,9 @@ messages of a real step:
    its steps/s, and from them the wall time per step and the overhead;
 2. from the recorded bag, every message of the trial phase decoded back into its object
    (the workspace's message classes), grouped by step (log time = the step's sim stamp);
-3. per step, the time of the two things the recorder cannot skip, each message once, in this
-   process with nothing else running: its CDR bytes (``cr_common.cdr.serializer``, what
+3. per step, the CPU time of this thread (the writer's compression thread runs on the other
+   core, as in the graph) of the two things the recorder cannot skip, each message once, in
+   this process with nothing else running: its CDR bytes (``cr_common.cdr.serializer``, what
    ``cr_common.intra`` hands a raw reader) and its write into a bag
    (``cr_bag.writer.SequentialWriter.write``, zstd chunks compressed by the writer's thread);
    and the time of making the step's messages that exist only for a listener such as the
@@ -75,15 +76,15 @@ def time_floor(steps, repeats: int) -> dict:
             makers = {cls: serializer(cls) for _, cls in topics}
             made = wrote = 0.0
             for i, group in enumerate(steps):     # as the recorder: a step's bytes, then out
-                start = time.perf_counter()
+                start = time.thread_time()
                 data = [(topic, makers[type(msg)](msg)) for topic, msg in group]
-                middle = time.perf_counter()
+                middle = time.thread_time()
                 for topic, raw in data:
                     writer.write(topic, raw, i, i)
-                made, wrote = made + middle - start, wrote + time.perf_counter() - middle
-            start = time.perf_counter()
+                made, wrote = made + middle - start, wrote + time.thread_time() - middle
+            start = time.thread_time()
             writer.flush()
-            wrote += time.perf_counter() - start
+            wrote += time.thread_time() - start
             serialize.append(made / len(steps))
             write.append(wrote / len(steps))
             writer.close()
