@@ -16,6 +16,7 @@ import json
 from cr_bag.analysis import analyze
 from cr_bag.reader import open_bag
 from cr_bringup.colony_graph import colony_nodes, run_colony
+from cr_colony.agent_node import WAITING_KEPT
 from cr_common.node import EVENT_HISTORY, ns_stamp, STEP_QUEUE
 from cr_evolution import engine
 from cr_evolution.colony import ColonyBatch
@@ -49,7 +50,8 @@ def engine_run():
 
 class Forger:
     """Publishes forged colony input every 0.2 s: a BORN with genes out of range for each of
-    /cr2's next event numbers, a view to /cr3 for agent 999 and one with energy 2, a decision
+    /cr2's next event numbers, a view to /cr3 for agent 999 and one with energy 2, a flood of
+    well-formed views to /cr3 for future steps (each one new), a decision
     of agent 999 from /cr1 for a step not sent yet, an IR frame to /cr2 with a genome out of
     range and no valid MAC, a report to the simulator of a genome out of range from /cr4;
     to /cr1's vision an image in bgr8 and one of /cr2's camera, to /cr3's learner a sight with
@@ -83,6 +85,9 @@ class Forger:
                                      battery_seen=-1))
         self.view.publish(ColonyView(step=10 ** 9 + 1, agent=0, energy=2.0, robot_seen=-1,
                                      battery_seen=-1))
+        for k in range(2 * WAITING_KEPT):
+            self.view.publish(ColonyView(step=10 ** 9 + 2 + self.ticks * 100 + k, agent=0,
+                                         energy=0.5, robot_seen=-1, battery_seen=-1))
         self.decision.publish(ColonyDecision(step=10 ** 9, agent=999, action=3))
         payload = json.dumps({'v': 1, 'genes': bad}).encode()
         self.rx.publish(IrFrame(from_id=1, to_id=0, epoch=1, sequence=self.ticks,
@@ -151,6 +156,7 @@ def test_the_colony_graph_is_the_array_engine(tmp_path, engine_run):
     assert counters(tmp_path / 'cr2_ir_link.npz').get('rejected_genome', 0) > 0
     cr3 = counters(tmp_path / 'cr3_agent.npz')
     assert cr3.get('rejected_view', 0) > 0 and cr3.get('rejected_sight', 0) > 0, cr3
+    assert cr3['dropped_ahead'] > WAITING_KEPT, cr3     # the flood of future views, bounded
     vision = diagnosed(tmp_path / 'bag')['/cr1/vision']
     assert vision['rejected_encoding'] > 0 and vision['rejected_frame'] > 0, vision
     assert vision['images'] >= STEPS, vision            # every step's image, through vision

@@ -50,9 +50,10 @@ from std_msgs.msg import Header
 from .inbox import Inbox, newborn_genes
 from .params import colony_configuration, robot_param
 
-#: Sights kept for steps whose view has not come; beyond, the one farthest ahead goes (a
-#: flood of sights of future steps, forged, cannot push out the open step's).
-SIGHTS_KEPT = 8
+#: Sights and views kept for steps not answered yet; beyond, the one farthest ahead goes
+#: (counted): a flood of forged ones of future steps can neither push out the open step's
+#: nor grow the node's memory.
+WAITING_KEPT = 8
 
 
 def sight_values(msg: ColonySight) -> np.ndarray:
@@ -83,7 +84,8 @@ class ColonyAgentNode(GraphNode):
         self.robot = robot_param(self, int(config['colony.robots']))
         self.inbox = Inbox(self.apply)
         self.counters.update(views=0, sights=0, decisions=0, repeated_views=0, events=0,
-                             births=0, matings=0, captures=0, events_repeated=0)
+                             births=0, matings=0, captures=0, events_repeated=0,
+                             dropped_ahead=0)
         self.pending: dict[int, ColonyView] = {}      # step -> the view waiting for events
         self.sights: dict[int, ColonySight] = {}      # step -> its sight
         self.answered: tuple[int, ColonyDecision] | None = None
@@ -132,8 +134,7 @@ class ColonyAgentNode(GraphNode):
                                  f' {msg.battery_size})')
             return
         self.sights.setdefault(step, msg)          # the first one of a step stays
-        while len(self.sights) > SIGHTS_KEPT:
-            del self.sights[max(self.sights)]
+        self.keep_nearest(self.sights)
         self.act()
 
     def on_view(self, msg: ColonyView) -> None:
@@ -148,7 +149,14 @@ class ColonyAgentNode(GraphNode):
             self.reject('view', f'step {msg.step}: energy {msg.energy}')
             return
         self.pending[int(msg.step)] = msg
+        self.keep_nearest(self.pending)
         self.act()
+
+    def keep_nearest(self, waiting: dict) -> None:
+        """At most WAITING_KEPT of ``waiting`` (step -> message): the farthest ahead go."""
+        while len(waiting) > WAITING_KEPT:
+            del waiting[max(waiting)]
+            self.counters['dropped_ahead'] += 1
 
     def act(self) -> None:
         """Answer the oldest waiting view once its sight is in and the events before it are

@@ -258,14 +258,22 @@ def local_callback(node, topic: str, msg_type, callback: Callable, qos, raw: boo
     _PROCESS.add(local)
 
     def filtered(msg, info=None):     # taken with its info (see cr_common.node._subscribe)
-        if info is None and isinstance(msg, tuple):
-            msg, info = msg
+        msg, info = message_and_info(msg, info)
         if local.from_middleware(info):
             if with_info:
                 callback(msg, info)
             else:
                 callback(msg)
     return filtered, local
+
+
+def message_and_info(msg, info=None) -> tuple:
+    """(message, info) of a callback of a subscription taken with its info: rclpy 7.1.6's
+    EventsExecutor passes it one argument, the (message, info) tuple; the other executors two.
+    """
+    if info is None and isinstance(msg, tuple):
+        return msg
+    return msg, info
 
 
 def drain() -> int:

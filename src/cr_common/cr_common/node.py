@@ -340,9 +340,7 @@ def subscribe_with_info(node: Node, msg_type, topic: str, callback, qos, raw: bo
     where the other executors pass two: this subscription takes either.
     """
     def both(msg, info=None):
-        if info is None and isinstance(msg, tuple):
-            msg, info = msg
-        callback(msg, info)
+        callback(*intra.message_and_info(msg, info))
     sub = _subscribe(functools.partial(Node.create_subscription, node), node, msg_type, topic,
                      both, qos, raw=raw, with_info=True, event_callbacks=event_callbacks)
     sub._callback_type = sub.CallbackType.WithMessageInfo   # noqa: SLF001 -- see the doc

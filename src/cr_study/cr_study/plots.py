@@ -23,8 +23,10 @@ Actions per mating
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import warnings
 
 import numpy as np
 
@@ -42,10 +44,18 @@ def _plt():
     return plt
 
 
+@contextlib.contextmanager
+def _empty_is_nan():
+    """A mean or spread over no finite value is NaN, as intended: no warning about it."""
+    with np.errstate(invalid='ignore'), warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)
+        yield
+
+
 def _band(y: np.ndarray):
     """Mean and 95 % t half-width over axis 0, NaN-aware."""
     n = np.isfinite(y).sum(axis=0)
-    with np.errstate(invalid='ignore'):
+    with _empty_is_nan():
         m = np.nanmean(y, axis=0) if y.size else np.array([])
         sd = np.nanstd(y, axis=0, ddof=1) if y.shape[0] > 1 else np.full(y.shape[1], np.nan)
     h = np.array([t975(int(k) - 1) if k > 1 else math.nan for k in n]) * sd / np.sqrt(
@@ -135,7 +145,7 @@ def actions_per_mating(data: dict, path: str) -> str:
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for name, d in data.items():
         a = np.where(d.mated, d.actions.astype(float), np.nan)
-        with np.errstate(invalid='ignore'):
+        with _empty_is_nan():
             m = np.nanmean(a, axis=0) if d.runs else a
         trials = np.arange(1, d.trials + 1)
         c = COLOURS.get(name)
