@@ -2,7 +2,8 @@
 
 A representative step of the lockstep graph (200 ms): /clock; per robot a 160x120 rgb8
 camera image (rendered by cr_sim.camera at moving poses), its Blobs, VisualState, Decision
-(12 Q-values), WheelVelocities and ground-truth PoseStamped; a TrialEvent every 50 steps.
+(12 Q-values), cmd_vel (TwistStamped) and ground-truth pose (PoseStamped); a TrialEvent
+every 50 steps.
 
 1. size: the stream written with cr_bag.writer.SequentialWriter (zstd chunks), per 1000 steps;
 2. throughput: the same stream published as fast as this process can, over DDS, to a
@@ -28,15 +29,15 @@ ROOT = Path(__file__).resolve().parents[1]
 def step_messages(steps: int):
     """Yield, per step, a list of (topic, message object) of a representative graph step."""
     from builtin_interfaces.msg import Time
-    from cr_interfaces.msg import Blob, Blobs, Decision, TrialEvent, VisualState, WheelVelocities
+    from cr_interfaces.msg import Blob, Blobs, Decision, TrialEvent, VisualState
     from cr_sim import camera, world
-    from geometry_msgs.msg import PoseStamped
+    from geometry_msgs.msg import PoseStamped, TwistStamped
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Image
 
     rng = np.random.default_rng(0)
     w = world.World(world.WorldConfig())
-    w.reset(rng)
+    w.reset(0)
     cfg = camera.CameraConfig()
     for k in range(steps):
         t = Time(sec=k // 5, nanosec=(k % 5) * 200_000_000)
@@ -46,7 +47,7 @@ def step_messages(steps: int):
         w.set_poses(poses)
         out = [('/clock', Clock(clock=t))]
         for i, ns in enumerate(('/cr1', '/cr2')):
-            img = camera.render(w, i, cfg, rng)
+            img = camera.render(w, i, cfg, 0, 0, k)
             out.append((f'{ns}/camera/image_raw', Image(
                 header=_header(t, f'cr{i + 1}/camera'), height=img.shape[0], width=img.shape[1],
                 encoding='rgb8', step=img.shape[1] * 3, data=img.tobytes())))
@@ -60,11 +61,12 @@ def step_messages(steps: int):
                 header=_header(t), trial=k // 50, step=k, action=k % 9, option=-1,
                 learning=True, beta=1.0 + k / 1000, q_values=list(rng.normal(size=12)),
                 td_error=float(rng.normal()), reward=0.0)))
-            out.append((f'{ns}/wheels/cmd', WheelVelocities(header=_header(t), right=0.1,
-                                                            left=-0.1)))
-            pose = PoseStamped(header=_header(t, 'arena'))
+            cmd = TwistStamped(header=_header(t, f'cr{i + 1}/base_link'))
+            cmd.twist.linear.x, cmd.twist.angular.z = 0.0, -0.2
+            out.append((f'{ns}/cmd_vel', cmd))
+            pose = PoseStamped(header=_header(t, 'map'))
             pose.pose.position.x, pose.pose.position.y = float(poses[i, 0]), float(poses[i, 1])
-            out.append((f'{ns}/ground_truth/pose', pose))
+            out.append((f'{ns}/pose', pose))
         if k % 50 == 49:
             out.append(('/trial_event', TrialEvent(header=_header(t), kind=2, trial=k // 50)))
         yield out
