@@ -216,7 +216,7 @@ class Recorder(Node):
             self.writer.definitions[self.writer.topics[topic].topic_metadata.type])
         self._subscriptions_by_topic[topic] = subscribe_with_info(
             self, msg_type, topic, lambda data, info: self.on_message(topic, stamped, data, info),
-            request_qos(offered, RECORD_DEPTH), raw=True,
+            request_qos(offered, RECORD_DEPTH), raw=True, background=True,
             event_callbacks=SubscriptionEventCallbacks(matched=self.check_publishers))
         self.get_logger().info(f'recording {topic} [{type_name}]')
         return True

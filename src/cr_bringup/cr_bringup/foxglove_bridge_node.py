@@ -73,7 +73,8 @@ class FoxgloveBridge(GraphNode):
             msg_type, qos = self.topics[topic]
             self.ros_subscriptions[topic] = self.create_subscription(
                 msg_type, topic, lambda data, topic=topic: self.server.forward(
-                    topic, data, self.get_clock().now().nanoseconds), qos, raw=True)
+                    topic, data, self.get_clock().now().nanoseconds), qos, raw=True,
+                background=True)
         for topic in sorted(self.ros_subscriptions.keys() - wanted):
             self.destroy_subscription(self.ros_subscriptions.pop(topic))
 

@@ -18,7 +18,11 @@ What rclcpp guarantees, this does too:
 
 * **Order.** Local deliveries wait in one FIFO queue and are made by the executor's loop
   (:func:`spin_once`) between callbacks, never from within ``publish``: a callback never runs
-  inside another.
+  inside another. An observer's subscriptions (``background``: the recorder's, the Foxglove
+  bridge's) have a FIFO queue of their own, served once the graph's is empty or
+  :data:`LATER_KEPT` deliveries wait in it: what a chain of callbacks publishes is recorded
+  after the chain, not in the middle of it (a recorder's chunk, written in the middle of a
+  camera frame's chain, delayed its wheel command).
 * **Each message once.** A local subscription also exists in the middleware (a publisher in
   another process reaches it there), so a message published to the middleware for an outside
   reader comes back to it: rclcpp's subscriptions ignore their own participant's
@@ -51,6 +55,9 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSReliabilityPolic
 from rclpy.serialization import deserialize_message
 from rclpy.utilities import get_default_context
 
+#: Deliveries to background subscriptions that may wait behind the graph's own
+#: (IntraProcess.drain).
+LATER_KEPT = 64
 #: Messages a local subscription remembers it was handed while they also went to the
 #: middleware (their copies from there are dropped); a copy that never comes back (a reader
 #: the middleware did not match) is forgotten after that many more.
@@ -61,11 +68,12 @@ class LocalSubscription:
     """A subscription of this process as the intra-process queue delivers to it."""
 
     __slots__ = ('topic', 'msg_type', 'callback', 'raw', 'with_info', 'reliable', 'depth',
-                 'expected', 'pending', 'received', 'dropped', 'alive')
+                 'expected', 'pending', 'received', 'dropped', 'alive', 'background')
 
     def __init__(self, topic: str, msg_type, callback: Callable, qos, raw: bool,
-                 with_info: bool):
+                 with_info: bool, background: bool = False):
         self.topic = topic
+        self.background = background   # an observer's: its deliveries wait (IntraProcess)
         self.msg_type = msg_type
         self.callback = callback
         self.raw = raw
@@ -105,6 +113,8 @@ class IntraProcess:
         #: changes of the subscriptions: a publisher's readers are looked up again after one
         self.version = 0
         self.queue: deque = deque()
+        #: the deliveries to background subscriptions (observers: the recorder, the bridge)
+        self.later: deque = deque()
         self.thread = threading.get_ident()
         #: messages handed over directly / also published to the middleware
         self.delivered = 0
@@ -165,22 +175,33 @@ class IntraProcess:
             if s.pending >= s.depth:
                 self._drop_oldest(s)
             s.pending += 1
-            self.queue.append((s, value, stamp))
+            (self.later if s.background else self.queue).append((s, value, stamp))
 
     def _drop_oldest(self, local: LocalSubscription) -> None:
-        for i, (s, _, _) in enumerate(self.queue):
+        queue = self.later if local.background else self.queue
+        for i, (s, _, _) in enumerate(queue):
             if s is local:
-                del self.queue[i]
+                del queue[i]
                 local.pending -= 1
                 local.dropped += 1
                 return
 
     def drain(self) -> int:
-        """Make every queued delivery (and those they cause), in order; how many."""
+        """Make every queued delivery (and those they cause), in order; how many.
+
+        A background subscription's deliveries (an observer's) wait while the graph's own
+        are queued, so that a chain of callbacks (camera, vision, learner, wheels) is not
+        held up by what it publishes being recorded; they are made, in their order, once the
+        graph's queue is empty, or as soon as :data:`LATER_KEPT` of them wait (far below any
+        observer's depth: none is dropped).
+        """
         made = 0
-        queue = self.queue
-        while queue:
-            local, value, stamp = queue.popleft()
+        queue, later = self.queue, self.later
+        while queue or later:
+            if later and (not queue or len(later) >= LATER_KEPT):
+                local, value, stamp = later.popleft()
+            else:
+                local, value, stamp = queue.popleft()
             local.pending -= 1
             if not local.alive:
                 continue
@@ -246,7 +267,8 @@ def attach_publisher(node, publisher: Publisher) -> Publisher:
 
 
 def local_callback(node, topic: str, msg_type, callback: Callable, qos, raw: bool = False,
-                   with_info: bool = False) -> tuple[Callable, Optional[LocalSubscription]]:
+                   with_info: bool = False, background: bool = False
+                   ) -> tuple[Callable, Optional[LocalSubscription]]:
     """The middleware callback of a new subscription of ``node`` and its local side (None if
     it has none): with intra-process delivery on for the node, a volatile subscription is
     also handed the process's publications directly, and drops their copies from the
@@ -254,7 +276,7 @@ def local_callback(node, topic: str, msg_type, callback: Callable, qos, raw: boo
     """
     if active(node) is None or qos.durability != QoSDurabilityPolicy.VOLATILE:
         return callback, None
-    local = LocalSubscription(topic, msg_type, callback, qos, raw, with_info)
+    local = LocalSubscription(topic, msg_type, callback, qos, raw, with_info, background)
     _PROCESS.add(local)
 
     def filtered(msg, info=None):     # taken with its info (see cr_common.node._subscribe)

@@ -317,14 +317,16 @@ def make_executor(context=None, kind: str | None = None, nodes: Sequence[Node] =
 
 
 def _subscribe(create, node: Node, msg_type, topic: str, callback, qos, raw: bool = False,
-               with_info: bool = False, **kwargs):
+               with_info: bool = False, background: bool = False, **kwargs):
     """``create(msg_type, topic, callback, qos, raw=raw, **kwargs)`` (a Node's
     create_subscription), with its local side when intra-process delivery is on
-    (cr_common.intra; the subscription's ``local``).
+    (cr_common.intra; the subscription's ``local``; ``background``: an observer's, such as
+    the recorder's, whose deliveries wait while the graph's own are queued).
     """
     qos = qos if isinstance(qos, QoSProfile) else QoSProfile(depth=qos)
     callback, local = intra.local_callback(node, node.resolve_topic_name(topic), msg_type,
-                                           callback, qos, raw=raw, with_info=with_info)
+                                           callback, qos, raw=raw, with_info=with_info,
+                                           background=background)
     sub = create(msg_type, topic, callback, qos, raw=raw, **kwargs)
     sub.local = local
     if local is not None:      # the local side tells its middleware copies by their info
@@ -333,7 +335,7 @@ def _subscribe(create, node: Node, msg_type, topic: str, callback, qos, raw: boo
 
 
 def subscribe_with_info(node: Node, msg_type, topic: str, callback, qos, raw: bool = False,
-                        event_callbacks=None):
+                        event_callbacks=None, background: bool = False):
     """A subscription whose ``callback(msg, info)`` gets the message info (timestamps).
 
     rclpy 7.1.6's EventsExecutor passes such a callback one argument, the (msg, info) tuple,
@@ -342,7 +344,8 @@ def subscribe_with_info(node: Node, msg_type, topic: str, callback, qos, raw: bo
     def both(msg, info=None):
         callback(*intra.message_and_info(msg, info))
     sub = _subscribe(functools.partial(Node.create_subscription, node), node, msg_type, topic,
-                     both, qos, raw=raw, with_info=True, event_callbacks=event_callbacks)
+                     both, qos, raw=raw, with_info=True, event_callbacks=event_callbacks,
+                     background=background)
     sub._callback_type = sub.CallbackType.WithMessageInfo   # noqa: SLF001 -- see the doc
     return sub
 

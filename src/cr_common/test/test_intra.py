@@ -165,3 +165,39 @@ def test_a_slow_subscription_keeps_its_depths_newest_messages(process):
     pub.publish(Int32(data=10))
     assert intra.drain() == 1 and not delivery.queue      # only the one left
     assert [m.data for m in got] == [7, 8, 9] and every[-1].data == 10
+
+
+def test_an_observers_deliveries_wait_behind_the_graphs_and_none_is_lost(process):
+    """A background subscription (the recorder's) gets every message, in its order, after the
+    chain of callbacks that published them; at most LATER_KEPT of them wait.
+    """
+    delivery, inside, _, node = process
+    a, b, recorder = node('a'), node('b'), node('recorder')
+    order, recorded, waiting = [], [], []
+    ping = a.create_publisher(Int32, '/ping', STEP_QUEUE)
+    pong = b.create_publisher(Int32, '/pong', STEP_QUEUE)
+
+    def on_ping(msg):               # a chain: each ping is answered, up to 200
+        order.append(('ping', msg.data))
+        pong.publish(Int32(data=msg.data))
+
+    def on_pong(msg):
+        order.append(('pong', msg.data))
+        if msg.data < 199:
+            ping.publish(Int32(data=msg.data + 1))
+
+    b.create_subscription(Int32, '/ping', on_ping, STEP_QUEUE)
+    a.create_subscription(Int32, '/pong', on_pong, STEP_QUEUE)
+    for topic in ('/ping', '/pong'):
+        subscribe_with_info(recorder, Int32, topic, lambda m, i, t=topic: (
+            recorded.append((t[1:], m)), waiting.append(len(delivery.later)),
+            order.append(('recorded', t))), 1000, raw=True, background=True)
+    ping.publish(Int32(data=0))
+    assert order == []                               # a publish calls no callback
+    assert intra.drain() == 800
+    chain = [(name, k) for k in range(200) for name in ('ping', 'pong')]
+    assert [entry for entry in order if entry[0] != 'recorded'] == chain
+    first = intra.LATER_KEPT - 1                     # the chain goes first: then 64 wait
+    assert order[:first] == chain[:first] and order[first][0] == 'recorded'
+    assert recorded == [(name, serialize_message(Int32(data=k))) for name, k in chain]
+    assert max(waiting) < intra.LATER_KEPT and not delivery.later   # bounded, drained
