@@ -34,9 +34,9 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 
-def step_groups(bag: Path) -> list[list[tuple[str, object]]]:
+def step_groups(bag: Path) -> tuple[list[list[tuple[str, object]]], dict]:
     """The messages of each step of the trial phase, decoded: lists of (topic, message), from
-    one camera image of /cr1 to the next, in the bag's order.
+    one camera image of /cr1 to the next, in the bag's order; and each topic's type name.
     """
     from cr_bag.reader import open_bag
     from cr_bag.schema import full_type_name
@@ -44,8 +44,8 @@ def step_groups(bag: Path) -> list[list[tuple[str, object]]]:
     from rclpy.serialization import deserialize_message
 
     reader = open_bag(bag)
-    types = {t.name: import_message_type(full_type_name(t.type))
-             for t in reader.get_all_topics_and_types()}
+    names = {t.name: full_type_name(t.type) for t in reader.get_all_topics_and_types()}
+    types = {topic: import_message_type(name) for topic, name in names.items()}
     steps = [[]]
     while reader.has_next():
         topic, data, _ = reader.read_next()
@@ -53,10 +53,10 @@ def step_groups(bag: Path) -> list[list[tuple[str, object]]]:
             steps.append([])
         steps[-1].append((topic, deserialize_message(data, types[topic])))
     reader.close()
-    return steps[len(steps) // 10:-1]          # past the start-up, before the end
+    return steps[len(steps) // 10:-1], names    # past the start-up, before the end
 
 
-def time_floor(steps, repeats: int) -> dict:
+def time_floor(steps, names: dict, repeats: int) -> dict:
     """Microseconds per step of serializing and of writing the messages of ``steps``
     (medians of ``repeats``).
     """
@@ -70,9 +70,8 @@ def time_floor(steps, repeats: int) -> dict:
             writer = SequentialWriter()
             writer.open(StorageOptions(os.path.join(d, 'bag')))
             topics = {(topic, type(msg)) for group in steps for topic, msg in group}
-            for topic, cls in sorted(topics, key=lambda t: t[0]):
-                name = cls.__module__.split('.')[0] + '/msg/' + cls.__name__
-                writer.create_topic(TopicMetadata(0, topic, name, MESSAGE_ENCODING, []))
+            for topic in sorted({topic for topic, _ in topics}):
+                writer.create_topic(TopicMetadata(0, topic, names[topic], MESSAGE_ENCODING, []))
             makers = {cls: serializer(cls) for _, cls in topics}
             made = wrote = 0.0
             for i, group in enumerate(steps):     # as the recorder: a step's bytes, then out
@@ -100,8 +99,6 @@ def time_views(repeats: int, n: int = 2000) -> float:
     from builtin_interfaces.msg import Time
     from cr_common.diff_drive import compose, invert, Pose2D
     from cr_sim import views
-    from nav_msgs.msg import Odometry
-    from std_msgs.msg import Header
     from tf2_msgs.msg import TFMessage
 
     stamp = Time(sec=12, nanosec=400_000_000)
@@ -112,9 +109,7 @@ def time_views(repeats: int, n: int = 2000) -> float:
         transforms = []
         for f in frames:
             views.pose_msg(truth, stamp)
-            o = Odometry(header=Header(stamp=stamp, frame_id=f['odom']),
-                         child_frame_id=f['base_link'])
-            o.pose.pose.position.x, o.pose.pose.position.y = odom.x, odom.y
+            views.odometry_msg(odom, (0.1, 0.2), f, stamp)
             transforms += [views.planar('map', f['odom'], stamp, compose(truth, invert(odom))),
                            views.planar(f['odom'], f['base_link'], stamp, odom)]
         TFMessage(transforms=transforms)
@@ -147,9 +142,9 @@ def main() -> int:
                 rates[record].append(result['steps_per_s'])
                 print(f'repeat {r} composed {"recorded" if record else "plain   "}: '
                       f'{result["steps_per_s"]:.1f} steps/s', flush=True)
-        steps = step_groups(Path(d) / 'run01' / 'bag')
+        steps, names = step_groups(Path(d) / 'run01' / 'bag')
     plain, recorded = (statistics.median(rates[k]) for k in (False, True))
-    floor = time_floor(steps, args.repeats)
+    floor = time_floor(steps, names, args.repeats)
     made = time_views(args.repeats)
     step_us, recorded_us = 1e6 / plain, 1e6 / recorded
     total = floor['serialize_us'] + floor['write_us'] + made

@@ -388,7 +388,6 @@ def analytic_visual_state(world_or_poses, observer: int, config: CameraConfig = 
 
 
 # -- rendering ----------------------------------------------------------------------------------
-# -- the image --------------------------------------------------------------------------------
 #: Rows of a camera's palette (:func:`palette`): floor, wall, ceiling, the partner's body,
 #: face and LED (the colony camera adds its battery packs).
 FLOOR, WALL, CEILING, BODY_RGB, FACE_RGB, LED_RGB = range(6)

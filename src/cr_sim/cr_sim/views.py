@@ -72,6 +72,19 @@ def pose_msg(pose, stamp) -> PoseStamped:
     return msg
 
 
+def odometry_msg(pose: Pose2D, twist, frames: dict, stamp) -> OdometryMsg:
+    """The Odometry of a robot with ``frames`` (robot_frames): ``pose`` in its odom frame,
+    ``twist`` (linear x m/s, angular z rad/s) in its base_link.
+    """
+    o = OdometryMsg(header=Header(stamp=stamp, frame_id=frames['odom']),
+                    child_frame_id=frames['base_link'])
+    o.pose.pose.position.x, o.pose.pose.position.y = pose.x, pose.y
+    q = o.pose.pose.orientation
+    q.x, q.y, q.z, q.w = yaw_quaternion(pose.yaw)
+    o.twist.twist.linear.x, o.twist.twist.angular.z = twist
+    return o
+
+
 def transform(parent: str, child: str, stamp, xyz=(0.0, 0.0, 0.0),
               rotation=(0.0, 0.0, 0.0, 1.0)) -> TransformStamped:
     """``child``'s pose in ``parent``: translation ``xyz`` (m), rotation (x, y, z, w)."""
@@ -141,13 +154,7 @@ class RobotViews:
             self.pose_pub.publish(pose_msg(truth, stamp))
         odom = self.odometry.pose
         if wanted(self.odom_pub):
-            o = OdometryMsg(header=Header(stamp=stamp, frame_id=self.frames['odom']),
-                            child_frame_id=self.frames['base_link'])
-            o.pose.pose.position.x, o.pose.pose.position.y = odom.x, odom.y
-            q = o.pose.pose.orientation
-            q.x, q.y, q.z, q.w = yaw_quaternion(odom.yaw)
-            o.twist.twist.linear.x, o.twist.twist.angular.z = self.odometry.twist
-            self.odom_pub.publish(o)
+            self.odom_pub.publish(odometry_msg(odom, self.odometry.twist, self.frames, stamp))
         if not transforms:
             return msg, []
         f = self.frames

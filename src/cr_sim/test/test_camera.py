@@ -2,7 +2,8 @@
 import math
 
 from cr_common.observation import column_to_bearing, Feature
-from cr_sim.camera import analytic_blobs, CameraConfig, DEFAULT_CAMERA, render
+from cr_sim.camera import (analytic_blobs, CameraConfig, DEFAULT_CAMERA, draw_background,
+                           palette, render)
 from cr_sim.world import World
 from cr_vision.blobs import extract_blobs
 import numpy as np
@@ -96,6 +97,40 @@ def test_size_falls_with_distance():
     a9 = by_kind(extract_blobs(render(poses_facing(0.9), 0, C)))[Feature.FACE].area
     a45 = by_kind(extract_blobs(render(poses_facing(0.45), 0, C)))[Feature.FACE].area
     assert a45 > 3 * a9
+
+
+def panorama(x, y, yaw, cfg):
+    """The background by its definition, pixel by pixel: a pixel is ceiling above the wall's
+    top edge in its column, wall above the bottom edge, floor below (numpy, vectorized).
+    """
+    bearings = column_to_bearing(np.arange(cfg.width, dtype=float), cfg.width,
+                                 cfg.horizontal_fov)
+    th = yaw - bearings
+    with np.errstate(divide='ignore', invalid='ignore'):
+        tx = np.where(np.cos(th) > 1e-12, (cfg.arena_size - x) / np.cos(th),
+                      np.where(np.cos(th) < -1e-12, -x / np.cos(th), np.inf))
+        ty = np.where(np.sin(th) > 1e-12, (cfg.arena_size - y) / np.sin(th),
+                      np.where(np.sin(th) < -1e-12, -y / np.sin(th), np.inf))
+    t = np.maximum(np.minimum(tx, ty), 1e-6)
+    top = np.arctan2(cfg.wall_height - cfg.camera_height, t)
+    bottom = np.arctan2(-cfg.camera_height, t)
+    e = ((0.5 - (np.arange(cfg.height) + 0.5) / cfg.height) * cfg.vertical_fov)[:, None]
+    label = np.where(e > top, 2, np.where(e > bottom, 1, 0))      # ceiling, wall, floor
+    return palette(cfg)[label]
+
+
+WIDE = CameraConfig(width=97, height=61, horizontal_fov=2 * math.pi, floor_rgb=(1, 2, 3))
+
+
+@pytest.mark.parametrize('cfg', [C, WIDE])
+def test_background_is_the_panorama_of_its_definition(cfg):
+    rng = np.random.default_rng(4)
+    img = np.empty((cfg.height, cfg.width, 3), np.uint8)
+    for x, y, yaw in zip(*rng.uniform(0.05, cfg.arena_size - 0.05, (2, 300)),
+                         rng.uniform(-4.0, 4.0, 300)):
+        draw_background(img, x, y, yaw, cfg.arena_size, cfg.wall_height, cfg.record(a0=1.0),
+                        palette(cfg))
+        assert np.array_equal(img, panorama(x, y, yaw, cfg)), (x, y, yaw)
 
 
 def test_body_occludes_walls_and_is_neutral():
